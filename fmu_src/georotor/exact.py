@@ -1,0 +1,73 @@
+"""The exact solution of x' = A x + f(t) for exosystem forcing: the reference run.
+
+For Fourier (harmonic plus constant) forcing and A without eigenvalues at the forcing
+frequencies, x(t) = e^{A (t - t0)} (x0 - x_p(t0)) + x_p(t) with the phasor particular
+solution x_p(t) = Re(sum_k X_k e^{i w_k t}), (i w_k I - A) X_k = F_k. At resonance (or for a
+ramp) the particular solution does not exist in that form; then the augmented exponential
+exp([[A, E], [0, S]] (t - t0)) (x0, u0) is used, which is exact for every exosystem.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import expm
+
+from .forcing import ExoForcing
+from .systems import LinearSystem
+
+
+def _expm_times(A: np.ndarray, taus: np.ndarray) -> np.ndarray:
+    """e^{A tau} for many tau: by eigen-decomposition when it is well conditioned."""
+    lam, V = np.linalg.eig(A)
+    if np.linalg.cond(V) < 1e6:
+        Vinv = np.linalg.inv(V)
+        E = np.exp(np.multiply.outer(taus, lam))  # (nt, n)
+        out = np.einsum("ij,tj,jk->tik", V, E, Vinv)
+        return out.real if np.isrealobj(A) else out
+    return np.stack([expm(A * tau) for tau in taus])
+
+
+def particular_phasors(A: np.ndarray, forcing: ExoForcing):
+    """[(w, X)] with x_p(t0 + tau) = Re(sum X e^{i w tau}); None if resonant or a ramp."""
+    n = A.shape[0]
+    out = []
+    for b in forcing.blocks:
+        if b.kind == "ramp":
+            return None
+        F = np.zeros(n, complex)
+        if b.kind == "constant":
+            F[list(forcing.dofs)] = b.amplitudes[0]
+            w = 0.0
+        else:  # y cos + z sin = Re((y - i z) e^{i w tau})
+            F[list(forcing.dofs)] = b.amplitudes[0] - 1j * b.amplitudes[1]
+            w = b.omega
+        Mres = 1j * w * np.eye(n) - A
+        if np.linalg.cond(Mres) > 1e12:
+            return None
+        out.append((w, np.linalg.solve(Mres, F)))
+    return out
+
+
+def exact_solution(
+    system: LinearSystem, forcing: ExoForcing, x0: np.ndarray, t: np.ndarray
+) -> np.ndarray:
+    """x(t) for x(t[0]) = x0, shape (len(t), n); forcing referenced at its own t0."""
+    A = system.A
+    t = np.asarray(t, float)
+    t_start = float(t[0])
+    x0 = np.asarray(x0, float)
+    fz = forcing.at(t_start)
+    taus = t - t_start
+    ph = particular_phasors(A, fz)
+    if ph is not None:
+        xp = np.zeros((len(t), A.shape[0]))
+        for w, X in ph:
+            xp += (np.exp(1j * w * taus)[:, None] * X[None, :]).real
+        Et = _expm_times(A, taus)
+        return xp + Et @ (x0 - xp[0])
+    S, E = fz.generator()
+    n, m = A.shape[0], S.shape[0]
+    big = np.zeros((n + m, n + m))
+    big[:n, :n], big[:n, n:], big[n:, n:] = A, E, S
+    z0 = np.concatenate([x0, fz.u0()])
+    return np.stack([expm(big * tau) @ z0 for tau in taus])[:, :n]

@@ -1,0 +1,194 @@
+"""The stepping object behind every rotor FMU (and usable in-process the same way).
+
+A :class:`RotorModel` holds a rotor, a method and its largest internal step h, the state
+x = (q, p) and time t. :meth:`RotorModel.advance` takes one communication step H with the
+inputs seen at its start, divided into ceil(H / h) equal substeps. Over one communication step
+every forcing is an exosystem (:mod:`georotor.forcing`):
+
+* external forces: held (constant) or linearly extrapolated from the last two communication
+  points (a ramp);
+* the internal unbalance epsilon Omega^2 (-cos(Omega t), sin(Omega t)): harmonic at Omega;
+* a driven shaft (``drive``): phi extrapolated as phi + phi_dot (t - t_k), so the unbalance is
+  harmonic at phi_dot over the step, in the paper's finite sub-algebra.
+
+So the whole communication step is one matrix, the N-th power of the method's extended
+one-step matrix, cached per (substep, N, forcing frequencies): a step costs one small matrix
+product whatever N is, and is the same map as N looped substeps up to rounding.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+
+import numpy as np
+
+from .errors import GeorotorError, check_finite, check_nonnegative, check_positive
+from .forcing import Block, ExoForcing, drive_block
+from .methods import Stepper, check_stable, get_method
+from .simulate import substeps
+from .systems import Rotor, jeffcott
+
+HOLD, EXTRAPOLATE = "hold", "extrapolate"
+_CACHE_SIZE = 16  # distinct (H, frequency) step maps kept; a run-up changes phi_dot per step
+
+
+class RotorModel:
+    """A rotor with a fixed-step method, advanced one communication step at a time."""
+
+    def __init__(
+        self,
+        system: Rotor,
+        method: str = "exp-strang",
+        h: float = 0.01,
+        epsilon: float = 0.0,
+        Omega: float = 0.0,
+        drive: bool = False,
+        input_mode: str = HOLD,
+        force_dofs: tuple[int, ...] = (0, 1),
+        unbalance_dofs: tuple[int, int] = (0, 1),
+    ) -> None:
+        self.system = system
+        self.method = get_method(method).name
+        self.h = check_positive("h", h)
+        self.epsilon = check_finite("epsilon", epsilon)
+        self.Omega = check_finite("Omega", Omega)
+        self.drive = bool(drive)
+        if input_mode not in (HOLD, EXTRAPOLATE):
+            raise GeorotorError(
+                "input_mode", f"must be {HOLD!r} or {EXTRAPOLATE!r}, got {input_mode!r}"
+            )
+        self.input_mode = input_mode
+        check_stable(self.method, system, self.h)
+        nd = system.ndof
+        self._force_idx = tuple(nd + i for i in force_dofs)
+        self._unb_idx = tuple(nd + i for i in unbalance_dofs)
+        self._cache: OrderedDict[tuple, np.ndarray] = OrderedDict()
+        self.reset()
+
+    # --- state ------------------------------------------------------------------------
+    def reset(self, t0: float = 0.0, x0: np.ndarray | None = None) -> None:
+        self.t = float(t0)
+        self.x = np.zeros(self.system.n) if x0 is None else np.asarray(x0, float).copy()
+        self._F_prev: np.ndarray | None = None
+        self._t_prev = self.t
+
+    def get_state(self) -> dict:
+        """Plain data (floats and lists), enough to continue bit-identically."""
+        return {
+            "t": self.t, "x": self.x.tolist(), "t_prev": self._t_prev,
+            "F_prev": None if self._F_prev is None else self._F_prev.tolist(),
+        }
+
+    def set_state(self, state: dict) -> None:
+        n = self.system.n
+        try:
+            t = float(state["t"])
+            x = np.array(state["x"], dtype=float)
+            t_prev = float(state["t_prev"])
+            F_prev = state["F_prev"]
+            F_prev = None if F_prev is None else np.array(F_prev, dtype=float)
+        except (KeyError, TypeError, ValueError) as e:
+            raise GeorotorError("state", f"malformed state: {e}") from None
+        if x.shape != (n,) or not np.all(np.isfinite(x)) or not math.isfinite(t):
+            raise GeorotorError("state", f"x must be {n} finite numbers and t finite")
+        if F_prev is not None and F_prev.shape != (len(self._force_idx),):
+            raise GeorotorError("state", "F_prev has the wrong length")
+        self.t, self.x, self._t_prev, self._F_prev = t, x, t_prev, F_prev
+
+    # --- outputs ----------------------------------------------------------------------
+    def energy(self) -> float:
+        return float(self.system.energy(self.x))
+
+    def velocities(self) -> np.ndarray:
+        nd = self.system.ndof
+        return self.system.Minv @ self.x[nd:]
+
+    def omega_h(self) -> float:
+        """The method's modified natural frequency of the lowest mode at step h."""
+        from .bea import omega_h
+
+        return omega_h(self.system, self.method, self.h)
+
+    # --- stepping -----------------------------------------------------------------------
+    def _forcing(self, H: float, F: np.ndarray | None, phi: float, phi_dot: float) -> ExoForcing:
+        """The exosystem forcing over [t, t + H], referenced at t (tau = 0 at t)."""
+        blocks: list[Block] = []
+        dofs: tuple[int, ...] = ()
+        if F is not None:
+            dofs = self._force_idx
+            prev = self._F_prev
+            if self.input_mode == EXTRAPOLATE and prev is not None and self.t > self._t_prev:
+                slope = (F - self._F_prev) / (self.t - self._t_prev)
+                blocks.append(Block("ramp", np.stack([F, slope])))
+            else:
+                blocks.append(Block("constant", F.reshape(1, -1)))
+        if self.epsilon != 0.0:
+            if dofs and dofs != self._unb_idx:
+                raise GeorotorError("unbalance_dofs", "must equal force_dofs in this model")
+            dofs = self._unb_idx
+            if self.drive:
+                blocks.append(drive_block(self.epsilon, phi, phi_dot))
+            else:
+                blocks.append(drive_block(self.epsilon, self.Omega * self.t, self.Omega))
+        return ExoForcing(self.system.n, dofs, tuple(blocks), 0.0)
+
+    def step_map(self, H: float, forcing: ExoForcing) -> np.ndarray:
+        """Rows of x in the matrix of one communication step on Z = (x, u) (cached)."""
+        N = substeps(H, self.h)
+        key = (H, N, forcing.shape_key())
+        Phi = self._cache.get(key)
+        if Phi is None:
+            S = Stepper(self.system, self.method, H / N).extended_matrix(forcing)
+            Phi = np.linalg.matrix_power(S, N)[: self.system.n]
+            self._cache[key] = Phi
+            if len(self._cache) > _CACHE_SIZE:
+                self._cache.popitem(last=False)
+        else:
+            self._cache.move_to_end(key)
+        return Phi
+
+    def advance(
+        self,
+        H: float,
+        F: np.ndarray | None = None,
+        phi: float = 0.0,
+        phi_dot: float = 0.0,
+    ) -> np.ndarray:
+        """One communication step of length H from self.t with the inputs at its start."""
+        if not (H > 0.0 and math.isfinite(H)):
+            raise GeorotorError("communicationStepSize", f"must be finite and > 0, got {H}")
+        if F is not None:
+            F = np.asarray(F, dtype=float)
+            if not np.all(np.isfinite(F)):
+                raise GeorotorError("F", f"force inputs must be finite, got {F.tolist()}")
+        if self.drive:
+            check_finite("phi", phi)
+            check_finite("phi_dot", phi_dot)
+        fz = self._forcing(H, F, phi, phi_dot)
+        Phi = self.step_map(H, fz)
+        z = np.concatenate([self.x, fz.u0()]) if fz.m else self.x
+        x = Phi @ z
+        if not np.all(np.isfinite(x)):
+            raise GeorotorError("h", "the state became non-finite (unstable step?)")
+        self.x = x
+        if F is not None:
+            self._F_prev, self._t_prev = F, self.t
+        self.t += H
+        return x
+
+
+def jeffcott_model(
+    m: float = 1.0,
+    k: float = 1.0,
+    c: float = 0.0,
+    Omega: float = 1.02,
+    epsilon: float = 0.1,
+    method: str = "exp-strang",
+    h: float = 0.01,
+    drive: bool = False,
+    input_mode: str = HOLD,
+) -> RotorModel:
+    """The Jeffcott rotor of the paper as a :class:`RotorModel` (forces on both directions)."""
+    check_nonnegative("c", c)
+    return RotorModel(jeffcott(m, k, c), method, h, epsilon, Omega, drive, input_mode)
