@@ -25,6 +25,7 @@
 
 typedef struct {
     PyObject *slave;            /* the georotor.fmi.Slave instance */
+    PyObject *log_queue;        /* slave.log_queue (the same list for the instance's life) */
     PyObject *strings;          /* keeps fmi2GetString results alive until the next call */
     fmi2CallbackFunctions cb;
     char *name;
@@ -43,9 +44,10 @@ static void log_plain(const Component *c, fmi2Status status, const char *categor
 static void drain_log(Component *c)
 {
     if (c->slave == NULL) return;
-    PyObject *queue = PyObject_GetAttrString(c->slave, "log_queue");
-    if (queue == NULL) { PyErr_Clear(); return; }
-    Py_ssize_t n = PyList_Check(queue) ? PyList_Size(queue) : 0;
+    PyObject *queue = c->log_queue;
+    if (queue == NULL) return;
+    Py_ssize_t n = PyList_Size(queue);
+    if (n <= 0) { PyErr_Clear(); return; } /* the common case: nothing to say */
     for (Py_ssize_t i = 0; i < n; i++) {
         PyObject *m = PyList_GetItem(queue, i); /* borrowed */
         PyObject *st = PyObject_GetAttrString(m, "status");
@@ -59,8 +61,7 @@ static void drain_log(Component *c)
         if (status > fmi2OK || c->logging_on) log_plain(c, (fmi2Status)status, cs, ms);
         Py_XDECREF(st); Py_XDECREF(cat); Py_XDECREF(msg);
     }
-    if (n > 0) PyList_SetSlice(queue, 0, n, NULL);
-    Py_DECREF(queue);
+    PyList_SetSlice(queue, 0, n, NULL);
 }
 
 /* An exception escaped the Python layer: log it and answer fmi2Error (never fatal). */
@@ -93,6 +94,9 @@ static fmi2Status status_of(Component *c, PyObject *r, const char *where)
     drain_log(c);
     return (s < 0 || s > fmi2Pending) ? fmi2Error : (fmi2Status)s;
 }
+
+/* interned names of the hot calls (created once, at the first instantiation) */
+static PyObject *name_do_step = NULL, *name_get = NULL, *name_set = NULL, *kind_real = NULL;
 
 #define BEGIN PyGILState_STATE gil_ = PyGILState_Ensure(); Component *c = (Component *)comp; fmi2Status st_ = fmi2Error; (void)c;
 #define END   PyGILState_Release(gil_); return st_;
@@ -207,6 +211,15 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     Py_XDECREF(cls); Py_XDECREF(mod);
+    c->log_queue = PyObject_GetAttrString(c->slave, "log_queue");
+    if (c->log_queue != NULL && !PyList_Check(c->log_queue)) { Py_DECREF(c->log_queue); c->log_queue = NULL; }
+    if (c->log_queue == NULL) PyErr_Clear();
+    if (name_do_step == NULL) {
+        name_do_step = PyUnicode_InternFromString("_fmi_do_step");
+        name_get = PyUnicode_InternFromString("_fmi_get");
+        name_set = PyUnicode_InternFromString("_fmi_set");
+        kind_real = PyUnicode_InternFromString("Real");
+    }
     drain_log(c);
     PyGILState_Release(gil);
     free(resources); free(module); free(klass);
@@ -221,6 +234,7 @@ void fmi2FreeInstance(fmi2Component comp)
     PyObject *r = PyObject_CallMethod(c->slave, "_fmi_free", NULL);
     if (r == NULL) PyErr_Clear();
     Py_XDECREF(r);
+    Py_XDECREF(c->log_queue);
     Py_XDECREF(c->slave);
     Py_XDECREF(c->strings);
     PyGILState_Release(gil);
@@ -280,7 +294,9 @@ static PyObject *call_get(Component *c, const char *kind, const fmi2ValueReferen
 {
     if (nvr > 0 && vr == NULL) { *st = fmi2Error; log_plain(c, fmi2Error, "logStatusError", "vr is NULL"); return NULL; }
     PyObject *vrs = vr_list(vr, nvr);
-    PyObject *r = PyObject_CallMethod(c->slave, "_fmi_get", "(sO)", kind, vrs);
+    PyObject *k = strcmp(kind, "Real") == 0 ? (Py_INCREF(kind_real), kind_real) : PyUnicode_FromString(kind);
+    PyObject *r = PyObject_CallMethodObjArgs(c->slave, name_get, k, vrs, NULL);
+    Py_DECREF(k);
     Py_DECREF(vrs);
     if (r == NULL) { *st = py_error(c, "fmi2Get"); return NULL; }
     PyObject *s = PyTuple_GetItem(r, 0), *vals = PyTuple_GetItem(r, 1);
@@ -367,7 +383,9 @@ static fmi2Status call_set(Component *c, const char *kind, const fmi2ValueRefere
 {
     if (vals == NULL) return py_error(c, "fmi2Set");
     PyObject *vrs = vr_list(vr, nvr);
-    PyObject *r = PyObject_CallMethod(c->slave, "_fmi_set", "(sOO)", kind, vrs, vals);
+    PyObject *k = strcmp(kind, "Real") == 0 ? (Py_INCREF(kind_real), kind_real) : PyUnicode_FromString(kind);
+    PyObject *r = PyObject_CallMethodObjArgs(c->slave, name_set, k, vrs, vals, NULL);
+    Py_DECREF(k);
     Py_DECREF(vrs);
     Py_DECREF(vals);
     return status_of(c, r, "fmi2Set");
@@ -554,9 +572,12 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
 {
     if (comp == NULL) return fmi2Error;
     BEGIN
-    st_ = status_of(c, PyObject_CallMethod(c->slave, "_fmi_do_step", "(ddi)", currentCommunicationPoint,
-                                           communicationStepSize, (int)noSetFMUStatePriorToCurrentPoint),
+    PyObject *t = PyFloat_FromDouble(currentCommunicationPoint);
+    PyObject *H = PyFloat_FromDouble(communicationStepSize);
+    PyObject *nsp = PyBool_FromLong(noSetFMUStatePriorToCurrentPoint);
+    st_ = status_of(c, PyObject_CallMethodObjArgs(c->slave, name_do_step, t, H, nsp, NULL),
                     "fmi2DoStep");
+    Py_DECREF(t); Py_DECREF(H); Py_DECREF(nsp);
     END
 }
 

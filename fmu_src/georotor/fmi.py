@@ -96,8 +96,13 @@ class Slave(Fmi2Slave):
         self.start_time = 0.0
         self.core: Any = None
         self._dirty = True
+        self._lazy: dict[str, Callable[[], Any]] = {}
+        self._all_lazy: frozenset[str] = frozenset()
+        self._stale: frozenset[str] = frozenset()
         self.declare()
         self._starts = dict(self.values)
+        self._names = {kind: {v.vr: v.name for v in self.fmi_vars if v.type == kind}
+                       for kind in ("Real", "Integer", "Boolean", "String")}
 
     # --- declarations (subclasses) -----------------------------------------------------
     def declare(self) -> None:
@@ -155,6 +160,15 @@ class Slave(Fmi2Slave):
     def v(self, name: str) -> Any:
         return self.values[name]
 
+    def lazy(self, name: str, fn: Callable[[], Any]) -> None:
+        """Compute output ``name`` only when a master asks for it (after each read())."""
+        self._lazy[name] = fn
+        self._all_lazy = frozenset(self._lazy)
+
+    def _read(self) -> None:
+        self.read()
+        self._stale = self._all_lazy
+
     # --- logging ------------------------------------------------------------------------
     def _error(self, message: str) -> int:
         self.log(message, Fmi2Status.error, "logStatusError")
@@ -178,7 +192,7 @@ class Slave(Fmi2Slave):
         if self._dirty or self.core is None:
             self.core = self.build()
             self._dirty = False
-            self.read()
+            self._read()
 
     # --- FMI functions --------------------------------------------------------------------
     def _fmi_setup_experiment(self, tol_defined: int, tol: float, start: float,
@@ -210,20 +224,24 @@ class Slave(Fmi2Slave):
         return self._guard(go, "fmi2ExitInitializationMode")
 
     def _fmi_do_step(self, t: float, H: float, no_set_prior: int) -> int:
+        # The hot path of every co-simulation: kept flat (no closures, no extra calls).
         if self.mode != STEP_COMPLETE:
             return self._illegal("fmi2DoStep", (STEP_COMPLETE,))
-        if not (math.isfinite(H) and H > 0.0):
+        if not (H > 0.0 and math.isfinite(H)):
             return self._error(f"fmi2DoStep: communicationStepSize must be finite and > 0, got {H}")
-        if not math.isfinite(t) or abs(t - self.time) > 1e-9 * max(1.0, abs(self.time)):
+        if not abs(t - self.time) <= 1e-9 * max(1.0, abs(self.time)):  # also catches NaN
             return self._error(f"fmi2DoStep: currentCommunicationPoint {t!r} differs from the "
                                f"FMU's time {self.time!r}")
-
-        def go() -> None:
+        try:
             self.step(self.time, H)  # the core's step is atomic: a refused step has no effect
-            self.time += H
-            self.read()
-
-        return self._guard(go, "fmi2DoStep")
+        except GeorotorError as e:
+            return self._error(f"fmi2DoStep: {e}")
+        except Exception as e:  # never let Python errors escape into the host
+            return self._error(f"fmi2DoStep: internal error {type(e).__name__}: {e}")
+        self.time += H
+        self.read()
+        self._stale = self._all_lazy
+        return OK
 
     def _fmi_terminate(self) -> int:
         if self.mode not in (STEP_COMPLETE, INITIALIZATION):
@@ -246,16 +264,23 @@ class Slave(Fmi2Slave):
     def _fmi_get(self, kind: str, vrs: list[int]) -> tuple[int, list]:
         if self.mode == INSTANTIATED:
             return self._illegal(f"fmi2Get{kind}", (INITIALIZATION, STEP_COMPLETE, TERMINATED)), []
-        out = []
-        for vr in vrs:
-            if not 0 <= vr < len(self.fmi_vars) or self.fmi_vars[vr].type != kind:
-                return self._error(f"fmi2Get{kind}: no {kind} variable has valueReference {vr}"), []
-            out.append(vr)
+        table = self._names.get(kind, {})
+        try:
+            names = [table[vr] for vr in vrs]
+        except KeyError as e:
+            return self._error(f"fmi2Get{kind}: no {kind} variable has valueReference {e}"), []
         if self.mode == INITIALIZATION:
             status = self._guard(self._ensure_core, f"fmi2Get{kind}")
             if status != OK:
                 return status, []
-        return OK, [self.values[self.fmi_vars[vr].name] for vr in out]
+        if self._stale:
+            todo = self._stale.intersection(names)
+            if todo:
+                for name in todo:
+                    self.values[name] = self._lazy[name]()
+                self._stale = self._stale - todo
+        values = self.values
+        return OK, [values[name] for name in names]
 
     def _fmi_set(self, kind: str, vrs: list[int], values: list) -> int:
         if len(vrs) != len(values):
@@ -303,6 +328,9 @@ class Slave(Fmi2Slave):
 
     # --- FMU state: plain data only ---------------------------------------------------
     def _fmi_get_state(self) -> dict:
+        for name in self._stale:  # a state holds current values only
+            self.values[name] = self._lazy[name]()
+        self._stale = frozenset()
         return {
             "format": STATE_FORMAT, "model": self.modelName, "mode": self.mode,
             "time": self.time, "start_time": self.start_time,
@@ -349,7 +377,7 @@ class Slave(Fmi2Slave):
                     self.core = self.build()
                     self.set_core_state(copy.deepcopy(s["core"]))
                     self._dirty = False
-                    self.read()
+                    self._read()
                 else:
                     self.core, self._dirty = None, True
             except Exception:

@@ -64,20 +64,24 @@ class RotorModel:
         self._force_idx = tuple(nd + i for i in force_dofs)
         self._unb_idx = tuple(nd + i for i in unbalance_dofs)
         self._cache: OrderedDict[tuple, np.ndarray] = OrderedDict()
+        self._n = system.n
+        nu = len(force_dofs) * (2 if input_mode == EXTRAPOLATE else 1)
+        self._z = np.empty(self._n + nu + (4 if self.epsilon != 0.0 else 0))
         self.reset()
 
     # --- state ------------------------------------------------------------------------
     def reset(self, t0: float = 0.0, x0: np.ndarray | None = None) -> None:
         self.t = float(t0)
         self.x = np.zeros(self.system.n) if x0 is None else np.asarray(x0, float).copy()
-        self._F_prev: np.ndarray | None = None
+        self.xl: list[float] = self.x.tolist()  # the state as floats, for the outputs
+        self._F_prev: list[float] | None = None
         self._t_prev = self.t
 
     def get_state(self) -> dict:
         """Plain data (floats and lists), enough to continue bit-identically."""
         return {
             "t": self.t, "x": self.x.tolist(), "t_prev": self._t_prev,
-            "F_prev": None if self._F_prev is None else self._F_prev.tolist(),
+            "F_prev": None if self._F_prev is None else list(self._F_prev),
         }
 
     def set_state(self, state: dict) -> None:
@@ -87,14 +91,15 @@ class RotorModel:
             x = np.array(state["x"], dtype=float)
             t_prev = float(state["t_prev"])
             F_prev = state["F_prev"]
-            F_prev = None if F_prev is None else np.array(F_prev, dtype=float)
+            F_prev = None if F_prev is None else [float(f) for f in F_prev]
         except (KeyError, TypeError, ValueError) as e:
             raise GeorotorError("state", f"malformed state: {e}") from None
         if x.shape != (n,) or not np.all(np.isfinite(x)) or not math.isfinite(t):
             raise GeorotorError("state", f"x must be {n} finite numbers and t finite")
-        if F_prev is not None and F_prev.shape != (len(self._force_idx),):
+        if F_prev is not None and len(F_prev) != len(self._force_idx):
             raise GeorotorError("state", "F_prev has the wrong length")
         self.t, self.x, self._t_prev, self._F_prev = t, x, t_prev, F_prev
+        self.xl = x.tolist()
 
     # --- outputs ----------------------------------------------------------------------
     def energy(self) -> float:
@@ -111,69 +116,94 @@ class RotorModel:
         return omega_h(self.system, self.method, self.h)
 
     # --- stepping -----------------------------------------------------------------------
-    def _forcing(self, H: float, F: np.ndarray | None, phi: float, phi_dot: float) -> ExoForcing:
-        """The exosystem forcing over [t, t + H], referenced at t (tau = 0 at t)."""
+    # The exosystem layout is fixed per model, so that one communication step is one cached
+    # matrix: u = [F (nf), slope (nf) if extrapolating] + [y (2), z (2) of the unbalance].
+    def forcing(self, F: np.ndarray | None, phi: float, phi_dot: float) -> ExoForcing:
+        """The exosystem forcing over the next step, referenced at self.t (tau = 0 there)."""
         blocks: list[Block] = []
-        dofs: tuple[int, ...] = ()
-        if F is not None:
-            dofs = self._force_idx
-            prev = self._F_prev
-            if self.input_mode == EXTRAPOLATE and prev is not None and self.t > self._t_prev:
-                slope = (F - self._F_prev) / (self.t - self._t_prev)
-                blocks.append(Block("ramp", np.stack([F, slope])))
-            else:
-                blocks.append(Block("constant", F.reshape(1, -1)))
+        nf = len(self._force_idx)
+        F = np.zeros(nf) if F is None else np.asarray(F, dtype=float)
+        if self.input_mode == EXTRAPOLATE:
+            blocks.append(Block("ramp", np.stack([F, self._slope(F)])))
+        else:
+            blocks.append(Block("constant", F.reshape(1, -1)))
         if self.epsilon != 0.0:
-            if dofs and dofs != self._unb_idx:
+            if self._unb_idx != self._force_idx:
                 raise GeorotorError("unbalance_dofs", "must equal force_dofs in this model")
-            dofs = self._unb_idx
             if self.drive:
                 blocks.append(drive_block(self.epsilon, phi, phi_dot))
             else:
                 blocks.append(drive_block(self.epsilon, self.Omega * self.t, self.Omega))
-        return ExoForcing(self.system.n, dofs, tuple(blocks), 0.0)
+        return ExoForcing(self.system.n, self._force_idx, tuple(blocks), 0.0)
 
-    def step_map(self, H: float, forcing: ExoForcing) -> np.ndarray:
-        """Rows of x in the matrix of one communication step on Z = (x, u) (cached)."""
-        N = substeps(H, self.h)
-        key = (H, N, forcing.shape_key())
+    def _slope(self, F: np.ndarray) -> np.ndarray:
+        """Linear extrapolation from the last two communication points (0 at the first)."""
+        prev = self._F_prev
+        if prev is None or not self.t > self._t_prev:
+            return np.zeros_like(F)
+        return (F - prev) / (self.t - self._t_prev)
+
+    def step_map(self, H: float, omega: float, forcing: ExoForcing) -> np.ndarray:
+        """Rows of x in the matrix of one communication step on Z = (x, u) (cached per H and
+        unbalance frequency; ``forcing`` only supplies the layout on a cache miss)."""
+        key = (H, omega)
         Phi = self._cache.get(key)
         if Phi is None:
+            N = substeps(H, self.h)
             S = Stepper(self.system, self.method, H / N).extended_matrix(forcing)
             Phi = np.linalg.matrix_power(S, N)[: self.system.n]
             self._cache[key] = Phi
             if len(self._cache) > _CACHE_SIZE:
                 self._cache.popitem(last=False)
-        else:
-            self._cache.move_to_end(key)
         return Phi
 
     def advance(
         self,
         H: float,
-        F: np.ndarray | None = None,
+        F: tuple[float, ...] | np.ndarray | None = None,
         phi: float = 0.0,
         phi_dot: float = 0.0,
     ) -> np.ndarray:
-        """One communication step of length H from self.t with the inputs at its start."""
+        """One communication step of length H from self.t with the inputs at its start.
+
+        Atomic: on bad input (GeorotorError) nothing changes.
+        """
         if not (H > 0.0 and math.isfinite(H)):
             raise GeorotorError("communicationStepSize", f"must be finite and > 0, got {H}")
-        if F is not None:
-            F = np.asarray(F, dtype=float)
-            if not np.all(np.isfinite(F)):
-                raise GeorotorError("F", f"force inputs must be finite, got {F.tolist()}")
-        if self.drive:
-            check_finite("phi", phi)
-            check_finite("phi_dot", phi_dot)
-        fz = self._forcing(H, F, phi, phi_dot)
-        Phi = self.step_map(H, fz)
-        z = np.concatenate([self.x, fz.u0()]) if fz.m else self.x
+        Fl = [0.0] * len(self._force_idx) if F is None else list(map(float, F))
+        if not math.isfinite(sum(Fl)):
+            raise GeorotorError("F", f"force inputs must be finite, got {Fl}")
+        if self.drive and not (math.isfinite(phi) and math.isfinite(phi_dot)):
+            raise GeorotorError("phi", f"phi and phi_dot must be finite, got {phi}, {phi_dot}")
+        # u0, in the layout of forcing() (checked against it in the tests)
+        u = list(Fl)
+        if self.input_mode == EXTRAPOLATE:
+            prev = self._F_prev
+            if prev is None or not self.t > self._t_prev:
+                u += [0.0] * len(Fl)
+            else:
+                dt = self.t - self._t_prev
+                u += [(a - b) / dt for a, b in zip(Fl, prev)]
+        omega = 0.0
+        if self.epsilon != 0.0:
+            if self.drive:
+                angle, omega = phi, phi_dot
+            else:
+                angle, omega = self.Omega * self.t, self.Omega
+            a = self.epsilon * omega * omega
+            c, s = math.cos(angle), math.sin(angle)
+            u += [-a * c, a * s, a * s, a * c]  # drive_block: y = (-a c, a s), z = (a s, a c)
+        Phi = self._cache.get((H, omega))
+        if Phi is None:
+            Phi = self.step_map(H, omega, self.forcing(np.array(Fl), phi, phi_dot))
+        z = self._z
+        z[:] = self.xl + u  # one assignment from a list is cheaper than two from arrays
         x = Phi @ z
-        if not np.all(np.isfinite(x)):
+        xl = x.tolist()
+        if not math.isfinite(sum(xl)):  # inf - inf is nan: any non-finite entry shows
             raise GeorotorError("h", "the state became non-finite (unstable step?)")
-        self.x = x
-        if F is not None:
-            self._F_prev, self._t_prev = F, self.t
+        self.x, self.xl = x, xl
+        self._F_prev, self._t_prev = Fl, self.t
         self.t += H
         return x
 

@@ -66,6 +66,9 @@ class JeffcottRotor(Slave):
         self.output("v2", "vertical velocity q2'", "m/s")
         self.calculated_parameter("omega_h", "the method's modified natural frequency at h "
                                   "(backward error analysis)", "rad/s")
+        self.lazy("energy", lambda: self.core.energy())
+        self.lazy("v1", lambda: float(self.core.velocities()[0]))
+        self.lazy("v2", lambda: float(self.core.velocities()[1]))
 
     def build(self):
         v = self.v
@@ -76,12 +79,9 @@ class JeffcottRotor(Slave):
         return model
 
     def step(self, t: float, H: float) -> None:
-        v = self.v
-        self.core.advance(H, (v("F1"), v("F2")), v("phi"), v("phi_dot"))
+        v = self.values
+        self.core.advance(H, (v["F1"], v["F2"]), v["phi"], v["phi_dot"])
 
     def read(self) -> None:
-        x = self.core.x
         vals = self.values
-        vals["q1"], vals["q2"], vals["p1"], vals["p2"] = x.tolist()
-        vals["energy"] = self.core.energy()
-        vals["v1"], vals["v2"] = self.core.velocities().tolist()
+        vals["q1"], vals["q2"], vals["p1"], vals["p2"] = self.core.xl
