@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
+
+# Small matrices (4x4 to 20x20) are slower, not faster, with threaded BLAS on a shared 2-core
+# machine (measured: 400 expm calls 2.35 s threaded against 0.02 s single-threaded).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import pytest
 

@@ -34,13 +34,14 @@ def particular_phasors(A: np.ndarray, forcing: ExoForcing):
     for b in forcing.blocks:
         if b.kind == "ramp":
             return None
+        # y cos + z sin = Re((y - i z) e^{i w tau}); a constant block is y alone, w = 0
+        amp = b.amplitudes[0] - (1j * b.amplitudes[1] if b.kind == "harmonic" else 0.0)
+        w = b.omega if b.kind == "harmonic" else 0.0
         F = np.zeros(n, complex)
-        if b.kind == "constant":
-            F[list(forcing.dofs)] = b.amplitudes[0]
-            w = 0.0
-        else:  # y cos + z sin = Re((y - i z) e^{i w tau})
-            F[list(forcing.dofs)] = b.amplitudes[0] - 1j * b.amplitudes[1]
-            w = b.omega
+        if b.B is None:
+            F[list(forcing.dofs)] = amp
+        else:
+            F += b.B @ amp
         Mres = 1j * w * np.eye(n) - A
         if np.linalg.cond(Mres) > 1e12:
             return None

@@ -13,8 +13,10 @@ so the extended phase space (x, t) can be replaced by (x, u), where every method
 * ``ramp``:     F = c + r tau (a linearly extrapolated input); u = (c, r);
 * ``harmonic`` at frequency w: F = y cos(w tau) + z sin(w tau); u = (y, z), y' = w z, z' = -w y.
 
-Each block carries amplitudes of shape (d, nf) for the nf forced coordinates ``dofs``
-(indices into the state x); an extra trailing batch axis is allowed (used to probe methods).
+Each block carries amplitudes of shape (d, nf) for nf force channels; they act on the state
+through the forcing's ``dofs`` (indices into x) or, where the block has one, through its own
+input matrix ``B`` (n x nf: e.g. a force at a finite-element node seen in modal coordinates).
+An extra trailing batch axis on the amplitudes is allowed (used to probe methods).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ class Block:
     kind: str
     amplitudes: np.ndarray  # (d, nf) or (d, nf, batch): value coefficients at tau = 0
     omega: float = 0.0
+    B: np.ndarray | None = None  # (n, nf) input matrix; None: the forcing's dofs
 
     def __post_init__(self) -> None:
         if self.kind not in _DIM:
@@ -41,6 +44,13 @@ class Block:
     @property
     def dim(self) -> int:
         return _DIM[self.kind]
+
+    @property
+    def nf(self) -> int:
+        return self.amplitudes.shape[1]
+
+    def with_amplitudes(self, amplitudes: np.ndarray) -> Block:
+        return Block(self.kind, amplitudes, self.omega, self.B)
 
     def generator(self) -> np.ndarray:
         """S_b (d x d) with u' = S_b u for one forced coordinate."""
@@ -79,50 +89,55 @@ class ExoForcing:
     def __post_init__(self) -> None:
         object.__setattr__(self, "_dofs", np.asarray(self.dofs, dtype=int))
 
-    @property
-    def nf(self) -> int:
-        return len(self.dofs)
-
     def __call__(self, t: float) -> np.ndarray:
         """Full-state forcing vector f(t), shape (n,) or (n, batch)."""
         tau = t - self.t0
-        F = sum(b.value(tau) for b in self.blocks)
-        out = np.zeros((self.n,) + np.shape(F)[1:])
-        out[self._dofs] = F
-        return out
+        out = None
+        for b in self.blocks:
+            F = b.value(tau)
+            if out is None:
+                out = np.zeros((self.n,) + np.shape(F)[1:])
+            if b.B is None:
+                out[self._dofs] += F
+            else:
+                out += b.B @ F
+        return np.zeros(self.n) if out is None else out
 
     # --- the exosystem view -----------------------------------------------------------
     @property
     def m(self) -> int:
         """Dimension of u."""
-        return sum(b.dim for b in self.blocks) * self.nf
+        return sum(b.dim * b.nf for b in self.blocks)
 
     def u0(self) -> np.ndarray:
         """Exosystem state at t0, flattened block by block, row-major over (d, nf)."""
         if not self.blocks:  # unforced: an empty exosystem (np.concatenate needs one array)
             return np.zeros(0)
-        return np.concatenate([b.amplitudes.reshape(b.dim * self.nf) for b in self.blocks])
+        return np.concatenate([b.amplitudes.reshape(b.dim * b.nf) for b in self.blocks])
 
     def u_propagator(self, tau: float) -> np.ndarray:
         """exp(S tau) for the flattened u (block diagonal, kron with I_nf)."""
-        eye = np.eye(self.nf)
-        mats = [np.kron(b.propagator(tau), eye) for b in self.blocks]
-        return _block_diag(mats)
+        return _block_diag([np.kron(b.propagator(tau), np.eye(b.nf)) for b in self.blocks])
 
     def generator(self) -> tuple[np.ndarray, np.ndarray]:
         """(S, E): u' = S u and f = E u (E maps u to the full state, shape (n, m))."""
-        eye = np.eye(self.nf)
-        S = _block_diag([np.kron(b.generator(), eye) for b in self.blocks])
+        S = _block_diag([np.kron(b.generator(), np.eye(b.nf)) for b in self.blocks])
         E = np.zeros((self.n, self.m))
         col = 0
         for b in self.blocks:
-            E[self._dofs, col:col + self.nf] = eye  # first row of the block is the value
-            col += b.dim * self.nf
+            # the first row of a block is the value
+            if b.B is None:
+                E[self._dofs, col:col + b.nf] = np.eye(b.nf)
+            else:
+                E[:, col:col + b.nf] = b.B
+            col += b.dim * b.nf
         return S, E
 
     def shape_key(self) -> tuple:
         """What the exosystem's generator depends on (not the amplitudes): a cache key."""
-        return (self.n, self.dofs) + tuple((b.kind, b.omega) for b in self.blocks)
+        return (self.n, self.dofs) + tuple(
+            (b.kind, b.omega, b.nf, None if b.B is None else id(b.B)) for b in self.blocks
+        )
 
     def probe(self, offset: int = 0) -> ExoForcing:
         """Same blocks with unit amplitudes: batch column offset + j is the j-th u coordinate
@@ -131,10 +146,10 @@ class ExoForcing:
         col = offset
         width = offset + self.m
         for b in self.blocks:
-            d = b.dim * self.nf
+            d = b.dim * b.nf
             amp = np.zeros((d, width))
             amp[:, col:col + d] = np.eye(d)
-            blocks.append(Block(b.kind, amp.reshape(b.dim, self.nf, width), b.omega))
+            blocks.append(b.with_amplitudes(amp.reshape(b.dim, b.nf, width)))
             col += d
         return ExoForcing(self.n, self.dofs, tuple(blocks), 0.0)
 
@@ -142,7 +157,7 @@ class ExoForcing:
         """The same forcing, re-referenced to t0 = t (amplitudes advanced exactly)."""
         tau = t - self.t0
         blocks = tuple(
-            Block(b.kind, np.tensordot(b.propagator(tau), b.amplitudes, axes=(1, 0)), b.omega)
+            b.with_amplitudes(np.tensordot(b.propagator(tau), b.amplitudes, axes=(1, 0)))
             for b in self.blocks
         )
         return ExoForcing(self.n, self.dofs, blocks, float(t))

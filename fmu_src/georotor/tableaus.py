@@ -10,7 +10,7 @@ Three kinds of rows, each run by one generic engine in :mod:`georotor.methods`:
   stage forcing evaluated at t + c_i h (the extended phase space (x, t) with t' = 1).
 
 Sources: ``../shared/reference/splitting-coefficients.md`` (primary references given per
-row); each set's order is checked numerically in ``tests/test_order.py``.
+row); each set's order is checked numerically in ``tests/test_methods.py``.
 """
 
 from __future__ import annotations
