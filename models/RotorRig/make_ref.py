@@ -1,0 +1,106 @@
+"""Write the cross-check reference of the RotorRig system (models/RotorRig.ssp).
+
+    python models/RotorRig/make_ref.py [--check]
+
+The rig (make_ssp.RIG: UnbalanceForcing drive-coupled to JeffcottRotor at the paper's Table 1
+values, constant speed) is, as a monolithic system, the paper's problem
+
+    m q'' + c q' + k q = epsilon Omega^2 (-cos(Omega t), sin(Omega t)),   q(0) = q'(0) = 0,
+
+so its reference is the core's exact solution (georotor.exact.exact_solution), never a
+co-simulation. Files, in the FMI cross-check layout:
+
+* ``RotorRig_ref.csv``: "time","rotor.q1","rotor.q2","rotor.p1","rotor.p2" (instance.variable
+  as masters name them) on the SSD's DefaultExperiment 0 .. 2000 s, every OUTPUT_STEP = 1 s
+  (a multiple of the 0.2 s communication step, so every row is a communication point; 0.2 s
+  would make the file 1.3 MB), 17 significant digits;
+* ``RotorRig_ref.opt``: StartTime, StopTime, StepSize (the rig's communication step 0.2 s),
+  RelTol.
+
+``--check`` regenerates in memory and exits non-zero if the stored files differ (the csv
+within 1e-10: another BLAS may round the eigen-decomposition differently).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent.parent / "fmu_src"))
+
+from georotor.exact import exact_solution  # noqa: E402
+from georotor.forcing import unbalance  # noqa: E402
+from georotor.systems import jeffcott  # noqa: E402
+
+
+def _rig() -> dict:
+    spec = importlib.util.spec_from_file_location("make_ssp", HERE / "make_ssp.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.RIG
+
+
+MODEL = "RotorRig"
+OUTPUT_STEP = 1.0
+REL_TOL = 1e-6  # the cross-check layout's solver tolerance; unused by fixed-step co-simulation
+CHECK_TOL = 1e-10
+COLUMNS = ("time", "rotor.q1", "rotor.q2", "rotor.p1", "rotor.p2")
+
+
+def reference(rig: dict | None = None) -> np.ndarray:
+    rig = _rig() if rig is None else rig
+    f = rig["components"]["forcing"][1]
+    r = rig["components"]["rotor"][1]
+    # the monolithic system is the paper's only for this wiring and a constant speed
+    assert r["drive"] and f["alpha"] == 0.0 and r["epsilon"] == f["epsilon"]
+    t = rig["start"] + OUTPUT_STEP * np.arange(int(round((rig["stop"] - rig["start"])
+                                                         / OUTPUT_STEP)) + 1)
+    system = jeffcott(r["m"], r["k"], r["c"])
+    x = exact_solution(system, unbalance(4, (2, 3), f["epsilon"], f["Omega"], f["phi0"]),
+                       np.zeros(4), t)
+    return np.column_stack([t, x])
+
+
+def files() -> dict[str, str]:
+    rig = _rig()
+    lines = [",".join(f'"{c}"' for c in COLUMNS)]
+    lines += [",".join(repr(float(v)) for v in row) for row in reference(rig)]
+    return {f"{MODEL}_ref.csv": "\n".join(lines) + "\n",
+            f"{MODEL}_ref.opt": f"StartTime,{rig['start']!r}\nStopTime,{rig['stop']!r}\n"
+                                f"StepSize,{rig['step']!r}\nRelTol,{REL_TOL!r}\n"}
+
+
+def same(name: str, stored: str, fresh: str) -> bool:
+    if not name.endswith(".csv"):
+        return stored == fresh
+    a, b = stored.splitlines(), fresh.splitlines()
+    if a[0] != b[0] or len(a) != len(b):
+        return False
+    da = np.array([[float(v) for v in line.split(",")] for line in a[1:]])
+    db = np.array([[float(v) for v in line.split(",")] for line in b[1:]])
+    return bool(np.array_equal(da[:, 0], db[:, 0]) and np.abs(da - db).max() <= CHECK_TOL)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", help="compare with the stored files")
+    args = ap.parse_args(argv)
+    for name, text in files().items():
+        path = HERE / name
+        if args.check:
+            ok = path.is_file() and same(name, path.read_text(encoding="utf-8"), text)
+            print(f"{name}: {'up to date' if ok else 'DIFFERS'}")
+            if not ok:
+                sys.exit(1)
+        else:
+            path.write_text(text, encoding="utf-8")
+            print(f"wrote {path} ({len(text.encode()) // 1024} KiB)")
+
+
+if __name__ == "__main__":
+    main()

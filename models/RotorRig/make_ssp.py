@@ -1,0 +1,203 @@
+"""Assemble models/RotorRig.ssp: the paper's rig (UnbalanceForcing -> JeffcottRotor) as SSP 1.0.
+
+    python models/RotorRig/make_ssp.py [--fmu-dir models] [--out models/RotorRig.ssp]
+
+The rig is described once, in RIG below; from it and the built FMUs' model descriptions
+(connector types, units) this script writes SystemStructure.ssd and zips it with the FMUs as
+resources/<Model>.fmu into the .ssp. The .ssp embeds built FMUs, so it is a build artifact
+like them (not committed); the .ssd is committed as models/RotorRig/SystemStructure.ssd, so
+the system structure is reviewable and a test checks that it matches what this script writes.
+
+The rig is drive-coupled (our recommended coupling, see UnbalanceForcing.fmu):
+forcing.phi, phi_dot -> rotor.phi, phi_dot (rotor drive = true, its own epsilon) and the
+tangential force forcing.Ft1, Ft2 -> rotor.F1, F2 (zero at constant speed; needed in a run-up).
+For a force-coupled variant set rotor.epsilon = 0 and wire forcing.F1, F2 to the rotor instead.
+Parameters: the paper's Table 1 (m = k = 1, c = 0, Omega = 1.02 rad/s, epsilon = 0.1 kg.m),
+exp-strang with h = 1e-3 s, communication step 0.2 s over [0, 2000] s (DefaultExperiment, with
+the Open Simulation Platform annotation libcosim reads for its fixed-step algorithm).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import zipfile
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+SSD_COPY = HERE / "SystemStructure.ssd"
+
+# component name -> (model, parameters); parameters are FMU start values
+RIG: dict = {
+    "components": {
+        "forcing": ("UnbalanceForcing", {"epsilon": 0.1, "Omega": 1.02, "alpha": 0.0,
+                                         "phi0": 0.0}),
+        "rotor": ("JeffcottRotor", {"m": 1.0, "k": 1.0, "c": 0.0, "epsilon": 0.1,
+                                    "drive": True, "method": "exp-strang", "h": 0.001,
+                                    "input_mode": "hold"}),
+    },
+    "connections": [
+        ("forcing.phi", "rotor.phi"),
+        ("forcing.phi_dot", "rotor.phi_dot"),
+        ("forcing.Ft1", "rotor.F1"),
+        ("forcing.Ft2", "rotor.F2"),
+    ],
+    "start": 0.0, "stop": 2000.0, "step": 0.2,
+    # optional: {"component": step} for libcosim (osp:StepSizeHint), none in the rig
+    "step_size_hints": {},
+}
+
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+}
+# SI base-unit exponents of the units the FMUs use (SSP 1.0 ssc:BaseUnit)
+UNITS = {
+    "m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "kg.m/s": {"kg": 1, "m": 1, "s": -1},
+    "N": {"kg": 1, "m": 1, "s": -2}, "J": {"kg": 1, "m": 2, "s": -2},
+    "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1},
+}
+
+
+def _literal(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def _ssv_type(value: object) -> str:
+    return {bool: "Boolean", int: "Integer", float: "Real", str: "String"}[type(value)]
+
+
+def _hint(rig: dict, name: str) -> str:
+    """libcosim's per-component step (a multiple of the base step: its decimation factor)."""
+    hint = rig.get("step_size_hints", {}).get(name)
+    if hint is None:
+        return ""
+    return f"""
+        <ssd:Annotations>
+          <ssc:Annotation type="com.opensimulationplatform">
+            <osp:StepSizeHint value="{hint!r}"/>
+          </ssc:Annotation>
+        </ssd:Annotations>"""
+
+
+def ssd_text(fmu_dir: Path, rig: dict = RIG) -> str:
+    """SystemStructure.ssd for the rig; connectors from the FMUs' model descriptions."""
+    from fmpy import read_model_description
+
+    a = quoteattr
+    used_units: set[str] = set()
+    comps = []
+    for name, (model, params) in rig["components"].items():
+        md = read_model_description(str(fmu_dir / f"{model}.fmu"))
+        conns = []
+        for v in md.modelVariables:  # every input and output: masters record them all
+            if v.causality not in ("input", "output"):
+                continue
+            unit = f" unit={a(v.unit)}" if v.unit else ""
+            if v.unit:
+                used_units.add(v.unit)
+            conns.append(f'          <ssd:Connector name={a(v.name)} kind="{v.causality}">'
+                         f"<ssc:{v.type}{unit}/></ssd:Connector>")
+        pars = "\n".join(
+            f'                  <ssv:Parameter name={a(p)}><ssv:{_ssv_type(val)} '
+            f"value={a(_literal(val))}/></ssv:Parameter>" for p, val in params.items())
+        kind = "application/x-fmu-sharedlibrary"
+        comps.append(f"""      <ssd:Component name={a(name)} type="{kind}" \
+source="resources/{model}.fmu">
+        <ssd:Connectors>
+{chr(10).join(conns)}
+        </ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding>
+            <ssd:ParameterValues>
+              <ssv:ParameterSet version="1.0" name={a(name + "-parameters")}>
+                <ssv:Parameters>
+{pars}
+                </ssv:Parameters>
+              </ssv:ParameterSet>
+            </ssd:ParameterValues>
+          </ssd:ParameterBinding>
+        </ssd:ParameterBindings>{_hint(rig, name)}
+      </ssd:Component>""")
+    links = []
+    for src, dst in rig["connections"]:
+        (se, sc), (de, dc) = src.split(".", 1), dst.split(".", 1)
+        links.append(f"      <ssd:Connection startElement={a(se)} startConnector={a(sc)} "
+                     f"endElement={a(de)} endConnector={a(dc)}/>")
+    units = []
+    for u in sorted(used_units):
+        exps = " ".join(f'{k}="{e}"' for k, e in UNITS[u].items())
+        units.append(f"    <ssc:Unit name={a(u)}><ssc:BaseUnit {exps}/></ssc:Unit>")
+    ns = " ".join(f'xmlns:{p}="{uri}"' for p, uri in NS.items())
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<!-- Generated by models/RotorRig/make_ssp.py from the built FMUs; do not edit. -->
+<ssd:SystemStructureDescription {ns} version="1.0" name="RotorRig" \
+generationTool="georotor models/RotorRig/make_ssp.py">
+  <ssd:System name="RotorRig" description="Modin's unbalanced Jeffcott rotor driven by a \
+shaft: UnbalanceForcing (phi, phi_dot, tangential force) -> JeffcottRotor (drive = true)">
+    <ssd:Elements>
+{chr(10).join(comps)}
+    </ssd:Elements>
+    <ssd:Connections>
+{chr(10).join(links)}
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:Units>
+{chr(10).join(units)}
+  </ssd:Units>
+  <ssd:DefaultExperiment startTime="{rig['start']!r}" stopTime="{rig['stop']!r}">
+    <ssd:Annotations>
+      <ssc:Annotation type="com.opensimulationplatform">
+        <osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="{rig['step']!r}"/></osp:Algorithm>
+      </ssc:Annotation>
+    </ssd:Annotations>
+  </ssd:DefaultExperiment>
+</ssd:SystemStructureDescription>
+"""
+
+
+def build(fmu_dir: Path, out: Path | None = None, rig: dict = RIG) -> Path:
+    """Write the .ssp (default: RotorRig.ssp next to the FMUs); returns its path."""
+    fmu_dir = Path(fmu_dir)
+    out = fmu_dir / "RotorRig.ssp" if out is None else Path(out)
+    text = ssd_text(fmu_dir, rig)
+    models = sorted({model for model, _ in rig["components"].values()})
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("SystemStructure.ssd", text)
+        for model in models:
+            z.write(fmu_dir / f"{model}.fmu", f"resources/{model}.fmu")
+        for ref in sorted(HERE.glob("RotorRig_ref.*")):  # the cross-check reference, as an
+            z.write(ref, f"extra/{ref.name}")  # FMU carries its own under extra/
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--fmu-dir", type=Path, default=ROOT / "models",
+                    help="where the built FMUs are (python build_fmu.py)")
+    ap.add_argument("--out", type=Path, default=None, help="default: FMU-DIR/RotorRig.ssp")
+    ap.add_argument("--write-ssd", action="store_true",
+                    help=f"also refresh the committed copy {SSD_COPY.relative_to(ROOT)}")
+    args = ap.parse_args(argv)
+    missing = [m for m, _ in RIG["components"].values()
+               if not (args.fmu_dir / f"{m}.fmu").is_file()]
+    if missing:
+        sys.exit(f"make_ssp.py: build the FMUs first (python build_fmu.py): missing "
+                 f"{', '.join(missing)} in {args.fmu_dir}")
+    out = build(args.fmu_dir, args.out)
+    print(f"wrote {out}")
+    if args.write_ssd:
+        SSD_COPY.write_text(ssd_text(args.fmu_dir), encoding="utf-8")
+        print(f"wrote {SSD_COPY}")
+
+
+if __name__ == "__main__":
+    main()

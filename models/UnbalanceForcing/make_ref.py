@@ -1,0 +1,91 @@
+"""Write the cross-check reference of UnbalanceForcing.fmu from the closed forms.
+
+    python models/UnbalanceForcing/make_ref.py [--check]
+
+At the FMU's start values (epsilon = 0.1 kg.m, Omega = 1.02 rad/s, alpha = 0, phi0 = 0: the
+paper's f(t)) on its DefaultExperiment 0 .. 100 s every 0.1 s:
+
+    phi = phi0 + Omega t + alpha t^2/2,  phi' = Omega + alpha t,
+    F1 = -eps (phi'^2 cos phi + phi'' sin phi),  F2 = eps (phi'^2 sin phi - phi'' cos phi),
+    Ft1 = -eps phi'' sin phi,  Ft2 = -eps phi'' cos phi,
+
+evaluated here with numpy, never with the FMU. ``--check`` exits non-zero if the stored files
+differ from a fresh computation (csv within 1e-14: libm's cos/sin may round differently).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+MODEL = "UnbalanceForcing"
+START, STOP, STEP = 0.0, 100.0, 0.1  # the FMU's DefaultExperiment
+PARAMS = {"epsilon": 0.1, "Omega": 1.02, "alpha": 0.0, "phi0": 0.0}  # the FMU's start values
+REL_TOL = 1e-6  # the cross-check layout's solver tolerance; unused by a closed-form source
+CHECK_TOL = 1e-14
+COLUMNS = ("time", "phi", "phi_dot", "F1", "F2", "Ft1", "Ft2")
+
+
+def closed_form(t: np.ndarray, epsilon: float, Omega: float, alpha: float,
+                phi0: float) -> dict[str, np.ndarray]:
+    phi = phi0 + Omega * t + 0.5 * alpha * t**2
+    w, a = Omega + alpha * t, np.full_like(t, alpha)
+    c, s = np.cos(phi), np.sin(phi)
+    return {"phi": phi, "phi_dot": w, "phi_ddot": a,
+            "F1": -epsilon * (w**2 * c + a * s), "F2": epsilon * (w**2 * s - a * c),
+            "Ft1": -epsilon * a * s, "Ft2": -epsilon * a * c}
+
+
+def reference() -> np.ndarray:
+    t = START + STEP * np.arange(int(round((STOP - START) / STEP)) + 1)
+    v = closed_form(t, **PARAMS)
+    return np.column_stack([t] + [v[c] for c in COLUMNS[1:]])
+
+
+def csv_text(data: np.ndarray) -> str:
+    lines = [",".join(f'"{c}"' for c in COLUMNS)]
+    lines += [",".join(repr(float(x)) for x in row) for row in data]
+    return "\n".join(lines) + "\n"
+
+
+def opt_text() -> str:
+    return f"StartTime,{START!r}\nStopTime,{STOP!r}\nStepSize,{STEP!r}\nRelTol,{REL_TOL!r}\n"
+
+
+def files() -> dict[str, str]:
+    return {f"{MODEL}_ref.csv": csv_text(reference()), f"{MODEL}_ref.opt": opt_text()}
+
+
+def same(name: str, stored: str, fresh: str) -> bool:
+    if not name.endswith(".csv"):
+        return stored == fresh
+    a, b = stored.splitlines(), fresh.splitlines()
+    if a[0] != b[0] or len(a) != len(b):
+        return False
+    da = np.array([[float(x) for x in line.split(",")] for line in a[1:]])
+    db = np.array([[float(x) for x in line.split(",")] for line in b[1:]])
+    return bool(np.abs(da - db).max() <= CHECK_TOL * max(1.0, np.abs(db).max()))
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", help="compare with the stored files")
+    args = ap.parse_args(argv)
+    for name, text in files().items():
+        path = HERE / name
+        if args.check:
+            ok = path.is_file() and same(name, path.read_text(encoding="utf-8"), text)
+            print(f"{name}: {'up to date' if ok else 'DIFFERS'}")
+            if not ok:
+                sys.exit(1)
+        else:
+            path.write_text(text, encoding="utf-8")
+            print(f"wrote {path} ({len(text.encode()) // 1024} KiB)")
+
+
+if __name__ == "__main__":
+    main()
