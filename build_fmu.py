@@ -148,6 +148,10 @@ def build_one(script: Path, out: Path, shim: Path, tmp: Path) -> Path:
         zout.writestr("resources/requirements.txt", REQUIREMENTS)
         for p in extras:
             zout.write(p, f"extra/{p.name}")
+        # data a slave needs at run time (class attribute resource_files: paths relative to the
+        # repository), kept at the same relative path under resources/
+        for rel in getattr(cls, "resource_files", ()):
+            zout.write(ROOT / rel, f"resources/{rel}")
     return target
 
 

@@ -27,6 +27,7 @@ typedef struct {
     PyObject *slave;            /* the georotor.fmi.Slave instance */
     PyObject *log_queue;        /* slave.log_queue (the same list for the instance's life) */
     PyObject *strings;          /* keeps fmi2GetString results alive until the next call */
+    PyObject *do_step, *get, *set; /* the slave's hot methods, bound once (no per-call lookup) */
     fmi2CallbackFunctions cb;
     char *name;
     int logging_on;
@@ -95,8 +96,8 @@ static fmi2Status status_of(Component *c, PyObject *r, const char *where)
     return (s < 0 || s > fmi2Pending) ? fmi2Error : (fmi2Status)s;
 }
 
-/* interned names of the hot calls (created once, at the first instantiation) */
-static PyObject *name_do_step = NULL, *name_get = NULL, *name_set = NULL, *kind_real = NULL;
+/* the type name of the hot getter/setter calls (created once, at the first instantiation) */
+static PyObject *kind_real = NULL;
 
 #define BEGIN PyGILState_STATE gil_ = PyGILState_Ensure(); Component *c = (Component *)comp; fmi2Status st_ = fmi2Error; (void)c;
 #define END   PyGILState_Release(gil_); return st_;
@@ -211,15 +212,20 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     Py_XDECREF(cls); Py_XDECREF(mod);
+    c->do_step = PyObject_GetAttrString(c->slave, "_fmi_do_step");
+    c->get = PyObject_GetAttrString(c->slave, "_fmi_get");
+    c->set = PyObject_GetAttrString(c->slave, "_fmi_set");
+    if (c->do_step == NULL || c->get == NULL || c->set == NULL) {
+        py_error(c, "fmi2Instantiate (the slave is not a georotor.fmi.Slave)");
+        Py_XDECREF(c->do_step); Py_XDECREF(c->get); Py_XDECREF(c->set); Py_DECREF(c->slave);
+        PyGILState_Release(gil);
+        free(c->name); free(c); free(resources); free(module); free(klass);
+        return NULL;
+    }
     c->log_queue = PyObject_GetAttrString(c->slave, "log_queue");
     if (c->log_queue != NULL && !PyList_Check(c->log_queue)) { Py_DECREF(c->log_queue); c->log_queue = NULL; }
     if (c->log_queue == NULL) PyErr_Clear();
-    if (name_do_step == NULL) {
-        name_do_step = PyUnicode_InternFromString("_fmi_do_step");
-        name_get = PyUnicode_InternFromString("_fmi_get");
-        name_set = PyUnicode_InternFromString("_fmi_set");
-        kind_real = PyUnicode_InternFromString("Real");
-    }
+    if (kind_real == NULL) kind_real = PyUnicode_InternFromString("Real");
     drain_log(c);
     PyGILState_Release(gil);
     free(resources); free(module); free(klass);
@@ -235,6 +241,7 @@ void fmi2FreeInstance(fmi2Component comp)
     if (r == NULL) PyErr_Clear();
     Py_XDECREF(r);
     Py_XDECREF(c->log_queue);
+    Py_XDECREF(c->do_step); Py_XDECREF(c->get); Py_XDECREF(c->set);
     Py_XDECREF(c->slave);
     Py_XDECREF(c->strings);
     PyGILState_Release(gil);
@@ -295,7 +302,7 @@ static PyObject *call_get(Component *c, const char *kind, const fmi2ValueReferen
     if (nvr > 0 && vr == NULL) { *st = fmi2Error; log_plain(c, fmi2Error, "logStatusError", "vr is NULL"); return NULL; }
     PyObject *vrs = vr_list(vr, nvr);
     PyObject *k = strcmp(kind, "Real") == 0 ? (Py_INCREF(kind_real), kind_real) : PyUnicode_FromString(kind);
-    PyObject *r = PyObject_CallMethodObjArgs(c->slave, name_get, k, vrs, NULL);
+    PyObject *r = PyObject_CallFunctionObjArgs(c->get, k, vrs, NULL);
     Py_DECREF(k);
     Py_DECREF(vrs);
     if (r == NULL) { *st = py_error(c, "fmi2Get"); return NULL; }
@@ -384,7 +391,7 @@ static fmi2Status call_set(Component *c, const char *kind, const fmi2ValueRefere
     if (vals == NULL) return py_error(c, "fmi2Set");
     PyObject *vrs = vr_list(vr, nvr);
     PyObject *k = strcmp(kind, "Real") == 0 ? (Py_INCREF(kind_real), kind_real) : PyUnicode_FromString(kind);
-    PyObject *r = PyObject_CallMethodObjArgs(c->slave, name_set, k, vrs, vals, NULL);
+    PyObject *r = PyObject_CallFunctionObjArgs(c->set, k, vrs, vals, NULL);
     Py_DECREF(k);
     Py_DECREF(vrs);
     Py_DECREF(vals);
@@ -557,7 +564,7 @@ UNSUPPORTED("fmi2GetDirectionalDerivative is not supported (providesDirectionalD
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component comp, const fmi2ValueReference a[], size_t b,
                                        const fmi2Integer d[], const fmi2Real e[])
 UNSUPPORTED("fmi2SetRealInputDerivatives is not supported (canInterpolateInputs=false; "
-            "the rotor extrapolates its inputs itself: see the 'inputs' parameter)")
+            "the slave extrapolates its inputs itself, e.g. the rotor's 'input_mode' parameter)")
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp, const fmi2ValueReference a[], size_t b,
                                         const fmi2Integer d[], fmi2Real e[])
@@ -575,7 +582,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
     PyObject *t = PyFloat_FromDouble(currentCommunicationPoint);
     PyObject *H = PyFloat_FromDouble(communicationStepSize);
     PyObject *nsp = PyBool_FromLong(noSetFMUStatePriorToCurrentPoint);
-    st_ = status_of(c, PyObject_CallMethodObjArgs(c->slave, name_do_step, t, H, nsp, NULL),
+    st_ = status_of(c, PyObject_CallFunctionObjArgs(c->do_step, t, H, nsp, NULL),
                     "fmi2DoStep");
     Py_DECREF(t); Py_DECREF(H); Py_DECREF(nsp);
     END

@@ -229,22 +229,25 @@ class Slave(Fmi2Slave):
             return self._illegal("fmi2DoStep", (STEP_COMPLETE,))
         if not (H > 0.0 and math.isfinite(H)):
             return self._error(f"fmi2DoStep: communicationStepSize must be finite and > 0, got {H}")
-        if not abs(t - self.time) <= 1e-9 * max(1.0, abs(self.time)):  # also catches NaN
+        time = self.time
+        if not abs(t - time) <= 1e-9 * (abs(time) if abs(time) > 1.0 else 1.0):  # (NaN too)
             return self._error(f"fmi2DoStep: currentCommunicationPoint {t!r} differs from the "
-                               f"FMU's time {self.time!r}")
+                               f"FMU's time {time!r}")
         try:
-            self.step(self.time, H)  # the core's step is atomic: a refused step has no effect
+            self.step(time, H)  # the core's step is atomic: a refused step has no effect
         except GeorotorError as e:
             return self._error(f"fmi2DoStep: {e}")
         except Exception as e:  # never let Python errors escape into the host
             return self._error(f"fmi2DoStep: internal error {type(e).__name__}: {e}")
-        self.time += H
+        # the master's clock, not a sum of H: a master computing t = t0 + n H would otherwise
+        # drift away from the FMU's sum by ~n eps t and be refused after ~1e8 steps
+        self.time = t + H
         self.read()
         self._stale = self._all_lazy
         return OK
 
     def _fmi_terminate(self) -> int:
-        if self.mode not in (STEP_COMPLETE, INITIALIZATION):
+        if self.mode != STEP_COMPLETE:  # as the Reference-FMUs (not from initialization mode)
             return self._illegal("fmi2Terminate", (STEP_COMPLETE,))
         self.mode = TERMINATED
         return OK
@@ -255,6 +258,7 @@ class Slave(Fmi2Slave):
         self.time = self.start_time = 0.0
         self.core = None
         self._dirty = True
+        self._stale = frozenset()  # lazy outputs need a core: none until the next build
         return OK
 
     def _fmi_free(self) -> int:
@@ -273,12 +277,12 @@ class Slave(Fmi2Slave):
             status = self._guard(self._ensure_core, f"fmi2Get{kind}")
             if status != OK:
                 return status, []
-        if self._stale:
-            todo = self._stale.intersection(names)
-            if todo:
-                for name in todo:
-                    self.values[name] = self._lazy[name]()
-                self._stale = self._stale - todo
+        stale = self._stale
+        if stale and not stale.isdisjoint(names):  # isdisjoint: no new set in the common case
+            todo = stale.intersection(names)
+            for name in todo:
+                self.values[name] = self._lazy[name]()
+            self._stale = stale - todo
         values = self.values
         return OK, [values[name] for name in names]
 
@@ -354,10 +358,14 @@ class Slave(Fmi2Slave):
             var = self.by_name[name]
             ok_type = {"Real": (int, float), "Integer": (int,), "Boolean": (bool,),
                        "String": (str,)}[var.type]
-            is_bool_int = var.type == "Integer" and isinstance(value, bool)
-            if not isinstance(value, ok_type) or is_bool_int:
+            is_bool_number = var.type in ("Real", "Integer") and isinstance(value, bool)
+            if not isinstance(value, ok_type) or is_bool_number:
                 raise GeorotorError("FMUstate", f"{name} has the wrong type")
-            clean[name] = _convert(var, value)
+            value = _convert(var, value)
+            if var.check is not None:  # a blob must not smuggle in what fmi2SetXXX refuses
+                checked = var.check(value)
+                value = value if checked is None else checked
+            clean[name] = value
         for key in ("time", "start_time"):
             if not isinstance(state.get(key), (int, float)) or not math.isfinite(state[key]):
                 raise GeorotorError("FMUstate", f"{key} must be a finite number")
@@ -369,7 +377,8 @@ class Slave(Fmi2Slave):
     def _fmi_set_state(self, state: Any) -> int:
         def go() -> None:
             s = self._validate_state(state)
-            previous = (self.values, self.mode, self.time, self.start_time, self.core, self._dirty)
+            previous = (self.values, self.mode, self.time, self.start_time, self.core, self._dirty,
+                        self._stale)
             try:
                 self.values = copy.deepcopy(s["values"])
                 self.mode, self.time, self.start_time = s["mode"], s["time"], s["start_time"]
@@ -379,10 +388,10 @@ class Slave(Fmi2Slave):
                     self._dirty = False
                     self._read()
                 else:
-                    self.core, self._dirty = None, True
+                    self.core, self._dirty, self._stale = None, True, frozenset()
             except Exception:
                 (self.values, self.mode, self.time, self.start_time, self.core,
-                 self._dirty) = previous
+                 self._dirty, self._stale) = previous
                 raise
 
         return self._guard(go, "fmi2SetFMUstate")
@@ -396,7 +405,7 @@ class Slave(Fmi2Slave):
                 raise GeorotorError("FMUstate", f"blob of {len(blob)} bytes is too large")
             try:
                 state = json.loads(blob.decode("utf-8"))
-            except (UnicodeDecodeError, ValueError):
+            except (UnicodeDecodeError, ValueError, RecursionError):  # (Recursion: deep nesting)
                 raise GeorotorError("FMUstate", "not a georotor FMU state (not JSON)") from None
             return self._validate_state(state)
         except GeorotorError as e:

@@ -19,6 +19,7 @@ product whatever N is, and is the same map as N looped substeps up to rounding.
 from __future__ import annotations
 
 import math
+import struct
 from collections import OrderedDict
 
 import numpy as np
@@ -30,6 +31,7 @@ from .simulate import substeps
 from .systems import Rotor, jeffcott
 
 HOLD, EXTRAPOLATE = "hold", "extrapolate"
+_dot = np.ndarray.dot  # for small arrays the least call overhead (np.dot, @ cost more)
 _CACHE_SIZE = 16  # distinct (H, frequency) step maps kept; a run-up changes phi_dot per step
 
 
@@ -47,7 +49,12 @@ class RotorModel:
         input_mode: str = HOLD,
         force_dofs: tuple[int, ...] = (0, 1),
         unbalance_dofs: tuple[int, int] = (0, 1),
+        force_B: np.ndarray | None = None,
+        unbalance_B: np.ndarray | None = None,
     ) -> None:
+        """``force_dofs``/``unbalance_dofs``: rotor coordinates (q indices) the external forces
+        and the unbalance act on; or, overriding them, input matrices ``force_B`` (n x nf) and
+        ``unbalance_B`` (n x 2) into the state (e.g. a node force in modal coordinates)."""
         self.system = system
         self.method = get_method(method).name
         self.h = check_positive("h", h)
@@ -60,13 +67,20 @@ class RotorModel:
             )
         self.input_mode = input_mode
         check_stable(self.method, system, self.h)
-        nd = system.ndof
-        self._force_idx = tuple(nd + i for i in force_dofs)
-        self._unb_idx = tuple(nd + i for i in unbalance_dofs)
+        self._force_B = _input_matrix(system, force_dofs, force_B, "force_B")
+        self._unb_B = _input_matrix(system, unbalance_dofs, unbalance_B, "unbalance_B")
+        if self._unb_B.shape[1] != 2:
+            raise GeorotorError("unbalance_B", "the unbalance acts in two directions: n x 2")
         self._cache: OrderedDict[tuple, np.ndarray] = OrderedDict()
-        self._n = system.n
-        nu = len(force_dofs) * (2 if input_mode == EXTRAPOLATE else 1)
-        self._z = np.empty(self._n + nu + (4 if self.epsilon != 0.0 else 0))
+        self._nf = self._force_B.shape[1]
+        nu = self._nf * (2 if input_mode == EXTRAPOLATE else 1)
+        self._z = np.empty(system.n + nu + (4 if self.epsilon != 0.0 else 0))
+        # Z = (x, u) is written into self._z in one call: struct.pack_into of Python floats is
+        # several times cheaper than a numpy slice assignment from a list (the hot path).
+        self._pack = struct.Struct(f"{self._z.size}d").pack_into
+        # how a cached step map acts on Z: a matrix product here; a subclass may cache other
+        # maps (georotor.sparse: a looped sparse substep plan) and set its own _apply
+        self._apply = _dot
         self.reset()
 
     # --- state ------------------------------------------------------------------------
@@ -96,7 +110,7 @@ class RotorModel:
             raise GeorotorError("state", f"malformed state: {e}") from None
         if x.shape != (n,) or not np.all(np.isfinite(x)) or not math.isfinite(t):
             raise GeorotorError("state", f"x must be {n} finite numbers and t finite")
-        if F_prev is not None and len(F_prev) != len(self._force_idx):
+        if F_prev is not None and len(F_prev) != self._nf:
             raise GeorotorError("state", "F_prev has the wrong length")
         self.t, self.x, self._t_prev, self._F_prev = t, x, t_prev, F_prev
         self.xl = x.tolist()
@@ -121,20 +135,16 @@ class RotorModel:
     def forcing(self, F: np.ndarray | None, phi: float, phi_dot: float) -> ExoForcing:
         """The exosystem forcing over the next step, referenced at self.t (tau = 0 there)."""
         blocks: list[Block] = []
-        nf = len(self._force_idx)
-        F = np.zeros(nf) if F is None else np.asarray(F, dtype=float)
+        F = np.zeros(self._nf) if F is None else np.asarray(F, dtype=float)
         if self.input_mode == EXTRAPOLATE:
-            blocks.append(Block("ramp", np.stack([F, self._slope(F)])))
+            blocks.append(Block("ramp", np.stack([F, self._slope(F)]), B=self._force_B))
         else:
-            blocks.append(Block("constant", F.reshape(1, -1)))
+            blocks.append(Block("constant", F.reshape(1, -1), B=self._force_B))
         if self.epsilon != 0.0:
-            if self._unb_idx != self._force_idx:
-                raise GeorotorError("unbalance_dofs", "must equal force_dofs in this model")
-            if self.drive:
-                blocks.append(drive_block(self.epsilon, phi, phi_dot))
-            else:
-                blocks.append(drive_block(self.epsilon, self.Omega * self.t, self.Omega))
-        return ExoForcing(self.system.n, self._force_idx, tuple(blocks), 0.0)
+            angle, omega = (phi, phi_dot) if self.drive else (self.Omega * self.t, self.Omega)
+            b = drive_block(self.epsilon, angle, omega)
+            blocks.append(Block(b.kind, b.amplitudes, b.omega, self._unb_B))
+        return ExoForcing(self.system.n, (), tuple(blocks), 0.0)
 
     def _slope(self, F: np.ndarray) -> np.ndarray:
         """Linear extrapolation from the last two communication points (0 at the first)."""
@@ -170,20 +180,20 @@ class RotorModel:
         """
         if not (H > 0.0 and math.isfinite(H)):
             raise GeorotorError("communicationStepSize", f"must be finite and > 0, got {H}")
-        Fl = [0.0] * len(self._force_idx) if F is None else list(map(float, F))
-        if not math.isfinite(sum(Fl)):
-            raise GeorotorError("F", f"force inputs must be finite, got {Fl}")
+        Fl = [0.0] * self._nf if F is None else list(map(float, F))
+        if len(Fl) != self._nf or not math.isfinite(sum(Fl)):
+            raise GeorotorError("F", f"need {self._nf} finite force inputs, got {Fl}")
         if self.drive and not (math.isfinite(phi) and math.isfinite(phi_dot)):
             raise GeorotorError("phi", f"phi and phi_dot must be finite, got {phi}, {phi_dot}")
         # u0, in the layout of forcing() (checked against it in the tests)
-        u = list(Fl)
+        u = Fl
         if self.input_mode == EXTRAPOLATE:
             prev = self._F_prev
             if prev is None or not self.t > self._t_prev:
-                u += [0.0] * len(Fl)
+                u = u + [0.0] * self._nf
             else:
                 dt = self.t - self._t_prev
-                u += [(a - b) / dt for a, b in zip(Fl, prev)]
+                u = u + [(a - b) / dt for a, b in zip(Fl, prev)]
         omega = 0.0
         if self.epsilon != 0.0:
             if self.drive:
@@ -192,13 +202,13 @@ class RotorModel:
                 angle, omega = self.Omega * self.t, self.Omega
             a = self.epsilon * omega * omega
             c, s = math.cos(angle), math.sin(angle)
-            u += [-a * c, a * s, a * s, a * c]  # drive_block: y = (-a c, a s), z = (a s, a c)
+            u = u + [-a * c, a * s, a * s, a * c]  # drive_block: y = (-a c, a s), z = (a s, a c)
         Phi = self._cache.get((H, omega))
         if Phi is None:
             Phi = self.step_map(H, omega, self.forcing(np.array(Fl), phi, phi_dot))
         z = self._z
-        z[:] = self.xl + u  # one assignment from a list is cheaper than two from arrays
-        x = Phi @ z
+        self._pack(z, 0, *self.xl, *u)
+        x = self._apply(Phi, z)
         xl = x.tolist()
         if not math.isfinite(sum(xl)):  # inf - inf is nan: any non-finite entry shows
             raise GeorotorError("h", "the state became non-finite (unstable step?)")
@@ -206,6 +216,24 @@ class RotorModel:
         self._F_prev, self._t_prev = Fl, self.t
         self.t += H
         return x
+
+
+def _input_matrix(
+    system: Rotor, dofs: tuple[int, ...], B: np.ndarray | None, name: str
+) -> np.ndarray:
+    """n x nf matrix putting force channel j on the momentum equation of q[dofs[j]]."""
+    n, nd = system.n, system.ndof
+    if B is not None:
+        B = np.asarray(B, dtype=float)
+        if B.ndim != 2 or B.shape[0] != n or not np.all(np.isfinite(B)):
+            raise GeorotorError(name, f"must be a finite {n} x nf matrix, got shape {B.shape}")
+        return B
+    if any(not 0 <= i < nd for i in dofs):
+        raise GeorotorError(name, f"dofs {dofs} out of range 0..{nd - 1}")
+    out = np.zeros((n, len(dofs)))
+    for j, i in enumerate(dofs):
+        out[nd + i, j] = 1.0
+    return out
 
 
 def jeffcott_model(
