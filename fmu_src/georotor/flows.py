@@ -74,7 +74,10 @@ def damp(r: Rotor, s: float) -> Flow:
 def gyro_drift(r: Rotor, s: float) -> Flow:
     n = r.ndof
     zero = np.zeros((n, n))
-    Phi = expm(s * np.block([[zero, r.Minv], [zero, -r.D]]))
+    if r.has_momentum_flow:
+        Phi = expm(s * np.block([[zero, r.Minv], [zero, -r.D]]))
+    else:  # D = 0: the plain drift, in closed form (no expm)
+        Phi = np.block([[np.eye(n), s * r.Minv], [zero, np.eye(n)]])
 
     def apply(x: np.ndarray, t: float, f: Forcing) -> tuple[np.ndarray, float]:
         return Phi @ x, t + s

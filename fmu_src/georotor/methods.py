@@ -242,11 +242,16 @@ def _rk_matrices_balanced(A: np.ndarray, tab: Butcher, h: float):
 
 
 # --- stability limits of explicit methods ------------------------------------------
-def _oscillator_radius(method: Method, theta: float) -> float:
-    """Spectral radius of one step of the method on q'' = -q (omega = 1) at h = theta."""
+@cache
+def _oscillator():
     from .systems import rotor
 
-    R = Stepper(rotor(np.eye(1), np.eye(1)), method, theta).one_step_matrix()
+    return rotor(np.eye(1), np.eye(1))
+
+
+def _oscillator_radius(method: Method, theta: float) -> float:
+    """Spectral radius of one step of the method on q'' = -q (omega = 1) at h = theta."""
+    R = Stepper(_oscillator(), method, theta).one_step_matrix()
     return float(np.abs(np.linalg.eigvals(R)).max())
 
 
@@ -274,6 +279,8 @@ def stability_theta(name: str) -> float:
         def bad(th: float) -> bool:
             return _oscillator_radius(m, th) > 1 + tol
 
+    # scan at 1e-3 (0.1 % above 1), then bisect. A coarser scan steps over narrow unstable
+    # gaps (blanes-moan4 is unstable just above 3.1635, stable again before 5.03).
     lo, th = 0.0, 1e-3
     while th < 50.0 and not bad(th):
         lo, th = th, th + 1e-3 if th < 1 else th * 1.001

@@ -32,7 +32,10 @@ from .systems import Rotor, jeffcott
 
 HOLD, EXTRAPOLATE = "hold", "extrapolate"
 _dot = np.ndarray.dot  # for small arrays the least call overhead (np.dot, @ cost more)
-_CACHE_SIZE = 16  # distinct (H, frequency) step maps kept; a run-up changes phi_dot per step
+# distinct (H, frequency) step maps kept. A run-up changes phi_dot every step (a miss each
+# time); fmpy's simulate_fmu passes H = t_{k+1} - t_k, which takes 15-19 values differing in
+# the last bits over a run: 64 keeps those all.
+_CACHE_SIZE = 64
 
 
 class RotorModel:
@@ -72,6 +75,7 @@ class RotorModel:
         if self._unb_B.shape[1] != 2:
             raise GeorotorError("unbalance_B", "the unbalance acts in two directions: n x 2")
         self._cache: OrderedDict[tuple, np.ndarray] = OrderedDict()
+        self._steppers: dict[float, Stepper] = {}
         self._nf = self._force_B.shape[1]
         nu = self._nf * (2 if input_mode == EXTRAPOLATE else 1)
         self._z = np.empty(system.n + nu + (4 if self.epsilon != 0.0 else 0))
@@ -153,6 +157,16 @@ class RotorModel:
             return np.zeros_like(F)
         return (F - prev) / (self.t - self._t_prev)
 
+    def stepper(self, h: float) -> Stepper:
+        """The method's Stepper for substep h, kept: its set-up (matrix exponentials) does not
+        depend on the forcing, so a run-up (new phi_dot every step) only redoes the probe."""
+        st = self._steppers.get(h)
+        if st is None:
+            if len(self._steppers) >= 4:  # few substep sizes occur; FE steppers are large
+                self._steppers.pop(next(iter(self._steppers)))
+            st = self._steppers[h] = Stepper(self.system, self.method, h)
+        return st
+
     def step_map(self, H: float, omega: float, forcing: ExoForcing) -> np.ndarray:
         """Rows of x in the matrix of one communication step on Z = (x, u) (cached per H and
         unbalance frequency; ``forcing`` only supplies the layout on a cache miss)."""
@@ -160,7 +174,7 @@ class RotorModel:
         Phi = self._cache.get(key)
         if Phi is None:
             N = substeps(H, self.h)
-            S = Stepper(self.system, self.method, H / N).extended_matrix(forcing)
+            S = self.stepper(H / N).extended_matrix(forcing)
             Phi = np.linalg.matrix_power(S, N)[: self.system.n]
             self._cache[key] = Phi
             if len(self._cache) > _CACHE_SIZE:
