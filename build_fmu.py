@@ -6,7 +6,8 @@ For each slave ``fmu_src/slaves/<Model>.py`` (class ``<Model>``, a :class:`georo
 2. its binaries are replaced by georotor's own FMI C layer (``fmu_src/fmi2shim``), compiled
    here against this Python's headers (pythonfmu's binary turns Python errors into fmi2Fatal
    and can never return fmi2Error; see that file's header). linux64 only;
-3. resources/requirements.txt, documentation/index.html and, where ``models/<Model>/`` has
+3. resources/requirements.txt, documentation/index.html, the files a slave lists in its
+   ``resource_files`` (under resources/, same relative path) and, where ``models/<Model>/`` has
    cross-check reference results, a copy of them under extra/ are added;
 4. ``fmpy.validation.validate_fmu`` must return [] for the result.
 
@@ -16,9 +17,11 @@ For each slave ``fmu_src/slaves/<Model>.py`` (class ``<Model>``, a :class:`georo
 from __future__ import annotations
 
 import argparse
+import hashlib
 import html
 import importlib.util
 import inspect
+import re
 import runpy
 import shutil
 import subprocess
@@ -119,6 +122,21 @@ blob is refused with fmi2Error.</li></ul>
 """
 
 
+def bundle_name() -> str:
+    """georotor_<first 10 hex of the sha256 of the package's sources>: one name per version."""
+    digest = hashlib.sha256()
+    for f in sorted((SRC / "georotor").rglob("*.py")):
+        digest.update(f.relative_to(SRC).as_posix().encode() + b"\0" + f.read_bytes())
+    return f"georotor_{digest.hexdigest()[:10]}"
+
+
+def rename_imports(source: str, alias: str) -> str:
+    """``from georotor.x import y`` -> ``from <alias>.x import y`` (and ``import georotor``)."""
+    source = re.sub(r"^(\s*)from georotor(?=[.\s])", rf"\1from {alias}", source, flags=re.M)
+    return re.sub(r"^(\s*)import georotor\b", rf"\1import {alias} as georotor", source,
+                  flags=re.M)
+
+
 def build_one(script: Path, out: Path, shim: Path, tmp: Path) -> Path:
     from pythonfmu.builder import FmuBuilder
 
@@ -130,10 +148,18 @@ def build_one(script: Path, out: Path, shim: Path, tmp: Path) -> Path:
     (docdir / "index.html").write_text(documentation(cls, instance), encoding="utf-8")
     raw = tmp / f"{name}_raw"
     raw.mkdir()
-    # Only the package's sources go in: no caches, no egg-info.
-    pkg = tmp / f"{name}_pkg" / "georotor"
+    # The FMU carries its own copy of the package under a name of its own (georotor_<hash of
+    # the sources>), so that inside a Python host it never mixes with (or is shadowed by) a
+    # different georotor the host has imported. The package imports itself relatively; only
+    # the slave script's absolute imports are renamed.
+    alias = bundle_name()
+    stage = tmp / f"{name}_stage"
+    pkg = stage / alias
     shutil.copytree(SRC / "georotor", pkg, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-    built = FmuBuilder.build_FMU(script, dest=raw, project_files=[pkg],
+    staged_script = stage / script.name
+    staged_script.write_text(rename_imports(script.read_text(encoding="utf-8"), alias),
+                             encoding="utf-8")
+    built = FmuBuilder.build_FMU(staged_script, dest=raw, project_files=[pkg],
                                  documentation_folder=docdir)
     target = out / f"{name}.fmu"
     ref_dir = ROOT / "models" / name

@@ -349,9 +349,15 @@ def test_fmu_contents(rotor: Unzipped) -> None:
         names = set(z.namelist())
         req = z.read("resources/requirements.txt").decode()
         doc = z.read("documentation/index.html").decode()
+        script = z.read("resources/JeffcottRotor.py").decode()
+    import build_fmu
+
+    alias = build_fmu.bundle_name()  # the FMU's own copy of the package: georotor_<hash>
     assert {"modelDescription.xml", "binaries/linux64/JeffcottRotor.so",
-            "resources/JeffcottRotor.py", "resources/georotor/model.py",
+            "resources/JeffcottRotor.py", f"resources/{alias}/model.py",
             "extra/JeffcottRotor_ref.csv", "extra/JeffcottRotor_ref.opt"} <= names
+    assert not any(n.startswith("resources/georotor/") for n in names)
+    assert f"from {alias}.model import" in script and "from georotor." not in script
     assert not any("__pycache__" in n or n.endswith(".pyc") for n in names)
     assert "numpy" in req and "scipy" in req
     for text in ("Host requirements", "requirements.txt", "stability limit", "LD_PRELOAD"):

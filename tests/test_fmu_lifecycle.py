@@ -573,3 +573,21 @@ def test_states_as_starts_are_used(rotor: Unzipped) -> None:
         inst.slave.doStep(0.0, math.pi)  # half a period of the free vibration (omega = 1)
         # 315 exact-flow substeps composed into one matrix: rounding ~ 1e-14
         assert np.allclose(inst.states(), [-1.0, 0.5, -0.25, -2.0], rtol=0.0, atol=1e-12)
+
+
+def test_the_fmu_runs_its_own_bundled_package(rotor: Unzipped) -> None:
+    """Inside a Python host the FMU uses its bundled copy (georotor_<hash>), never the host's
+    georotor, even when the host imported georotor first (as this test process did); and a
+    submodule imported lazily still resolves after the first FMU's folder is gone."""
+    import georotor
+    from build_fmu import bundle_name
+
+    inst = Instance(rotor)
+    try:
+        alias = bundle_name()
+        bundled = sys.modules[alias]
+        assert bundled is not georotor
+        assert any(str(rotor.dir) in p for p in bundled.__path__)
+        assert str(Path(georotor.__file__).parent) not in bundled.__path__
+    finally:
+        inst.free()

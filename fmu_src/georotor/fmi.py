@@ -20,6 +20,8 @@ from __future__ import annotations
 import copy
 import json
 import math
+import os
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -79,6 +81,22 @@ def _convert(var: Var, value: Any) -> Any:
     return str(value)
 
 
+def _track_bundle(resources: str | None) -> None:
+    """Let this package find its submodules in the newest FMU's resources.
+
+    Inside an FMU this package is a bundled copy (georotor_<hash>), imported once per process
+    from the resources/ of the first FMU instantiated. A master may free that FMU and delete
+    its extracted folder; a submodule imported later (lazily) must still be found, so every
+    instance puts its own copy first on the package's search path.
+    """
+    if not resources or not __package__:
+        return
+    mine = os.path.join(resources, __package__)
+    pkg = sys.modules.get(__package__)
+    if pkg is not None and os.path.isdir(mine) and mine not in pkg.__path__:
+        pkg.__path__.insert(0, mine)
+
+
 class Slave(Fmi2Slave):
     """Base class of the georotor FMUs: the FMI call sequence around a core object."""
 
@@ -88,6 +106,7 @@ class Slave(Fmi2Slave):
     def __init__(self, **kwargs: Any) -> None:
         self.fmi_guid = kwargs.pop("guid", "")
         super().__init__(**kwargs)
+        _track_bundle(self.resources)
         self.fmi_vars: list[Var] = []
         self.by_name: dict[str, Var] = {}
         self.values: dict[str, Any] = {}

@@ -27,7 +27,7 @@ from scipy.linalg import matrix_balance
 from . import flows as _flows
 from .errors import GeorotorError, check_positive
 from .forcing import ExoForcing
-from .systems import LinearSystem, Rotor
+from .systems import LinearSystem, Rotor, rotor
 from .tableaus import BUTCHERS, COMPOSITIONS, SPLITTINGS, Butcher
 
 Sequence = tuple[tuple[str, float], ...]
@@ -243,9 +243,7 @@ def _rk_matrices_balanced(A: np.ndarray, tab: Butcher, h: float):
 
 # --- stability limits of explicit methods ------------------------------------------
 @cache
-def _oscillator():
-    from .systems import rotor
-
+def _oscillator() -> Rotor:
     return rotor(np.eye(1), np.eye(1))
 
 

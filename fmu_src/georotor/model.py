@@ -24,6 +24,7 @@ from collections import OrderedDict
 
 import numpy as np
 
+from . import bea
 from .errors import GeorotorError, check_finite, check_nonnegative, check_positive
 from .forcing import Block, ExoForcing, drive_block
 from .methods import Stepper, check_stable, get_method
@@ -129,9 +130,7 @@ class RotorModel:
 
     def omega_h(self) -> float:
         """The method's modified natural frequency of the lowest mode at step h."""
-        from .bea import omega_h
-
-        return omega_h(self.system, self.method, self.h)
+        return bea.omega_h(self.system, self.method, self.h)
 
     # --- stepping -----------------------------------------------------------------------
     # The exosystem layout is fixed per model, so that one communication step is one cached
