@@ -577,10 +577,10 @@ def test_states_as_starts_are_used(rotor: Unzipped) -> None:
 
 def test_the_fmu_runs_its_own_bundled_package(rotor: Unzipped) -> None:
     """Inside a Python host the FMU uses its bundled copy (georotor_<hash>), never the host's
-    georotor, even when the host imported georotor first (as this test process did); and a
-    submodule imported lazily still resolves after the first FMU's folder is gone."""
-    import georotor
+    georotor, even when the host imported georotor first (as this test process did)."""
     from build_fmu import bundle_name
+
+    import georotor
 
     inst = Instance(rotor)
     try:
