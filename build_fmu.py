@@ -198,6 +198,10 @@ def build_all(out: Path) -> list[Path]:
             print(f"built {fmu.relative_to(ROOT) if fmu.is_relative_to(ROOT) else fmu} "
                   f"({fmu.stat().st_size // 1024} KiB, validate_fmu: ok)")
             built.append(fmu)
+    # The system structure of the paper's rig (forcing -> rotor) for SSP-reading simulators
+    make_ssp = runpy.run_path(str(ROOT / "models" / "RotorRig" / "make_ssp.py"))
+    ssp = make_ssp["build"](out)
+    print(f"built {ssp.relative_to(ROOT) if ssp.is_relative_to(ROOT) else ssp} (SSP 1.0)")
     return built
 
 
