@@ -42,7 +42,7 @@ def runs(fmu_dir: Path) -> dict[str, tuple[str, dict, dict, dict]]:
              "method": "exp-strang"}
     forcing = {"epsilon": PAPER["epsilon"], "Omega": PAPER["Omega"]}
     drive = {"forcing.phi": "rotor.phi", "forcing.phi_dot": "rotor.phi_dot",
-             "forcing.Ft1": "rotor.F1", "forcing.Ft2": "rotor.F2"}
+             "forcing.phi_ddot": "rotor.phi_ddot"}
     force = {"forcing.F1": "rotor.F1", "forcing.F2": "rotor.F2"}
     return {
         "drive": ("drive coupling (phi, phi_dot)", forcing,

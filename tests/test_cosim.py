@@ -190,7 +190,7 @@ def run_up_reference() -> tuple[np.ndarray, np.ndarray]:
     return t, sol.y[:2].T
 
 
-@pytest.mark.parametrize("variant", ["force-extrapolate", "drive+tangential"])
+@pytest.mark.parametrize("variant", ["force-extrapolate", "drive+tangential", "drive+phi_ddot"])
 def test_run_up_against_scipy(fmu_dir: Path, run_up_reference, variant: str) -> None:
     """alpha > 0. Force coupling with extrapolation: second order in H (seen 1.7e-2, 4.3e-3
     relative at H = 0.2, 0.1). Drive coupling plus the tangential force Ft -> rotor F: first
@@ -204,9 +204,13 @@ def test_run_up_against_scipy(fmu_dir: Path, run_up_reference, variant: str) -> 
     if variant == "force-extrapolate":
         rotor, conns = {**base, "epsilon": 0.0, "input_mode": "extrapolate"}, FORCE
         bound, order = (2.5e-2, 6e-3), 2
-    else:
+    elif variant == "drive+tangential":
         rotor = {**base, "epsilon": p["epsilon"], "drive": True}
         conns = {**DRIVE, "forcing.Ft1": "rotor.F1", "forcing.Ft2": "rotor.F2"}
+        bound, order = (8e-4, 4e-4), 1
+    else:  # the rotor makes the tangential force itself from phi_ddot (harmonic over a step)
+        rotor = {**base, "epsilon": p["epsilon"], "drive": True}
+        conns = {**DRIVE, "forcing.phi_ddot": "rotor.phi_ddot"}
         bound, order = (8e-4, 4e-4), 1
     errs = []
     for H in (0.2, 0.1):
@@ -320,7 +324,8 @@ def test_results_progress_and_csv(fmu_dir: Path, tmp_path: Path) -> None:
     # a span that is not a multiple of H: the last step is shorter, rows end at stop
     assert res["time"].tolist() == [0.0, 0.3, 0.6, 0.9, 1.0]
     assert seen == [(0.3, 1.0), (0.6, 1.0), (0.9, 1.0), (1.0, 1.0)]
-    assert res.dtype.names == ("time", "forcing.phi", "forcing.phi_dot", "forcing.F1",
+    assert res.dtype.names == ("time", "forcing.phi", "forcing.phi_dot", "forcing.phi_ddot",
+                               "forcing.F1",
                                "forcing.F2", "forcing.Ft1", "forcing.Ft2", "rotor.q1",
                                "rotor.q2", "rotor.p1", "rotor.p2", "rotor.energy", "rotor.v1",
                                "rotor.v2")

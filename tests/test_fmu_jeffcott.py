@@ -368,8 +368,8 @@ def test_fmu_contents(rotor: Unzipped) -> None:
 
 UNITS = {"m": "kg", "k": "N/m", "c": "N.s/m", "Omega": "rad/s", "epsilon": "kg.m", "h": "s",
          "q1": "m", "q2": "m", "p1": "kg.m/s", "p2": "kg.m/s", "F1": "N", "F2": "N",
-         "phi": "rad", "phi_dot": "rad/s", "energy": "J", "omega_h": "rad/s", "v1": "m/s",
-         "v2": "m/s"}
+         "phi": "rad", "phi_dot": "rad/s", "phi_ddot": "rad/s2", "energy": "J",
+         "omega_h": "rad/s", "v1": "m/s", "v2": "m/s"}
 
 
 def test_model_description(rotor: Unzipped) -> None:

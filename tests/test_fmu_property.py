@@ -35,7 +35,7 @@ from georotor.methods import METHODS
 from georotor.model import jeffcott_model
 
 STATES = ("q1", "q2", "p1", "p2")
-INPUTS = ("F1", "F2", "phi", "phi_dot")
+INPUTS = ("F1", "F2", "phi", "phi_dot", "phi_ddot")
 DEFAULTS: dict[str, Any] = {
     "m": 1.0, "k": 1.0, "c": 0.0, "Omega": 1.02, "epsilon": 0.1, "method": "exp-strang",
     "h": 0.01, "drive": False, "input_mode": "hold", "q1": 0.0, "q2": 0.0, "p1": 0.0, "p2": 0.0,
@@ -194,7 +194,7 @@ class FMUMachine(RuleBasedStateMachine):
         self.call(legal, self.inst.slave.doStep, o.time + off, H)
         if legal:
             i = o.inputs
-            o.model.advance(H, (i["F1"], i["F2"]), i["phi"], i["phi_dot"])
+            o.model.advance(H, (i["F1"], i["F2"]), i["phi"], i["phi_dot"], i["phi_ddot"])
             o.time += H
 
     @rule(Hs=st.lists(st.sampled_from(STEPS[:3]), min_size=1, max_size=8))

@@ -209,15 +209,20 @@ def unbalance(
     return ExoForcing(n, tuple(dofs), (drive_block(epsilon, phase, Omega),), 0.0)
 
 
-def drive_block(epsilon: float, phi: float, phi_dot: float) -> Block:
-    """Unbalance of a shaft at angle phi(t0 + tau) = phi + phi_dot tau (phi'' = 0 over the step):
-    F1 = -eps phi_dot^2 cos(phi + phi_dot tau), F2 = eps phi_dot^2 sin(phi + phi_dot tau)."""
-    a = epsilon * phi_dot**2
+def drive_block(epsilon: float, phi: float, phi_dot: float, phi_ddot: float = 0.0) -> Block:
+    """Unbalance of a shaft at angle phi(t0 + tau) = phi + phi_dot tau over the step, with the
+    acceleration phi_ddot held: F1 = -eps (phi_dot^2 cos + phi_ddot sin)(phi + phi_dot tau),
+    F2 = eps (phi_dot^2 sin - phi_ddot cos)(phi + phi_dot tau), harmonic at phi_dot.
+
+    Its (y, z) = (F(0), F'(0) / phi_dot): y = (-eps (w^2 c + a s), eps (w^2 s - a c)),
+    z = (eps (w^2 s - a c), eps (w^2 c + a s)) with c, s = cos phi, sin phi, w = phi_dot,
+    a = phi_ddot.
+    """
+    w2 = phi_dot * phi_dot
     c, s = np.cos(phi), np.sin(phi)
-    # F1(tau) = -a (c cos - s sin) ;  F2(tau) = a (s cos + c sin)
-    y = np.array([-a * c, a * s])
-    z = np.array([a * s, a * c])
-    return Block("harmonic", np.stack([y, z]), float(phi_dot))
+    f1 = -epsilon * (w2 * c + phi_ddot * s)
+    f2 = epsilon * (w2 * s - phi_ddot * c)
+    return Block("harmonic", np.array([[f1, f2], [f2, -f1]]), float(phi_dot))
 
 
 def drive_unbalance_force(

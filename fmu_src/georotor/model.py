@@ -135,7 +135,9 @@ class RotorModel:
     # --- stepping -----------------------------------------------------------------------
     # The exosystem layout is fixed per model, so that one communication step is one cached
     # matrix: u = [F (nf), slope (nf) if extrapolating] + [y (2), z (2) of the unbalance].
-    def forcing(self, F: np.ndarray | None, phi: float, phi_dot: float) -> ExoForcing:
+    def forcing(
+        self, F: np.ndarray | None, phi: float, phi_dot: float, phi_ddot: float = 0.0
+    ) -> ExoForcing:
         """The exosystem forcing over the next step, referenced at self.t (tau = 0 there)."""
         blocks: list[Block] = []
         F = np.zeros(self._nf) if F is None else np.asarray(F, dtype=float)
@@ -144,8 +146,10 @@ class RotorModel:
         else:
             blocks.append(Block("constant", F.reshape(1, -1), B=self._force_B))
         if self.epsilon != 0.0:
-            angle, omega = (phi, phi_dot) if self.drive else (self.Omega * self.t, self.Omega)
-            b = drive_block(self.epsilon, angle, omega)
+            if self.drive:
+                b = drive_block(self.epsilon, phi, phi_dot, phi_ddot)
+            else:
+                b = drive_block(self.epsilon, self.Omega * self.t, self.Omega)
             blocks.append(Block(b.kind, b.amplitudes, b.omega, self._unb_B))
         return ExoForcing(self.system.n, (), tuple(blocks), 0.0)
 
@@ -186,8 +190,10 @@ class RotorModel:
         F: tuple[float, ...] | np.ndarray | None = None,
         phi: float = 0.0,
         phi_dot: float = 0.0,
+        phi_ddot: float = 0.0,
     ) -> np.ndarray:
-        """One communication step of length H from self.t with the inputs at its start.
+        """One communication step of length H from self.t with the inputs at its start
+        (drive: shaft angle, speed and acceleration, the last two held over the step).
 
         Atomic: on bad input (GeorotorError) nothing changes.
         """
@@ -196,8 +202,9 @@ class RotorModel:
         Fl = [0.0] * self._nf if F is None else list(map(float, F))
         if len(Fl) != self._nf or not math.isfinite(sum(Fl)):
             raise GeorotorError("F", f"need {self._nf} finite force inputs, got {Fl}")
-        if self.drive and not (math.isfinite(phi) and math.isfinite(phi_dot)):
-            raise GeorotorError("phi", f"phi and phi_dot must be finite, got {phi}, {phi_dot}")
+        if self.drive and not math.isfinite(phi + phi_dot + phi_ddot):
+            raise GeorotorError("phi", "phi, phi_dot and phi_ddot must be finite, got "
+                                f"{phi}, {phi_dot}, {phi_ddot}")
         # u0, in the layout of forcing() (checked against it in the tests)
         u = Fl
         if self.input_mode == EXTRAPOLATE:
@@ -210,15 +217,16 @@ class RotorModel:
         omega = 0.0
         if self.epsilon != 0.0:
             if self.drive:
-                angle, omega = phi, phi_dot
+                angle, omega, acc = phi, phi_dot, phi_ddot
             else:
-                angle, omega = self.Omega * self.t, self.Omega
-            a = self.epsilon * omega * omega
+                angle, omega, acc = self.Omega * self.t, self.Omega, 0.0
             c, s = math.cos(angle), math.sin(angle)
-            u = u + [-a * c, a * s, a * s, a * c]  # drive_block: y = (-a c, a s), z = (a s, a c)
+            f1 = -self.epsilon * (omega * omega * c + acc * s)
+            f2 = self.epsilon * (omega * omega * s - acc * c)
+            u = u + [f1, f2, f2, -f1]  # drive_block's (y, z)
         Phi = self._cache.get((H, omega))
         if Phi is None:
-            Phi = self.step_map(H, omega, self.forcing(np.array(Fl), phi, phi_dot))
+            Phi = self.step_map(H, omega, self.forcing(np.array(Fl), phi, phi_dot, phi_ddot))
         z = self._z
         self._pack(z, 0, *self.xl, *u)
         x = self._apply(Phi, z)

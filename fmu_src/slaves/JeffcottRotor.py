@@ -5,8 +5,9 @@
 f_unbalance = epsilon Omega^2 (-cos(Omega t), sin(Omega t)) (internal, drive = false) or the
 unbalance of a shaft at the input angle phi (drive = true):
 F1 = -epsilon (phi'^2 cos phi + phi'' sin phi), F2 = epsilon (phi'^2 sin phi - phi'' cos phi),
-with phi extrapolated as phi + phi_dot (t - t_k) over the step. Each communication step H is
-divided into ceil(H / h) equal substeps of ``method`` (any georotor method name).
+with phi extrapolated as phi + phi_dot (t - t_k) and phi_ddot held over the step (the force
+stays harmonic at phi_dot over each step: the paper's finite sub-algebra). Each communication
+step H is divided into ceil(H / h) equal substeps of ``method`` (any georotor method name).
 
 This class only maps FMI variables to a :class:`georotor.model.RotorModel`; the numerics and
 the checks live in the core.
@@ -61,6 +62,8 @@ class JeffcottRotor(Slave):
         self.input("F2", "external vertical force on the disc", "N")
         self.input("phi", "shaft angle (used when drive = true)", "rad")
         self.input("phi_dot", "shaft speed (used when drive = true)", "rad/s")
+        self.input("phi_ddot", "shaft angular acceleration (used when drive = true; held over a "
+                   "step: the tangential part of the unbalance force in a run-up)", "rad/s2")
         self.output("energy", "kinetic plus potential energy", "J")
         self.output("v1", "horizontal velocity q1'", "m/s")
         self.output("v2", "vertical velocity q2'", "m/s")
@@ -80,7 +83,7 @@ class JeffcottRotor(Slave):
 
     def step(self, t: float, H: float) -> None:
         v = self.values
-        self.core.advance(H, (v["F1"], v["F2"]), v["phi"], v["phi_dot"])
+        self.core.advance(H, (v["F1"], v["F2"]), v["phi"], v["phi_dot"], v["phi_ddot"])
 
     def read(self) -> None:
         vals = self.values

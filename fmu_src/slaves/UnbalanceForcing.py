@@ -13,8 +13,9 @@ Two ways to feed JeffcottRotor.fmu:
 * force coupling: F1, F2 -> rotor F1, F2 (rotor epsilon = 0);
 * drive coupling: phi, phi_dot -> rotor phi, phi_dot (rotor drive = true, rotor epsilon = this
   epsilon); the rotor reproduces the centrifugal part over each step itself, in the paper's
-  finite sub-algebra. For a run-up (alpha != 0) also connect Ft1, Ft2 -> rotor F1, F2: the
-  rotor's drive mode takes phi'' = 0 over a step and would miss the tangential force.
+  finite sub-algebra. For a run-up (alpha != 0) also connect phi_ddot -> rotor phi_ddot: the
+  rotor then adds the tangential force eps phi'' (-sin, cos) over each step (or, for a rotor
+  without that input, Ft1, Ft2 -> its F1, F2).
 
 This class only maps FMI variables to a :class:`georotor.sources.UnbalanceSource`.
 """
@@ -42,6 +43,7 @@ class UnbalanceForcing(Slave):
         P("phi0", 0.0, "shaft angle at t = 0", "rad", lambda v: check_finite("phi0", v))
         self.output("phi", "shaft angle phi0 + Omega t + alpha t^2/2", "rad")
         self.output("phi_dot", "shaft speed Omega + alpha t", "rad/s")
+        self.output("phi_ddot", "shaft angular acceleration alpha", "rad/s2")
         self.output("F1", "horizontal unbalance force -eps (phi'^2 cos phi + phi'' sin phi)", "N")
         self.output("F2", "vertical unbalance force eps (phi'^2 sin phi - phi'' cos phi)", "N")
         self.output("Ft1", "tangential part of F1: -eps phi'' sin phi", "N")
@@ -59,4 +61,5 @@ class UnbalanceForcing(Slave):
         s = self.core.at(self.core.t)
         vals = self.values
         vals["phi"], vals["phi_dot"], vals["F1"], vals["F2"] = s.phi, s.phi_dot, s.F1, s.F2
+        vals["phi_ddot"] = s.phi_ddot
         vals["Ft1"], vals["Ft2"] = s.Ft1, s.Ft2

@@ -9,8 +9,8 @@ like them (not committed); the .ssd is committed as models/RotorRig/SystemStruct
 the system structure is reviewable and a test checks that it matches what this script writes.
 
 The rig is drive-coupled (our recommended coupling, see UnbalanceForcing.fmu):
-forcing.phi, phi_dot -> rotor.phi, phi_dot (rotor drive = true, its own epsilon) and the
-tangential force forcing.Ft1, Ft2 -> rotor.F1, F2 (zero at constant speed; needed in a run-up).
+forcing.phi, phi_dot, phi_ddot -> rotor.phi, phi_dot, phi_ddot (rotor drive = true, its own
+epsilon; phi_ddot gives the tangential force in a run-up and is zero at constant speed).
 For a force-coupled variant set rotor.epsilon = 0 and wire forcing.F1, F2 to the rotor instead.
 Parameters: the paper's Table 1 (m = k = 1, c = 0, Omega = 1.02 rad/s, epsilon = 0.1 kg.m),
 exp-strang with h = 1e-3 s, communication step 0.2 s over [0, 2000] s (DefaultExperiment, with
@@ -41,8 +41,7 @@ RIG: dict = {
     "connections": [
         ("forcing.phi", "rotor.phi"),
         ("forcing.phi_dot", "rotor.phi_dot"),
-        ("forcing.Ft1", "rotor.F1"),
-        ("forcing.Ft2", "rotor.F2"),
+        ("forcing.phi_ddot", "rotor.phi_ddot"),
     ],
     "start": 0.0, "stop": 2000.0, "step": 0.2,
     # optional: {"component": step} for libcosim (osp:StepSizeHint), none in the rig
@@ -59,7 +58,7 @@ NS = {
 UNITS = {
     "m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "kg.m/s": {"kg": 1, "m": 1, "s": -1},
     "N": {"kg": 1, "m": 1, "s": -2}, "J": {"kg": 1, "m": 2, "s": -2},
-    "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1},
+    "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2},
 }
 
 
@@ -95,11 +94,17 @@ def ssd_text(fmu_dir: Path, rig: dict = RIG) -> str:
     a = quoteattr
     used_units: set[str] = set()
     comps = []
+    wired = {dst for _, dst in rig["connections"]}
     for name, (model, params) in rig["components"].items():
         md = read_model_description(str(fmu_dir / f"{model}.fmu"))
         conns = []
-        for v in md.modelVariables:  # every input and output: masters record them all
-            if v.causality not in ("input", "output"):
+        for v in md.modelVariables:
+            # every output (masters record them all) and the inputs that are connected:
+            # fmpy.ssp fails on a listed input without a connection (fmpy 0.3.32, ssd.py)
+            if v.causality == "output" or (v.causality == "input"
+                                           and f"{name}.{v.name}" in wired):
+                pass
+            else:
                 continue
             unit = f" unit={a(v.unit)}" if v.unit else ""
             if v.unit:
@@ -142,7 +147,7 @@ source="resources/{model}.fmu">
 <ssd:SystemStructureDescription {ns} version="1.0" name="RotorRig" \
 generationTool="georotor models/RotorRig/make_ssp.py">
   <ssd:System name="RotorRig" description="Modin's unbalanced Jeffcott rotor driven by a \
-shaft: UnbalanceForcing (phi, phi_dot, tangential force) -> JeffcottRotor (drive = true)">
+shaft: UnbalanceForcing (phi, phi_dot, phi_ddot) -> JeffcottRotor (drive = true)">
     <ssd:Elements>
 {chr(10).join(comps)}
     </ssd:Elements>
