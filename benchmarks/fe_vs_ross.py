@@ -1,0 +1,406 @@
+"""FERotor against ROSS: unbalance responses of the finite-element rotors, side by side in one run.
+
+For each bundled model (ROSS 2.3.0's rotor_example 28 dof, rotor_example_with_damping 136 dof,
+compressor_example 224 dof; 4 dofs per node, see models/fe/README.md) at its export speed, the
+response from rest to ROSS's unbalance force (1e-3 kg m at the reference unbalance node, T = 1 s,
+dt = 1e-4 s, 10 000 steps) at the reference probe node, computed by
+
+* **ROSS** ``rotor.run_time_response(W, F, t, method="newmark")`` on ROSS's own 4-dof rotor
+  (``convert_6dof_to_4dof``: the exported matrices), F from ``unbalance_force_over_time``;
+  optional: when ``import ross`` fails the benchmark says so and prints ours alone;
+* **FMU H = dt**: FERotor.fmu (method midpoint, h = dt) through fmpy's FMU2Slave, 10 000
+  doStep + getReal(probe_x, probe_y): one communication step per time step, like ROSS;
+* **FMU H = 10 dt**: the same FMU with communication step 10 dt (1000 doSteps, the internal step
+  still dt: the composed map of 10 midpoint steps; outputs every 1 ms, not every 0.1 ms);
+* **core H = dt / 10 dt**: georotor.fe.FERotorModel in-process, same numbers as the FMU.
+
+Accuracy: each run's probe (x, y) every 1 ms against the exact solution (harmonic particular
+solution plus the exactly propagated homogeneous part, computed here from the matrices), as
+max error / max |exact|. Timings: the minimum over ``--repeats`` runs of the stepping loop. The
+FMU's instantiate + initialization (loading and checking the model) is reported separately; its
+stepping time includes the one-time composition of the step map at the first doStep (about
+45 ms for the compressor), the core's does not (composed before the clock starts). ROSS is timed
+after a numba warm-up. BLAS runs single-threaded for all (2-core shared machine).
+
+Energy (C = 0, rotor_example): the unbalance acts for t < 0.1 s, then stops (FMU: drive mode with
+phi_dot = 0 afterwards; ROSS: F = 0 afterwards); from then on the energy of the free undamped
+rotor must stay constant. ROSS's velocities are read through its ``add_to_RHS`` hook.
+
+Cost per step against model size: the core's midpoint communication step on the three models
+and on stacked copies of the compressor (block-banded, 448 to 1792 dof), dense composed map
+against sparse looped substeps, at N = 1 and N = 10 substeps per communication step, and which
+path the operation count chooses.
+
+    python benchmarks/fe_vs_ross.py [--repeats 3] [--fmu-dir DIR] [--quick]
+
+Run with a Python that has both georotor (+ fmpy) and ROSS for the side-by-side figures, e.g.
+``/tmp/rossenv/bin/pip install -e . fmpy==0.3.32 pythonfmu==0.7.0`` into ROSS's venv.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")  # before numpy is imported
+
+import argparse  # noqa: E402
+import contextlib  # noqa: E402
+import dataclasses  # noqa: E402
+import io  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+from scipy.linalg import expm  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "fmu_src"))
+
+from georotor import fe  # noqa: E402
+from georotor.sparse import MidpointModel  # noqa: E402
+
+DT, NSTEPS, ME = 1e-4, 10_000, 1e-3
+T_END = DT * NSTEPS
+T_OFF = 0.1  # energy run: the unbalance stops here [s]
+REF = json.loads((ROOT / "models" / "fe" / "ross_reference.json").read_text())["models"]
+
+
+def case(name: str) -> dict:
+    tr = REF[name]["time_response"]
+    return {"W": tr["speed"], "unb": tr["unbalance_node"], "probe": tr["probe_node"]}
+
+
+# --- the reference --------------------------------------------------------------------------
+def exact_probe(m: fe.FEModel, W: float, unb: int, probe: int, t: np.ndarray) -> np.ndarray:
+    """Probe (x, y) at t (uniform) from rest: Re(X e^{iWt}) plus the homogeneous solution from
+    minus its initial state, propagated by expm(A dt) in (q, v)."""
+    n = m.ndof
+    X = m.harmonic_response(W, m.unbalance_phasor(unb, ME, 0.0, W))
+    Minv = np.linalg.inv(m.M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ m.K, -Minv @ (m.C + W * m.G)]])
+    E = expm(A * (t[1] - t[0]))
+    w = -np.concatenate([X.real, (1j * W * X).real])
+    dofs = [m.dof(probe, 0), m.dof(probe, 1)]
+    hom = np.empty((len(t), 2))
+    for k in range(len(t)):
+        hom[k] = w[dofs]
+        w = E @ w
+    return (X[dofs][None, :] * np.exp(1j * W * t)[:, None]).real + hom
+
+
+def rel_error(y: np.ndarray, ref: np.ndarray) -> float:
+    return float(np.abs(y - ref).max() / np.abs(ref).max())
+
+
+# --- ours: the core in-process and the FMU through fmpy --------------------------------------
+def core_run(m: fe.FEModel, c: dict, H: float, method: str = "midpoint"
+             ) -> tuple[float, np.ndarray]:
+    mod = fe.FERotorModel(m, c["W"], method, DT, probe_node=c["probe"], unbalance_node=c["unb"],
+                          unbalance_me=ME, force_node=c["probe"])
+    n = int(round(T_END / H))
+    out = np.empty((n + 1, 2))
+    out[0] = mod.outputs()[:2]
+    rows = mod._outputs[:2]  # the probe rows of the output map (what the FMU reads per step)
+    mod.advance(H)  # compose/factorize once outside the timing, as the FMU does at its 1st step
+    mod.reset()
+    t0 = time.perf_counter()
+    for k in range(1, n + 1):
+        x = mod.advance(H)
+        out[k] = rows @ x
+    return time.perf_counter() - t0, out
+
+
+class FMU:
+    """FERotor.fmu extracted once; runs through fmpy's FMU2Slave."""
+
+    def __init__(self, path: Path) -> None:
+        from fmpy import extract, read_model_description
+
+        self.md = read_model_description(str(path))
+        self.dir = extract(str(path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.types = {v.name: v.type for v in self.md.modelVariables}
+
+    def instance(self, **values):
+        from fmpy.fmi2 import FMU2Slave
+
+        s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                      modelIdentifier=self.md.coSimulation.modelIdentifier,
+                      instanceName="bench")
+        s.instantiate()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        for k, v in values.items():
+            fn = {"Real": s.setReal, "Integer": s.setInteger, "Boolean": s.setBoolean,
+                  "String": s.setString}[self.types[k]]
+            fn([self.vr[k]], [v])
+        s.exitInitializationMode()
+        return s
+
+
+def fmu_run(fmu: FMU, name: str, c: dict, H: float) -> tuple[float, float, np.ndarray]:
+    """(setup s, stepping s, probe rows) for one run of T_END with communication step H."""
+    t0 = time.perf_counter()
+    s = fmu.instance(model=name, Omega=c["W"], method="midpoint", h=DT, probe_node=c["probe"],
+                     unbalance_node=c["unb"], force_node=c["probe"], unbalance_me=ME)
+    vrs = [fmu.vr["probe_x"], fmu.vr["probe_y"]]
+    n = int(round(T_END / H))
+    out = np.empty((n + 1, 2))
+    out[0] = s.getReal(vrs)
+    t1 = time.perf_counter()
+    do, get = s.doStep, s.getReal
+    for k in range(n):
+        do(k * H, H)
+        out[k + 1] = get(vrs)
+    t2 = time.perf_counter()
+    s.terminate()
+    s.freeInstance()
+    return t1 - t0, t2 - t1, out
+
+
+# --- ROSS ---------------------------------------------------------------------------------
+def ross_rotor(name: str):
+    import ross
+    from ross.utils import convert_6dof_to_4dof
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        return convert_6dof_to_4dof(getattr(ross, name)())
+
+
+def ross_run(rotor, c: dict, F: np.ndarray, t: np.ndarray, **kw):
+    with contextlib.redirect_stdout(io.StringIO()):
+        t0 = time.perf_counter()
+        res = rotor.run_time_response(c["W"], F, t, method="newmark", **kw)
+        return time.perf_counter() - t0, np.asarray(res.yout)
+
+
+def ross_force(rotor, c: dict, t: np.ndarray) -> np.ndarray:
+    return rotor.unbalance_force_over_time([c["unb"]], [ME], [0.0], c["W"], t).T
+
+
+# --- the parts --------------------------------------------------------------------------------
+def speed_and_accuracy(fmu: FMU | None, ross_ok: bool, repeats: int, names) -> list[dict]:
+    t = np.arange(NSTEPS + 1) * DT
+    rows = []
+    for name in names:
+        m, c = fe.load(name), case(name)
+        ref = exact_probe(m, c["W"], c["unb"], c["probe"], t[::10])
+        r: dict = {"model": name, "ndof": m.ndof}
+        if ross_ok:
+            rotor = ross_rotor(name)
+            F = ross_force(rotor, c, t)
+            ross_run(rotor, c, F[:5], t[:5])  # numba warm-up for this size (not timed)
+            times = []
+            for _ in range(repeats):
+                tr, y = ross_run(rotor, c, F, t)
+                times.append(tr)
+            p = [m.dof(c["probe"], 0), m.dof(c["probe"], 1)]
+            r["ross_s"] = min(times)
+            r["ross_err"] = rel_error(y[::10][:, p], ref)
+        for H, key in ((DT, "1"), (10 * DT, "10")):
+            times = [core_run(m, c, H) for _ in range(repeats)]
+            r[f"core{key}_s"] = min(tt for tt, _ in times)
+            r[f"core{key}_err"] = rel_error(times[0][1][:: (10 if key == "1" else 1)], ref)
+            if fmu is not None:
+                runs = [fmu_run(fmu, name, c, H) for _ in range(repeats)]
+                r[f"fmu{key}_setup_s"] = min(su for su, _, _ in runs)
+                r[f"fmu{key}_s"] = min(st for _, st, _ in runs)
+                r[f"fmu{key}_err"] = rel_error(runs[0][2][:: (10 if key == "1" else 1)], ref)
+        g = core_run(m, c, DT, "gauss4")
+        r["gauss4_s"], r["gauss4_err"] = g[0], rel_error(g[1][::10], ref)
+        rows.append(r)
+        print_row(r, ross_ok, fmu is not None)
+    return rows
+
+
+def print_row(r: dict, ross_ok: bool, with_fmu: bool) -> None:
+    def f(k):
+        return f"{r[k]:8.3f}" if k in r else "       -"
+
+    def e(k):
+        return f"{100 * r[k]:6.2f}%" if k in r else "      -"
+
+    head = f"{r['model']:27s} {r['ndof']:4d}"
+    line = [head, f"ROSS {f('ross_s')} s ({e('ross_err')})"]
+    if with_fmu:
+        line += [f"FMU H=dt {f('fmu1_s')} s ({e('fmu1_err')})",
+                 f"FMU H=10dt {f('fmu10_s')} s ({e('fmu10_err')})"]
+    line += [f"core H=dt {f('core1_s')} s", f"core H=10dt {f('core10_s')} s"]
+    print(" | ".join(line))
+
+
+def energy(fmu: FMU | None, ross_ok: bool) -> dict:
+    """Energy drift of the free undamped rotor_example after the unbalance stops at T_OFF."""
+    name = "rotor_example"
+    m, c = fe.load(name), case(name)
+    assert not np.any(m.C)
+    W = c["W"]
+    K = m.K_sym
+    n_off = int(round(T_OFF / DT))
+    out: dict = {}
+
+    def drift(E: np.ndarray) -> float:
+        E = E[n_off + 1:]
+        return float(np.abs(E / E[0] - 1).max())
+
+    if fmu is not None:
+        for method, h in (("midpoint", DT), ("gyro-strang", DT / 4), ("modal-strang", DT)):
+            s = fmu.instance(model=name, Omega=W, method=method, h=h, modes=12,
+                             probe_node=c["probe"], unbalance_node=c["unb"], unbalance_me=ME,
+                             drive=True)
+            vr = [fmu.vr["energy"]]
+            Es = [s.getReal(vr)[0]]
+            for k in range(NSTEPS):
+                tk = k * DT
+                s.setReal([fmu.vr["phi"], fmu.vr["phi_dot"]],
+                          [W * tk, W if tk < T_OFF - 1e-12 else 0.0])
+                s.doStep(tk, DT)
+                Es.append(s.getReal(vr)[0])
+            s.terminate()
+            s.freeInstance()
+            out[f"FMU {method} (h = {h:g})"] = drift(np.asarray(Es))
+    if ross_ok:
+        rotor = ross_rotor(name)
+        t = np.arange(NSTEPS + 1) * DT
+        F = ross_force(rotor, c, t)
+        F[t >= T_OFF - 1e-12] = 0.0
+        states = []
+
+        def spy(step, time_step=None, disp_resp=None, velc_resp=None, accl_resp=None):
+            states.append((np.array(disp_resp), np.array(velc_resp)))
+            return np.zeros(m.ndof)
+
+        ross_run(rotor, c, F, t, add_to_RHS=spy)
+        # the hook sees the state at the start of each step: states[k] is at t[k]
+        E = np.array([0.5 * v @ m.M @ v + 0.5 * q @ K @ q for q, v in states])
+        out["ROSS newmark"] = drift(np.concatenate([E, E[-1:]]))
+    return out
+
+
+def scaling(quick: bool) -> list[dict]:
+    """Cost of one midpoint communication step against size, dense vs sparse."""
+    base = fe.load("compressor_example")
+    sizes = [("rotor_example", fe.load("rotor_example")),
+             ("rotor_example_with_damping", fe.load("rotor_example_with_damping")),
+             ("compressor_example", base)]
+    for k in (2, 4) if quick else (2, 4, 8):
+        sizes.append((f"compressor x{k} (stacked)", stacked(base, k)))
+    rows = []
+    for label, m in sizes:
+        r = m.rotor(m.speed)
+        row: dict = {"model": label, "ndof": m.ndof}
+        for N in (1, 10):
+            for path in ("dense", "sparse"):
+                if path == "dense" and r.n > 1800:
+                    continue  # a 3584-state dense map: O(n^3) build, 100 MB; not measured
+                mod = MidpointModel(r, DT, force=path, epsilon=ME, Omega=m.speed,
+                                    unbalance_B=unbalance_B(m, r))
+                H = N * DT
+                t0 = time.perf_counter()
+                mod.advance(H)
+                build = time.perf_counter() - t0
+                reps = max(20, int(0.3 / max(build / 10, 1e-6)))
+                reps = min(reps, 2000)
+                t0 = time.perf_counter()
+                for _ in range(reps):
+                    mod.advance(H)
+                row[f"{path}{N}_us"] = (time.perf_counter() - t0) / reps * 1e6
+                row[f"{path}{N}_build_s"] = build
+            auto = MidpointModel(r, DT, epsilon=ME, Omega=m.speed, unbalance_B=unbalance_B(m, r))
+            row[f"auto{N}"] = auto.choose(N * DT, 6)
+        rows.append(row)
+        print(f"{label:30s} {m.ndof:5d} dof | " + " | ".join(
+            f"N={N}: dense {row.get(f'dense{N}_us', float('nan')):9.1f} us, sparse "
+            f"{row[f'sparse{N}_us']:8.1f} us, chosen {row[f'auto{N}']}" for N in (1, 10)))
+    return rows
+
+
+def unbalance_B(m: fe.FEModel, r) -> np.ndarray:
+    B = np.zeros((r.n, 2))
+    B[m.ndof + m.dof(2, 0), 0] = -1.0
+    B[m.ndof + m.dof(2, 1), 1] = 1.0
+    return B
+
+
+def stacked(m: fe.FEModel, copies: int) -> fe.FEModel:
+    """``copies`` uncoupled copies of a model: a larger block-banded rotor (same sparsity per
+    row)."""
+    def bd(A):
+        from scipy.sparse import block_diag
+
+        return block_diag([A] * copies).toarray()
+
+    return dataclasses.replace(m, name=f"{m.name}x{copies}", M=bd(m.M), K=bd(m.K), C=bd(m.C),
+                               G=bd(m.G),
+                               node_positions=np.arange(m.n_nodes * copies, dtype=float),
+                               bearing_nodes=np.zeros(0, int), bearing_tags=(), bearing_types=(),
+                               bearing_K=np.zeros((0, 2, 2)), bearing_C=np.zeros((0, 2, 2)))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--fmu-dir", type=Path, default=None, help="built FMUs (default: build now)")
+    ap.add_argument("--quick", action="store_true", help="fewer sizes in the scaling part")
+    ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    args = ap.parse_args(argv)
+    try:
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            import ross  # noqa: F401
+        ross_ok = True
+        print(f"ROSS {ross.__version__} found: measured side by side")
+    except Exception as e:  # ROSS is optional
+        ross_ok = False
+        print(f"ROSS is not importable here ({type(e).__name__}: {e}); ours only. For the "
+              "comparison run this with a Python that has ross-rotordynamics 2.3.0.")
+    fmu = None
+    try:
+        import fmpy  # noqa: F401
+
+        fmu_dir = args.fmu_dir
+        if fmu_dir is None:
+            import build_fmu
+
+            fmu_dir = Path(tempfile.mkdtemp(prefix="fe_bench_"))
+            with contextlib.redirect_stdout(io.StringIO()):
+                build_fmu.build_all(fmu_dir)
+        fmu = FMU(fmu_dir / "FERotor.fmu")
+    except ImportError as e:
+        print(f"fmpy not importable ({e}): core only")
+    print(f"\nload average {os.getloadavg()[0]:.2f}; BLAS threads "
+          f"{os.environ['OPENBLAS_NUM_THREADS']}; min of {args.repeats} runs; "
+          f"{NSTEPS} steps of dt = {DT:g} s; error = max |probe - exact| / max |exact|, every 1 ms")
+    rows = speed_and_accuracy(fmu, ross_ok, args.repeats, fe.BUNDLED)
+    if fmu is not None:
+        print("\nFMU instantiate + initialization [s]: " + ", ".join(
+            f"{r['model']} {r['fmu1_setup_s']:.4f}" for r in rows))
+    if ross_ok:
+        print("\nspeed-up over ROSS (ROSS time / ours):")
+        for r in rows:
+            parts = [f"{k} {r['ross_s'] / r[k + '_s']:6.1f}x" for k in ("fmu1", "fmu10", "core1",
+                                                                         "core10") if k + "_s" in r]
+            print(f"  {r['model']:27s} " + ", ".join(parts))
+    print("\naccuracy at the same dt (max error / peak): " + "; ".join(
+        f"{r['model']}: midpoint {r['core1_err']:.2e}, gauss4 {r['gauss4_err']:.2e} "
+        f"({r['gauss4_s']:.3f} s in-process)"
+        + (f", ROSS newmark {r['ross_err']:.2e}" if "ross_err" in r else "")
+        for r in rows))
+    print(f"\nenergy drift of the free undamped rotor_example after the unbalance stops at "
+          f"t = {T_OFF} s, max |E/E(t_off) - 1| over the remaining {T_END - T_OFF:g} s:")
+    en = energy(fmu, ross_ok)
+    for k, v in en.items():
+        print(f"  {k:34s} {v:.2e}")
+    print("\ncost of one midpoint communication step (H = N dt) against model size:")
+    sc = scaling(args.quick)
+    if args.json:
+        args.json.write_text(json.dumps({"runs": rows, "energy": en, "scaling": sc}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
