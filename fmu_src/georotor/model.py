@@ -32,6 +32,9 @@ from .simulate import substeps
 from .systems import Rotor, jeffcott
 
 HOLD, EXTRAPOLATE = "hold", "extrapolate"
+# Up to this state size the hot path works on Python floats (struct.pack_into, tolist: the
+# 4-state Jeffcott rotor); above it on arrays (measured at 272 states: 13.8 -> 8.7 us a step).
+_LIST_PATH_MAX = 32
 _dot = np.ndarray.dot  # for small arrays the least call overhead (np.dot, @ cost more)
 # distinct (H, frequency) step maps kept. A run-up changes phi_dot every step (a miss each
 # time); fmpy's simulate_fmu passes H = t_{k+1} - t_k, which takes 15-19 values differing in
@@ -92,7 +95,7 @@ class RotorModel:
     def reset(self, t0: float = 0.0, x0: np.ndarray | None = None) -> None:
         self.t = float(t0)
         self.x = np.zeros(self.system.n) if x0 is None else np.asarray(x0, float).copy()
-        self.xl: list[float] = self.x.tolist()  # the state as floats, for the outputs
+        self._xl: list[float] | None = self.x.tolist()
         self._F_prev: list[float] | None = None
         self._t_prev = self.t
 
@@ -118,9 +121,16 @@ class RotorModel:
         if F_prev is not None and len(F_prev) != self._nf:
             raise GeorotorError("state", "F_prev has the wrong length")
         self.t, self.x, self._t_prev, self._F_prev = t, x, t_prev, F_prev
-        self.xl = x.tolist()
+        self._xl = x.tolist()
 
     # --- outputs ----------------------------------------------------------------------
+    @property
+    def xl(self) -> list[float]:
+        """The state as Python floats (kept from the step for small models, else made here)."""
+        if self._xl is None:
+            self._xl = self.x.tolist()
+        return self._xl
+
     def energy(self) -> float:
         return float(self.system.energy(self.x))
 
@@ -228,12 +238,21 @@ class RotorModel:
         if Phi is None:
             Phi = self.step_map(H, omega, self.forcing(np.array(Fl), phi, phi_dot, phi_ddot))
         z = self._z
-        self._pack(z, 0, *self.xl, *u)
-        x = self._apply(Phi, z)
-        xl = x.tolist()
-        if not math.isfinite(sum(xl)):  # inf - inf is nan: any non-finite entry shows
-            raise GeorotorError("h", "the state became non-finite (unstable step?)")
-        self.x, self.xl = x, xl
+        n = self.system.n
+        if n <= _LIST_PATH_MAX:
+            self._pack(z, 0, *self.xl, *u)
+            x = self._apply(Phi, z)
+            xl = x.tolist()
+            if not math.isfinite(sum(xl)):  # inf - inf is nan: any non-finite entry shows
+                raise GeorotorError("h", "the state became non-finite (unstable step?)")
+        else:  # finite-element sizes: array copies beat list conversions of n floats
+            z[:n] = self.x
+            z[n:] = u
+            x = self._apply(Phi, z)
+            if not math.isfinite(x.sum()):
+                raise GeorotorError("h", "the state became non-finite (unstable step?)")
+            xl = None
+        self.x, self._xl = x, xl
         self._F_prev, self._t_prev = Fl, self.t
         self.t += H
         return x
