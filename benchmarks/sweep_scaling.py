@@ -56,7 +56,7 @@ def _noop(i: int) -> int:
 def _warm_up(fmu: str, step: float, client, n_workers: int) -> None:
     """Every worker instantiates the FMU and fills its first-use caches (a few short points
     per method and worker): a one-off per worker process, not a cost of a point."""
-    from georotor.sweep import sweep
+    from georotor.sweeps import sweep
 
     sweep(fmu, {"method": list(METHODS) * 3 * n_workers, "h": [step]}, 10 * step, step,
           client=client, progress=False)
@@ -76,7 +76,7 @@ def run(fmu: str, t_end: float, step: float, repeat: int) -> list[dict]:
     turn, ``repeat`` times (alternating, so a passing load hits both alike): best of each."""
     from contextlib import ExitStack
 
-    from georotor.sweep import dask_client, sweep
+    from georotor.sweeps import dask_client, sweep
 
     params = {"Omega": [float(x) for x in OMEGAS], "method": list(METHODS), "h": [step]}
     res = []

@@ -128,10 +128,11 @@ def test_run_method_exact_is_the_closed_form() -> None:
 def test_command_line_writes_figure_and_table(tmp_path) -> None:
     out = tmp_path / "paper"
     res = subprocess.run([sys.executable, "-m", "georotor.paper", "--out", str(out),
-                          "--T", "1000"], capture_output=True, text=True, timeout=120)
+                          "--T", "1000", "--sweep"], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
-    png = (out / "paper_figure.png").read_bytes()
-    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+    for name in ("paper_figure.png", "resonance.png"):
+        png = (out / name).read_bytes()
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000, name
     with open(out / "paper_table.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert tuple(rows[0]) == COLUMNS

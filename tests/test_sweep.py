@@ -26,7 +26,7 @@ import pytest
 from georotor import bea, cli, jeffcott, unbalance
 from georotor.errors import GeorotorError
 from georotor.resonance import peak_law, resonance_curves, resonance_figure
-from georotor.sweep import (
+from georotor.sweeps import (
     RESULT_COLUMNS,
     SweepTable,
     clear_instances,
@@ -210,16 +210,28 @@ def test_parse_params_checks_names_against_the_fmu(fmu: str, capsys) -> None:
         sweep(fmu, {"omega_h": [1.0]}, 1.0)
 
 
-def test_rig_is_a_clear_error_until_the_rig_exists(fmu: str) -> None:
-    try:
-        from georotor import cosim  # type: ignore[attr-defined]
+def test_rig_points_equal_direct_rig_runs(fmu: str) -> None:
+    """--rig: each point is the drive-coupled rig (UnbalanceForcing -> rotor) run by
+    georotor.cosim; the rows equal direct master runs, and a bad point is reported."""
+    from georotor.cosim import RIG_DRIVE, System, simulate
 
-        if callable(getattr(cosim, "sweep_point", None)):
-            pytest.skip("georotor.cosim.sweep_point exists: the rig hook is live")
-    except ImportError:
-        pass
-    with pytest.raises(GeorotorError, match="not available yet"):
-        sweep(fmu, {"Omega": [1.0]}, 1.0, rig=True)
+    table = sweep(fmu, {"Omega": [0.95, 1.05], "m": [1.0, -1.0]}, 20.0, step=0.1, rig=True,
+                  workers=1, progress=False)
+    assert len(table) == 4 and len(table.failed) == 2
+    assert all("m: must be > 0" in r["error"] for r in table.rows if r["m"] < 0)
+    forcing = str(Path(fmu).with_name("UnbalanceForcing.fmu"))
+    for row in (r for r in table.rows if not r["error"]):
+        s = (System().add("forcing", forcing, {"Omega": row["Omega"]})
+             .add("rotor", fmu, {"drive": True, "m": row["m"], "Omega": row["Omega"]}))
+        res = simulate(s.connect_all(RIG_DRIVE), 20.0, 0.1, outputs=["rotor.q1"])
+        assert row["max_abs_q1"] == float(np.abs(res["rotor.q1"]).max())
+
+
+def test_georotor_sweep_is_callable_without_importing_dask_eagerly() -> None:
+    """georotor.sweep(...) is the sweep; importing georotor (as every FMU does) loads no dask."""
+    code = ("import sys, georotor; assert 'dask' not in sys.modules; "
+            "from georotor.sweeps import sweep; assert georotor.sweep is sweep")
+    subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def test_ctrl_c_stops_cleanly_and_keeps_what_finished(fmu: str, tmp_path: Path) -> None:

@@ -3,7 +3,11 @@
 The core: systems (:mod:`.systems`), forcing as exosystems (:mod:`.forcing`), exact sub-flows
 (:mod:`.flows`), coefficient tables (:mod:`.tableaus`), the generic engine and the method
 registry (:mod:`.methods`), the exact reference solution (:mod:`.exact`), backward error
-analysis (:mod:`.bea`) and the fixed-step driver (:mod:`.simulate`).
+analysis (:mod:`.bea`) and the fixed-step driver (:mod:`.simulate`). Around it: the FMI layer
+(:mod:`.fmi`), the rotor model behind the FMUs (:mod:`.model`, :mod:`.fe`, :mod:`.sparse`), the
+sources (:mod:`.sources`), the co-simulation master (:mod:`.cosim`), sweeps on dask
+(``georotor.sweep(...)``, :mod:`.sweeps`, the ``georotor`` command) and the paper's figures
+(:mod:`.paper`, :mod:`.resonance`).
 """
 
 from .errors import GeorotorError
@@ -19,3 +23,13 @@ __all__ = [
     "rotor", "simulate", "unbalance",
 ]
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    # georotor.sweep(...) without importing dask at package import (every FMU imports
+    # this package in-process): the sweep module is loaded on first use only.
+    if name == "sweep":
+        from .sweeps import sweep
+
+        return sweep
+    raise AttributeError(f"module 'georotor' has no attribute {name!r}")

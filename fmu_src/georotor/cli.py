@@ -4,7 +4,7 @@
 --param method=verlet,midpoint,heun,exp-strang --t-end 2000 --out DIR
 [--step H] [--workers N | --scheduler ADDRESS] [--rig]``
 
-runs the product of the ``--param`` values through the FMU on dask (:func:`georotor.sweep.sweep`)
+runs the product of the ``--param`` values through the FMU on dask (:func:`georotor.sweeps.sweep`)
 and writes ``DIR/sweep.csv`` and ``DIR/sweep.png``. A value spec is a range ``a:b:n`` (n
 points from a to b inclusive) or a list ``x,y,z``, typed by the FMU's modelDescription
 (Real, Integer, Boolean true/false, String). Ctrl-C keeps what finished: the partial CSV and
@@ -27,7 +27,7 @@ from .errors import GeorotorError
 
 def parse_values(spec: str, typ: str, name: str = "value") -> list[Any]:
     """``a:b:n`` (Real/Integer: n points from a to b inclusive) or ``x,y,z``, typed."""
-    from .sweep import convert_value
+    from .sweeps import convert_value
 
     spec = spec.strip()
     if not spec:
@@ -98,7 +98,7 @@ def _parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentPars
 
 def _sweep_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     """``georotor sweep``; ``ap`` is its subparser (usage errors name the subcommand)."""
-    from .sweep import SweepInterrupted, fmu_info, plot_sweep, sweep
+    from .sweeps import SweepInterrupted, fmu_info, plot_sweep, sweep
 
     try:
         info = fmu_info(args.fmu)

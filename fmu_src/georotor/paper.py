@@ -30,7 +30,7 @@ Omega = 1.02 rad/s, epsilon = 0.1 kg m, x0 = 0) and writes
 
 The figure and the table come from the same runs; :func:`paper_table` and
 :func:`measure_beat_period` are the function API the tests call. (A resonance sweep,
-``--sweep``, is planned as a separate option of :func:`main`.)
+``--sweep``, adds DIR/resonance.png from :mod:`georotor.resonance`.)
 """
 
 from __future__ import annotations
@@ -284,6 +284,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--h", type=float, default=DEFAULT_H, help="step h [s] (default %(default)s)")
     p.add_argument("--T", type=float, default=DEFAULT_T, help="horizon [s] (default %(default)s)")
+    p.add_argument("--sweep", action="store_true",
+                   help="also draw DIR/resonance.png: peak |q1| over Omega in 0.9..1.1 per "
+                        "method, with the backward-error prediction (georotor.resonance)")
     args = p.parse_args(argv)
     if not (args.h > 0 and math.isfinite(args.h) and args.T > args.h):
         p.error("need h > 0 and T > h")
@@ -294,6 +297,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("  ".join(f"{_fmt(c, row[c]):>{width}}" for c in COLUMNS))
     print(f"wrote {os.path.join(args.out, 'paper_figure.png')} and "
           f"{os.path.join(args.out, 'paper_table.csv')}")
+    if args.sweep:
+        from .resonance import resonance_figure
+
+        png = os.path.join(args.out, "resonance.png")
+        resonance_figure(png)
+        print(f"wrote {png}")
     return 0
 
 
