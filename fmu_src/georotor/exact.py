@@ -27,6 +27,20 @@ def _expm_times(A: np.ndarray, taus: np.ndarray) -> np.ndarray:
     return np.stack([expm(A * tau) for tau in taus])
 
 
+def _augmented_flow(big: np.ndarray, z0: np.ndarray, taus: np.ndarray) -> np.ndarray:
+    """exp(big tau) z0 for every tau. On a uniform grid: steps of exp(big dt), re-anchored by
+    a fresh exp(big tau) every 256 points so rounding cannot pile up (one expm per point took
+    10 s for 20 001 points; this takes milliseconds)."""
+    d = np.diff(taus)
+    if len(taus) < 3 or not np.allclose(d, d[0], rtol=1e-12, atol=0.0):
+        return np.stack([expm(big * tau) @ z0 for tau in taus])
+    step = expm(big * d[0])
+    out = np.empty((len(taus), len(z0)))
+    for i, tau in enumerate(taus):
+        out[i] = expm(big * tau) @ z0 if i % 256 == 0 else step @ out[i - 1]
+    return out
+
+
 def particular_phasors(A: np.ndarray, forcing: ExoForcing):
     """[(w, X)] with x_p(t0 + tau) = Re(sum X e^{i w tau}); None if resonant or a ramp."""
     n = A.shape[0]
@@ -71,4 +85,4 @@ def exact_solution(
     big = np.zeros((n + m, n + m))
     big[:n, :n], big[:n, n:], big[n:, n:] = A, E, S
     z0 = np.concatenate([x0, fz.u0()])
-    return np.stack([expm(big * tau) @ z0 for tau in taus])[:, :n]
+    return _augmented_flow(big, z0, taus)[:, :n]
