@@ -117,6 +117,7 @@ class Slave(Fmi2Slave):
         self._dirty = True
         self._lazy: dict[str, Callable[[], Any]] = {}
         self._all_lazy: frozenset[str] = frozenset()
+        self._feedthrough: frozenset[str] = frozenset()
         self._stale: frozenset[str] = frozenset()
         self.declare()
         self._starts = dict(self.values)
@@ -179,10 +180,15 @@ class Slave(Fmi2Slave):
     def v(self, name: str) -> Any:
         return self.values[name]
 
-    def lazy(self, name: str, fn: Callable[[], Any]) -> None:
-        """Compute output ``name`` only when a master asks for it (after each read())."""
+    def lazy(self, name: str, fn: Callable[[], Any], feedthrough: bool = False) -> None:
+        """Compute output ``name`` only when a master asks for it (after each read()).
+
+        ``feedthrough``: the output depends directly on inputs, so setting an input makes it
+        stale too (an algebraic element such as a bearing)."""
         self._lazy[name] = fn
         self._all_lazy = frozenset(self._lazy)
+        if feedthrough:
+            self._feedthrough = self._feedthrough | {name}
 
     def _read(self) -> None:
         self.read()
@@ -331,6 +337,10 @@ class Slave(Fmi2Slave):
                 return self._error(f"fmi2Set{kind}: {var.name}: {e}")
             staged[var.name] = value
         self.values.update(staged)  # all or nothing
+        if self._feedthrough and self.core is not None and any(
+            self.by_name[n].causality == "input" for n in staged
+        ):
+            self._stale = self._stale | self._feedthrough
         if self.mode in (INSTANTIATED, INITIALIZATION) and any(
             self.by_name[n].causality == "parameter" or self.by_name[n].initial == "exact"
             for n in staged

@@ -16,10 +16,8 @@ This class only maps FMI variables to a :class:`georotor.sources.LinearBearingMo
 
 from __future__ import annotations
 
-from typing import Any
-
 from georotor.errors import check_nonnegative
-from georotor.fmi import OK, Slave
+from georotor.fmi import Slave
 from georotor.sources import LinearBearingModel
 
 
@@ -40,8 +38,8 @@ class LinearBearing(Slave):
         self.input("v2", "vertical journal velocity", "m/s")
         self.output("F1", "horizontal bearing force on the journal -kb x1 - cb v1", "N")
         self.output("F2", "vertical bearing force on the journal -kb x2 - cb v2", "N")
-        self.lazy("F1", lambda: self._force()[0])
-        self.lazy("F2", lambda: self._force()[1])
+        self.lazy("F1", lambda: self._force()[0], feedthrough=True)
+        self.lazy("F2", lambda: self._force()[1], feedthrough=True)
 
     def _force(self) -> tuple[float, float]:
         v = self.values
@@ -55,12 +53,3 @@ class LinearBearing(Slave):
 
     def read(self) -> None:
         pass  # F1, F2 are computed from the inputs when asked (lazy)
-
-    # Direct feedthrough: setting an input makes the outputs stale, so the next get
-    # recomputes them from the new inputs. (The shared layer refreshes lazy outputs only after
-    # a step; a feedthrough hook there would make this override unnecessary.)
-    def _fmi_set(self, kind: str, vrs: list[int], values: list[Any]) -> int:
-        status = super()._fmi_set(kind, vrs, values)
-        if status == OK and self.core is not None:
-            self._stale = self._all_lazy
-        return status
