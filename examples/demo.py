@@ -45,7 +45,7 @@ def runs(fmu_dir: Path) -> dict[str, tuple[str, dict, dict, dict]]:
              "forcing.phi_ddot": "rotor.phi_ddot"}
     force = {"forcing.F1": "rotor.F1", "forcing.F2": "rotor.F2"}
     return {
-        "drive": ("drive coupling (phi, phi_dot)", forcing,
+        "drive": ("drive coupling (phi, phi_dot, phi_ddot)", forcing,
                   {**rotor, "epsilon": PAPER["epsilon"], "drive": True}, drive),
         "hold": ("force coupling, held", forcing,
                  {**rotor, "epsilon": 0.0, "input_mode": "hold"}, force),
