@@ -13,6 +13,8 @@ dt = 1e-4 s, 10 000 steps) at the reference probe node, computed by
 * **FMU H = 10 dt**: the same FMU with communication step 10 dt (1000 doSteps, the internal step
   still dt: the composed map of 10 midpoint steps; outputs every 1 ms, not every 0.1 ms);
 * **core H = dt / 10 dt**: georotor.fe.FERotorModel in-process, same numbers as the FMU.
+* **core bulk**: the same run as one matrix product per output step in the extended space
+  (x, u) (the unbalance at constant speed is an exosystem), without per-step bookkeeping.
 
 Accuracy: each run's probe (x, y) every 1 ms against the exact solution (harmonic particular
 solution plus the exactly propagated homogeneous part, computed here from the matrices), as
@@ -115,6 +117,27 @@ def core_run(m: fe.FEModel, c: dict, H: float, method: str = "midpoint"
     return time.perf_counter() - t0, out
 
 
+def core_bulk_run(m: fe.FEModel, c: dict) -> tuple[float, np.ndarray]:
+    """The whole run in the extended space at once (constant speed: the unbalance is an
+    exosystem, so every step is the same matrix on Z = (x, u)): one product per output step,
+    no per-step Python bookkeeping. What an in-process user of the core runs."""
+    mod = fe.FERotorModel(m, c["W"], "midpoint", DT, probe_node=c["probe"],
+                          unbalance_node=c["unb"], unbalance_me=ME, force_node=c["probe"])
+    core = mod.core
+    fz = core.forcing(None, 0.0, 0.0)
+    S = core.stepper(DT).extended_matrix(fz)
+    n = core.system.n
+    rows = mod._outputs[:2]
+    z = np.concatenate([core.x, fz.u0()])
+    out = np.empty((NSTEPS + 1, 2))
+    out[0] = rows @ z[:n]
+    t0 = time.perf_counter()
+    for k in range(1, NSTEPS + 1):
+        z = S @ z
+        out[k] = rows @ z[:n]
+    return time.perf_counter() - t0, out
+
+
 class FMU:
     """FERotor.fmu extracted once; runs through fmpy's FMU2Slave."""
 
@@ -211,6 +234,9 @@ def speed_and_accuracy(fmu: FMU | None, ross_ok: bool, repeats: int, names) -> l
                 r[f"fmu{key}_setup_s"] = min(su for su, _, _ in runs)
                 r[f"fmu{key}_s"] = min(st for _, st, _ in runs)
                 r[f"fmu{key}_err"] = rel_error(runs[0][2][:: (10 if key == "1" else 1)], ref)
+        bulk = [core_bulk_run(m, c) for _ in range(repeats)]
+        r["bulk_s"] = min(tt for tt, _ in bulk)
+        r["bulk_err"] = rel_error(bulk[0][1][::10], ref)
         g = core_run(m, c, DT, "gauss4")
         r["gauss4_s"], r["gauss4_err"] = g[0], rel_error(g[1][::10], ref)
         rows.append(r)
@@ -230,7 +256,8 @@ def print_row(r: dict, ross_ok: bool, with_fmu: bool) -> None:
     if with_fmu:
         line += [f"FMU H=dt {f('fmu1_s')} s ({e('fmu1_err')})",
                  f"FMU H=10dt {f('fmu10_s')} s ({e('fmu10_err')})"]
-    line += [f"core H=dt {f('core1_s')} s", f"core H=10dt {f('core10_s')} s"]
+    line += [f"core H=dt {f('core1_s')} s", f"core H=10dt {f('core10_s')} s",
+             f"core bulk {f('bulk_s')} s ({e('bulk_err')})"]
     print(" | ".join(line))
 
 
@@ -382,8 +409,8 @@ def main(argv: list[str] | None = None) -> int:
     if ross_ok:
         print("\nspeed-up over ROSS (ROSS time / ours):")
         for r in rows:
-            parts = [f"{k} {r['ross_s'] / r[k + '_s']:6.1f}x" for k in ("fmu1", "fmu10", "core1",
-                                                                         "core10") if k + "_s" in r]
+            parts = [f"{k} {r['ross_s'] / r[k + '_s']:6.1f}x" for k in (
+                "fmu1", "fmu10", "core1", "core10", "bulk") if k + "_s" in r]
             print(f"  {r['model']:27s} " + ", ".join(parts))
     print("\naccuracy at the same dt (max error / peak): " + "; ".join(
         f"{r['model']}: midpoint {r['core1_err']:.2e}, gauss4 {r['gauss4_err']:.2e} "

@@ -22,7 +22,6 @@ file as text, the csv numerically: another BLAS may round the last digit differe
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -31,6 +30,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent.parent / "fmu_src"))
 
+from georotor import crosscheck  # noqa: E402
 from georotor.exact import exact_solution  # noqa: E402
 from georotor.forcing import unbalance  # noqa: E402
 from georotor.systems import jeffcott  # noqa: E402
@@ -58,48 +58,19 @@ def reference() -> np.ndarray:
     return np.column_stack([t, x, r.energy(x.T)])
 
 
-def csv_text(data: np.ndarray) -> str:
-    lines = [",".join(f'"{c}"' for c in COLUMNS)]
-    lines += [",".join(repr(float(v)) for v in row) for row in data]
-    return "\n".join(lines) + "\n"
-
-
-def opt_text() -> str:
-    return (f"StartTime,{START!r}\nStopTime,{STOP!r}\nStepSize,{STEP!r}\n"
-            f"RelTol,{REL_TOL!r}\n")
-
-
 def files() -> dict[str, str]:
-    return {f"{MODEL}_ref.csv": csv_text(reference()), f"{MODEL}_ref.opt": opt_text()}
+    return {f"{MODEL}_ref.csv": crosscheck.csv_text(COLUMNS, reference()),
+            f"{MODEL}_ref.opt": crosscheck.opt_text(START, STOP, STEP, REL_TOL)}
 
 
 def same(name: str, stored: str, fresh: str) -> bool:
     """Whether a stored file matches a fresh one (csv: same header and grid, values within
     CHECK_TOL)."""
-    if not name.endswith(".csv"):
-        return stored == fresh
-    a, b = stored.splitlines(), fresh.splitlines()
-    if a[0] != b[0] or len(a) != len(b):
-        return False
-    da = np.array([[float(v) for v in line.split(",")] for line in a[1:]])
-    db = np.array([[float(v) for v in line.split(",")] for line in b[1:]])
-    return bool(np.array_equal(da[:, 0], db[:, 0]) and np.abs(da - db).max() <= CHECK_TOL)
+    return crosscheck.same(name, stored, fresh, CHECK_TOL, exact_time=True)
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--check", action="store_true", help="compare with the stored files")
-    args = ap.parse_args(argv)
-    for name, text in files().items():
-        path = HERE / name
-        if args.check:
-            ok = path.is_file() and same(name, path.read_text(encoding="utf-8"), text)
-            print(f"{name}: {'up to date' if ok else 'DIFFERS'}")
-            if not ok:
-                sys.exit(1)
-        else:
-            path.write_text(text, encoding="utf-8")
-            print(f"wrote {path} ({len(text.encode()) // 1024} KiB)")
+    crosscheck.main(files, same, HERE, __doc__.splitlines()[0], argv)
 
 if __name__ == "__main__":
     main()

@@ -23,7 +23,6 @@ within 1e-10: another BLAS may round the eigen-decomposition differently).
 
 from __future__ import annotations
 
-import argparse
 import importlib.util
 import sys
 from pathlib import Path
@@ -33,6 +32,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent.parent / "fmu_src"))
 
+from georotor import crosscheck  # noqa: E402
 from georotor.exact import exact_solution  # noqa: E402
 from georotor.forcing import unbalance  # noqa: E402
 from georotor.systems import jeffcott  # noqa: E402
@@ -68,38 +68,19 @@ def reference(rig: dict | None = None) -> np.ndarray:
 
 def files() -> dict[str, str]:
     rig = _rig()
-    lines = [",".join(f'"{c}"' for c in COLUMNS)]
-    lines += [",".join(repr(float(v)) for v in row) for row in reference(rig)]
-    return {f"{MODEL}_ref.csv": "\n".join(lines) + "\n",
-            f"{MODEL}_ref.opt": f"StartTime,{rig['start']!r}\nStopTime,{rig['stop']!r}\n"
-                                f"StepSize,{rig['step']!r}\nRelTol,{REL_TOL!r}\n"}
+    return {f"{MODEL}_ref.csv": crosscheck.csv_text(COLUMNS, reference(rig)),
+            f"{MODEL}_ref.opt": crosscheck.opt_text(rig["start"], rig["stop"], rig["step"],
+                                                    REL_TOL)}
 
 
 def same(name: str, stored: str, fresh: str) -> bool:
-    if not name.endswith(".csv"):
-        return stored == fresh
-    a, b = stored.splitlines(), fresh.splitlines()
-    if a[0] != b[0] or len(a) != len(b):
-        return False
-    da = np.array([[float(v) for v in line.split(",")] for line in a[1:]])
-    db = np.array([[float(v) for v in line.split(",")] for line in b[1:]])
-    return bool(np.array_equal(da[:, 0], db[:, 0]) and np.abs(da - db).max() <= CHECK_TOL)
+    """Whether a stored file matches a fresh one (csv: same header and grid, values within
+    CHECK_TOL)."""
+    return crosscheck.same(name, stored, fresh, CHECK_TOL, exact_time=True)
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--check", action="store_true", help="compare with the stored files")
-    args = ap.parse_args(argv)
-    for name, text in files().items():
-        path = HERE / name
-        if args.check:
-            ok = path.is_file() and same(name, path.read_text(encoding="utf-8"), text)
-            print(f"{name}: {'up to date' if ok else 'DIFFERS'}")
-            if not ok:
-                sys.exit(1)
-        else:
-            path.write_text(text, encoding="utf-8")
-            print(f"wrote {path} ({len(text.encode()) // 1024} KiB)")
+    crosscheck.main(files, same, HERE, __doc__.splitlines()[0], argv)
 
 
 if __name__ == "__main__":

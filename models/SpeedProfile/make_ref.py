@@ -18,13 +18,16 @@ differ from a fresh computation (csv within 1e-12 of the largest value).
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent.parent / "fmu_src"))
+
+from georotor import crosscheck  # noqa: E402
+
 MODEL = "SpeedProfile"
 START, STOP, STEP = 0.0, 300.0, 0.1  # the FMU's DefaultExperiment
 OUTPUT_STEP = 0.5
@@ -66,45 +69,19 @@ def reference() -> np.ndarray:
     return np.column_stack([t] + [v[c] for c in COLUMNS[1:]])
 
 
-def csv_text(data: np.ndarray) -> str:
-    lines = [",".join(f'"{c}"' for c in COLUMNS)]
-    lines += [",".join(repr(float(x)) for x in row) for row in data]
-    return "\n".join(lines) + "\n"
-
-
-def opt_text() -> str:
-    return f"StartTime,{START!r}\nStopTime,{STOP!r}\nStepSize,{STEP!r}\nRelTol,{REL_TOL!r}\n"
-
-
 def files() -> dict[str, str]:
-    return {f"{MODEL}_ref.csv": csv_text(reference()), f"{MODEL}_ref.opt": opt_text()}
+    return {f"{MODEL}_ref.csv": crosscheck.csv_text(COLUMNS, reference()),
+            f"{MODEL}_ref.opt": crosscheck.opt_text(START, STOP, STEP, REL_TOL)}
 
 
 def same(name: str, stored: str, fresh: str) -> bool:
-    if not name.endswith(".csv"):
-        return stored == fresh
-    a, b = stored.splitlines(), fresh.splitlines()
-    if a[0] != b[0] or len(a) != len(b):
-        return False
-    da = np.array([[float(x) for x in line.split(",")] for line in a[1:]])
-    db = np.array([[float(x) for x in line.split(",")] for line in b[1:]])
-    return bool(np.abs(da - db).max() <= CHECK_TOL * max(1.0, np.abs(db).max()))
+    """Whether a stored file matches a fresh one (csv: same header and rows, values within
+    CHECK_TOL of the largest)."""
+    return crosscheck.same(name, stored, fresh, CHECK_TOL, relative=True)
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--check", action="store_true", help="compare with the stored files")
-    args = ap.parse_args(argv)
-    for name, text in files().items():
-        path = HERE / name
-        if args.check:
-            ok = path.is_file() and same(name, path.read_text(encoding="utf-8"), text)
-            print(f"{name}: {'up to date' if ok else 'DIFFERS'}")
-            if not ok:
-                sys.exit(1)
-        else:
-            path.write_text(text, encoding="utf-8")
-            print(f"wrote {path} ({len(text.encode()) // 1024} KiB)")
+    crosscheck.main(files, same, HERE, __doc__.splitlines()[0], argv)
 
 
 if __name__ == "__main__":
