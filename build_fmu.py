@@ -85,6 +85,19 @@ def documentation(cls, instance) -> str:
                      f"<td>{'yes' if m.geometric else 'no'}</td>"
                      f"<td>{'explicit' if m.explicit else 'implicit/exact flow'}</td>"
                      f"<td>{limit}</td><td>{html.escape(m.description)}</td></tr>")
+    # methods a slave offers beyond the registry (FERotor: modal-strang = reduction + method)
+    for name, text in getattr(cls, "extra_methods", {}).items():
+        mrows.append(f"<tr><td><code>{name}</code></td><td colspan=\"5\">"
+                     f"{html.escape(text)}</td></tr>")
+    methods = "" if "method" not in instance.by_name else f"""<h2>Methods (parameter
+<code>method</code>)</h2>
+<p>Geometric methods keep the modified (backward-error) vector field in the paper's Lie
+sub-algebra: the numerical solution is the exact solution of a nearby rotor, so resonance and
+energy behave right. Explicit methods refuse an <code>h</code> at or beyond their stability
+limit (fmi2Error naming the largest stable h).</p>
+<table><tr><th>name</th><th>order</th><th>geometric</th><th>kind</th><th>stability limit</th>
+<th>source</th></tr>
+{''.join(mrows)}</table>"""
     doc = html.escape(inspect.cleandoc(cls.module_doc))
     return f"""<!DOCTYPE html>
 <html><head><meta charset="utf-8"><title>{cls.__name__}</title>
@@ -99,14 +112,7 @@ table{{border-collapse:collapse}}</style>
 <table><tr><th>name</th><th>causality</th><th>type</th><th>unit</th><th>start</th>
 <th>description</th></tr>
 {''.join(rows)}</table>
-<h2>Methods (parameter <code>method</code>)</h2>
-<p>Geometric methods keep the modified (backward-error) vector field in the paper's Lie
-sub-algebra: the numerical solution is the exact solution of a nearby rotor, so resonance and
-energy behave right. Explicit methods refuse an <code>h</code> at or beyond their stability
-limit (fmi2Error naming the largest stable h).</p>
-<table><tr><th>name</th><th>order</th><th>geometric</th><th>kind</th><th>stability limit</th>
-<th>source</th></tr>
-{''.join(mrows)}</table>
+{methods}
 <h2>Host requirements</h2>
 <ul><li>FMI 2.0 co-simulation, linux64 binary only (no Model Exchange, no FMI 3).</li>
 <li>The model runs in the host's Python (CPython 3.10 or newer) and needs the packages in

@@ -63,6 +63,9 @@ class FERotor(Slave):
                         "structure-preserving method")
     default_start, default_stop, default_step = 0.0, 1.0, 1e-3
     # copied into the FMU's resources/ (same relative path) by build_fmu.py
+    extra_methods = {"modal-strang": "the lowest `modes` undamped modes (M-orthonormal), "
+                     "exp-strang on the modal coordinates: explicit geometric stepping with the "
+                     "reduced model's stability limit (see omega_max)"}
     resource_files = tuple(f"models/fe/{name}.npz" for name in BUNDLED)
 
     def declare(self) -> None:
