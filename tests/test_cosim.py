@@ -222,8 +222,8 @@ def test_run_up_against_scipy(fmu_dir: Path, run_up_reference, variant: str) -> 
 
 
 def test_run_up_needs_the_tangential_force(fmu_dir: Path, run_up_reference) -> None:
-    """The rotor's drive mode takes phi'' = 0 over a step: without Ft the eps alpha force
-    (relative size alpha / phi'^2 ~ 2e-3) is lost and the error does not shrink with H."""
+    """With phi_ddot left unconnected (0) the rotor's drive mode misses the eps alpha force
+    (relative size alpha / phi'^2 ~ 2e-3): the error does not shrink with H."""
     t_ref, q_ref = run_up_reference
     p = RUN_UP
     errs = []

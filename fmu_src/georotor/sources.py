@@ -16,10 +16,9 @@ phi = Omega t, see :func:`georotor.forcing.drive_unbalance_force`):
 
     F1 = -eps (phi'^2 cos phi + phi'' sin phi),   F2 = eps (phi'^2 sin phi - phi'' cos phi),
 
-split into the centrifugal part (the phi'^2 terms, which the rotor reproduces itself in drive
-mode from phi and phi') and the tangential part Ft = -eps phi'' (sin phi, cos phi), which the
-rotor's drive mode does not see (it takes phi'' = 0 over a step): in a drive-coupled run-up Ft
-goes to the rotor's force inputs.
+split into the centrifugal part (the phi'^2 terms) and the tangential part
+Ft = -eps phi'' (sin phi, cos phi). In drive mode the rotor makes both itself from phi, phi'
+and phi'' (its phi_ddot input); Ft is an output too, for a rotor that takes only forces.
 """
 
 from __future__ import annotations
