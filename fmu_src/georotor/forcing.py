@@ -21,6 +21,7 @@ An extra trailing batch axis on the amplitudes is allowed (used to probe methods
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -71,9 +72,17 @@ class Block:
         return np.array([[c, s], [-s, c]])
 
     def value(self, tau: float) -> np.ndarray:
-        """F contribution at tau: first row of exp(S_b tau) u0, shape (nf[, batch])."""
-        row = self.propagator(tau)[0]
-        return np.tensordot(row, self.amplitudes, axes=(0, 0))
+        """F contribution at tau: first row of exp(S_b tau) u0, shape (nf[, batch]).
+
+        Written out per kind (the first rows of :meth:`propagator`): this runs at every kick
+        of a looped stepper, where building the matrix cost most of the step."""
+        a = self.amplitudes
+        if self.kind == "constant":
+            return a[0]
+        if self.kind == "ramp":
+            return a[0] + tau * a[1]
+        wt = self.omega * tau
+        return math.cos(wt) * a[0] + math.sin(wt) * a[1]
 
 
 @dataclass(frozen=True, eq=False)
