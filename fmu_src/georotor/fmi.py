@@ -255,6 +255,8 @@ class Slave(Fmi2Slave):
         if not (H > 0.0 and math.isfinite(H)):
             return self._error(f"fmi2DoStep: communicationStepSize must be finite and > 0, got {H}")
         time = self.time
+        # 1e-9 relative: far above the rounding of a master's own t0 + k H or running sum
+        # (k eps, 1e-9 only after ~1e7 steps) and far below any real mismatch (a step or more)
         if not abs(t - time) <= 1e-9 * (abs(time) if abs(time) > 1.0 else 1.0):  # (NaN too)
             return self._error(f"fmi2DoStep: currentCommunicationPoint {t!r} differs from the "
                                f"FMU's time {time!r}")

@@ -284,6 +284,8 @@ def sub_algebra(forcing: ExoForcing, A_in_sp: bool, n: int) -> dict:
                 "name": f"L_(Omega,0,0)(R^{n}, {g})"}
     base = min(freqs)
     ks = [w / base for w in freqs]
+    # integer multiples up to rounding of the user's frequencies (1e-9 relative: a
+    # deliberately detuned second frequency differs by far more)
     if any(abs(k - round(k)) > 1e-9 * k for k in ks):
         return {"periodic": False, "Omega": base, "k": None, "dimension": None,
                 "name": "incommensurate frequencies: quasi-periodic, no single L_Omega"}

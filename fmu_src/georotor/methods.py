@@ -267,7 +267,7 @@ def stability_theta(name: str) -> float:
     m = get_method(name)
     if not m.explicit:
         return math.inf
-    tol = 1e-9
+    tol = 1e-9  # a stable symmetric map has radius 1 to rounding (1e-15); 1e-9 is growth
     if _oscillator_radius(m, 0.1) > 1 + tol:  # no stability interval (Heun)
 
         def bad(th: float) -> bool:
