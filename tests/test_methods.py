@@ -60,11 +60,25 @@ def final_error(method: str, h: float) -> float:
     return float(np.abs(run.x[-1] - forced_closed_form(T_ORD)).max())
 
 
+def free_error(method: str, h: float, T: float = 8.0) -> float:
+    """max-norm error at T of the unforced oscillator from x0 = (1, 0, 0, 0.5): cos/sin."""
+    r = jeffcott()
+    run = simulate(r, method, h, X0, no_forcing(4), T, T, compose=False)
+    exact = np.array([math.cos(T), 0.5 * math.sin(T), -math.sin(T), 0.5 * math.cos(T)])
+    return float(np.abs(run.x[-1] - exact).max())
+
+
 @pytest.mark.parametrize("method", list(METHODS))
 def test_observed_order_equals_nominal(method: str) -> None:
     p = METHODS[method].order
-    h = H_COARSE[p]
-    e1, e2 = final_error(method, h), final_error(method, h / 2)
+    if p == 10:
+        # Order 10 on the forced problem is asymptotic only below round-off (ratio 1.11 * 2^10
+        # at h = 1/2 -> 1/4, the last pair above it). On the free oscillator over T = 8 the
+        # pair h = 1, 1/2 is asymptotic (errors 3.6e-9, 3.5e-12: far above round-off).
+        e1, e2 = free_error(method, 1.0), free_error(method, 0.5)
+    else:
+        h = H_COARSE[p]
+        e1, e2 = final_error(method, h), final_error(method, h / 2)
     assert e2 >= 1e-13, f"{method}: error {e2:.2e} too close to round-off"
     ratio = e1 / e2
     # the issue's criterion: the error ratio under halving h within 5 % of 2^p
@@ -91,12 +105,19 @@ def unforced_energy(method: str, h: float = H_E, T: float = T_E) -> np.ndarray:
     return r.energy(run.x.T)
 
 
+# sofspa10's energy error at theta = 0.25 (~ theta^10) lies below round-off, which then
+# random-walks (4e-13 -> 4e-12); at theta = 1 (its stability limit is 5.97) it is 1.9e-9,
+# far above round-off, so the boundedness is visible there.
+H_ENERGY = {"sofspa10": 1.0}
+
+
 @pytest.mark.parametrize("method", GEOMETRIC)
 def test_geometric_energy_error_is_bounded(method: str) -> None:
-    E = unforced_energy(method)
+    h = H_ENERGY.get(method, H_E)
+    E = unforced_energy(method, h)
     E0 = E[0]
     err = np.abs(E - E0) / E0
-    n200 = int(round(200.0 / H_E))
+    n200 = int(round(200.0 / h))
     short, long_ = err[: n200 + 1].max(), err.max()
     if method in EXACT_ENERGY:
         assert long_ <= ROUNDOFF_E

@@ -111,6 +111,8 @@ def _build_registry() -> dict[str, Method]:
     for prefix, (base_name, base) in BASES.items():
         explicit = prefix == ""
         for name, comp in COMPOSITIONS.items():
+            if prefix not in comp.bases:
+                continue
             reg[prefix + name] = Method(
                 prefix + name, comp.order, True, explicit,
                 f"{comp.source}; composition of {base_name}", compose(base, comp.gammas),

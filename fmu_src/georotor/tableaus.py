@@ -28,6 +28,8 @@ class Composition:
     gammas: tuple[float, ...]
     order: int
     source: str
+    # the bases it is offered over: "" = verlet, "exp-" = exp-strang (see methods.BASES)
+    bases: tuple[str, ...] = ("", "exp-")
 
 
 @dataclass(frozen=True)
@@ -104,6 +106,24 @@ COMPOSITIONS: dict[str, Composition] = {
              0.25837438768632204729, 0.29501172360931029887),
             -0.60550853383003451170,
         ), 8, "Kahan-Li, Math. Comp. 66 (1997) 1089 (s17odr8a)",
+    ),
+    # 35 stages: w0 (the middle) and w1..w17 mirrored around it, as tabulated by its authors
+    # and in OrdinaryDiffEq.jl's symplectic tableaus (SofSpa10). Over verlet only: over
+    # exp-strang its error is the forcing quadrature's alone, whose order-10 regime lies
+    # below double-precision round-off on any test problem we tried, so it cannot be checked.
+    "sofspa10": Composition(
+        _mirror(tuple(reversed((
+            0.04967437063972987905456880, 0.05066509075992449633587434,
+            0.05194250296244964703718290, -0.39203335370863990644808194,
+            -0.00486636058313526176219566, 0.41143087395589023782070412,
+            0.10308739852747107731580277, -0.39910563013603589787862981,
+            0.36613344954622675119314812, 0.11199342399981020488957508,
+            0.07497334315589143566613711, -0.26973340565451071434460973,
+            0.13096206107716486317465686, -0.22959284159390709415121340,
+            0.02791838323507806610952027, 0.31309610341510852776481247,
+            0.07879572252168641926390768))),
+            0.04931773575959453791768001,
+        ), 10, "Sofroniou-Spaletta, Optim. Methods Softw. 20 (2005) 597 (35 stages)", ("",),
     ),
     "mclachlan8": Composition(
         _mirror(
