@@ -1,10 +1,8 @@
 """Helpers for the FMU tests: fmpy's FMU2Slave with the FMU's log messages captured.
 
-Everything goes through fmpy, as a user drives the FMU. fmpy's C logger proxy (which formats
-the FMU's printf-style messages; a ctypes callback cannot take varargs) keeps ONE global
-Python logger, whichever callbacks struct installed it last, so the log of several instances
-is routed here by instance name: every :class:`Instance` gets a unique name and its own list;
-messages of other instances are printed, as fmpy's default logger does.
+Everything goes through fmpy, as a user drives the FMU. The log of several instances is
+routed by instance name (georotor.fmulog, the router the project's masters use too): every
+:class:`Instance` gets a unique name and its own list.
 """
 
 from __future__ import annotations
@@ -14,47 +12,18 @@ import math
 import shutil
 import tempfile
 from collections.abc import Callable, Iterator
-from ctypes import byref
 from pathlib import Path
 from typing import Any
 
 import pytest
-from fmpy import calloc, extract, free, read_model_description
-from fmpy.fmi1 import FMICallException, printLogMessage
-from fmpy.fmi2 import (
-    FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-)
-from fmpy.logging import addLoggerProxy
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+
+from georotor import fmulog
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
-LOGS: dict[str, list[tuple[int, str, str]]] = {}
 _names = itertools.count()
-
-
-def _route(env: Any, name: bytes, status: int, category: bytes, message: bytes) -> None:
-    log = LOGS.get((name or b"").decode("utf-8", "replace"))
-    if log is None:  # an instance not made here (simulate_fmu, other tests): as fmpy does
-        printLogMessage(env, name, status, category, message)
-        return
-    log.append((status, (category or b"").decode("utf-8", "replace"),
-                (message or b"").decode("utf-8", "replace")))
-
-
-_ROUTE = fmi2CallbackLoggerTYPE(_route)  # module level: must outlive every instance
-
-
-def callbacks() -> fmi2CallbackFunctions:
-    """A fresh callbacks struct whose logger (via fmpy's proxy) is the router above."""
-    cb = fmi2CallbackFunctions()
-    cb.logger = _ROUTE
-    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    addLoggerProxy(byref(cb))  # (re)installs the router as the proxy's global logger
-    return cb
 
 
 class Unzipped:
@@ -79,12 +48,11 @@ class Instance:
     def __init__(self, fmu: Unzipped, name: str | None = None, logging_on: bool = False) -> None:
         self.fmu = fmu
         self.name = name or f"inst{next(_names)}"
-        self.log: list[tuple[int, str, str]] = []
-        LOGS[self.name] = self.log
+        self.log = fmulog.register(self.name)
         self.slave = FMU2Slave(guid=fmu.md.guid, unzipDirectory=fmu.dir,
                                modelIdentifier=fmu.md.coSimulation.modelIdentifier,
                                instanceName=self.name)
-        self.slave.instantiate(callbacks=callbacks(), loggingOn=logging_on)
+        self.slave.instantiate(callbacks=fmulog.callbacks(), loggingOn=logging_on)
         self.alive = True
 
     # --- values by name -----------------------------------------------------------------
@@ -152,7 +120,7 @@ class Instance:
         if self.alive:
             self.alive = False
             self.slave.freeInstance()
-            LOGS.pop(self.name, None)
+            fmulog.unregister(self.name, self.log)
 
     def __enter__(self) -> Instance:
         return self

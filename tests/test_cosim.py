@@ -19,6 +19,7 @@ from fmpy import read_csv
 from fmpy.util import read_ref_opt_file, validate_result
 from scipy.integrate import solve_ivp
 
+from georotor import fmulog
 from georotor.cosim import CosimError, Master, System, simulate, write_csv
 from georotor.exact import exact_solution
 from georotor.forcing import unbalance
@@ -92,12 +93,10 @@ def test_system_checks(fmu_dir: Path) -> None:
 
 
 def test_fmu_errors_carry_the_fmu_message(fmu_dir: Path) -> None:
-    from georotor import cosim
-
     s = System().add("rotor", fmu_dir / "JeffcottRotor.fmu", {"h": -1.0})
     with pytest.raises(CosimError, match=r"rotor: fmi2SetReal.*h: must be > 0"):
         simulate(s, 1.0, 0.1)
-    assert "rotor" not in cosim._MESSAGES  # the failed run closed its instance
+    assert not fmulog.registered("rotor")  # the failed run closed its instance
 
 
 # --- force coupling: the coupling error's order -----------------------------------------

@@ -27,7 +27,7 @@ from .errors import GeorotorError
 
 def parse_values(spec: str, typ: str, name: str = "value") -> list[Any]:
     """``a:b:n`` (Real/Integer: n points from a to b inclusive) or ``x,y,z``, typed."""
-    from .sweeps import convert_value
+    from .cosim import convert_value
 
     spec = spec.strip()
     if not spec:

@@ -44,13 +44,15 @@ from __future__ import annotations
 import math
 import shutil
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from ctypes import byref
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from . import fmulog
+from .errors import GeorotorError
 
 JACOBI, GAUSS_SEIDEL = "jacobi", "gauss-seidel"
 ORDERINGS = (JACOBI, GAUSS_SEIDEL)
@@ -143,61 +145,25 @@ class System:
                 for v in i.model_description.modelVariables if v.causality == "output"]
 
 
-# --- running FMUs -------------------------------------------------------------------------
-# fmpy's C logger proxy (it formats the FMU's printf-style messages, which a ctypes callback
-# cannot) keeps one global Python logger, the last one installed: so there is one router,
-# which files each message under the instance name it comes with.
-_MESSAGES: dict[str, list[str]] = {}
+# --- running FMUs (their log messages: georotor.fmulog) --------------------------------------
 _LOG_LIMIT = 20  # messages kept per instance, for the error text
 
 
-def _route(env: Any, name: bytes | None, status: int, category: bytes | None,
-           message: bytes | None) -> None:
-    box = _MESSAGES.get((name or b"").decode("utf-8", "replace"))
-    if box is not None:
-        box.append((message or b"").decode("utf-8", "replace"))
-        del box[:-_LOG_LIMIT]
-
-
-_ROUTER: Any = None  # the ctypes callback object: must outlive every instance
-
-
-def _callbacks() -> Any:
-    global _ROUTER
-    from fmpy import calloc, free
-    from fmpy.fmi2 import (
-        fmi2CallbackAllocateMemoryTYPE,
-        fmi2CallbackFreeMemoryTYPE,
-        fmi2CallbackFunctions,
-        fmi2CallbackLoggerTYPE,
-    )
-    from fmpy.logging import addLoggerProxy
-
-    if _ROUTER is None:
-        _ROUTER = fmi2CallbackLoggerTYPE(_route)
-    cb = fmi2CallbackFunctions()
-    cb.logger = _ROUTER
-    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    addLoggerProxy(byref(cb))  # (re)installs the router as the proxy's logger
-    return cb
-
-
 class _Slave:
-    """An instantiated FMU with batched, typed get/set by value reference."""
+    """An instantiated FMU with batched, typed get/set by value reference; its log messages
+    are kept in ``messages`` (routed by instance name: names must be unique per process)."""
 
-    def __init__(self, inst: Instance) -> None:
+    def __init__(self, inst: Instance, unzipdir: str | None = None) -> None:
         from fmpy import extract
         from fmpy.fmi2 import FMU2Slave
 
         self.name = inst.name
         self.inst = inst
-        self.messages: list[str] = []
-        _MESSAGES[inst.name] = self.messages
-        self._callbacks = _callbacks()  # kept: the FMU holds a pointer to it
+        self.log = fmulog.register(inst.name, _LOG_LIMIT)
+        self._callbacks = fmulog.callbacks()  # kept: the FMU holds a pointer to it
         md = inst.model_description
         self.instantiated = self.initialized = False
-        self.unzipdir = extract(str(inst.fmu))
+        self.unzipdir = extract(str(inst.fmu), unzipdir=unzipdir)
         try:
             self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzipdir,
                                  modelIdentifier=md.coSimulation.modelIdentifier,
@@ -219,6 +185,10 @@ class _Slave:
         except Exception as e:  # instantiate raises a plain Exception
             raise CosimError(f"{self.name}: {fn} failed: {e}") from None
 
+    @property
+    def messages(self) -> list[str]:
+        return [text for _, _, text in self.log]
+
     def get(self, kind: str, vrs: list[int]) -> list[Any]:
         return list(self.call("get" + kind, vrs))
 
@@ -239,20 +209,34 @@ class _Slave:
 
     def _cleanup(self) -> None:
         shutil.rmtree(self.unzipdir, ignore_errors=True)
-        if _MESSAGES.get(self.name) is self.messages:
-            del _MESSAGES[self.name]
+        fmulog.unregister(self.name, self.log)
 
 
-def _coerce(var: Any, value: Any) -> Any:
-    if var.type == "Real":
-        return float(value)
-    if var.type in ("Integer", "Enumeration"):
-        return int(value)
-    if var.type == "Boolean":
-        if isinstance(value, str):
-            return value.strip().lower() in ("true", "1")
-        return bool(value)
-    return str(value)
+_TRUE, _FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")
+
+
+def convert_value(typ: str, value: Any, name: str) -> Any:
+    """A value (native or text) as the Python value of FMI type ``typ`` (Enumeration counts as
+    Integer); GeorotorError naming the variable if it is not one."""
+    try:
+        if typ == "Real":
+            return float(value)
+        if typ in ("Integer", "Enumeration"):
+            if isinstance(value, str):
+                value = float(value) if any(c in value for c in ".eE") else int(value)
+            if isinstance(value, (float, np.floating)) and not float(value).is_integer():
+                raise ValueError(f"{value!r} is not an integer")
+            return int(value)
+        if typ == "Boolean":
+            if isinstance(value, str):
+                low = value.strip().lower()
+                if low in _TRUE or low in _FALSE:
+                    return low in _TRUE
+                raise ValueError(f"{value!r} is not a Boolean (true/false)")
+            return bool(value)
+        return str(value)
+    except (TypeError, ValueError) as e:
+        raise GeorotorError(name, f"{typ} value expected: {e}") from None
 
 
 _KIND = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean",
@@ -385,7 +369,11 @@ class _Run:
             inst = system.instances[name]
             for var, value in inst.start_values.items():
                 v = inst.variables[var]
-                s.set(_KIND[v.type], [v.valueReference], [_coerce(v, value)])
+                try:
+                    value = convert_value(v.type, value, var)
+                except GeorotorError as e:
+                    raise CosimError(f"start value of {name}.{var}: {e}") from None
+                s.set(_KIND[v.type], [v.valueReference], [value])
             s.call("setupExperiment", startTime=t0, stopTime=t1)
         for s in self.slaves.values():
             s.call("enterInitializationMode")

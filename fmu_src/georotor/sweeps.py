@@ -46,10 +46,13 @@ from collections import OrderedDict
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from . import cosim
+from .cosim import convert_value
 from .errors import GeorotorError
 
 try:  # dask is the "sweep" extra: only the plugin base class is needed at import time
@@ -61,9 +64,8 @@ RESULT_COLUMNS = ("max_abs_q1", "max_abs_q2", "max_energy", "wall_s", "error")
 # (column, FMU variable, take |.|): the outputs recorded at every communication point
 RECORDED = (("max_abs_q1", "q1", True), ("max_abs_q2", "q2", True),
             ("max_energy", "energy", False))
-RIG_HOOK = "georotor.cosim.sweep_point"
 _MAX_INSTANCES = 4  # FMUs kept instantiated per worker process
-_MAX_MESSAGES = 20  # FMU log lines kept per point for the error column
+_NAMES = itertools.count()  # instance names, unique per process
 
 
 # --- the FMU's variables and value types ------------------------------------------------
@@ -118,33 +120,6 @@ def fmu_info(fmu: str | os.PathLike) -> FMUInfo:
     return FMUInfo(path, md.modelName, variables, start, stop, step)
 
 
-_TRUE, _FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")
-
-
-def convert_value(typ: str, value: Any, name: str) -> Any:
-    """A value (native or text) as the Python value of the FMI type; GeorotorError if not."""
-    try:
-        if typ == "Real":
-            return float(value)
-        if typ == "Integer":
-            if isinstance(value, str):
-                value = float(value) if any(c in value for c in ".eE") else int(value)
-            if isinstance(value, (float, np.floating)):
-                if not float(value).is_integer():
-                    raise ValueError(f"{value!r} is not an integer")
-            return int(value)
-        if typ == "Boolean":
-            if isinstance(value, str):
-                low = value.strip().lower()
-                if low in _TRUE or low in _FALSE:
-                    return low in _TRUE
-                raise ValueError(f"{value!r} is not a Boolean (true/false)")
-            return bool(value)
-        return str(value)
-    except (TypeError, ValueError) as e:
-        raise GeorotorError(name, f"{typ} value expected: {e}") from None
-
-
 def check_params(info: FMUInfo, params: Mapping[str, Sequence[Any]]) -> dict[str, list]:
     """The value lists converted to the variables' types; names the FMU lacks are an error."""
     unknown = [n for n in params if n not in info.variables]
@@ -181,66 +156,41 @@ def communication_steps(t0: float, t_end: float, step: float) -> tuple[int, floa
 
 
 class _Instance:
-    """An extracted FMU and one FMU2Slave, instantiated once, reset after every point."""
+    """An extracted FMU and one instance (georotor.cosim's FMU2Slave wrapper, which keeps the
+    FMU's log messages), instantiated once, reset after every point."""
 
     def __init__(self, fmu_path: str) -> None:
-        from ctypes import byref
-
-        from fmpy import calloc, extract, free, read_model_description
-        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+        from fmpy import read_model_description
 
         self.md = read_model_description(fmu_path)
-        self.dir = extract(fmu_path, unzipdir=tempfile.mkdtemp(prefix="georotor_sweep_",
-                                                                dir=_scratch_dir()))
-        self.messages: list[str] = []
-        self.broken = False
         self.vars = {v.name: v for v in self.md.modelVariables}
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(self._log)
-        cb.allocateMemory = type(cb.allocateMemory)(calloc)
-        cb.freeMemory = type(cb.freeMemory)(free)
-        try:  # fmpy's C proxy formats the printf-style message before it reaches Python
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(byref(cb))
-        except Exception:  # pragma: no cover - without the proxy messages arrive unformatted
-            pass
-        self._callbacks = cb  # the C side keeps pointers into it: it must outlive the instance
-        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
-                               modelIdentifier=self.md.coSimulation.modelIdentifier,
-                               instanceName="georotor-sweep")
+        self.broken = False
+        # unique per process: the FMU's messages are routed to their instance by this name
+        name = f"georotor-sweep-{next(_NAMES)}"
+        inst = cosim.Instance(name, Path(fmu_path), {}, self.vars, self.md)
+        workdir = tempfile.mkdtemp(prefix="georotor_sweep_", dir=_scratch_dir())
         try:
-            self.slave.instantiate(callbacks=cb)
-        except Exception as e:
-            shutil.rmtree(self.dir, ignore_errors=True)
-            raise RuntimeError(f"fmi2Instantiate failed: {e}{self._log_text()}") from None
+            self.fmu = cosim._Slave(inst, unzipdir=workdir)
+        except cosim.CosimError as e:
+            shutil.rmtree(workdir, ignore_errors=True)
+            raise RuntimeError(str(e)) from None
+        self.slave = self.fmu.fmu
         self.recorded = [(col, self.vars[var].valueReference, absval)
                          for col, var, absval in RECORDED if var in self.vars]
 
-    def _log(self, env, instance, status, category, message) -> None:
-        if len(self.messages) < _MAX_MESSAGES:
-            text = message.decode("utf-8", "replace") if isinstance(message, bytes) else message
-            self.messages.append(str(text))
-
     def _log_text(self) -> str:
-        return (" FMU log: " + " | ".join(self.messages)) if self.messages else ""
+        messages = self.fmu.messages
+        return (" FMU log: " + " | ".join(messages)) if messages else ""
 
     def _set(self, name: str, value: Any) -> None:
         v = self.vars[name]
-        vr = [v.valueReference]
-        if v.type == "Real":
-            self.slave.setReal(vr, [float(value)])
-        elif v.type in ("Integer", "Enumeration"):
-            self.slave.setInteger(vr, [int(value)])
-        elif v.type == "Boolean":
-            self.slave.setBoolean(vr, [bool(value)])
-        else:
-            self.slave.setString(vr, [str(value)])
+        self.fmu.set(cosim._KIND[v.type], [v.valueReference],
+                     [cosim.convert_value(v.type, value, name)])
 
     def run(self, point: Mapping[str, Any], t_end: float, step: float) -> dict[str, Any]:
         """One point: set up, set start values, initialize, step to t_end, terminate, reset."""
         s = self.slave
-        self.messages.clear()
+        self.fmu.log.clear()
         de = self.md.defaultExperiment
         t0 = float(de.startTime) if de is not None and de.startTime is not None else 0.0
         n, last = communication_steps(t0, t_end, step)
@@ -277,11 +227,7 @@ class _Instance:
         return out
 
     def close(self) -> None:
-        try:
-            self.slave.freeInstance()
-        except Exception:  # best effort at teardown; the process is going anyway
-            pass
-        shutil.rmtree(self.dir, ignore_errors=True)
+        self.fmu.close()  # frees the instance and deletes the extracted files
 
 
 def _scratch_dir() -> str | None:
@@ -342,27 +288,6 @@ class InstanceCachePlugin(_WorkerPlugin):
         clear_instances()
 
 
-def _rig_function() -> Callable[..., Mapping[str, Any]]:
-    """The co-simulated rig's point runner, or a clear error while it does not exist.
-
-    Hook: ``georotor.cosim.sweep_point(fmu: str, point: dict, t_end: float, step: float)``
-    returning a mapping with max_abs_q1, max_abs_q2, max_energy (NaN where not recorded).
-    """
-    try:
-        from . import cosim  # type: ignore[attr-defined]
-    except ImportError as e:
-        why = "georotor.cosim does not exist" if "cosim" in str(e) else f"import failed: {e}"
-        raise GeorotorError("rig", f"the co-simulated rig is not available yet ({why}); "
-                            f"a sweep with rig=True needs {RIG_HOOK}(fmu, point, t_end, "
-                            "step)") from None
-    fn = getattr(cosim, "sweep_point", None)
-    if not callable(fn):
-        raise GeorotorError("rig", f"the co-simulated rig is not available yet: georotor.cosim "
-                            f"has no function sweep_point (the hook {RIG_HOOK}(fmu, point, "
-                            "t_end, step) a rig sweep calls)")
-    return fn
-
-
 def _error_row(message: str, wall: float = math.nan) -> dict[str, Any]:
     row: dict[str, Any] = {col: math.nan for col, _, _ in RECORDED}
     row.update(wall_s=wall, error=message)
@@ -376,7 +301,7 @@ def run_point(point: Mapping[str, Any], fmu: str, digest: str, t_end: float, ste
     t_start = time.perf_counter()
     try:
         if rig:
-            res = dict(_rig_function()(fmu, dict(point), t_end, step))
+            res = dict(cosim.sweep_point(fmu, dict(point), t_end, step))
             res = {col: float(res.get(col, math.nan)) for col, _, _ in RECORDED}
         else:
             with _LOCK:
@@ -585,8 +510,9 @@ def sweep(
     ``step``: communication step (default the FMU's DefaultExperiment stepSize). ``workers``:
     processes of a LocalCluster (default min(cores, points)); ``scheduler``: the address of a
     running dask scheduler instead; ``client``: an existing dask Client (neither is started).
-    ``rig``: each point through the co-simulated rig (:data:`RIG_HOOK`; an error until it
-    exists). Returns the rows in input order; raises :class:`SweepInterrupted` on Ctrl-C.
+    ``rig``: each point through the drive-coupled rig, UnbalanceForcing.fmu (next to ``fmu``,
+    on a file system the workers share) -> ``fmu`` (:func:`georotor.cosim.sweep_point`).
+    Returns the rows in input order; raises :class:`SweepInterrupted` on Ctrl-C.
     """
     info = fmu_info(fmu)
     typed = check_params(info, params)
@@ -598,8 +524,9 @@ def sweep(
     if not (math.isfinite(t_end) and t_end > info.start_time):
         raise GeorotorError("t_end", f"must be finite and > the start time "
                             f"{info.start_time:g}, got {t_end}")
-    if rig:
-        _rig_function()  # fail before starting a cluster
+    forcing = Path(info.path).with_name("UnbalanceForcing.fmu")
+    if rig and not forcing.is_file():  # fail before starting a cluster
+        raise GeorotorError("rig", f"the rig needs {forcing} next to the rotor FMU")
     with open(info.path, "rb") as fh:
         data = fh.read()
     digest = hashlib.sha256(data).hexdigest()
