@@ -215,7 +215,7 @@ class RotorModel:
         if self.drive and not math.isfinite(phi + phi_dot + phi_ddot):
             raise GeorotorError("phi", "phi, phi_dot and phi_ddot must be finite, got "
                                 f"{phi}, {phi_dot}, {phi_ddot}")
-        # u0, in the layout of forcing() (checked against it in the tests)
+        # u0, in the layout of forcing() (tests/test_model.py checks the two agree)
         u = Fl
         if self.input_mode == EXTRAPOLATE:
             prev = self._F_prev
