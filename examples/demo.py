@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"\nmax |q1 - exact| over [0, {args.t_end:g}] s at H = {H} s "
           f"(max |q1 exact| = {np.abs(exact).max():.3f} m):")
     for name, (label, *_) in runs(args.fmu_dir).items():
-        print(f"  {label:34s} {errors[name].max():10.2e} m   ({walls[name]:.1f} s wall)")
+        print(f"  {label:40s} {errors[name].max():10.2e} m   ({walls[name]:.1f} s wall)")
 
     fig, axes = plt.subplots(3, 1, figsize=(11, 9.5), height_ratios=(1.2, 1.0, 1.0))
     colors = {"drive": "tab:blue", "hold": "tab:red", "extrapolate": "tab:orange",
