@@ -1,15 +1,21 @@
 """Build every georotor FMU: ``python build_fmu.py [--out DIR] [--demo]``.
 
-For each slave ``fmu_src/slaves/<Model>.py`` (class ``<Model>``, a :class:`georotor.fmi.Slave`):
+For each slave module ``fmu_src/georotor/fmi/slaves/<Model>.py`` (class ``<Model>``, a
+:class:`georotor.fmi.Slave`):
 
-1. pythonfmu 0.7.0 packs the slave script and the ``georotor`` package into resources/;
-2. its binaries are replaced by georotor's own FMI C layer (``fmu_src/fmi2shim``), compiled
-   here against this Python's headers (pythonfmu's binary turns Python errors into fmi2Fatal
-   and can never return fmi2Error; see that file's header). linux64 only;
-3. resources/requirements.txt, documentation/index.html, the files a slave lists in its
-   ``resource_files`` (under resources/, same relative path) and, where ``models/<Model>/`` has
-   cross-check reference results, a copy of them under extra/ are added;
-4. ``fmpy.validation.validate_fmu`` must return [] for the result.
+1. the FMU's runtime is staged: what runs inside the FMU and nothing else (the package's
+   ``__init__``, ``errors``, ``core``, ``rotor`` with its FE models, ``fmi`` and the model's own
+   slave module; never the host tools: ``host``, ``sweeps``, ``paper``, ``cli``);
+2. it is named after its content, ``georotor_<hash>`` (the hash of every staged file and of
+   the C layer's source), so two different FMUs, or two builds of one FMU that differ in
+   anything, never share Python modules in one process; the GUID is derived from the same hash
+   (the same sources give the same GUID);
+3. georotor's FMI C layer (``fmu_src/georotor/fmi/c/fmi2_python.c``) is compiled against this
+   Python's headers (linux64), and modelDescription.xml comes from the slave's declarations;
+4. the FMU is zipped: modelDescription.xml, binaries/linux64/<Model>.so, resources/ (the runtime,
+   slavemodule.txt, slaveclass.txt, requirements.txt), documentation/index.html and, where
+   ``models/<Model>/`` has cross-check reference results, a copy of them under extra/;
+5. ``fmpy.validation.validate_fmu`` must return [] for the result.
 
 ``--demo`` then runs the main demo (examples/demo.py).
 """
@@ -17,25 +23,32 @@ For each slave ``fmu_src/slaves/<Model>.py`` (class ``<Model>``, a :class:`georo
 from __future__ import annotations
 
 import argparse
+import datetime
 import hashlib
 import html
-import importlib.util
+import importlib
 import inspect
-import re
 import runpy
 import shutil
 import subprocess
 import sys
 import sysconfig
 import tempfile
+import uuid
 import zipfile
 from pathlib import Path
+from xml.etree.ElementTree import ElementTree, indent
 
 ROOT = Path(__file__).resolve().parent
 SRC = ROOT / "fmu_src"
-SLAVES = SRC / "slaves"
-SHIM = SRC / "fmi2shim" / "fmi2_python.c"
+PKG = SRC / "georotor"
+SLAVES = PKG / "fmi" / "slaves"
+SHIM = PKG / "fmi" / "c" / "fmi2_python.c"
 REQUIREMENTS = "numpy>=1.24\nscipy>=1.10\n"
+# What an FMU carries, relative to the package (the model's slave module is added per FMU).
+RUNTIME = ("__init__.py", "errors.py", "core", "rotor", "fmi/__init__.py", "fmi/slave.py",
+           "fmi/sequence.py", "fmi/variables.py", "fmi/state.py", "fmi/slaves/__init__.py")
+_KEEP = ("*.py", "*.npz")  # source and package data; no caches, no C sources
 
 sys.path.insert(0, str(SRC))
 
@@ -57,25 +70,27 @@ def compile_shim(out_dir: Path) -> Path:
     return so
 
 
-def slave_class(path: Path):
-    spec = importlib.util.spec_from_file_location(path.stem, path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    cls = getattr(mod, path.stem)
-    cls.module_doc = mod.__doc__ or ""
-    return cls
+def models() -> list[str]:
+    """The model names: the slave modules whose name is CamelCase."""
+    return sorted(p.stem for p in SLAVES.glob("*.py") if p.stem[0].isupper())
 
 
-def documentation(cls, instance) -> str:
+def slave_class(model: str) -> type:
+    mod = importlib.import_module(f"georotor.fmi.slaves.{model}")
+    return getattr(mod, model)
+
+
+def documentation(cls: type, instance) -> str:
     """documentation/index.html: equations, variables, methods, limits, host requirements."""
-    from georotor.methods import METHODS, stability_theta
+    from georotor.core.methods import METHODS, stability_theta
 
     rows = []
     for v in instance.fmi_vars:
         start = "" if v.initial == "calculated" else html.escape(str(v.start))
+        accepted = html.escape(v.range.text()) if v.range is not None else ""
         rows.append(f"<tr><td><code>{html.escape(v.name)}</code></td><td>{v.causality}</td>"
                     f"<td>{v.type}</td><td>{html.escape(v.unit or '')}</td><td>{start}</td>"
-                    f"<td>{html.escape(v.description)}</td></tr>")
+                    f"<td>{accepted}</td><td>{html.escape(v.description)}</td></tr>")
     mrows = []
     for name, m in sorted(METHODS.items()):
         th = stability_theta(name)
@@ -98,7 +113,7 @@ limit (fmi2Error naming the largest stable h).</p>
 <table><tr><th>name</th><th>order</th><th>geometric</th><th>kind</th><th>stability limit</th>
 <th>source</th></tr>
 {''.join(mrows)}</table>"""
-    doc = html.escape(inspect.cleandoc(cls.module_doc))
+    doc = html.escape(inspect.cleandoc(sys.modules[cls.__module__].__doc__ or ""))
     return f"""<!DOCTYPE html>
 <html><head><meta charset="utf-8"><title>{cls.__name__}</title>
 <style>body{{font-family:sans-serif;max-width:60em;margin:2em auto}}
@@ -110,7 +125,7 @@ table{{border-collapse:collapse}}</style>
 <h2>Model</h2><pre>{doc}</pre>
 <h2>Variables</h2>
 <table><tr><th>name</th><th>causality</th><th>type</th><th>unit</th><th>start</th>
-<th>description</th></tr>
+<th>accepted</th><th>description</th></tr>
 {''.join(rows)}</table>
 {methods}
 <h2>Host requirements</h2>
@@ -128,62 +143,60 @@ blob is refused with fmi2Error.</li></ul>
 """
 
 
-def bundle_name() -> str:
-    """georotor_<first 10 hex of the sha256 of the package's sources>: one name per version."""
+def stage_runtime(model: str, stage: Path) -> tuple[str, Path]:
+    """Copy the FMU's runtime into stage/<alias>/ (alias = georotor_<hash of its content and of
+    the C layer>); returns (alias, that folder)."""
+    tmp = stage / "georotor"
+    for rel in RUNTIME + (f"fmi/slaves/{model}.py",):
+        src = PKG / rel
+        files = [src] if src.is_file() else [
+            f for f in sorted(src.rglob("*")) if f.is_file() and "__pycache__" not in f.parts
+            and any(f.match(k) for k in _KEEP)]
+        for f in files:
+            dst = tmp / f.relative_to(PKG)
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(f, dst)
     digest = hashlib.sha256()
-    for f in sorted((SRC / "georotor").rglob("*.py")):
-        digest.update(f.relative_to(SRC).as_posix().encode() + b"\0" + f.read_bytes())
-    return f"georotor_{digest.hexdigest()[:10]}"
+    for f in sorted(p for p in tmp.rglob("*") if p.is_file()):
+        digest.update(f.relative_to(tmp).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    digest.update(SHIM.read_bytes() + REQUIREMENTS.encode())
+    alias = f"georotor_{digest.hexdigest()[:12]}"
+    final = stage / alias
+    tmp.rename(final)
+    return alias, final
 
 
-def rename_imports(source: str, alias: str) -> str:
-    """``from georotor.x import y`` -> ``from <alias>.x import y`` (and ``import georotor``)."""
-    source = re.sub(r"^(\s*)from georotor(?=[.\s])", rf"\1from {alias}", source, flags=re.M)
-    return re.sub(r"^(\s*)import georotor\b", rf"\1import {alias} as georotor", source,
-                  flags=re.M)
+def guid_of(alias: str, model: str) -> str:
+    """A GUID from the runtime's content hash (the same sources give the same GUID)."""
+    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"georotor:{model}:{alias}"))
 
 
-def build_one(script: Path, out: Path, shim: Path, tmp: Path) -> Path:
-    from pythonfmu.builder import FmuBuilder
-
-    cls = slave_class(script)
-    name = cls.__name__
-    instance = cls(instance_name="doc", resources=str(SLAVES))
-    docdir = tmp / f"{name}_doc"
-    docdir.mkdir()
-    (docdir / "index.html").write_text(documentation(cls, instance), encoding="utf-8")
-    raw = tmp / f"{name}_raw"
-    raw.mkdir()
-    # The FMU carries its own copy of the package under a name of its own (georotor_<hash of
-    # the sources>), so that inside a Python host it never mixes with (or is shadowed by) a
-    # different georotor the host has imported. The package imports itself relatively; only
-    # the slave script's absolute imports are renamed.
-    alias = bundle_name()
-    stage = tmp / f"{name}_stage"
-    pkg = stage / alias
-    shutil.copytree(SRC / "georotor", pkg, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-    staged_script = stage / script.name
-    staged_script.write_text(rename_imports(script.read_text(encoding="utf-8"), alias),
-                             encoding="utf-8")
-    built = FmuBuilder.build_FMU(staged_script, dest=raw, project_files=[pkg],
-                                 documentation_folder=docdir)
-    target = out / f"{name}.fmu"
-    ref_dir = ROOT / "models" / name
-    extras = sorted(p for p in ref_dir.glob(f"{name}_*") if p.is_file()) if ref_dir.is_dir() else []
-    with zipfile.ZipFile(built) as zin, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            if item.filename.startswith("binaries/"):
-                continue  # pythonfmu's binaries are replaced by ours
-            zout.writestr(item, zin.read(item.filename))
-        zout.write(shim, f"binaries/linux64/{name}.so")
-        zout.writestr("resources/slaveclass.txt", name + "\n")
-        zout.writestr("resources/requirements.txt", REQUIREMENTS)
+def build_one(model: str, out: Path, shim: Path, tmp: Path) -> Path:
+    cls = slave_class(model)
+    instance = cls(instance_name="build")
+    stage = tmp / f"{model}_stage"
+    stage.mkdir()
+    alias, runtime = stage_runtime(model, stage)
+    guid = guid_of(alias, model)
+    now = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    xml = instance.to_xml(guid, now.replace("+00:00", "Z"))
+    indent(xml)
+    md = tmp / f"{model}_modelDescription.xml"
+    ElementTree(xml).write(md, encoding="UTF-8", xml_declaration=True)
+    target = out / f"{model}.fmu"
+    ref_dir = ROOT / "models" / model
+    extras = sorted(p for p in ref_dir.glob(f"{model}_*") if p.is_file())
+    with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as z:
+        z.write(md, "modelDescription.xml")
+        z.write(shim, f"binaries/linux64/{model}.so")
+        for f in sorted(p for p in runtime.rglob("*") if p.is_file()):
+            z.write(f, f"resources/{alias}/{f.relative_to(runtime).as_posix()}")
+        z.writestr("resources/slavemodule.txt", f"{alias}.fmi.slaves.{model}\n")
+        z.writestr("resources/slaveclass.txt", model + "\n")
+        z.writestr("resources/requirements.txt", REQUIREMENTS)
+        z.writestr("documentation/index.html", documentation(cls, instance))
         for p in extras:
-            zout.write(p, f"extra/{p.name}")
-        # data a slave needs at run time (class attribute resource_files: paths relative to the
-        # repository), kept at the same relative path under resources/
-        for rel in getattr(cls, "resource_files", ()):
-            zout.write(ROOT / rel, f"resources/{rel}")
+            z.write(p, f"extra/{p.name}")
     return target
 
 
@@ -191,13 +204,12 @@ def build_all(out: Path) -> list[Path]:
     from fmpy.validation import validate_fmu
 
     out.mkdir(parents=True, exist_ok=True)
-    scripts = sorted(p for p in SLAVES.glob("*.py") if p.stem[0].isupper())
     built = []
     with tempfile.TemporaryDirectory(prefix="georotor_build_") as td:
         tmp = Path(td)
         shim = compile_shim(tmp)
-        for script in scripts:
-            fmu = build_one(script, out, shim, tmp)
+        for model in models():
+            fmu = build_one(model, out, shim, tmp)
             problems = validate_fmu(str(fmu))
             if problems:
                 sys.exit(f"build_fmu.py: {fmu.name} does not validate:\n" + "\n".join(problems))

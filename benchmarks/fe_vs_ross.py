@@ -63,8 +63,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "fmu_src"))
 
-from georotor import fe  # noqa: E402
-from georotor.sparse import MidpointModel  # noqa: E402
+from georotor.rotor import fe, fedata  # noqa: E402
+from georotor.rotor.sparse import MidpointModel  # noqa: E402
 
 DT, NSTEPS, ME = 1e-4, 10_000, 1e-3
 T_END = DT * NSTEPS
@@ -78,7 +78,7 @@ def case(name: str) -> dict:
 
 
 # --- the reference --------------------------------------------------------------------------
-def exact_probe(m: fe.FEModel, W: float, unb: int, probe: int, t: np.ndarray) -> np.ndarray:
+def exact_probe(m: fedata.FEModel, W: float, unb: int, probe: int, t: np.ndarray) -> np.ndarray:
     """Probe (x, y) at t (uniform) from rest: Re(X e^{iWt}) plus the homogeneous solution from
     minus its initial state, propagated by expm(A dt) in (q, v)."""
     n = m.ndof
@@ -100,7 +100,7 @@ def rel_error(y: np.ndarray, ref: np.ndarray) -> float:
 
 
 # --- ours: the core in-process and the FMU through fmpy --------------------------------------
-def core_run(m: fe.FEModel, c: dict, H: float, method: str = "midpoint"
+def core_run(m: fedata.FEModel, c: dict, H: float, method: str = "midpoint"
              ) -> tuple[float, np.ndarray]:
     mod = fe.FERotorModel(m, c["W"], method, DT, probe_node=c["probe"], unbalance_node=c["unb"],
                           unbalance_me=ME, force_node=c["probe"])
@@ -117,14 +117,14 @@ def core_run(m: fe.FEModel, c: dict, H: float, method: str = "midpoint"
     return time.perf_counter() - t0, out
 
 
-def core_bulk_run(m: fe.FEModel, c: dict) -> tuple[float, np.ndarray]:
+def core_bulk_run(m: fedata.FEModel, c: dict) -> tuple[float, np.ndarray]:
     """The whole run in the extended space at once (constant speed: the unbalance is an
     exosystem, so every step is the same matrix on Z = (x, u)): one product per output step,
     no per-step Python bookkeeping. What an in-process user of the core runs."""
     mod = fe.FERotorModel(m, c["W"], "midpoint", DT, probe_node=c["probe"],
                           unbalance_node=c["unb"], unbalance_me=ME, force_node=c["probe"])
     core = mod.core
-    fz = core.forcing(None, 0.0, 0.0)
+    fz = core.forcing()
     S = core.stepper(DT).extended_matrix(fz)
     n = core.system.n
     rows = mod._outputs[:2]
@@ -211,7 +211,7 @@ def speed_and_accuracy(fmu: FMU | None, ross_ok: bool, repeats: int, names) -> l
     t = np.arange(NSTEPS + 1) * DT
     rows = []
     for name in names:
-        m, c = fe.load(name), case(name)
+        m, c = fedata.load(name), case(name)
         ref = exact_probe(m, c["W"], c["unb"], c["probe"], t[::10])
         r: dict = {"model": name, "ndof": m.ndof}
         if ross_ok:
@@ -264,7 +264,7 @@ def print_row(r: dict, ross_ok: bool, with_fmu: bool) -> None:
 def energy(fmu: FMU | None, ross_ok: bool) -> dict:
     """Energy drift of the free undamped rotor_example after the unbalance stops at T_OFF."""
     name = "rotor_example"
-    m, c = fe.load(name), case(name)
+    m, c = fedata.load(name), case(name)
     assert not np.any(m.C)
     W = c["W"]
     K = m.K_sym
@@ -311,9 +311,9 @@ def energy(fmu: FMU | None, ross_ok: bool) -> dict:
 
 def scaling(quick: bool) -> list[dict]:
     """Cost of one midpoint communication step against size, dense vs sparse."""
-    base = fe.load("compressor_example")
-    sizes = [("rotor_example", fe.load("rotor_example")),
-             ("rotor_example_with_damping", fe.load("rotor_example_with_damping")),
+    base = fedata.load("compressor_example")
+    sizes = [("rotor_example", fedata.load("rotor_example")),
+             ("rotor_example_with_damping", fedata.load("rotor_example_with_damping")),
              ("compressor_example", base)]
     for k in (2, 4) if quick else (2, 4, 8):
         sizes.append((f"compressor x{k} (stacked)", stacked(base, k)))
@@ -347,14 +347,14 @@ def scaling(quick: bool) -> list[dict]:
     return rows
 
 
-def unbalance_B(m: fe.FEModel, r) -> np.ndarray:
+def unbalance_B(m: fedata.FEModel, r) -> np.ndarray:
     B = np.zeros((r.n, 2))
     B[m.ndof + m.dof(2, 0), 0] = -1.0
     B[m.ndof + m.dof(2, 1), 1] = 1.0
     return B
 
 
-def stacked(m: fe.FEModel, copies: int) -> fe.FEModel:
+def stacked(m: fedata.FEModel, copies: int) -> fedata.FEModel:
     """``copies`` uncoupled copies of a model: a larger block-banded rotor (same sparsity per
     row)."""
     def bd(A):
@@ -402,7 +402,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nload average {os.getloadavg()[0]:.2f}; BLAS threads "
           f"{os.environ['OPENBLAS_NUM_THREADS']}; min of {args.repeats} runs; "
           f"{NSTEPS} steps of dt = {DT:g} s; error = max |probe - exact| / max |exact|, every 1 ms")
-    rows = speed_and_accuracy(fmu, ross_ok, args.repeats, fe.BUNDLED)
+    rows = speed_and_accuracy(fmu, ross_ok, args.repeats, fedata.BUNDLED)
     if fmu is not None:
         print("\nFMU instantiate + initialization [s]: " + ", ".join(
             f"{r['model']} {r['fmu1_setup_s']:.4f}" for r in rows))

@@ -2,7 +2,7 @@
 
 UnbalanceForcing.fmu drives JeffcottRotor.fmu (the paper's Table 1: m = k = 1, c = 0,
 Omega = 1.02 rad/s, epsilon = 0.1 kg.m, from rest, T = 2000 s), through georotor's master
-(georotor.cosim, fixed communication step H = 0.2 s, exp-strang with h = 1e-3 s in the rotor):
+(georotor.host.cosim, fixed communication step H = 0.2 s, exp-strang with h = 1e-3 s in the rotor):
 
 * drive coupling (the RotorRig.ssp wiring): the forcing's shaft angle and speed go to the
   rotor, which keeps the unbalance in the paper's finite sub-algebra over every step: the run
@@ -74,10 +74,10 @@ def main(argv: list[str] | None = None) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from georotor.cosim import System, simulate
-    from georotor.exact import exact_solution
-    from georotor.forcing import unbalance
-    from georotor.systems import jeffcott
+    from georotor.core.exact import exact_solution
+    from georotor.core.forcing import unbalance
+    from georotor.core.systems import jeffcott
+    from georotor.host.cosim import System, simulate
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fmu-dir", type=Path, default=ROOT / "models",

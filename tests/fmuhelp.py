@@ -1,7 +1,7 @@
 """Helpers for the FMU tests: fmpy's FMU2Slave with the FMU's log messages captured.
 
 Everything goes through fmpy, as a user drives the FMU. The log of several instances is
-routed by instance name (georotor.fmulog, the router the project's masters use too): every
+routed by instance name (georotor.host.fmulog, the router the project's masters use too): every
 :class:`Instance` gets a unique name and its own list.
 """
 
@@ -20,7 +20,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-from georotor import fmulog
+from georotor.host import fmulog
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 _names = itertools.count()

@@ -8,9 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from georotor import GEOMETRIC, NON_GEOMETRIC, PAPER, bea, jeffcott, unbalance
-from georotor.forcing import ExoForcing, fourier, harmonic, ramp, sub_algebra
-from georotor.systems import in_sp
+from georotor import GEOMETRIC, NON_GEOMETRIC, PAPER, jeffcott, unbalance
+from georotor.core import bea
+from georotor.core.forcing import ExoForcing, fourier, harmonic, ramp, sub_algebra
+from georotor.core.systems import in_sp
 
 EPS, OM = PAPER["epsilon"], PAPER["Omega"]
 

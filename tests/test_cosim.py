@@ -1,6 +1,6 @@
-"""georotor.cosim, the co-simulation master, on the project's FMUs, against reference runs.
+"""georotor.host.cosim, the co-simulation master, on the project's FMUs, against reference runs.
 
-References are never co-simulations: the core's exact solution (georotor.exact) for constant
+References are never co-simulations: the core's exact solution (georotor.core.exact) for constant
 speed, a tight-tolerance scipy DOP853 run of the monolithic equations for a run-up, and the
 exact solution of the equivalent single rotor for the bearing loop. The integrator inside the
 rotor is exp-strang with h = 1e-3 (its own error ~1e-9 .. 3e-7 relative here), so the
@@ -19,11 +19,11 @@ from fmpy import read_csv
 from fmpy.util import read_ref_opt_file, validate_result
 from scipy.integrate import solve_ivp
 
-from georotor import fmulog
-from georotor.cosim import CosimError, Master, System, simulate, write_csv
-from georotor.exact import exact_solution
-from georotor.forcing import unbalance
-from georotor.systems import jeffcott
+from georotor.core.exact import exact_solution
+from georotor.core.forcing import unbalance
+from georotor.core.systems import jeffcott
+from georotor.host import crosscheck, fmulog
+from georotor.host.cosim import CosimError, Master, System, simulate, write_csv
 
 ROOT = Path(__file__).resolve().parent.parent
 RIG_DIR = ROOT / "models" / "RotorRig"
@@ -362,8 +362,7 @@ def test_rig_reference_results(fmu_dir: Path) -> None:
     described over its whole DefaultExperiment (0 .. 2000 s at 0.2 s) matches it: fmpy's
     validate_result and max |q - q_ref| <= 1e-5 max |q_ref| (seen 1.8e-9)."""
     mod = _module(RIG_DIR / "make_ref.py")
-    for name, text in mod.files().items():
-        assert mod.same(name, (RIG_DIR / name).read_text(encoding="utf-8"), text), name
+    assert crosscheck.differing(mod.files(), RIG_DIR, **mod.OPTIONS) == []
     ref = read_csv(RIG_DIR / "RotorRig_ref.csv")
     opt = read_ref_opt_file(RIG_DIR / "RotorRig_ref.opt")
     s, desc = rig_from_description(fmu_dir)

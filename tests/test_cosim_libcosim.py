@@ -1,6 +1,6 @@
 """Other masters on the same FMUs: libcosim (libcosimpy 0.0.6, the Open Simulation Platform's
 engine) from a programmatic setup and from models/RotorRig.ssp, and fmpy's own fmpy.ssp,
-against georotor.cosim.
+against georotor.host.cosim.
 
 What libcosim's fixed-step algorithm does (libcosim src/cosim/algorithm/fixed_step_algorithm.cpp
 and slave_simulator.cpp), and why our Jacobi master reproduces it bit for bit:
@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from georotor.cosim import System, simulate
+from georotor.host.cosim import System, simulate
 
 libcosim = pytest.importorskip("libcosimpy")
 from libcosimpy.CosimEnums import CosimVariableType  # noqa: E402
@@ -176,7 +176,7 @@ OUTS = ["rotor.q1", "rotor.q2", "rotor.p1", "forcing.phi"]
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_libcosim_programmatic_equals_our_jacobi(fmu_dir: Path, case: str) -> None:
-    """Same FMUs, same connections, H = 0.2 s over 200 s: libcosim and georotor.cosim
+    """Same FMUs, same connections, H = 0.2 s over 200 s: libcosim and georotor.host.cosim
     (Jacobi) agree to 1e-12 relative, with equal time stamps (seen: bit-identical)."""
     rig = CASES[case]()
     outs = OUTS + (["bearing.F1"] if "bearing" in rig["components"] else [])

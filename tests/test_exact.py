@@ -9,8 +9,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from georotor import PAPER, exact_solution, jeffcott, unbalance
-from georotor.forcing import ExoForcing, fourier, ramp
-from georotor.systems import LinearSystem
+from georotor.core.forcing import ExoForcing, fourier, ramp
+from georotor.core.systems import LinearSystem
 
 EPS, OM = PAPER["epsilon"], PAPER["Omega"]
 

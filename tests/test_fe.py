@@ -1,4 +1,5 @@
-"""Finite-element rotors in the core (georotor.fe, georotor.sparse), against ROSS's reference data.
+"""Finite-element rotors in the core (georotor.rotor.fedata, fe, sparse), against ROSS's
+reference data.
 
 ROSS itself is not needed: ``models/fe/ross_reference.json`` holds ROSS 2.3.0's run_modal and
 run_unbalance_response results for the exported matrices (written by models/fe/export_ross.py).
@@ -15,20 +16,20 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from georotor import fe
+from georotor.core.methods import Stepper, stability_theta
 from georotor.errors import GeorotorError
-from georotor.methods import Stepper, stability_theta
-from georotor.sparse import MidpointModel
+from georotor.rotor import fe, fedata
+from georotor.rotor.sparse import MidpointModel
 
 ROOT = Path(__file__).resolve().parent.parent
 REF = json.loads((ROOT / "models" / "fe" / "ross_reference.json").read_text())["models"]
-MODELS = fe.BUNDLED
+MODELS = fedata.BUNDLED
 NDOF = {"rotor_example": 28, "rotor_example_with_damping": 136, "compressor_example": 224}
 
 
 @pytest.fixture(scope="module")
-def models() -> dict[str, fe.FEModel]:
-    return {name: fe.load(name) for name in MODELS}
+def models() -> dict[str, fedata.FEModel]:
+    return {name: fedata.load(name) for name in MODELS}
 
 
 def test_bundled_models_load(models) -> None:
@@ -85,7 +86,7 @@ def test_unbalance_force_is_rosss(models) -> None:
     mod = fe.FERotorModel(m, W, "midpoint", 1e-4, unbalance_node=2, unbalance_me=me,
                           unbalance_phase=phase)
     mod.advance(3e-3)  # the forcing is referenced at the model's time
-    f = mod.core.forcing(None, 0.0, 0.0)
+    f = mod.core.forcing()
     nd = m.ndof
     for tau in (0.0, 1.3e-4, 7e-4):
         t = mod.core.t + tau
@@ -97,7 +98,7 @@ def test_unbalance_force_is_rosss(models) -> None:
 
 
 # --- structure: symplectic form, volume ----------------------------------------------------
-def _modal_scaling(m: fe.FEModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _modal_scaling(m: fedata.FEModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A canonical (symplectic) change of variables in which a one-step map is O(1):
     eta = S^1/2 Phi^T M q, pi = S^-1/2 Phi^T p (all modes, S = diag(omega)). Returns
     (T, T^-1, Phi^T G Phi / sqrt(omega_i omega_j))."""
@@ -234,7 +235,7 @@ def test_sparse_midpoint_equals_dense_midpoint(models, name: str) -> None:
     assert np.abs(out["sparse"] - out["dense"]).max() <= 1e-11 * scale
 
 
-def _stacked(m: fe.FEModel, copies: int) -> fe.FEModel:
+def _stacked(m: fedata.FEModel, copies: int) -> fedata.FEModel:
     """``copies`` uncoupled copies of a model: a larger sparse (block-banded) rotor."""
     def bd(A):
         return np.kron(np.eye(copies), A)
@@ -312,7 +313,7 @@ def good(models) -> dict[str, np.ndarray]:
 
 
 def test_a_users_npz_loads(tmp_path: Path, good) -> None:
-    m = fe.load(_save(tmp_path / "mine.npz", **good))
+    m = fedata.load(_save(tmp_path / "mine.npz", **good))
     assert m.name == "mine" and m.ndof == 28 and m.bearing_elements() == []
 
 
@@ -334,20 +335,20 @@ def test_a_users_npz_loads(tmp_path: Path, good) -> None:
 def test_malformed_models_are_refused_naming_the_key(tmp_path: Path, good, change, match) -> None:
     change(good)
     with pytest.raises(GeorotorError, match=match):
-        fe.load(_save(tmp_path / "bad.npz", **good))
+        fedata.load(_save(tmp_path / "bad.npz", **good))
 
 
 def test_missing_and_unreadable_files(tmp_path: Path) -> None:
     with pytest.raises(GeorotorError, match="not found"):
-        fe.load(tmp_path / "nope.npz")
+        fedata.load(tmp_path / "nope.npz")
     with pytest.raises(GeorotorError, match="no bundled model 'nope'.*rotor_example"):
-        fe.load("nope")
+        fedata.load("nope")
     (tmp_path / "junk.npz").write_bytes(b"this is not a zip archive")
     with pytest.raises(GeorotorError, match="not a readable .npz"):
-        fe.load(tmp_path / "junk.npz")
+        fedata.load(tmp_path / "junk.npz")
     np.save(tmp_path / "one.npy", np.eye(3))
     with pytest.raises(GeorotorError, match="single .npy array"):
-        fe.load(tmp_path / "one.npy")
+        fedata.load(tmp_path / "one.npy")
 
 
 class _Bomb:
@@ -367,7 +368,7 @@ def test_a_pickled_object_array_is_refused_and_never_runs(tmp_path: Path, good) 
     np.savez(path, **good)  # numpy pickles the object array
     assert b"exploded" in path.read_bytes()  # the pickle is in there
     with pytest.raises(GeorotorError, match=r"model\['K'\].*refused.*never unpickled"):
-        fe.load(path)
+        fedata.load(path)
     assert not (tmp_path / "exploded").exists()
 
 
@@ -387,7 +388,7 @@ def test_release_from_a_singular_k_is_refused(models) -> None:
     """A release test needs K q0 = F solvable: the free-free shaft (K_shaft, no bearings) has
     rigid-body modes, so it is refused with a message instead of a meaningless deflection."""
     m = models["rotor_example"]
-    with np.load(ROOT / "models" / "fe" / "rotor_example.npz", allow_pickle=False) as d:
+    with np.load(fedata.bundled_path("rotor_example"), allow_pickle=False) as d:
         free = dataclasses.replace(m, K=d["K_shaft"])
     with pytest.raises(GeorotorError, match="release_Fx: K is singular"):
         fe.FERotorModel(free, 500.0, release=(1.0, 0.0))

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 
-from georotor.model import jeffcott_model
+from georotor.rotor.model import jeffcott_model
 
 HERE = Path(__file__).resolve().parent
 LIBPYTHON = Path(sysconfig.get_config_var("LIBDIR") or "") / (

@@ -19,7 +19,7 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 from fmuhelp import Unzipped, unzip_session
 
-from georotor import fe
+from georotor.rotor import fedata
 
 ROOT = Path(__file__).resolve().parent.parent
 REF = json.loads((ROOT / "models" / "fe" / "ross_reference.json").read_text())["models"]
@@ -33,8 +33,8 @@ def ferotor(fmu_dir: Path):
 
 
 @pytest.fixture(scope="module")
-def models() -> dict[str, fe.FEModel]:
-    return {name: fe.load(name) for name in fe.BUNDLED}
+def models() -> dict[str, fedata.FEModel]:
+    return {name: fedata.load(name) for name in fedata.BUNDLED}
 
 
 def run(inst, H: float, n: int, names=("probe_x", "probe_y")) -> np.ndarray:
@@ -67,9 +67,11 @@ def test_fmu_validates_and_has_the_interface(fmu_dir: Path) -> None:
         "rotor_example", "midpoint", 1e-4)
     de = md.defaultExperiment
     assert (float(de.startTime), float(de.stopTime), float(de.stepSize)) == (0.0, 1.0, 1e-3)
-    names = zipfile.ZipFile(path).namelist()
-    for name in fe.BUNDLED:
-        assert f"resources/models/fe/{name}.npz" in names
+    with zipfile.ZipFile(path) as z:
+        names = z.namelist()
+        alias = z.read("resources/slavemodule.txt").decode().split(".")[0]
+    for name in fedata.BUNDLED:  # the package data, inside the FMU's own copy of the package
+        assert f"resources/{alias}/rotor/fe_models/{name}.npz" in names
 
 
 @pytest.mark.parametrize("method,h,bound", [
@@ -115,7 +117,7 @@ FREE = {"rotor_example": (100.0, 0.3, 5e-4), "rotor_example_with_damping": (100.
         "compressor_example": (1000.0, 0.06, 1e-4)}
 
 
-@pytest.mark.parametrize("name", fe.BUNDLED)
+@pytest.mark.parametrize("name", fedata.BUNDLED)
 def test_free_response_frequencies_equal_ross_run_modal(ferotor: Unzipped, name: str) -> None:
     """Released from static deflections in x and in y at the probe node (no unbalance), the FMU's
     probe signals (4 channels) contain the first two modes at speed at ROSS's run_modal wn and wd
@@ -285,7 +287,7 @@ def test_state_save_restore_and_serialize_are_bit_identical(ferotor: Unzipped) -
 
 # --- bad input ----------------------------------------------------------------------------
 def _npz(tmp: Path, name: str, **change) -> str:
-    m = fe.load("rotor_example")
+    m = fedata.load("rotor_example")
     d = {"M": m.M, "K": m.K, "C": m.C, "G": m.G, "dofs_per_node": np.int64(4),
          "node_positions": m.node_positions}
     d.update(change)
@@ -296,7 +298,7 @@ def _npz(tmp: Path, name: str, **change) -> str:
 
 
 def _bad_cases(tmp: Path) -> list[tuple[dict, tuple[str, ...]]]:
-    m = fe.load("rotor_example")
+    m = fedata.load("rotor_example")
     skewed = m.M.copy()
     skewed[0, 1] += 1.0
     (tmp / "junk.npz").write_bytes(b"not an archive")

@@ -20,12 +20,13 @@ from fmpy.util import read_csv, read_ref_opt_file, validate_result
 from fmpy.validation import validate_fmu
 from fmuhelp import Unzipped, unzip_session
 
-from georotor.bea import symplecticity_defect
-from georotor.exact import exact_solution
-from georotor.forcing import ExoForcing, drive_block, held, ramp
-from georotor.methods import METHODS
-from georotor.model import jeffcott_model
-from georotor.systems import jeffcott
+from georotor.core.bea import symplecticity_defect
+from georotor.core.exact import exact_solution
+from georotor.core.forcing import ExoForcing, drive_block, held, ramp
+from georotor.core.methods import METHODS
+from georotor.core.systems import jeffcott
+from georotor.host import crosscheck
+from georotor.rotor.model import jeffcott_model
 
 ROOT = Path(__file__).resolve().parent.parent
 REF_DIR = ROOT / "models" / "JeffcottRotor"
@@ -87,8 +88,7 @@ def test_reference_is_the_exact_solution(reference: np.ndarray) -> None:
     spec = importlib.util.spec_from_file_location("make_ref", REF_DIR / "make_ref.py")
     make_ref = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(make_ref)
-    for name, text in make_ref.files().items():
-        assert make_ref.same(name, (REF_DIR / name).read_text(encoding="utf-8"), text), name
+    assert crosscheck.differing(make_ref.files(), REF_DIR, **make_ref.OPTIONS) == []
     t = reference["time"]
     Om, a = 1.02, 0.1 * 1.02**2
     C = a / (Om**2 - 1.0)
@@ -345,19 +345,26 @@ def test_variable_communication_steps(rotor: Unzipped) -> None:
 
 # --- files and model description ----------------------------------------------------------
 def test_fmu_contents(rotor: Unzipped) -> None:
+    """The FMU carries only what runs inside it: its runtime under a content-derived package
+    name (its own slave module included, no other slave, no host tool), the C layer, the
+    requirements, the documentation and its reference results."""
     with zipfile.ZipFile(rotor.path) as z:
         names = set(z.namelist())
         req = z.read("resources/requirements.txt").decode()
         doc = z.read("documentation/index.html").decode()
-        script = z.read("resources/JeffcottRotor.py").decode()
-    import build_fmu
-
-    alias = build_fmu.bundle_name()  # the FMU's own copy of the package: georotor_<hash>
+        module = z.read("resources/slavemodule.txt").decode().strip()
+    alias = module.split(".")[0]
+    assert module == f"{alias}.fmi.slaves.JeffcottRotor" and alias.startswith("georotor_")
     assert {"modelDescription.xml", "binaries/linux64/JeffcottRotor.so",
-            "resources/JeffcottRotor.py", f"resources/{alias}/model.py",
+            f"resources/{alias}/fmi/slaves/JeffcottRotor.py", f"resources/{alias}/rotor/model.py",
+            f"resources/{alias}/core/methods.py", "resources/slaveclass.txt",
             "extra/JeffcottRotor_ref.csv", "extra/JeffcottRotor_ref.opt"} <= names
-    assert not any(n.startswith("resources/georotor/") for n in names)
-    assert f"from {alias}.model import" in script and "from georotor." not in script
+    bundled = {n.split("/", 2)[2] for n in names if n.startswith(f"resources/{alias}/")}
+    assert not {n for n in bundled if n.split("/")[0] in ("host", "sweeps", "paper")
+                or n == "cli.py"}
+    assert {n for n in bundled if n.startswith("fmi/slaves/")} == {
+        "fmi/slaves/__init__.py", "fmi/slaves/JeffcottRotor.py"}
+    assert not any(n.startswith(("resources/georotor/", "resources/pythonfmu/")) for n in names)
     assert not any("__pycache__" in n or n.endswith(".pyc") for n in names)
     assert "numpy" in req and "scipy" in req
     for text in ("Host requirements", "requirements.txt", "stability limit", "LD_PRELOAD"):

@@ -20,8 +20,8 @@ import pytest
 from fmpy.fmi1 import FMICallException
 from fmuhelp import ERROR, Instance, Unzipped, all_finite, unzip_session
 
-from georotor.methods import METHODS, stability_limit
-from georotor.systems import jeffcott
+from georotor.core.methods import METHODS, stability_limit
+from georotor.core.systems import jeffcott
 
 STATES = ("q1", "q2", "p1", "p2")
 OUT = (*STATES, "energy", "v1", "v2")
@@ -576,18 +576,22 @@ def test_states_as_starts_are_used(rotor: Unzipped) -> None:
 
 
 def test_the_fmu_runs_its_own_bundled_package(rotor: Unzipped) -> None:
-    """Inside a Python host the FMU uses its bundled copy (georotor_<hash>), never the host's
-    georotor, even when the host imported georotor first (as this test process did)."""
-    from build_fmu import bundle_name
-
+    """Inside a Python host the FMU uses its bundled copy (georotor_<hash>, named in
+    resources/slavemodule.txt), never the host's georotor, even when the host imported georotor
+    first (as this test process did); it is loaded through its own import spec, so the host's
+    sys.path is untouched."""
     import georotor
 
+    alias = (Path(rotor.dir) / "resources" / "slavemodule.txt").read_text().split(".")[0]
+    path_before = list(sys.path)
     inst = Instance(rotor)
     try:
-        alias = bundle_name()
         bundled = sys.modules[alias]
-        assert bundled is not georotor
-        assert any(str(rotor.dir) in p for p in bundled.__path__)
+        assert bundled is not georotor and alias.startswith("georotor_")
+        # from an extraction of this FMU (the first one this process instantiated)
+        (where,) = bundled.__path__
+        assert Path(where).name == alias and Path(where).parent.name == "resources"
         assert str(Path(georotor.__file__).parent) not in bundled.__path__
+        assert sys.path == path_before
     finally:
         inst.free()

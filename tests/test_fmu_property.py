@@ -30,9 +30,9 @@ from hypothesis.stateful import (
     run_state_machine_as_test,
 )
 
+from georotor.core.methods import METHODS
 from georotor.errors import GeorotorError
-from georotor.methods import METHODS
-from georotor.model import jeffcott_model
+from georotor.rotor.model import jeffcott_model
 
 STATES = ("q1", "q2", "p1", "p2")
 INPUTS = ("F1", "F2", "phi", "phi_dot", "phi_ddot")

@@ -23,8 +23,8 @@ from georotor import (
     simulate,
     unbalance,
 )
-from georotor.forcing import no_forcing
-from georotor.methods import check_stable, stability_theta
+from georotor.core.forcing import no_forcing
+from georotor.core.methods import check_stable, stability_theta
 
 # --- observed order ------------------------------------------------------------------
 # A forced oscillator away from resonance: m = k = 1 (omega = 1), unbalance forcing at

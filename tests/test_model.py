@@ -1,6 +1,8 @@
-"""RotorModel's hot path builds the exosystem state u as a list of floats; it must be the
-u0() of the forcing it describes (RotorModel.forcing: the generic ExoForcing blocks), for every
-input mode and unbalance source, or a communication step would apply the wrong forcing."""
+"""RotorModel's hot path builds the exosystem state u as a list of floats (exo_state) and,
+on a cache miss, the exosystem it describes (exo_forcing). That exosystem must reproduce, at
+every point of the step, the forcing meant from first principles: the held or linearly
+extrapolated force inputs plus the unbalance of the shaft at phi + phi_dot tau (or Omega t),
+for every input mode and unbalance source; and a step must be that exosystem's step map."""
 
 from __future__ import annotations
 
@@ -10,19 +12,32 @@ import math
 import numpy as np
 import pytest
 
-from georotor.model import EXTRAPOLATE, HOLD, jeffcott_model
+from georotor.core.forcing import unbalance_force
+from georotor.rotor.model import EXTRAPOLATE, HOLD, jeffcott_model
 
 
 @pytest.mark.parametrize("mode, drive, epsilon", list(itertools.product(
     (HOLD, EXTRAPOLATE), (False, True), (0.0, 0.1))))
-def test_hot_path_equals_the_generic_forcing(mode: str, drive: bool, epsilon: float) -> None:
+def test_exosystem_is_the_forcing_it_describes(mode: str, drive: bool, epsilon: float) -> None:
     model = jeffcott_model(c=0.05, epsilon=epsilon, h=0.05, drive=drive, input_mode=mode)
+    F_prev, t_prev = None, None
     for k in range(6):
         H = 0.1 + 0.03 * k  # varying steps: the extrapolation slope uses the real spacing
         F = (0.2 * math.sin(0.7 * k), -0.1 * k)
         phi, phi_dot, phi_ddot = 0.4 + 1.1 * model.t, 1.1 + 0.01 * k, 0.01 * (k % 3)
-        fz = model.forcing(np.array(F), phi, phi_dot, phi_ddot)
-        omega = (phi_dot if drive else model.Omega) if epsilon else 0.0
-        expected = model.step_map(H, omega, fz) @ np.concatenate([model.x, fz.u0()])
+        u, omega = model.exo_state(list(F), phi, phi_dot, phi_ddot)
+        fz = model.exo_forcing(u, omega)
+        slope = (np.zeros(2) if mode == HOLD or F_prev is None
+                 else (np.array(F) - F_prev) / (model.t - t_prev))
+        for tau in (0.0, 0.37 * H, H):
+            if drive:
+                angle, w, a = phi + phi_dot * tau, phi_dot, phi_ddot
+            else:
+                angle, w, a = model.Omega * (model.t + tau), model.Omega, 0.0
+            expected = np.array(F) + slope * tau + np.array(unbalance_force(epsilon, angle, w, a))
+            np.testing.assert_allclose(fz(tau)[2:], expected, rtol=1e-12, atol=1e-14)
+            assert np.all(fz(tau)[:2] == 0.0)  # forces act on the momentum equations only
+        expected_x = model.step_map(H, omega, fz) @ np.concatenate([model.x, u])
+        F_prev, t_prev = np.array(F), model.t
         got = model.advance(H, F, phi, phi_dot, phi_ddot)
-        np.testing.assert_allclose(got, expected, rtol=1e-14, atol=1e-15)
+        np.testing.assert_allclose(got, expected_x, rtol=1e-14, atol=1e-15)

@@ -11,7 +11,8 @@ import sys
 import numpy as np
 import pytest
 
-from georotor import GEOMETRIC, PAPER, bea, simulate
+from georotor import GEOMETRIC, PAPER, simulate
+from georotor.core import bea
 from georotor.paper import (
     COLUMNS,
     measure_beat_period,

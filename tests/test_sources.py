@@ -1,5 +1,5 @@
 """The source FMUs (UnbalanceForcing, SpeedProfile, LinearBearing) and their core
-(georotor.sources): closed forms, outputs at the start time and after steps, bad input,
+(georotor.rotor.sources): closed forms, outputs at the start time and after steps, bad input,
 FMU state, and the cross-check reference results under models/<Model>/."""
 
 from __future__ import annotations
@@ -15,9 +15,10 @@ from fmpy import read_csv, simulate_fmu
 from fmpy.util import read_ref_opt_file, validate_result
 from fmuhelp import Unzipped, unzip_session
 
+from georotor.core.forcing import unbalance, unbalance_force
 from georotor.errors import GeorotorError
-from georotor.forcing import drive_unbalance_force, unbalance
-from georotor.sources import (
+from georotor.host import crosscheck
+from georotor.rotor.sources import (
     ConstantAcceleration,
     LinearBearingModel,
     SpeedTable,
@@ -65,12 +66,12 @@ def test_unbalance_is_the_papers_forcing_at_constant_speed() -> None:
 
 
 def test_unbalance_matches_the_drive_formula_and_its_derivation() -> None:
-    """F = drive_unbalance_force(eps, phi, phi', phi'') = eps d^2/dt^2 (cos phi, -sin phi)."""
+    """F = unbalance_force(eps, phi, phi', phi'') = eps d^2/dt^2 (cos phi, -sin phi)."""
     law = ConstantAcceleration(Omega=0.8, alpha=0.37, phi0=0.4)
     src = UnbalanceSource(law, 0.25)
     for t in (0.0, 1.3, 9.0):
         s = src.at(t)
-        assert np.allclose([s.F1, s.F2], drive_unbalance_force(0.25, *law.angle(t)),
+        assert np.allclose([s.F1, s.F2], unbalance_force(0.25, *law.angle(t)),
                            rtol=1e-14, atol=1e-13)
         # second difference of eps (cos phi, -sin phi): O(d^2) = 1e-8 relative
         d = 1e-4
@@ -179,7 +180,7 @@ def test_speed_profile_fmu(profile: Unzipped) -> None:
                 f.slave.doStep(t, H)
                 t += H
             phi, w, a = st.angle(t)
-            F1, F2 = drive_unbalance_force(0.2, phi, w, a)
+            F1, F2 = unbalance_force(0.2, phi, w, a)
             want = [phi, w, a, F1, F2, -0.2 * a * math.sin(phi), -0.2 * a * math.cos(phi)]
             assert np.allclose(f.get(*names), want, rtol=1e-14, atol=1e-14), t
     with profile.instance() as f:
@@ -223,8 +224,7 @@ def test_source_reference_results(fmu_dir: Path, model: str) -> None:
     extra/, and matches a run of the FMU at its defaults: fmpy's validate_result and a tight
     norm (closed forms: only rounding differs)."""
     mod = _make_ref(model)
-    for name, text in mod.files().items():
-        assert mod.same(name, (MODELS / model / name).read_text(encoding="utf-8"), text), name
+    assert crosscheck.differing(mod.files(), MODELS / model, **mod.OPTIONS) == []
     with zipfile.ZipFile(fmu_dir / f"{model}.fmu") as z:
         for name in mod.files():
             assert z.read(f"extra/{name}") == (MODELS / model / name).read_bytes()
@@ -246,9 +246,7 @@ def test_bearing_reference_results(fmu_dir: Path, bearing: Unzipped) -> None:
     """LinearBearing_in.csv -> LinearBearing_ref.csv: set the interpolated inputs at every
     point, read F (feedthrough: fmpy's simulate_fmu would show F one step late)."""
     mod = _make_ref("LinearBearing")
-    for name, text in mod.files().items():
-        assert mod.same(name, (MODELS / "LinearBearing" / name).read_text(encoding="utf-8"),
-                        text), name
+    assert crosscheck.differing(mod.files(), MODELS / "LinearBearing", **mod.OPTIONS) == []
     with zipfile.ZipFile(fmu_dir / "LinearBearing.fmu") as z:
         assert "extra/LinearBearing_in.csv" in z.namelist()
     inp = read_csv(MODELS / "LinearBearing" / "LinearBearing_in.csv")

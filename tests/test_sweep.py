@@ -23,15 +23,19 @@ import numpy as np
 import psutil
 import pytest
 
-from georotor import bea, cli, jeffcott, unbalance
+from georotor import cli, jeffcott, unbalance
+from georotor.core import bea
+from georotor.core.grid import Grid
 from georotor.errors import GeorotorError
-from georotor.resonance import peak_law, resonance_curves, resonance_figure
+from georotor.paper.resonance import peak_law, resonance_curves, resonance_figure
 from georotor.sweeps import (
     RESULT_COLUMNS,
     SweepTable,
     clear_instances,
     fmu_info,
     grid,
+    parse_params,
+    parse_values,
     run_point,
     sweep,
 )
@@ -84,10 +88,9 @@ def single_run(fmu: str, point: dict, t_end: float, step: float) -> dict:
         s.exitInitializationMode()
         refs = [vr[n].valueReference for n in ("q1", "q2", "energy")]
         rec = [s.getReal(refs)]
-        t = 0.0
-        for _ in range(int(round(t_end / step))):
-            s.doStep(t, step)
-            t += step
+        g = Grid(0.0, t_end, step)  # the communication points every georotor master uses
+        for k in range(g.n):
+            s.doStep(g.point(k), g.point(k + 1) - g.point(k))
             rec.append(s.getReal(refs))
         s.terminate()
     finally:
@@ -118,8 +121,9 @@ def test_failing_points_are_reported_and_the_rest_completes(small: SweepTable) -
         if bad_m or bad_method:
             assert all(math.isnan(r[k]) for k in RESULTS)
             assert "fmi2Set" in r["error"] and "status 3" in r["error"]
-            # the FMU's own log message says which variable and why (method is set first)
-            why = "unknown method 'bogus'" if bad_method else "m: must be > 0, got -1.0"
+            # the FMU's own log message says which variable and why (start values are set in
+            # the model description's order, as fmpy does: m before method)
+            why = "m: must be > 0, got -1.0" if bad_m else "unknown method 'bogus'"
             assert why in r["error"]
         else:
             assert r["error"] == "" and np.isfinite([r[k] for k in RESULTS]).all()
@@ -173,33 +177,33 @@ def test_cli_on_an_external_scheduler_gives_identical_results(
 
 
 def test_parse_values_ranges_lists_and_types() -> None:
-    v = cli.parse_values("0.9:1.1:41", "Real")
+    v = parse_values("0.9:1.1:41", "Real")
     assert len(v) == 41 and v[0] == 0.9 and v[-1] == 1.1 and v[20] == pytest.approx(1.0)
     assert all(type(x) is float for x in v)
-    assert cli.parse_values("2.5", "Real") == [2.5]
-    assert cli.parse_values("3:3:1", "Real") == [3.0]
-    assert cli.parse_values("1:5:5", "Integer") == [1, 2, 3, 4, 5]
-    assert cli.parse_values("1,4", "Integer") == [1, 4]
-    assert cli.parse_values("true,false,1,0", "Boolean") == [True, False, True, False]
-    assert cli.parse_values("verlet, exp-strang", "String") == ["verlet", "exp-strang"]
-    assert cli.parse_values("a:b:c", "String") == ["a:b:c"]  # no ranges of strings
+    assert parse_values("2.5", "Real") == [2.5]
+    assert parse_values("3:3:1", "Real") == [3.0]
+    assert parse_values("1:5:5", "Integer") == [1, 2, 3, 4, 5]
+    assert parse_values("1,4", "Integer") == [1, 4]
+    assert parse_values("true,false,1,0", "Boolean") == [True, False, True, False]
+    assert parse_values("verlet, exp-strang", "String") == ["verlet", "exp-strang"]
+    assert parse_values("a:b:c", "String") == ["a:b:c"]  # no ranges of strings
     for spec, typ in (("1:2:3", "Integer"), ("0:1:0", "Real"), ("x", "Real"), ("1:2", "Real"),
                       ("maybe", "Boolean"), ("1.5", "Integer"), ("", "Real")):
         with pytest.raises(GeorotorError):
-            cli.parse_values(spec, typ)
+            parse_values(spec, typ)
 
 
 def test_parse_params_checks_names_against_the_fmu(fmu: str, capsys) -> None:
     info = fmu_info(fmu)
-    p = cli.parse_params(["Omega=0.9:1.1:3", "method=verlet,heun", "drive=false"],
+    p = parse_params(["Omega=0.9:1.1:3", "method=verlet,heun", "drive=false"],
                          info.variables)
     assert p == {"Omega": [0.9, 1.0, 1.1], "method": ["verlet", "heun"], "drive": [False]}
     with pytest.raises(GeorotorError, match=r"no settable variable 'Omgea'.*Omega.*method"):
-        cli.parse_params(["Omgea=1"], info.variables)
+        parse_params(["Omgea=1"], info.variables)
     with pytest.raises(GeorotorError, match="given twice"):
-        cli.parse_params(["m=1", "m=2"], info.variables)
+        parse_params(["m=1", "m=2"], info.variables)
     with pytest.raises(GeorotorError, match="NAME=VALUES"):
-        cli.parse_params(["Omega"], info.variables)
+        parse_params(["Omega"], info.variables)
     for argv in (["--param", "energy=1"], ["--param", "Omega=1", "--workers", "2",
                                            "--scheduler", "tcp://127.0.0.1:1"]):
         with pytest.raises(SystemExit) as e:
@@ -212,8 +216,9 @@ def test_parse_params_checks_names_against_the_fmu(fmu: str, capsys) -> None:
 
 def test_rig_points_equal_direct_rig_runs(fmu: str) -> None:
     """--rig: each point is the drive-coupled rig (UnbalanceForcing -> rotor) run by
-    georotor.cosim; the rows equal direct master runs, and a bad point is reported."""
-    from georotor.cosim import RIG_DRIVE, System, simulate
+    georotor.host.cosim; the rows equal direct master runs, and a bad point is reported."""
+    from georotor.host.cosim import System, simulate
+    from georotor.host.rig import RIG_DRIVE
 
     table = sweep(fmu, {"Omega": [0.95, 1.05], "m": [1.0, -1.0]}, 20.0, step=0.1, rig=True,
                   workers=1, progress=False)

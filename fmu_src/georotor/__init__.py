@@ -1,33 +1,37 @@
 """georotor: geometric (structure-preserving) integration of rotors, in-process and as FMUs.
 
-The core: systems (:mod:`.systems`), forcing as exosystems (:mod:`.forcing`), exact sub-flows
-(:mod:`.flows`), coefficient tables (:mod:`.tableaus`), the generic engine and the method
-registry (:mod:`.methods`), the exact reference solution (:mod:`.exact`), backward error
-analysis (:mod:`.bea`) and the fixed-step driver (:mod:`.simulate`). Around it: the FMI layer
-(:mod:`.fmi`), the rotor model behind the FMUs (:mod:`.model`, :mod:`.fe`, :mod:`.sparse`), the
-sources (:mod:`.sources`), the co-simulation master (:mod:`.cosim`), sweeps on dask
-(``georotor.sweep(...)``, :mod:`.sweeps`, the ``georotor`` command) and the paper's figures
-(:mod:`.paper`, :mod:`.resonance`).
+What runs inside an FMU (an FMU carries a copy of exactly these):
+
+* :mod:`.errors`: the one exception type and the allowed ranges of values;
+* :mod:`.core`: systems, forcing as exosystems, exact sub-flows, coefficient tables, the
+  engine, fixed-step runs, the exact solution, backward error analysis;
+* :mod:`.rotor`: the rotor models behind the FMUs (Jeffcott, finite-element, sources);
+* :mod:`.fmi`: the FMI 2.0 layer (the Slave and its call-sequence table, variables and the
+  model description, state blobs, the slaves, the C layer).
+
+Host-side tools, never bundled: :mod:`.host` (FMU log routing, the co-simulation master, the
+rig), :mod:`.sweeps` (parameter sweeps on dask, ``georotor.sweep(...)``), :mod:`.paper` (the
+paper's figure and table, the resonance picture) and :mod:`.cli` (the ``georotor`` command).
 """
 
+from .core.exact import exact_solution
+from .core.forcing import ExoForcing, unbalance
+from .core.methods import GEOMETRIC, METHODS, NON_GEOMETRIC, Stepper, get_method
+from .core.simulate import Run, simulate
+from .core.systems import PAPER, LinearSystem, Rotor, jeffcott, rotor
 from .errors import GeorotorError
-from .exact import exact_solution
-from .forcing import ExoForcing, unbalance
-from .methods import GEOMETRIC, METHODS, NON_GEOMETRIC, Stepper, get_method
-from .simulate import Run, simulate
-from .systems import PAPER, LinearSystem, Rotor, jeffcott, rotor
 
 __all__ = [
     "GEOMETRIC", "METHODS", "NON_GEOMETRIC", "PAPER", "ExoForcing", "GeorotorError",
     "LinearSystem", "Rotor", "Run", "Stepper", "exact_solution", "get_method", "jeffcott",
     "rotor", "simulate", "unbalance",
 ]
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 
 def __getattr__(name: str):
-    # georotor.sweep(...) without importing dask at package import (every FMU imports
-    # this package in-process): the sweep module is loaded on first use only.
+    # georotor.sweep(...) without importing dask at package import (an FMU imports this
+    # package in-process, and carries no sweeps): loaded on first use only.
     if name == "sweep":
         from .sweeps import sweep
 

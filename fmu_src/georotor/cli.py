@@ -14,58 +14,11 @@ PNG are written and the exit status is 130.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 from collections.abc import Sequence
-from typing import Any
-
-import numpy as np
 
 from .errors import GeorotorError
-
-
-def parse_values(spec: str, typ: str, name: str = "value") -> list[Any]:
-    """``a:b:n`` (Real/Integer: n points from a to b inclusive) or ``x,y,z``, typed."""
-    from .cosim import convert_value
-
-    spec = spec.strip()
-    if not spec:
-        raise GeorotorError(name, "empty value list")
-    parts = spec.split(":")
-    if typ in ("Real", "Integer") and len(parts) not in (1, 3):
-        raise GeorotorError(name, f"a range is a:b:n (n points from a to b), got {spec!r}")
-    if typ in ("Real", "Integer") and len(parts) == 3 and "," not in spec:
-        try:
-            a, b = float(parts[0]), float(parts[1])
-            n = int(parts[2])
-        except ValueError:
-            raise GeorotorError(name, f"a range is a:b:n with numbers a, b and a whole n, "
-                                f"got {spec!r}") from None
-        if n < 1 or not (math.isfinite(a) and math.isfinite(b)):
-            raise GeorotorError(name, f"a range a:b:n needs finite a, b and n >= 1, got {spec!r}")
-        values = np.linspace(a, b, n) if n > 1 else np.array([a])
-        # linspace values, not a + i*(b - a)/(n - 1) by hand: the ends are exactly a and b
-        return [convert_value(typ, float(v), name) for v in values]
-    return [convert_value(typ, item.strip(), name) for item in spec.split(",")]
-
-
-def parse_params(specs: Sequence[str], variables: dict[str, Any]) -> dict[str, list[Any]]:
-    """``NAME=SPEC`` strings to {name: typed values}, checked against the FMU's variables
-    (``variables``: name -> object with a ``type`` attribute, e.g. :class:`sweep.Variable`)."""
-    out: dict[str, list[Any]] = {}
-    for spec in specs:
-        name, sep, values = spec.partition("=")
-        name = name.strip()
-        if not sep or not name:
-            raise GeorotorError("--param", f"expected NAME=VALUES, got {spec!r}")
-        if name not in variables:
-            raise GeorotorError("--param", f"the FMU has no settable variable {name!r}; "
-                                f"it has: {', '.join(variables)}")
-        if name in out:
-            raise GeorotorError("--param", f"{name} given twice")
-        out[name] = parse_values(values, variables[name].type, name)
-    return out
 
 
 def _parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
@@ -90,7 +43,7 @@ def _parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentPars
     where.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="a running dask scheduler, e.g. tcp://10.0.0.5:8786")
     sp.add_argument("--rig", action="store_true",
-                    help="run each point through the co-simulated rig (georotor.cosim)")
+                    help="run each point through the co-simulated rig (georotor.host.cosim)")
     sp.add_argument("--out", required=True, help="output directory")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
     return ap, {"sweep": sp}
@@ -98,7 +51,7 @@ def _parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentPars
 
 def _sweep_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     """``georotor sweep``; ``ap`` is its subparser (usage errors name the subcommand)."""
-    from .sweeps import SweepInterrupted, fmu_info, plot_sweep, sweep
+    from .sweeps import SweepInterrupted, fmu_info, parse_params, plot_sweep, sweep
 
     try:
         info = fmu_info(args.fmu)

@@ -1,6 +1,15 @@
-"""The one exception type of georotor: bad input, with the variable and its allowed range."""
+"""The one exception type of georotor, and the allowed ranges of values, declared once.
+
+A :class:`Range` is what a value may be; the same object checks it in the core (raising
+:class:`GeorotorError` with the variable's name and the range) and gives an FMU variable its
+``min``/``max`` in modelDescription.xml, so the FMU declares exactly what it accepts.
+"""
 
 from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
 
 
 class GeorotorError(ValueError):
@@ -11,22 +20,83 @@ class GeorotorError(ValueError):
         self.variable = variable
 
 
+@dataclass(frozen=True)
+class Range:
+    """Finite numbers from ``low`` to ``high``; an open end excludes the bound itself."""
+
+    low: float = -math.inf
+    high: float = math.inf
+    low_open: bool = False
+    high_open: bool = False
+    integer: bool = False
+
+    def text(self) -> str:
+        """The range as a message says it: '> 0', '>= 1', 'in [0, 1)'."""
+        lo, hi = math.isfinite(self.low), math.isfinite(self.high)
+        fmt = (lambda v: str(int(v))) if self.integer else (lambda v: f"{v:g}")
+        if lo and hi:
+            return (f"in {'(' if self.low_open else '['}{fmt(self.low)}, {fmt(self.high)}"
+                    f"{')' if self.high_open else ']'}")
+        if lo:
+            return f"{'>' if self.low_open else '>='} {fmt(self.low)}"
+        if hi:
+            return f"{'<' if self.high_open else '<='} {fmt(self.high)}"
+        return "finite"
+
+    def contains(self, v: float) -> bool:
+        if not math.isfinite(v):
+            return False
+        if v < self.low or (self.low_open and v == self.low):
+            return False
+        return not (v > self.high or (self.high_open and v == self.high))
+
+    def check(self, name: str, value: float) -> float:
+        """``value`` as a float (an int for an integer range), or GeorotorError naming
+        ``name`` and the range."""
+        if self.integer:
+            if isinstance(value, float) and not value.is_integer():
+                raise GeorotorError(name, f"must be a whole number {self.text()}, got {value}")
+            v: float = int(value)
+        else:
+            v = float(value)
+            if not math.isfinite(v):
+                raise GeorotorError(name, f"must be a finite number, got {v}")
+        if not self.contains(v):
+            raise GeorotorError(name, f"must be {self.text()}, got {v}")
+        return v
+
+    def bounds(self) -> dict[str, float]:
+        """FMI min/max (inclusive) of the accepted values: an open end is the next
+        representable number past the bound."""
+        out: dict[str, float] = {}
+        if math.isfinite(self.low):
+            out["min"] = (self.low + 1 if self.integer else math.nextafter(self.low, math.inf)
+                          ) if self.low_open else self.low
+        if math.isfinite(self.high):
+            out["max"] = (self.high - 1 if self.integer else math.nextafter(self.high, -math.inf)
+                          ) if self.high_open else self.high
+        return {k: (int(v) if self.integer else float(v)) for k, v in out.items()}
+
+
+FINITE = Range()
+POSITIVE = Range(0.0, low_open=True)
+NONNEGATIVE = Range(0.0)
+NODE = Range(0, integer=True)  # a node number (ROSS numbering, 0-based)
+
+
 def check_finite(name: str, value: float) -> float:
-    value = float(value)
-    if value != value or value in (float("inf"), float("-inf")):
-        raise GeorotorError(name, f"must be a finite number, got {value}")
-    return value
+    return FINITE.check(name, value)
 
 
 def check_positive(name: str, value: float) -> float:
-    value = check_finite(name, value)
-    if value <= 0.0:
-        raise GeorotorError(name, f"must be > 0, got {value}")
-    return value
+    return POSITIVE.check(name, value)
 
 
 def check_nonnegative(name: str, value: float) -> float:
-    value = check_finite(name, value)
-    if value < 0.0:
-        raise GeorotorError(name, f"must be >= 0, got {value}")
-    return value
+    return NONNEGATIVE.check(name, value)
+
+
+def checked(ranges: Mapping[str, Range], **values: float) -> dict[str, float]:
+    """Each value checked against its entry in ``ranges`` (a model's table of parameter
+    ranges, which its FMU declares too)."""
+    return {name: ranges[name].check(name, v) for name, v in values.items()}

@@ -4,7 +4,7 @@
 
 The reference is the exact solution of the paper's rotor at the FMU's start values (m = k = 1,
 c = 0, Omega = 1.02, epsilon = 0.1, x0 = 0; no external force), computed by
-:func:`georotor.exact.exact_solution` (phasor particular solution plus e^{At} by
+:func:`georotor.core.exact.exact_solution` (phasor particular solution plus e^{At} by
 eigen-decomposition, accurate to ~1e-12 here): never from the FMU. Files, in the FMI
 cross-check layout (build_fmu.py copies them into the FMU under extra/):
 
@@ -30,10 +30,10 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent.parent / "fmu_src"))
 
-from georotor import crosscheck  # noqa: E402
-from georotor.exact import exact_solution  # noqa: E402
-from georotor.forcing import unbalance  # noqa: E402
-from georotor.systems import jeffcott  # noqa: E402
+from georotor.core.exact import exact_solution  # noqa: E402
+from georotor.core.forcing import unbalance  # noqa: E402
+from georotor.core.systems import jeffcott  # noqa: E402
+from georotor.host import crosscheck  # noqa: E402
 
 MODEL = "JeffcottRotor"
 START, STOP, STEP = 0.0, 2000.0, 0.1  # the FMU's DefaultExperiment
@@ -58,19 +58,17 @@ def reference() -> np.ndarray:
     return np.column_stack([t, x, r.energy(x.T)])
 
 
-def files() -> dict[str, str]:
-    return {f"{MODEL}_ref.csv": crosscheck.csv_text(COLUMNS, reference()),
+def files() -> crosscheck.Files:
+    return {f"{MODEL}_ref.csv": crosscheck.table(COLUMNS, reference()),
             f"{MODEL}_ref.opt": crosscheck.opt_text(START, STOP, STEP, REL_TOL)}
 
 
-def same(name: str, stored: str, fresh: str) -> bool:
-    """Whether a stored file matches a fresh one (csv: same header and grid, values within
-    CHECK_TOL)."""
-    return crosscheck.same(name, stored, fresh, CHECK_TOL, exact_time=True)
+# how --check compares (georotor.host.crosscheck.differing)
+OPTIONS = {"tol": CHECK_TOL, "exact_time": True}
 
 
 def main(argv: list[str] | None = None) -> None:
-    crosscheck.main(files, same, HERE, __doc__.splitlines()[0], argv)
+    crosscheck.main(files, HERE, __doc__.splitlines()[0], argv, **OPTIONS)
 
 if __name__ == "__main__":
     main()

@@ -24,7 +24,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent.parent / "fmu_src"))
 
-from georotor import crosscheck  # noqa: E402
+from georotor.host import crosscheck  # noqa: E402
 
 MODEL = "LinearBearing"
 START, STOP, STEP = 0.0, 10.0, 0.1  # the FMU's DefaultExperiment
@@ -56,25 +56,23 @@ def grid() -> np.ndarray:
     return START + STEP * np.arange(int(round((STOP - START) / STEP)) + 1)
 
 
-def files() -> dict[str, str]:
+def files() -> crosscheck.Files:
     t = grid()
     F = force(inputs_at(t))
     return {
-        f"{MODEL}_in.csv": crosscheck.csv_text(("time",) + INPUTS, np.array(INPUT_ROWS)),
-        f"{MODEL}_ref.csv": crosscheck.csv_text(("time",) + OUTPUTS,
+        f"{MODEL}_in.csv": crosscheck.table(("time",) + INPUTS, np.array(INPUT_ROWS)),
+        f"{MODEL}_ref.csv": crosscheck.table(("time",) + OUTPUTS,
                                                 np.column_stack([t] + [F[c] for c in OUTPUTS])),
         f"{MODEL}_ref.opt": crosscheck.opt_text(START, STOP, STEP, REL_TOL),
     }
 
 
-def same(name: str, stored: str, fresh: str) -> bool:
-    """Whether a stored file matches a fresh one (csv: same header and rows, values within
-    CHECK_TOL of the largest)."""
-    return crosscheck.same(name, stored, fresh, CHECK_TOL, relative=True)
+# how --check compares (georotor.host.crosscheck.differing)
+OPTIONS = {"tol": CHECK_TOL, "relative": True}
 
 
 def main(argv: list[str] | None = None) -> None:
-    crosscheck.main(files, same, HERE, __doc__.splitlines()[0], argv)
+    crosscheck.main(files, HERE, __doc__.splitlines()[0], argv, **OPTIONS)
 
 
 if __name__ == "__main__":

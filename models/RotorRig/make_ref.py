@@ -7,7 +7,7 @@ values, constant speed) is, as a monolithic system, the paper's problem
 
     m q'' + c q' + k q = epsilon Omega^2 (-cos(Omega t), sin(Omega t)),   q(0) = q'(0) = 0,
 
-so its reference is the core's exact solution (georotor.exact.exact_solution), never a
+so its reference is the core's exact solution (georotor.core.exact.exact_solution), never a
 co-simulation. Files, in the FMI cross-check layout:
 
 * ``RotorRig_ref.csv``: "time","rotor.q1","rotor.q2","rotor.p1","rotor.p2" (instance.variable
@@ -32,10 +32,10 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent.parent / "fmu_src"))
 
-from georotor import crosscheck  # noqa: E402
-from georotor.exact import exact_solution  # noqa: E402
-from georotor.forcing import unbalance  # noqa: E402
-from georotor.systems import jeffcott  # noqa: E402
+from georotor.core.exact import exact_solution  # noqa: E402
+from georotor.core.forcing import unbalance  # noqa: E402
+from georotor.core.systems import jeffcott  # noqa: E402
+from georotor.host import crosscheck  # noqa: E402
 
 
 def _rig() -> dict:
@@ -66,21 +66,19 @@ def reference(rig: dict | None = None) -> np.ndarray:
     return np.column_stack([t, x])
 
 
-def files() -> dict[str, str]:
+def files() -> crosscheck.Files:
     rig = _rig()
-    return {f"{MODEL}_ref.csv": crosscheck.csv_text(COLUMNS, reference(rig)),
+    return {f"{MODEL}_ref.csv": crosscheck.table(COLUMNS, reference(rig)),
             f"{MODEL}_ref.opt": crosscheck.opt_text(rig["start"], rig["stop"], rig["step"],
                                                     REL_TOL)}
 
 
-def same(name: str, stored: str, fresh: str) -> bool:
-    """Whether a stored file matches a fresh one (csv: same header and grid, values within
-    CHECK_TOL)."""
-    return crosscheck.same(name, stored, fresh, CHECK_TOL, exact_time=True)
+# how --check compares (georotor.host.crosscheck.differing)
+OPTIONS = {"tol": CHECK_TOL, "exact_time": True}
 
 
 def main(argv: list[str] | None = None) -> None:
-    crosscheck.main(files, same, HERE, __doc__.splitlines()[0], argv)
+    crosscheck.main(files, HERE, __doc__.splitlines()[0], argv, **OPTIONS)
 
 
 if __name__ == "__main__":

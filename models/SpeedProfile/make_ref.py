@@ -26,7 +26,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent.parent / "fmu_src"))
 
-from georotor import crosscheck  # noqa: E402
+from georotor.host import crosscheck  # noqa: E402
 
 MODEL = "SpeedProfile"
 START, STOP, STEP = 0.0, 300.0, 0.1  # the FMU's DefaultExperiment
@@ -69,19 +69,17 @@ def reference() -> np.ndarray:
     return np.column_stack([t] + [v[c] for c in COLUMNS[1:]])
 
 
-def files() -> dict[str, str]:
-    return {f"{MODEL}_ref.csv": crosscheck.csv_text(COLUMNS, reference()),
+def files() -> crosscheck.Files:
+    return {f"{MODEL}_ref.csv": crosscheck.table(COLUMNS, reference()),
             f"{MODEL}_ref.opt": crosscheck.opt_text(START, STOP, STEP, REL_TOL)}
 
 
-def same(name: str, stored: str, fresh: str) -> bool:
-    """Whether a stored file matches a fresh one (csv: same header and rows, values within
-    CHECK_TOL of the largest)."""
-    return crosscheck.same(name, stored, fresh, CHECK_TOL, relative=True)
+# how --check compares (georotor.host.crosscheck.differing)
+OPTIONS = {"tol": CHECK_TOL, "relative": True}
 
 
 def main(argv: list[str] | None = None) -> None:
-    crosscheck.main(files, same, HERE, __doc__.splitlines()[0], argv)
+    crosscheck.main(files, HERE, __doc__.splitlines()[0], argv, **OPTIONS)
 
 
 if __name__ == "__main__":

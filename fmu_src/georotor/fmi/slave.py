@@ -1,0 +1,395 @@
+"""The FMI 2.0 co-simulation slave shared by every georotor FMU.
+
+One place for what every model needs, in the manner of the Reference-FMUs' shared layer: the
+call sequence (:mod:`.sequence`: one table says which call is legal when), variable
+declarations with units and ranges (:mod:`.variables`, which also writes the
+modelDescription.xml), checks that answer fmi2Error with a message naming the variable and
+its allowed range, and FMU state blobs that are plain data (:mod:`.state`).
+
+Each ``_fmi_*`` method is called by the FMU's C layer (``fmi/c/fmi2_python.c``) and returns an
+fmi2Status; nothing may raise through it. A rejected call has no effect: the instance keeps
+the state it had, so a master may correct the call and go on.
+
+A model subclasses :class:`Slave`, declares its variables in :meth:`Slave.declare` and
+implements :meth:`Slave.build` (make the core object from the parameters), :meth:`Slave.step`
+(advance it) and :meth:`Slave.read` (copy the core's outputs into the variables); the numerics
+stay in the core (georotor.core, georotor.rotor).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, NamedTuple
+from xml.etree.ElementTree import Element
+
+from ..errors import GeorotorError, Range
+from . import state as blobs
+from .sequence import (
+    INITIALIZATION,
+    INSTANTIATED,
+    STEP_COMPLETE,
+    TERMINATED,
+    illegal_message,
+    legal,
+)
+from .variables import Description, Var, model_description
+
+OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
+CATEGORIES = {
+    "logStatusWarning": "Log messages with fmi2Warning status.",
+    "logStatusDiscard": "Log messages with fmi2Discard status.",
+    "logStatusError": "Log messages with fmi2Error status.",
+    "logStatusFatal": "Log messages with fmi2Fatal status.",
+    "logAll": "Log all messages.",
+}
+_CATEGORY = {WARNING: "logStatusWarning", DISCARD: "logStatusDiscard", ERROR: "logStatusError",
+             FATAL: "logStatusFatal"}
+
+
+class Message(NamedTuple):
+    """A log message for the C layer, which forwards it to the host's logger."""
+
+    status: int
+    category: str
+    msg: str
+
+
+class Slave:
+    """Base class of the georotor FMUs: the FMI call sequence around a core object."""
+
+    description_text = ""
+    default_start, default_stop, default_step = 0.0, 1.0, 0.01
+    log_categories = CATEGORIES
+
+    def __init__(self, instance_name: str = "", resources: str | None = None,
+                 visible: bool = False, guid: str = "") -> None:
+        self.instance_name = instance_name
+        self.resources = resources
+        self.visible = visible
+        self.fmi_guid = guid
+        self.modelName = type(self).__name__
+        self.log_queue: list[Message] = []
+        self.fmi_vars: list[Var] = []
+        self.by_name: dict[str, Var] = {}
+        self.values: dict[str, Any] = {}
+        self.mode = INSTANTIATED
+        self.time = 0.0
+        self.start_time = 0.0
+        self.core: Any = None
+        self._dirty = True  # parameters changed since the core was built
+        self._lazy: dict[str, Callable[[], Any]] = {}
+        self._all_lazy: frozenset[str] = frozenset()
+        self._feedthrough: frozenset[str] = frozenset()
+        self._stale: frozenset[str] = frozenset()
+        self.declare()
+        self._starts = dict(self.values)
+        self._names = {kind: {v.vr: v.name for v in self.fmi_vars if v.type == kind}
+                       for kind in ("Real", "Integer", "Boolean", "String")}
+
+    # --- declarations (subclasses) -----------------------------------------------------
+    def declare(self) -> None:
+        raise NotImplementedError
+
+    def build(self) -> Any:
+        """The core object from the current parameters (raise GeorotorError if bad)."""
+        raise NotImplementedError
+
+    def step(self, t: float, H: float) -> None:
+        raise NotImplementedError
+
+    def read(self) -> None:
+        """Copy the core's outputs into self.values."""
+        raise NotImplementedError
+
+    def core_state(self) -> dict:
+        return self.core.get_state() if self.core is not None else {}
+
+    def set_core_state(self, state: dict) -> None:
+        if self.core is not None and state:
+            self.core.set_state(state)
+
+    def add(self, name: str, type: str, causality: str, variability: str, start: Any,
+            description: str = "", unit: str | None = None, initial: str | None = None,
+            check: Range | Callable[[Any], Any] | None = None) -> Var:
+        rng = check if isinstance(check, Range) else None
+        fn = None if isinstance(check, Range) else check
+        var = Var(name, type, causality, variability, start, description, unit, initial, rng,
+                  fn, len(self.fmi_vars))
+        self.fmi_vars.append(var)
+        self.by_name[name] = var
+        self.values[name] = start
+        return var
+
+    def parameter(self, name: str, start: Any, description: str, unit: str | None = None,
+                  check: Range | Callable[[Any], Any] | None = None, type: str = "Real") -> Var:
+        """A fixed parameter; ``check``: its accepted Range (also its min/max in the model
+        description) or a function raising GeorotorError."""
+        return self.add(name, type, "parameter", "fixed", start, description, unit, None, check)
+
+    def input(self, name: str, description: str, unit: str | None = None,
+              start: float = 0.0) -> Var:
+        return self.add(name, "Real", "input", "continuous", start, description, unit)
+
+    def state_output(self, name: str, description: str, unit: str | None = None) -> Var:
+        """A state as an output with initial="exact": settable before initialization."""
+        return self.add(name, "Real", "output", "continuous", 0.0, description, unit, "exact")
+
+    def output(self, name: str, description: str, unit: str | None = None) -> Var:
+        return self.add(name, "Real", "output", "continuous", 0.0, description, unit,
+                        "calculated")
+
+    def calculated_parameter(self, name: str, description: str, unit: str | None = None,
+                             type: str = "Real") -> Var:
+        return self.add(name, type, "calculatedParameter", "fixed", 0, description, unit,
+                        "calculated")
+
+    def package_path(self, *parts: str) -> Path | None:
+        """A path inside this instance's own copy of the package (resources/<package>/...;
+        None in-process, where the package's own files are used): a master may delete the
+        folder of an FMU's first instance while later ones run."""
+        if not self.resources:
+            return None
+        return Path(self.resources, type(self).__module__.split(".")[0], *parts)
+
+    def v(self, name: str) -> Any:
+        return self.values[name]
+
+    def lazy(self, name: str, fn: Callable[[], Any], depends_on: tuple[str, ...] = (),
+             kind: str = "dependent") -> None:
+        """Compute output ``name`` only when a master asks for it (after each read()).
+
+        ``depends_on``: the inputs it depends on directly (an algebraic element such as a
+        bearing): setting one of them makes it stale too, and the model description declares
+        the dependency (``kind``: its FMI dependenciesKind)."""
+        self._lazy[name] = fn
+        self._all_lazy = frozenset(self._lazy)
+        if depends_on:
+            var = self.by_name[name]
+            var.depends_on, var.depends_kind = tuple(depends_on), kind
+            self._feedthrough = self._feedthrough | {name}
+
+    def _read(self) -> None:
+        self.read()
+        self._stale = self._all_lazy
+
+    # --- logging ------------------------------------------------------------------------
+    def log(self, msg: str, status: int = OK, category: str | None = None) -> None:
+        self.log_queue.append(Message(status, category or _CATEGORY.get(status, "logAll"), msg))
+
+    def _error(self, message: str) -> int:
+        self.log(message, ERROR)
+        return ERROR
+
+    def _guard(self, fn: Callable[[], int | None], where: str) -> int:
+        """Run fn; GeorotorError and any other exception become fmi2Error plus a message."""
+        try:
+            r = fn()
+            return OK if r is None else r
+        except GeorotorError as e:
+            return self._error(f"{where}: {e}")
+        except Exception as e:  # never let Python errors escape into the host
+            return self._error(f"{where}: internal error {type(e).__name__}: {e}")
+
+    def _illegal(self, fn: str, name: str | None = None) -> int:
+        return self._error(illegal_message(fn, self.mode, name))
+
+    def _ensure_core(self) -> None:
+        if self._dirty or self.core is None:
+            self.core = self.build()
+            self._dirty = False
+            self._read()
+
+    # --- FMI functions --------------------------------------------------------------------
+    def _fmi_setup_experiment(self, tol_defined: int, tol: float, start: float,
+                              stop_defined: int, stop: float) -> int:
+        if not legal("fmi2SetupExperiment", self.mode):
+            return self._illegal("fmi2SetupExperiment")
+        if not math.isfinite(start) or (stop_defined and not (stop >= start)):
+            return self._error(f"fmi2SetupExperiment: need a finite startTime <= stopTime, "
+                               f"got start {start}, stop {stop}")
+        self.start_time = float(start)
+        return OK
+
+    def _fmi_enter_initialization_mode(self) -> int:
+        if not legal("fmi2EnterInitializationMode", self.mode):
+            return self._illegal("fmi2EnterInitializationMode")
+        self.mode = INITIALIZATION
+        self.time = self.start_time
+        self._dirty = True
+        return OK
+
+    def _fmi_exit_initialization_mode(self) -> int:
+        if not legal("fmi2ExitInitializationMode", self.mode):
+            return self._illegal("fmi2ExitInitializationMode")
+
+        def go() -> None:
+            self._ensure_core()
+            self.mode = STEP_COMPLETE
+
+        return self._guard(go, "fmi2ExitInitializationMode")
+
+    def _fmi_do_step(self, t: float, H: float, no_set_prior: int) -> int:
+        # The hot path of every co-simulation: kept flat (no closures, no extra calls).
+        if self.mode != STEP_COMPLETE:  # = legal("fmi2DoStep", ...), inlined
+            return self._illegal("fmi2DoStep")
+        if not (H > 0.0 and math.isfinite(H)):
+            return self._error(f"fmi2DoStep: communicationStepSize must be finite and > 0, got {H}")
+        time = self.time
+        # 1e-9 relative: far above the rounding of a master's own t0 + k H or running sum
+        # (k eps, 1e-9 only after ~1e7 steps) and far below any real mismatch (a step or more)
+        if not abs(t - time) <= 1e-9 * (abs(time) if abs(time) > 1.0 else 1.0):  # (NaN too)
+            return self._error(f"fmi2DoStep: currentCommunicationPoint {t!r} differs from the "
+                               f"FMU's time {time!r}")
+        try:
+            self.step(time, H)  # the core's step is atomic: a refused step has no effect
+        except GeorotorError as e:
+            return self._error(f"fmi2DoStep: {e}")
+        except Exception as e:  # never let Python errors escape into the host
+            return self._error(f"fmi2DoStep: internal error {type(e).__name__}: {e}")
+        # the master's clock, not a sum of H: a master computing t = t0 + n H would otherwise
+        # drift away from the FMU's sum by ~n eps t and be refused after ~1e8 steps
+        self.time = t + H
+        self.read()
+        self._stale = self._all_lazy
+        return OK
+
+    def _fmi_terminate(self) -> int:
+        if not legal("fmi2Terminate", self.mode):
+            return self._illegal("fmi2Terminate")
+        self.mode = TERMINATED
+        return OK
+
+    def _fmi_reset(self) -> int:
+        self.values = dict(self._starts)
+        self.mode = INSTANTIATED
+        self.time = self.start_time = 0.0
+        self.core = None
+        self._dirty = True
+        self._stale = frozenset()  # lazy outputs need a core: none until the next build
+        return OK
+
+    def _fmi_free(self) -> int:
+        self.core = None
+        return OK
+
+    def _fmi_get(self, kind: str, vrs: list[int]) -> tuple[int, list]:
+        if self.mode == INSTANTIATED:  # = not legal("fmi2Get", ...), inlined: a hot path
+            return self._illegal("fmi2Get", f"fmi2Get{kind}"), []
+        table = self._names.get(kind, {})
+        try:
+            names = [table[vr] for vr in vrs]
+        except KeyError as e:
+            return self._error(f"fmi2Get{kind}: no {kind} variable has valueReference {e}"), []
+        if self.mode == INITIALIZATION:
+            status = self._guard(self._ensure_core, f"fmi2Get{kind}")
+            if status != OK:
+                return status, []
+        stale = self._stale
+        if stale and not stale.isdisjoint(names):  # isdisjoint: no new set in the common case
+            todo = stale.intersection(names)
+            for name in todo:
+                self.values[name] = self._lazy[name]()
+            self._stale = stale - todo
+        values = self.values
+        return OK, [values[name] for name in names]
+
+    def _fmi_set(self, kind: str, vrs: list[int], values: list) -> int:
+        if not legal("fmi2Set", self.mode):
+            return self._illegal("fmi2Set", f"fmi2Set{kind}")
+        if len(vrs) != len(values):
+            return self._error(f"fmi2Set{kind}: {len(vrs)} references but {len(values)} values")
+        staged: dict[str, Any] = {}
+        for vr, value in zip(vrs, values):
+            if not 0 <= vr < len(self.fmi_vars) or self.fmi_vars[vr].type != kind:
+                return self._error(f"fmi2Set{kind}: no {kind} variable has valueReference {vr}")
+            var = self.fmi_vars[vr]
+            allowed = var.settable_states
+            if self.mode not in allowed:
+                what = f"{var.causality} {var.name!r} (variability {var.variability})"
+                if not allowed:
+                    return self._error(f"fmi2Set{kind}: {what} cannot be set")
+                return self._error(f"fmi2Set{kind}: {what} cannot be set in state {self.mode!r}"
+                                   f" (allowed in: {', '.join(allowed)})")
+            try:
+                staged[var.name] = var.accept(value)
+            except GeorotorError as e:
+                return self._error(f"fmi2Set{kind}: {e}")
+        self.values.update(staged)  # all or nothing
+        if self._feedthrough and self.core is not None and any(
+            self.by_name[n].causality == "input" for n in staged
+        ):
+            self._stale = self._stale | self._feedthrough
+        if self.mode in (INSTANTIATED, INITIALIZATION) and any(
+            self.by_name[n].causality == "parameter" or self.by_name[n].initial == "exact"
+            for n in staged
+        ):
+            self._dirty = True
+        return OK
+
+    def _fmi_status(self, kind: str, which: int) -> tuple[int, Any]:
+        if kind == "Real" and which == 2:  # fmi2LastSuccessfulTime
+            return OK, self.time
+        if kind == "Boolean" and which == 3:  # fmi2Terminated
+            return OK, False
+        if kind == "Status" and which == 0:  # fmi2DoStepStatus: steps are synchronous
+            return OK, OK
+        self.log("fmi2Get*Status: status not available (doStep is synchronous)", DISCARD)
+        return DISCARD, None
+
+    # --- FMU state: plain data only ---------------------------------------------------
+    def _fmi_get_state(self) -> dict:
+        for name in self._stale:  # a state holds current values only
+            self.values[name] = self._lazy[name]()
+        self._stale = frozenset()
+        # a core built before a parameter was set is not the instance's state: the core is
+        # rebuilt from the values when the state is restored (at exitInitializationMode)
+        fresh = self.core is not None and not self._dirty
+        return blobs.make(self.modelName, self.mode, self.time, self.start_time,
+                          copy.deepcopy(self.values),
+                          copy.deepcopy(self.core_state()) if fresh else None)
+
+    def _fmi_set_state(self, state: Any) -> int:
+        def go() -> None:
+            s = blobs.validate(state, self.modelName, self.by_name)
+            previous = (self.values, self.mode, self.time, self.start_time, self.core, self._dirty,
+                        self._stale)
+            try:
+                self.values = copy.deepcopy(s["values"])
+                self.mode, self.time, self.start_time = s["mode"], s["time"], s["start_time"]
+                if s["core"] is not None:
+                    self.core = self.build()
+                    self.set_core_state(copy.deepcopy(s["core"]))
+                    self._dirty = False
+                    self._read()
+                else:
+                    self.core, self._dirty, self._stale = None, True, frozenset()
+            except Exception:
+                (self.values, self.mode, self.time, self.start_time, self.core,
+                 self._dirty, self._stale) = previous
+                raise
+
+        return self._guard(go, "fmi2SetFMUstate")
+
+    def _fmi_serialize(self, state: Any) -> bytes:
+        return blobs.to_bytes(state)
+
+    def _fmi_deserialize(self, blob: bytes) -> dict | None:
+        try:
+            return blobs.from_bytes(blob, self.modelName, self.by_name)
+        except GeorotorError as e:
+            self._error(f"fmi2DeSerializeFMUstate: {e}")
+            return None
+
+    # --- modelDescription.xml ------------------------------------------------------
+    def description(self, guid: str, generation_date: str = "") -> Description:
+        return Description(self.modelName, guid, self.description_text,
+                           generation_date=generation_date,
+                           default_experiment=(self.default_start, self.default_stop,
+                                               self.default_step),
+                           log_categories=dict(self.log_categories))
+
+    def to_xml(self, guid: str, generation_date: str = "") -> Element:
+        return model_description(self.description(guid, generation_date), self.fmi_vars)

@@ -1,0 +1,133 @@
+"""FERotor.fmu: a finite-element rotor-bearing model (M, C, K, G matrices) with a
+structure-preserving stepper inside.
+
+    M q'' + (C + Omega G) q' + K q = F_node(t) + F_unbalance(t)
+
+q: the lateral dofs of every node, ROSS numbering (0-based), dofs_per_node 4 ([x, y, alpha,
+beta]) or 6; x of node k is dof dpn*k, y is dpn*k + 1. M, K, C, G come from ``model``: a bundled
+name (rotor_example, rotor_example_with_damping, compressor_example: ROSS 2.3.0's example rotors,
+exported by models/fe/export_ross.py) or a path to a user's .npz (loaded as data, never
+unpickled). K and C are the model's matrices at its export speed (calculated parameter
+export_speed); Omega sets the gyroscopic term.
+
+Unbalance (ROSS's unbalance_force_over_time at constant speed, forward whirl):
+Fx = me W^2 cos(W t + phase), Fy = me W^2 sin(W t + phase) at unbalance_node, W = Omega
+(drive = false) or the shaft angle inputs (drive = true: phi extrapolated as
+phi + phi_dot (t - t_k) over a step, W = phi_dot). External forces Fx, Fy act at force_node,
+held over each communication step.
+
+Methods: midpoint (default; implicit, unconditionally stable; the dense composed map of a
+communication step or a sparse LU looped over the substeps, whichever costs fewer
+operations), modal-strang (the lowest ``modes`` undamped modes, exp-strang on them), gyro-strang
+(kick / exact gyroscopic+damping drift / kick; explicit: h < 2/omega_max) or any core method.
+Each communication step H takes ceil(H/h) equal substeps.
+
+Outputs: probe_x, probe_y at probe_node; bearing reaction forces on the shaft,
+F_b = -(K_b q_b + C_b v_b), of the first two BearingElements in node order (bearing1_*,
+bearing2_*: drive and non-drive end in ROSS's examples; their nodes are calculated parameters,
+-1 if absent) and the sum over every bearing and seal element (support_*); energy
+(v^T M v + q^T sym(K) q) / 2.
+
+This class only maps FMI variables to a :class:`georotor.rotor.fe.FERotorModel`; the numerics and
+the checks live in the core.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ...rotor.fe import FE, FE_METHODS, OUTPUTS, FERotorModel, fe_method
+from ...rotor.fedata import BUNDLED, load
+from ..slave import WARNING, Slave
+
+
+class FERotor(Slave):
+    description_text = ("Finite-element rotor-bearing model (M, C, K, G) integrated by a "
+                        "structure-preserving method")
+    default_start, default_stop, default_step = 0.0, 1.0, 1e-3
+    extra_methods = {"modal-strang": "the lowest `modes` undamped modes (M-orthonormal), "
+                     "exp-strang on the modal coordinates: explicit geometric stepping with the "
+                     "reduced model's stability limit (see omega_max)"}
+
+    def declare(self) -> None:
+        P = self.parameter
+        P("model", "rotor_example", "bundled model (" + ", ".join(BUNDLED) + ") or path to a "
+          ".npz with M, K, C, G, dofs_per_node, node_positions (absolute, or relative to the "
+          "host's working directory)", None, None, type="String")
+        P("Omega", 500.0, "shaft speed (gyroscopic term and unbalance)", "rad/s", FE["Omega"])
+        P("method", "midpoint", "integrator: " + ", ".join(FE_METHODS), None, fe_method,
+          type="String")
+        P("modes", 20, "number of modes kept by modal-strang", None, FE["modes"],
+          type="Integer")
+        P("h", 1e-4, "largest internal step; a communication step H takes ceil(H/h) substeps",
+          "s", FE["h"])
+        P("probe_node", 3, "node of the probe outputs (ROSS numbering, 0-based)", None,
+          FE["probe_node"], type="Integer")
+        P("unbalance_node", 2, "node of the unbalance", None, FE["unbalance_node"],
+          type="Integer")
+        P("unbalance_me", 1e-3, "unbalance magnitude m e (0 switches it off)", "kg.m",
+          FE["unbalance_me"])
+        P("unbalance_phase", 0.0, "unbalance phase", "rad", FE["unbalance_phase"])
+        P("force_node", 3, "node where the inputs Fx, Fy act", None, FE["force_node"],
+          type="Integer")
+        P("drive", False, "unbalance from the shaft angle inputs phi, phi_dot instead of Omega t",
+          None, None, type="Boolean")
+        P("release_Fx", 0.0, "start at rest in the static deflection under this force at "
+          "force_node (a release test); 0 with release_Fy = 0: start at q = 0", "N",
+          FE["release_Fx"])
+        P("release_Fy", 0.0, "see release_Fx", "N", FE["release_Fy"])
+        self.input("Fx", "external force in x at force_node", "N")
+        self.input("Fy", "external force in y at force_node", "N")
+        self.input("phi", "shaft angle (used when drive = true)", "rad")
+        self.input("phi_dot", "shaft speed (used when drive = true)", "rad/s")
+        self.input("phi_ddot", "shaft angular acceleration (used when drive = true; held over a "
+                   "step: the tangential part of the unbalance force)", "rad/s2")
+        what = {"probe_x": ("displacement x at probe_node", "m"),
+                "probe_y": ("displacement y at probe_node", "m"),
+                "bearing1_Fx": ("reaction force x of the first bearing on the shaft", "N"),
+                "bearing1_Fy": ("reaction force y of the first bearing on the shaft", "N"),
+                "bearing2_Fx": ("reaction force x of the second bearing on the shaft", "N"),
+                "bearing2_Fy": ("reaction force y of the second bearing on the shaft", "N"),
+                "support_Fx": ("sum of the x reaction forces of all bearings and seals", "N"),
+                "support_Fy": ("sum of the y reaction forces of all bearings and seals", "N")}
+        for name in OUTPUTS:
+            self.output(name, *what[name])
+        self.output("energy", "kinetic plus potential energy", "J")
+        self.lazy("energy", lambda: self.core.energy())
+        for i, name in enumerate(OUTPUTS[2:], start=2):
+            self.lazy(name, lambda i=i: float(self._y[i]))
+        C = self.calculated_parameter
+        C("ndof", "degrees of freedom of the model", type="Integer")
+        C("bearing1_node", "node of the first bearing (-1: none)", type="Integer")
+        C("bearing2_node", "node of the second bearing (-1: none)", type="Integer")
+        self.calculated_parameter("export_speed", "speed at which the model's K and C were "
+                                  "evaluated (0 if the file does not say)", "rad/s")
+        self.calculated_parameter("omega_max", "highest undamped natural frequency of the "
+                                  "stepped model (explicit methods need h < 2/omega_max)",
+                                  "rad/s")
+
+    def build(self) -> FERotorModel:
+        v = self.v
+        fe = load(v("model"), self.package_path("rotor", "fe_models"))
+        model = FERotorModel(
+            fe, v("Omega"), v("method"), v("h"), v("modes"), v("probe_node"),
+            v("unbalance_node"), v("unbalance_me"), v("unbalance_phase"), v("force_node"),
+            v("drive"), (v("release_Fx"), v("release_Fy")), t0=self.time)
+        vals = self.values
+        vals["ndof"] = fe.ndof
+        b = model.bearing_nodes_out + [-1, -1]
+        vals["bearing1_node"], vals["bearing2_node"] = b[0], b[1]
+        vals["export_speed"] = fe.speed if math.isfinite(fe.speed) else 0.0
+        vals["omega_max"] = model.omega_max()
+        if fe.speed_dependent and math.isfinite(fe.speed) and v("Omega") != fe.speed:
+            self.log(f"model {fe.name!r} has speed-dependent bearings; its K and C are those at "
+                     f"{fe.speed:g} rad/s, used at Omega = {v('Omega'):g} rad/s", WARNING)
+        return model
+
+    def step(self, t: float, H: float) -> None:
+        v = self.values
+        self.core.advance(H, (v["Fx"], v["Fy"]), v["phi"], v["phi_dot"], v["phi_ddot"])
+
+    def read(self) -> None:
+        y = self._y = self.core.outputs()  # the lazy reaction outputs read self._y
+        self.values["probe_x"], self.values["probe_y"] = float(y[0]), float(y[1])

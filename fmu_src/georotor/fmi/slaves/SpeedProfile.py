@@ -1,0 +1,70 @@
+"""SpeedProfile.fmu: a drive following a speed table, with its shaft angle and unbalance.
+
+Why this source: a system simulator rarely spins a rotor at one constant speed. The speed comes
+from a drive or a test plan (run-up through the critical speed, coast-down, a measured
+profile), and a table is how such profiles are exchanged. The rotor then needs the shaft
+angle phi, not only the speed: here it is the exact integral of the table's speed, so no
+integration error enters the unbalance phase however long the run.
+
+    phi'(t)  piecewise linear through (t_i, w_i), constant w_0 before t_0 and w_n after t_n,
+    phi(t)   = phi0 + integral_0^t phi'   (piecewise quadratic, exact),
+    phi''(t) = slope of the current segment (0 outside the table),
+    F1 = -epsilon (phi'^2 cos phi + phi'' sin phi),  F2 = epsilon (phi'^2 sin phi - phi'' cos phi),
+    Ft1 = -epsilon phi'' sin phi,  Ft2 = -epsilon phi'' cos phi   (the tangential part of F).
+
+``table``: rows 'time speed' separated by ';' or newlines, values by ',' or blanks, times
+strictly increasing, e.g. the default '0 0.5; 200 1.5' (a run-up of the paper's rotor through
+its critical speed sqrt(k/m) = 1 rad/s at t = 100 s, then held at 1.5 rad/s).
+
+Connect like UnbalanceForcing.fmu: phi, phi_dot (and Ft1, Ft2 for the tangential force) ->
+JeffcottRotor drive inputs, or F1, F2 -> the rotor's force inputs. This class only maps FMI
+variables to a :class:`georotor.rotor.sources.UnbalanceSource` with a
+:class:`georotor.rotor.sources.SpeedTable`.
+"""
+
+from __future__ import annotations
+
+from ...rotor.sources import UNBALANCE, SpeedTable, UnbalanceSource, parse_table
+from ..slave import Slave
+
+DEFAULT_TABLE = "0 0.5; 200 1.5"
+
+
+def _table(text: str) -> str:
+    parse_table(text)  # raises GeorotorError naming the bad row
+    return text
+
+
+class SpeedProfile(Slave):
+    description_text = ("Drive following a speed table: exact shaft angle, speed and "
+                        "unbalance force")
+    default_start, default_stop, default_step = 0.0, 300.0, 0.1
+
+    def declare(self) -> None:
+        P = self.parameter
+        P("table", DEFAULT_TABLE, "shaft speed table 'time speed; time speed; ...' [s, rad/s], "
+          "linear in between, held outside", None, _table, type="String")
+        P("phi0", 0.0, "shaft angle at t = 0", "rad", UNBALANCE["phi0"])
+        P("epsilon", 0.1, "unbalance m e (eccentric mass times eccentricity)", "kg.m",
+          UNBALANCE["epsilon"])
+        self.output("phi", "shaft angle (exact integral of the speed table)", "rad")
+        self.output("phi_dot", "shaft speed from the table", "rad/s")
+        self.output("phi_ddot", "angular acceleration (slope of the current table segment)",
+                    "rad/s2")
+        self.output("F1", "horizontal unbalance force -eps (phi'^2 cos phi + phi'' sin phi)", "N")
+        self.output("F2", "vertical unbalance force eps (phi'^2 sin phi - phi'' cos phi)", "N")
+        self.output("Ft1", "tangential part of F1: -eps phi'' sin phi", "N")
+        self.output("Ft2", "tangential part of F2: -eps phi'' cos phi", "N")
+
+    def build(self) -> UnbalanceSource:
+        v = self.v
+        return UnbalanceSource(SpeedTable.parse(v("table"), v("phi0")), v("epsilon"), self.time)
+
+    def step(self, t: float, H: float) -> None:
+        self.core.advance(H)
+
+    def read(self) -> None:
+        s = self.core.at(self.core.t)
+        vals = self.values
+        vals["phi"], vals["phi_dot"], vals["phi_ddot"] = s.phi, s.phi_dot, s.phi_ddot
+        vals["F1"], vals["F2"], vals["Ft1"], vals["Ft2"] = s.F1, s.F2, s.Ft1, s.Ft2

@@ -1,0 +1,176 @@
+"""FMU variables (declared once, with unit and range) and the modelDescription.xml they make."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+from xml.etree.ElementTree import Element, SubElement
+
+from ..errors import GeorotorError, Range
+from .sequence import settable_in
+
+# SI base-unit exponents of every unit a georotor variable uses (FMI 2.0 BaseUnit; the SSP
+# files use the same table).
+UNITS: dict[str, dict[str, int]] = {
+    "m": {"m": 1}, "s": {"s": 1}, "kg": {"kg": 1}, "J": {"kg": 1, "m": 2, "s": -2},
+    "N": {"kg": 1, "m": 1, "s": -2}, "N/m": {"kg": 1, "s": -2}, "N.s/m": {"kg": 1, "s": -1},
+    "kg.m": {"kg": 1, "m": 1}, "kg.m/s": {"kg": 1, "m": 1, "s": -1}, "m/s": {"m": 1, "s": -1},
+    "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2},
+}
+TYPES = ("Real", "Integer", "Boolean", "String")
+
+
+@dataclass
+class Var:
+    name: str
+    type: str  # Real, Integer, Boolean, String
+    causality: str  # parameter, calculatedParameter, input, output
+    variability: str  # fixed, tunable, continuous, discrete
+    start: Any
+    description: str = ""
+    unit: str | None = None
+    initial: str | None = None  # exact, calculated (None: the FMI default)
+    range: Range | None = None  # numeric values: the accepted range (also min/max in XML)
+    check: Callable[[Any], Any] | None = None  # other checks (raise GeorotorError)
+    vr: int = -1
+    # outputs: the inputs they depend on directly (() no feedthrough) and how (FMI 2.0
+    # dependenciesKind: "dependent" in general, "fixed" for linear with coefficients fixed
+    # after initialization)
+    depends_on: tuple[str, ...] = ()
+    depends_kind: str = "dependent"
+
+    def __post_init__(self) -> None:
+        if self.type not in TYPES:
+            raise ValueError(f"{self.name}: type must be one of {TYPES}, got {self.type!r}")
+        if self.unit is not None and self.unit not in UNITS:
+            raise ValueError(f"{self.name}: unit {self.unit!r} is not in variables.UNITS")
+
+    @property
+    def settable_states(self) -> tuple[str, ...]:
+        return settable_in(self.causality, self.variability, self.initial)
+
+    def accept(self, value: Any) -> Any:
+        """The value as this variable's Python type, checked; GeorotorError naming it."""
+        value = convert(self, value)
+        if self.range is not None:
+            value = self.range.check(self.name, value)
+        if self.check is not None:
+            checked = self.check(value)
+            value = value if checked is None else checked
+        return value
+
+
+def convert(var: Var, value: Any) -> Any:
+    """A value from the C layer (or a state blob) as the variable's Python type."""
+    try:
+        if var.type == "Real":
+            v = float(value)
+            if not math.isfinite(v):
+                raise GeorotorError(var.name, f"must be a finite number, got {v}")
+            return v
+        if var.type == "Integer":
+            return int(value)
+        if var.type == "Boolean":
+            return bool(value)
+    except (TypeError, ValueError, OverflowError) as e:
+        raise GeorotorError(var.name, f"not a {var.type}: {e}") from None
+    if value is None:
+        raise GeorotorError(var.name, "must be a string, got NULL")
+    return str(value)
+
+
+def _literal(var: Var, value: Any) -> str:
+    if var.type == "Boolean":
+        return "true" if value else "false"
+    return repr(float(value)) if var.type == "Real" else str(value)
+
+
+@dataclass
+class Description:
+    """What modelDescription.xml says besides the variables."""
+
+    model_name: str
+    guid: str
+    description: str = ""
+    generation_tool: str = "georotor build_fmu.py"
+    generation_date: str = ""
+    default_experiment: tuple[float, float, float] = (0.0, 1.0, 0.01)
+    log_categories: dict[str, str] = field(default_factory=dict)
+    version: str = ""
+    license: str = ""
+
+
+def model_description(d: Description, variables: Sequence[Var]) -> Element:
+    """The whole model description: co-simulation capabilities, units with SI base units,
+    variables with unit, min/max and start, and the model structure with the outputs'
+    dependencies on inputs (their direct feedthrough)."""
+    attrs = {"fmiVersion": "2.0", "modelName": d.model_name, "guid": f"{{{d.guid}}}",
+             "description": d.description, "generationTool": d.generation_tool,
+             "variableNamingConvention": "flat", "numberOfEventIndicators": "0"}
+    if d.generation_date:
+        attrs["generationDateAndTime"] = d.generation_date
+    if d.version:
+        attrs["version"] = d.version
+    if d.license:
+        attrs["license"] = d.license
+    root = Element("fmiModelDescription", attrs)
+    SubElement(root, "CoSimulation", {
+        "modelIdentifier": d.model_name, "needsExecutionTool": "false",
+        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+        "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true",
+        "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false",
+    })
+    units = sorted({v.unit for v in variables if v.unit})
+    if units:
+        ud = SubElement(root, "UnitDefinitions")
+        for u in units:
+            unit = SubElement(ud, "Unit", {"name": u})
+            SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[u].items()})
+    cats = SubElement(root, "LogCategories")
+    for name, desc in d.log_categories.items():
+        SubElement(cats, "Category", {"name": name, "description": desc})
+    start, stop, step = d.default_experiment
+    SubElement(root, "DefaultExperiment", {"startTime": repr(start), "stopTime": repr(stop),
+                                           "stepSize": repr(step)})
+    mv = SubElement(root, "ModelVariables")
+    index = {v.name: v.vr + 1 for v in variables}
+    for var in variables:
+        a = {"name": var.name, "valueReference": str(var.vr), "causality": var.causality,
+             "variability": var.variability}
+        if var.description:
+            a["description"] = var.description
+        if var.initial:
+            a["initial"] = var.initial
+        sv = SubElement(mv, "ScalarVariable", a)
+        t: dict[str, str] = {}
+        if var.unit:
+            t["unit"] = var.unit
+        if var.range is not None and var.type in ("Real", "Integer"):
+            for k, bound in var.range.bounds().items():
+                t[k] = repr(float(bound)) if var.type == "Real" else str(int(bound))
+        if var.initial != "calculated":
+            t["start"] = _literal(var, var.start)
+        SubElement(sv, var.type, t)
+    ms = SubElement(root, "ModelStructure")
+    outputs = [v for v in variables if v.causality == "output"]
+    if outputs:
+        o = SubElement(ms, "Outputs")
+        for v in outputs:
+            deps = v.depends_on
+            a = {"index": str(index[v.name]),
+                 "dependencies": " ".join(str(index[n]) for n in deps)}
+            if deps:
+                a["dependenciesKind"] = " ".join(v.depends_kind for _ in deps)
+            SubElement(o, "Unknown", a)
+    initial = [v for v in variables
+               if (v.causality == "output" and v.initial != "exact")
+               or v.causality == "calculatedParameter"]
+    if initial:
+        iu = SubElement(ms, "InitialUnknowns")
+        for v in initial:
+            SubElement(iu, "Unknown", {"index": str(index[v.name])})
+    return root

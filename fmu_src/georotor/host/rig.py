@@ -1,0 +1,50 @@
+"""The paper's rig as a system of FMUs: UnbalanceForcing drives the rotor (drive coupling).
+
+Used by ``georotor sweep --rig`` (one co-simulated rig per sweep point) and by anyone who wants
+the rig programmatically; models/RotorRig/make_ssp.py describes the same rig as SSP.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .cosim import System, simulate
+from .fmu import CosimError, settable
+
+RIG_DRIVE = {"forcing.phi": "rotor.phi", "forcing.phi_dot": "rotor.phi_dot",
+             "forcing.phi_ddot": "rotor.phi_ddot"}
+
+
+def rig_system(rotor_fmu: str | Path, point: Mapping[str, Any],
+               forcing_fmu: str | Path | None = None) -> System:
+    """The paper's rig, drive-coupled: UnbalanceForcing (next to the rotor FMU unless given)
+    -> the rotor (drive = true). A point's parameter goes to every component that has a
+    settable variable of that name (Omega, alpha, phi0 to the forcing; m, k, c, method, h to
+    the rotor; epsilon to both: the rotor makes the force from it)."""
+    rotor_fmu = Path(rotor_fmu)
+    forcing_fmu = Path(forcing_fmu) if forcing_fmu else rotor_fmu.with_name(
+        "UnbalanceForcing.fmu")
+    s = System().add("forcing", forcing_fmu).add("rotor", rotor_fmu, {"drive": True})
+    for name, value in point.items():
+        targets = [inst for inst in s.instances.values()
+                   if name in inst.variables and settable(inst.variables[name])]
+        if not targets:
+            raise CosimError(f"no component of the rig has a settable variable {name!r}")
+        for inst in targets:
+            inst.start_values[name] = value
+    return s.connect_all(RIG_DRIVE)
+
+
+def sweep_point(fmu: str, point: Mapping[str, Any], t_end: float,
+                step: float) -> dict[str, float]:
+    """One point of ``georotor sweep --rig``: the rig run to t_end at communication step
+    ``step``; the peaks the sweep records."""
+    res = simulate(rig_system(fmu, point), t_end, step,
+                   outputs=["rotor.q1", "rotor.q2", "rotor.energy"])
+    return {"max_abs_q1": float(np.abs(res["rotor.q1"]).max()),
+            "max_abs_q2": float(np.abs(res["rotor.q2"]).max()),
+            "max_energy": float(res["rotor.energy"].max())}

@@ -1,0 +1,335 @@
+"""Finite-element rotor data: M q'' + (C + Omega G) q' + K q = F(t) from an ``.npz`` of matrices.
+
+A model file (the bundled ones are package data, ``georotor/rotor/fe_models/*.npz``, written by
+``models/fe/export_ross.py``; or a user's own) is
+*data*: it is read with ``np.load(..., allow_pickle=False)`` and validated key by key, so a file
+can never run code. Required keys: ``M, K, C, G`` (ndof x ndof float64), ``dofs_per_node`` (4:
+[x, y, alpha, beta] or 6: ROSS's [x, y, z, alpha, beta, theta]) and ``node_positions`` [m].
+Optional: ``speed`` (the speed K and C were evaluated at), ``provenance``, ``bearing_nodes``,
+``bearing_tags``, ``bearing_types``, ``bearing_K``, ``bearing_C`` ((n_b, 2, 2) lateral
+coefficients of each bearing/seal on the x, y dofs of its node).
+
+Node numbers are ROSS's (0-based); the dof of direction ``local`` at ``node`` is
+``dofs_per_node * node + local`` (x: local 0, y: local 1, in both layouts).
+
+K and C are frozen at the model's export ``speed``: a run at another Omega changes only the
+gyroscopic term Omega G (for speed-dependent bearings that is an approximation; the model's
+``speed_dependent`` flag says when). The coefficient grids of the compressor export are not
+interpolated here.
+
+What this module gives (the FMU's core object, :mod:`georotor.rotor.fe`, and in-process users):
+
+* :func:`load`: a validated :class:`FEModel`, by bundled name or path;
+* :meth:`FEModel.rotor`: the core's :class:`georotor.core.systems.Rotor` at speed Omega;
+* :meth:`FEModel.harmonic_response`: the steady harmonic solution
+  (K - W^2 M + i W (C + W G)) X = F (the reference of the unbalance tests);
+* :meth:`FEModel.modal_frequencies`: damped natural frequencies at a speed, selected as ROSS's
+  ``run_modal`` selects them;
+* :meth:`FEModel.reduce`: modal truncation to the lowest r undamped non-rotating modes.
+"""
+
+from __future__ import annotations
+
+import math
+import zipfile
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..core.systems import Rotor, rotor
+from ..errors import GeorotorError, Range, check_finite
+
+REQUIRED = ("M", "K", "C", "G", "dofs_per_node", "node_positions")
+MATRICES = ("M", "K", "C", "G")
+BEARING_KEYS = ("bearing_nodes", "bearing_K", "bearing_C")
+# The bundled models: package data of georotor.rotor.fe_models, found from any install (and
+# from an FMU's own copy of the package).
+BUNDLED = ("rotor_example", "rotor_example_with_damping", "compressor_example")
+# Symmetry/skewness tolerance relative to the largest entry: ROSS assembles M and G symmetric /
+# skew to the last bit (max |M - M^T| = 0 in the bundled files), so 1e-10 only absorbs a
+# user's rounding (e.g. matrices written with 12 significant digits).
+SYM_TOL = 1e-10
+
+
+@dataclass(frozen=True, eq=False)
+class FEModel:
+    """A validated finite-element rotor model (all arrays float64 / int)."""
+
+    name: str
+    M: np.ndarray
+    K: np.ndarray
+    C: np.ndarray
+    G: np.ndarray
+    dofs_per_node: int
+    node_positions: np.ndarray
+    speed: float = math.nan  # export speed of K, C [rad/s] (nan: not given)
+    speed_dependent: bool = False
+    provenance: str = ""
+    bearing_nodes: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    bearing_tags: tuple[str, ...] = ()
+    bearing_types: tuple[str, ...] = ()
+    bearing_K: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 2)))
+    bearing_C: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 2)))
+
+    @property
+    def ndof(self) -> int:
+        return self.M.shape[0]
+
+    @property
+    def n_nodes(self) -> int:
+        return self.ndof // self.dofs_per_node
+
+    def check_node(self, name: str, node: int) -> int:
+        """``node`` as an int in 0..n_nodes-1, else GeorotorError naming ``name``."""
+        nodes = Range(0, self.n_nodes - 1, integer=True)
+        if isinstance(node, float) and not node.is_integer() or not nodes.contains(node):
+            raise GeorotorError(name, f"node {node} out of range: model {self.name!r} has nodes "
+                                f"0..{self.n_nodes - 1}")
+        return int(node)
+
+    def dof(self, node: int, local: int = 0) -> int:
+        """Global dof index of direction ``local`` (0: x, 1: y) at ``node`` (ROSS numbering)."""
+        return self.dofs_per_node * node + local
+
+    def selector(self, node: int) -> np.ndarray:
+        """(2, ndof) 0/1 matrix picking (x, y) of ``node``."""
+        P = np.zeros((2, self.ndof))
+        P[0, self.dof(node, 0)] = P[1, self.dof(node, 1)] = 1.0
+        return P
+
+    @property
+    def K_sym(self) -> np.ndarray:
+        return 0.5 * (self.K + self.K.T)
+
+    def rotor(self, Omega: float) -> Rotor:
+        """The core's Rotor at speed Omega (K, C as exported, at ``self.speed``)."""
+        return rotor(self.M, self.K, self.C, self.G, check_finite("Omega", Omega))
+
+    def omega_max(self) -> float:
+        """Highest undamped non-rotating natural frequency sqrt(max eig(sym K, M)) [rad/s]."""
+        n = self.ndof
+        w2 = sla.eigh(self.K_sym, self.M, eigvals_only=True, subset_by_index=[n - 1, n - 1])
+        return float(math.sqrt(max(w2[-1], 0.0)))
+
+    # --- forcing and the harmonic solution ---------------------------------------------------
+    def unbalance_phasor(self, node: int, me: float, phase: float, W: float) -> np.ndarray:
+        """F with Re(F e^{iWt}) = ROSS's unbalance force at constant speed:
+        Fx = me W^2 cos(W t + phase), Fy = me W^2 sin(W t + phase) at ``node``."""
+        F = np.zeros(self.ndof, complex)
+        a = me * W * W * np.exp(1j * phase)
+        F[self.dof(node, 0)] = a
+        F[self.dof(node, 1)] = -1j * a  # sin(x) = Re(-i e^{ix})
+        return F
+
+    def harmonic_response(self, W: float, F: np.ndarray, Omega: float | None = None
+                          ) -> np.ndarray:
+        """X of the steady q(t) = Re(X e^{iWt}) under Re(F e^{iWt}) at shaft speed Omega
+        (default W, synchronous): (K - W^2 M + i W (C + Omega G)) X = F."""
+        Om = W if Omega is None else Omega
+        Z = self.K - W * W * self.M + 1j * W * (self.C + Om * self.G)
+        return np.linalg.solve(Z, F)
+
+    def modal_frequencies(self, Omega: float, num_modes: int = 8) -> dict[str, np.ndarray]:
+        """Damped eigenvalues at speed Omega, selected as ROSS 2.3.0's ``run_modal`` does.
+
+        ROSS takes the 2 num_modes eigenvalues of the state matrix nearest 1 (ARPACK,
+        sigma = 1), drops |lambda| <= 0.1, and sorts by wd = Im(lambda) with wd > 0 first;
+        wn = |lambda|, damping ratio -Re(lambda)/|lambda| (see ross_reference.json's note).
+        """
+        lam = np.linalg.eigvals(self.rotor(Omega).A)
+        lam = lam[np.abs(lam) > 0.1]
+        lam = lam[np.argsort(np.abs(lam - 1.0), kind="stable")][: 2 * num_modes]
+        pos = lam[lam.imag > 0]
+        rest = lam[~(lam.imag > 0)]
+        lam = np.concatenate([pos[np.argsort(pos.imag, kind="stable")], rest])[:num_modes]
+        return {"wn": np.abs(lam), "wd": lam.imag, "damping_ratio": -lam.real / np.abs(lam),
+                "evalues": lam}
+
+    # --- modal truncation -----------------------------------------------------------------
+    def modes(self, r: int) -> tuple[np.ndarray, np.ndarray]:
+        """Lowest r undamped non-rotating modes: (omega [rad/s], Phi) with Phi^T M Phi = I."""
+        r = int(r)
+        if not 1 <= r <= self.ndof:
+            raise GeorotorError("modes", f"must be in 1..{self.ndof} (the model's dof count), "
+                                f"got {r}")
+        w2, Phi = sla.eigh(self.K_sym, self.M, subset_by_index=[0, r - 1])
+        return np.sqrt(np.clip(w2, 0.0, None)), Phi
+
+    def reduce(self, r: int, Omega: float) -> tuple[Rotor, np.ndarray]:
+        """(reduced Rotor, Phi): q = Phi eta, M_r = I, K_r = Phi^T K Phi, C_r = Phi^T C Phi,
+        G_r = Phi^T G Phi (K's and C's non-symmetric parts kept); forces enter as Phi^T F."""
+        _, Phi = self.modes(r)
+        K = Phi.T @ self.K @ Phi
+        C = Phi.T @ self.C @ Phi
+        G = Phi.T @ self.G @ Phi
+        G = 0.5 * (G - G.T)  # skew to the last bit (Phi^T G Phi is skew up to rounding)
+        return rotor(np.eye(r), K, C, G, check_finite("Omega", Omega)), Phi
+
+    # --- bearings ------------------------------------------------------------------------
+    def bearing_elements(self) -> list[int]:
+        """Indices of the BearingElements (not seals) in node order; all elements when the file
+        gives no types."""
+        idx = range(len(self.bearing_nodes))
+        if self.bearing_types:
+            idx = [i for i in idx if self.bearing_types[i] == "BearingElement"]
+        return sorted(idx, key=lambda i: (int(self.bearing_nodes[i]), i))
+
+
+# --- loading and validation ------------------------------------------------------------------
+def bundled_path(name: str, data_dir: Path | None = None) -> Path | None:
+    """The file of a bundled model (in ``data_dir``, default this package's fe_models), or
+    None."""
+    if name not in BUNDLED:
+        return None
+    if data_dir is not None:
+        p = Path(data_dir) / f"{name}.npz"
+        return p if p.is_file() else None
+    t = resources.files(__package__).joinpath("fe_models").joinpath(f"{name}.npz")
+    return Path(str(t)) if t.is_file() else None
+
+
+def resolve(model: str | Path, data_dir: Path | None = None) -> tuple[str, Path]:
+    """(name, path) of a bundled model name or a path to an ``.npz``. ``data_dir``: where the
+    bundled models are (an FMU instance's own copy; default: this package's)."""
+    text = str(model).strip()
+    if not text:
+        raise GeorotorError("model", f"must be a bundled model name ({', '.join(BUNDLED)}) or "
+                            "a path to an .npz file; got an empty string")
+    if "/" not in text and "\\" not in text and not text.endswith(".npz"):
+        p = bundled_path(text, data_dir)
+        if p is not None:
+            return text, p
+        raise GeorotorError("model", f"no bundled model {text!r}; bundled: {', '.join(BUNDLED)}; "
+                            "or give a path to an .npz file")
+    p = Path(text).expanduser()
+    if not p.is_file():
+        raise GeorotorError("model", f"file {text!r} not found (give a bundled model name: "
+                            f"{', '.join(BUNDLED)}, or a path to an existing .npz)")
+    return p.stem, p
+
+
+def _entry(data, key: str) -> np.ndarray:
+    try:
+        return np.asarray(data[key])
+    except ValueError as e:  # numpy refuses object (pickled) arrays with allow_pickle=False
+        raise GeorotorError(f"model[{key!r}]", f"refused: {e} (a model file must hold plain "
+                            "numeric or string arrays; it is data and is never unpickled)"
+                            ) from None
+    except (OSError, zipfile.BadZipFile, EOFError) as e:
+        raise GeorotorError(f"model[{key!r}]", f"unreadable entry: {e}") from None
+
+
+def _matrix(name: str, a: np.ndarray, n: int | None) -> np.ndarray:
+    key = f"model[{name!r}]"
+    if a.dtype != np.float64:
+        raise GeorotorError(key, f"must be a float64 matrix, got dtype {a.dtype}")
+    if a.ndim != 2 or a.shape[0] != a.shape[1]:
+        raise GeorotorError(key, f"must be a square matrix, got shape {a.shape}")
+    if n is not None and a.shape != (n, n):
+        raise GeorotorError(key, f"must have the shape of M, ({n}, {n}), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise GeorotorError(key, "must contain only finite numbers")
+    return np.ascontiguousarray(a)
+
+
+def _scalar(data, key: str, files, default=None):
+    if key not in files:
+        return default
+    a = _entry(data, key)
+    if a.ndim != 0:
+        raise GeorotorError(f"model[{key!r}]", f"must be a scalar, got shape {a.shape}")
+    return a.item()
+
+
+def load(model: str | Path, data_dir: Path | None = None) -> FEModel:
+    """Load and validate a model: a bundled name or a path to an ``.npz``. Raises
+    GeorotorError naming the key."""
+    name, path = resolve(model, data_dir)
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
+        raise GeorotorError("model", f"{str(path)!r} is not a readable .npz archive: {e}"
+                            ) from None
+    if not isinstance(data, np.lib.npyio.NpzFile):
+        raise GeorotorError("model", f"{str(path)!r} is a single .npy array, not an .npz "
+                            f"archive with the keys {', '.join(REQUIRED)}")
+    with data:
+        files = set(data.files)
+        missing = [k for k in REQUIRED if k not in files]
+        if missing:
+            raise GeorotorError("model", f"{str(path)!r} lacks the key(s) {', '.join(missing)}; "
+                                f"required: {', '.join(REQUIRED)}")
+        M = _matrix("M", _entry(data, "M"), None)
+        n = M.shape[0]
+        K, C, G = (_matrix(k, _entry(data, k), n) for k in ("K", "C", "G"))
+        scale = float(np.abs(M).max())
+        if scale == 0.0 or np.abs(M - M.T).max() > SYM_TOL * scale:
+            raise GeorotorError("model['M']", "must be symmetric (max |M - M^T| <= "
+                                f"{SYM_TOL:g} max |M|)")
+        try:
+            np.linalg.cholesky(M)
+        except np.linalg.LinAlgError:
+            raise GeorotorError("model['M']", "must be positive definite") from None
+        gscale = float(np.abs(G).max())
+        if np.abs(G + G.T).max() > SYM_TOL * max(gscale, 1e-300):
+            raise GeorotorError("model['G']", "must be skew-symmetric (max |G + G^T| <= "
+                                f"{SYM_TOL:g} max |G|)")
+        dpn = _scalar(data, "dofs_per_node", files)
+        if isinstance(dpn, bool) or not isinstance(dpn, (int, np.integer)) or dpn not in (4, 6):
+            raise GeorotorError("model['dofs_per_node']", f"must be the integer 4 ([x, y, alpha, "
+                                f"beta]) or 6 (ROSS's [x, y, z, alpha, beta, theta]), got {dpn!r}")
+        dpn = int(dpn)
+        if n % dpn:
+            raise GeorotorError("model['dofs_per_node']", f"ndof = {n} is not a multiple of "
+                                f"dofs_per_node = {dpn}")
+        pos = _entry(data, "node_positions")
+        if pos.dtype.kind not in "fi" or pos.ndim != 1 or len(pos) != n // dpn:
+            raise GeorotorError("model['node_positions']", f"must be {n // dpn} numbers (one per "
+                                f"node: ndof {n} / {dpn} dofs per node), got shape {pos.shape}")
+        pos = pos.astype(float)
+        if not np.all(np.isfinite(pos)):
+            raise GeorotorError("model['node_positions']", "must be finite")
+        speed = _scalar(data, "speed", files, math.nan)
+        if "speed" in files and (isinstance(speed, (str, bytes, bool))
+                                 or not math.isfinite(float(speed))):
+            raise GeorotorError("model['speed']", f"must be a finite number [rad/s], got {speed!r}")
+        prov = _scalar(data, "provenance", files, "")
+        dep = bool(_scalar(data, "speed_dependent", files, False))
+        bearings = _bearings(data, files, n // dpn)
+    return FEModel(name, M, K, C, G, dpn, pos, float(speed), dep, str(prov), *bearings)
+
+
+def _bearings(data, files, n_nodes: int):
+    present = [k for k in BEARING_KEYS if k in files]
+    if not present:
+        return np.zeros(0, int), (), (), np.zeros((0, 2, 2)), np.zeros((0, 2, 2))
+    if len(present) != len(BEARING_KEYS):
+        raise GeorotorError("model", f"bearing data needs all of {', '.join(BEARING_KEYS)}; "
+                            f"found only {', '.join(present)}")
+    nodes = _entry(data, "bearing_nodes")
+    if nodes.dtype.kind != "i" or nodes.ndim != 1:
+        raise GeorotorError("model['bearing_nodes']", "must be a 1-d integer array")
+    nb = len(nodes)
+    if np.any((nodes < 0) | (nodes >= n_nodes)):
+        raise GeorotorError("model['bearing_nodes']", f"nodes must be in 0..{n_nodes - 1}")
+    out = []
+    for key in ("bearing_K", "bearing_C"):
+        a = _entry(data, key)
+        if a.dtype != np.float64 or a.shape != (nb, 2, 2) or not np.all(np.isfinite(a)):
+            raise GeorotorError(f"model[{key!r}]", f"must be finite float64 of shape ({nb}, 2, 2)"
+                                f" (one 2x2 [[xx, xy], [yx, yy]] per bearing), got {a.dtype} "
+                                f"{a.shape}")
+        out.append(a.copy())
+    labels = []
+    for key in ("bearing_tags", "bearing_types"):
+        if key not in files:
+            labels.append(())
+            continue
+        a = _entry(data, key)
+        if a.dtype.kind != "U" or a.shape != (nb,):
+            raise GeorotorError(f"model[{key!r}]", f"must be {nb} strings, got {a.dtype} {a.shape}")
+        labels.append(tuple(str(s) for s in a))
+    return nodes.astype(int), labels[0], labels[1], out[0], out[1]

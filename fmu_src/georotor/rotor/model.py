@@ -1,0 +1,306 @@
+"""The stepping object behind every rotor FMU (and usable in-process the same way).
+
+A :class:`RotorModel` holds a rotor, a method and its largest internal step h, the state
+x = (q, p) and time t. :meth:`RotorModel.advance` takes one communication step H with the
+inputs seen at its start, divided into ceil(H / h) equal substeps. Over one communication step
+every forcing is an exosystem (:mod:`georotor.core.forcing`):
+
+* external forces: held (constant) or linearly extrapolated from the last two communication
+  points (a ramp);
+* the internal unbalance epsilon Omega^2 (-cos(Omega t), sin(Omega t)): harmonic at Omega;
+* a driven shaft (``drive``): phi extrapolated as phi + phi_dot (t - t_k), so the unbalance is
+  harmonic at phi_dot over the step, in the paper's finite sub-algebra.
+
+So the whole communication step is one matrix, the N-th power of the method's extended
+one-step matrix, cached per (substep, N, forcing frequencies): a step costs one small matrix
+product whatever N is, and is the same map as N looped substeps up to rounding.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+
+import numpy as np
+
+from ..core import bea
+from ..core.cache import LRU
+from ..core.forcing import Block, ExoForcing, drive_state, unbalance_force
+from ..core.methods import Stepper, check_stable, get_method
+from ..core.simulate import substeps
+from ..core.systems import Rotor, jeffcott
+from ..errors import (
+    FINITE,
+    NONNEGATIVE,
+    POSITIVE,
+    GeorotorError,
+    check_finite,
+    check_positive,
+    checked,
+)
+
+HOLD, EXTRAPOLATE = "hold", "extrapolate"
+
+
+def check_input_mode(mode: str) -> str:
+    """How force inputs are taken over a communication step: held or extrapolated."""
+    if mode not in (HOLD, EXTRAPOLATE):
+        raise GeorotorError("input_mode", f"must be {HOLD!r} or {EXTRAPOLATE!r}, got {mode!r}")
+    return mode
+
+# Up to this state size the hot path works on Python floats (struct.pack_into, tolist: the
+# 4-state Jeffcott rotor); above it on arrays (measured at 272 states: 13.8 -> 8.7 us a step).
+_LIST_PATH_MAX = 32
+_dot = np.ndarray.dot  # for small arrays the least call overhead (np.dot, @ cost more)
+# distinct (H, frequency) step maps kept. A run-up changes phi_dot every step (a miss each
+# time); fmpy's simulate_fmu passes H = t_{k+1} - t_k, which takes 15-19 values differing in
+# the last bits over a run: 64 keeps those all.
+CACHE_SIZE = 64
+# Steppers (the method's sub-flows prepared for a substep) kept: few substep sizes occur in a
+# run, and an FE rotor's stepper holds several n x n matrices.
+STEPPERS = 4
+
+
+class RotorModel:
+    """A rotor with a fixed-step method, advanced one communication step at a time."""
+
+    def __init__(
+        self,
+        system: Rotor,
+        method: str = "exp-strang",
+        h: float = 0.01,
+        epsilon: float = 0.0,
+        Omega: float = 0.0,
+        drive: bool = False,
+        input_mode: str = HOLD,
+        force_dofs: tuple[int, ...] = (0, 1),
+        unbalance_dofs: tuple[int, int] = (0, 1),
+        force_B: np.ndarray | None = None,
+        unbalance_B: np.ndarray | None = None,
+    ) -> None:
+        """``force_dofs``/``unbalance_dofs``: rotor coordinates (q indices) the external forces
+        and the unbalance act on; or, overriding them, input matrices ``force_B`` (n x nf) and
+        ``unbalance_B`` (n x 2) into the state (e.g. a node force in modal coordinates)."""
+        self.system = system
+        self.method = get_method(method).name
+        self.h = check_positive("h", h)
+        self.epsilon = check_finite("epsilon", epsilon)
+        self.Omega = check_finite("Omega", Omega)
+        self.drive = bool(drive)
+        self.input_mode = check_input_mode(input_mode)
+        check_stable(self.method, system, self.h)
+        self.force_B = _input_matrix(system, force_dofs, force_B, "force_B")
+        self.unbalance_B = _input_matrix(system, unbalance_dofs, unbalance_B, "unbalance_B")
+        if self.unbalance_B.shape[1] != 2:
+            raise GeorotorError("unbalance_B", "the unbalance acts in two directions: n x 2")
+        self.cache: LRU[np.ndarray] = LRU(CACHE_SIZE)  # (H, omega) -> step map
+        self._steppers: LRU[Stepper] = LRU(STEPPERS)
+        self._nf = self.force_B.shape[1]
+        nu = self._nf * (2 if input_mode == EXTRAPOLATE else 1)
+        self._z = np.empty(system.n + nu + (4 if self.epsilon != 0.0 else 0))
+        # Z = (x, u) is written into self._z in one call: struct.pack_into of Python floats is
+        # several times cheaper than a numpy slice assignment from a list (the hot path).
+        self._pack = struct.Struct(f"{self._z.size}d").pack_into
+        # how a cached step map acts on Z: a matrix product here; a subclass may cache other
+        # maps (georotor.rotor.sparse: a looped sparse substep plan) and set its own _apply
+        self._apply = _dot
+        self.reset()
+
+    # --- state ------------------------------------------------------------------------
+    def reset(self, t0: float = 0.0, x0: np.ndarray | None = None) -> None:
+        self.t = float(t0)
+        self.x = np.zeros(self.system.n) if x0 is None else np.asarray(x0, float).copy()
+        self._xl: list[float] | None = self.x.tolist()
+        self._F_prev: list[float] | None = None
+        self._t_prev = self.t
+
+    def get_state(self) -> dict:
+        """Plain data (floats and lists), enough to continue bit-identically."""
+        return {
+            "t": self.t, "x": self.x.tolist(), "t_prev": self._t_prev,
+            "F_prev": None if self._F_prev is None else list(self._F_prev),
+        }
+
+    def set_state(self, state: dict) -> None:
+        n = self.system.n
+        try:
+            t = float(state["t"])
+            x = np.array(state["x"], dtype=float)
+            t_prev = float(state["t_prev"])
+            F_prev = state["F_prev"]
+            F_prev = None if F_prev is None else [float(f) for f in F_prev]
+        except (KeyError, TypeError, ValueError) as e:
+            raise GeorotorError("state", f"malformed state: {e}") from None
+        if x.shape != (n,) or not np.all(np.isfinite(x)) or not math.isfinite(t):
+            raise GeorotorError("state", f"x must be {n} finite numbers and t finite")
+        if F_prev is not None and len(F_prev) != self._nf:
+            raise GeorotorError("state", "F_prev has the wrong length")
+        self.t, self.x, self._t_prev, self._F_prev = t, x, t_prev, F_prev
+        self._xl = x.tolist()
+
+    # --- outputs ----------------------------------------------------------------------
+    @property
+    def xl(self) -> list[float]:
+        """The state as Python floats (kept from the step for small models, else made here)."""
+        if self._xl is None:
+            self._xl = self.x.tolist()
+        return self._xl
+
+    def energy(self) -> float:
+        return float(self.system.energy(self.x))
+
+    def velocities(self) -> np.ndarray:
+        nd = self.system.ndof
+        return self.system.Minv @ self.x[nd:]
+
+    def omega_h(self) -> float:
+        """The method's modified natural frequency of the lowest mode at step h."""
+        return bea.omega_h(self.system, self.method, self.h)
+
+    # --- stepping -----------------------------------------------------------------------
+    # The exosystem layout is fixed per model, so that one communication step is one cached
+    # matrix: u = [F (nf), slope (nf) if extrapolating] + [y (2), z (2) of the unbalance].
+    def exo_state(self, F: list[float], phi: float, phi_dot: float, phi_ddot: float
+                  ) -> tuple[list[float], float]:
+        """(u0, omega): the exosystem state over the next step, referenced at self.t (tau = 0
+        there), and the unbalance frequency (0 without unbalance). Held forces, or forces
+        extrapolated from the last two communication points (slope 0 at the first); the
+        unbalance at phi + phi_dot tau (drive) or at Omega (t + tau)."""
+        u = list(F)
+        if self.input_mode == EXTRAPOLATE:
+            prev = self._F_prev
+            if prev is None or not self.t > self._t_prev:
+                u += [0.0] * self._nf
+            else:
+                dt = self.t - self._t_prev
+                u += [(a - b) / dt for a, b in zip(F, prev)]
+        if self.epsilon == 0.0:
+            return u, 0.0
+        if self.drive:
+            angle, omega, acc = phi, phi_dot, phi_ddot
+        else:
+            angle, omega, acc = self.Omega * self.t, self.Omega, 0.0
+        return u + drive_state(*unbalance_force(self.epsilon, angle, omega, acc)), omega
+
+    def forcing(self, F: tuple[float, ...] | np.ndarray | None = None, phi: float = 0.0,
+                phi_dot: float = 0.0, phi_ddot: float = 0.0) -> ExoForcing:
+        """The exosystem forcing over the next step for these inputs (referenced at self.t)."""
+        F = [0.0] * self._nf if F is None else [float(f) for f in F]
+        return self.exo_forcing(*self.exo_state(F, phi, phi_dot, phi_ddot))
+
+    def exo_forcing(self, u: list[float], omega: float) -> ExoForcing:
+        """The exosystem of the layout above with state u (as exo_state gives it)."""
+        nf, a = self._nf, np.asarray(u, dtype=float)
+        if self.input_mode == EXTRAPOLATE:
+            blocks = [Block("ramp", a[:2 * nf].reshape(2, nf), B=self.force_B)]
+            rest = a[2 * nf:]
+        else:
+            blocks = [Block("constant", a[:nf].reshape(1, nf), B=self.force_B)]
+            rest = a[nf:]
+        if rest.size:
+            blocks.append(Block("harmonic", rest.reshape(2, 2), float(omega), self.unbalance_B))
+        return ExoForcing(self.system.n, (), tuple(blocks), 0.0)
+
+    def stepper(self, h: float) -> Stepper:
+        """The method's Stepper for substep h, kept: its set-up (matrix exponentials) does not
+        depend on the forcing, so a run-up (new phi_dot every step) only redoes the probe."""
+        st = self._steppers.get(h)
+        if st is None:
+            st = self._steppers.put(h, Stepper(self.system, self.method, h))
+        return st
+
+    def step_map(self, H: float, omega: float, forcing: ExoForcing) -> np.ndarray:
+        """Rows of x in the matrix of one communication step on Z = (x, u) (cached per H and
+        unbalance frequency; ``forcing`` only supplies the layout on a cache miss)."""
+        key = (H, omega)
+        Phi = self.cache.get(key)
+        if Phi is None:
+            N = substeps(H, self.h)
+            S = self.stepper(H / N).extended_matrix(forcing)
+            Phi = self.cache.put(key, np.linalg.matrix_power(S, N)[: self.system.n])
+        return Phi
+
+    def advance(
+        self,
+        H: float,
+        F: tuple[float, ...] | np.ndarray | None = None,
+        phi: float = 0.0,
+        phi_dot: float = 0.0,
+        phi_ddot: float = 0.0,
+    ) -> np.ndarray:
+        """One communication step of length H from self.t with the inputs at its start
+        (drive: shaft angle, speed and acceleration, the last two held over the step).
+
+        Atomic: on bad input (GeorotorError) nothing changes.
+        """
+        if not (H > 0.0 and math.isfinite(H)):
+            raise GeorotorError("communicationStepSize", f"must be finite and > 0, got {H}")
+        Fl = [0.0] * self._nf if F is None else list(map(float, F))
+        if len(Fl) != self._nf or not math.isfinite(sum(Fl)):
+            raise GeorotorError("F", f"need {self._nf} finite force inputs, got {Fl}")
+        if self.drive and not math.isfinite(phi + phi_dot + phi_ddot):
+            raise GeorotorError("phi", "phi, phi_dot and phi_ddot must be finite, got "
+                                f"{phi}, {phi_dot}, {phi_ddot}")
+        u, omega = self.exo_state(Fl, phi, phi_dot, phi_ddot)
+        Phi = self.cache.get((H, omega))
+        if Phi is None:
+            Phi = self.step_map(H, omega, self.exo_forcing(u, omega))
+        z = self._z
+        n = self.system.n
+        if n <= _LIST_PATH_MAX:
+            self._pack(z, 0, *self.xl, *u)
+            x = self._apply(Phi, z)
+            xl = x.tolist()
+            if not math.isfinite(sum(xl)):  # inf - inf is nan: any non-finite entry shows
+                raise GeorotorError("h", "the state became non-finite (unstable step?)")
+        else:  # finite-element sizes: array copies beat list conversions of n floats
+            z[:n] = self.x
+            z[n:] = u
+            x = self._apply(Phi, z)
+            if not math.isfinite(x.sum()):
+                raise GeorotorError("h", "the state became non-finite (unstable step?)")
+            xl = None
+        self.x, self._xl = x, xl
+        self._F_prev, self._t_prev = Fl, self.t
+        self.t += H
+        return x
+
+
+def _input_matrix(
+    system: Rotor, dofs: tuple[int, ...], B: np.ndarray | None, name: str
+) -> np.ndarray:
+    """n x nf matrix putting force channel j on the momentum equation of q[dofs[j]]."""
+    n, nd = system.n, system.ndof
+    if B is not None:
+        B = np.asarray(B, dtype=float)
+        if B.ndim != 2 or B.shape[0] != n or not np.all(np.isfinite(B)):
+            raise GeorotorError(name, f"must be a finite {n} x nf matrix, got shape {B.shape}")
+        return B
+    if any(not 0 <= i < nd for i in dofs):
+        raise GeorotorError(name, f"dofs {dofs} out of range 0..{nd - 1}")
+    out = np.zeros((n, len(dofs)))
+    for j, i in enumerate(dofs):
+        out[nd + i, j] = 1.0
+    return out
+
+
+# The Jeffcott model's parameters and their ranges (JeffcottRotor.fmu declares these).
+JEFFCOTT = {"m": POSITIVE, "k": POSITIVE, "c": NONNEGATIVE, "Omega": FINITE,
+            "epsilon": NONNEGATIVE, "h": POSITIVE}
+
+
+def jeffcott_model(
+    m: float = 1.0,
+    k: float = 1.0,
+    c: float = 0.0,
+    Omega: float = 1.02,
+    epsilon: float = 0.1,
+    method: str = "exp-strang",
+    h: float = 0.01,
+    drive: bool = False,
+    input_mode: str = HOLD,
+) -> RotorModel:
+    """The Jeffcott rotor of the paper as a :class:`RotorModel` (forces on both directions)."""
+    p = checked(JEFFCOTT, m=m, k=k, c=c, Omega=Omega, epsilon=epsilon, h=h)
+    return RotorModel(jeffcott(p["m"], p["k"], p["c"]), method, p["h"], p["epsilon"],
+                      p["Omega"], drive, input_mode)

@@ -1,0 +1,201 @@
+"""Sources a system simulator feeds a rotor with: shaft angle laws, unbalance, bearing force.
+
+The numerics behind the source FMUs (UnbalanceForcing, SpeedProfile, LinearBearing); the
+slaves only map FMI variables to these objects. Everything here is a closed form, evaluated at
+the time asked for, so a source has no integration error and no dependence on the
+communication step.
+
+Shaft angle laws phi(t) (absolute time t, as the rotor's own internal unbalance Omega t):
+
+* :class:`ConstantAcceleration`: phi = phi0 + Omega t + alpha t^2 / 2 (a run-up for alpha > 0);
+* :class:`SpeedTable`: phi' piecewise linear through a table (t_i, w_i), held constant outside
+  it; phi is its exact integral (piecewise quadratic), phi'' the slope of the current segment.
+
+The unbalance of a shaft at angle phi (eccentric mass m e = epsilon; the paper's f(t) for
+phi = Omega t; the formula is :func:`georotor.core.forcing.unbalance_force`):
+
+    F1 = -eps (phi'^2 cos phi + phi'' sin phi),   F2 = eps (phi'^2 sin phi - phi'' cos phi),
+
+split into the centrifugal part (the phi'^2 terms) and the tangential part
+Ft = -eps phi'' (sin phi, cos phi). In drive mode the rotor makes both itself from phi, phi'
+and phi'' (its phi_ddot input); Ft is an output too, for a rotor that takes only forces.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+import re
+from dataclasses import dataclass
+from typing import Protocol
+
+from ..core.forcing import unbalance_force
+from ..errors import FINITE, NONNEGATIVE, GeorotorError, check_finite, checked
+
+# The sources' parameters and their ranges (their FMUs declare these).
+UNBALANCE = {"epsilon": NONNEGATIVE, "Omega": FINITE, "alpha": FINITE, "phi0": FINITE}
+BEARING = {"kb": NONNEGATIVE, "cb": NONNEGATIVE}
+
+
+class AngleLaw(Protocol):
+    def angle(self, t: float) -> tuple[float, float, float]:
+        """(phi, phi', phi'') at time t."""
+        ...
+
+
+@dataclass(frozen=True)
+class ConstantAcceleration:
+    """phi(t) = phi0 + Omega t + alpha t^2 / 2."""
+
+    Omega: float
+    alpha: float = 0.0
+    phi0: float = 0.0
+
+    def __post_init__(self) -> None:
+        checked(UNBALANCE, Omega=self.Omega, alpha=self.alpha, phi0=self.phi0)
+
+    def angle(self, t: float) -> tuple[float, float, float]:
+        return (self.phi0 + (self.Omega + 0.5 * self.alpha * t) * t,
+                self.Omega + self.alpha * t, self.alpha)
+
+
+_ROW_SPLIT = re.compile(r"[;\n]")
+_VALUE_SPLIT = re.compile(r"[,\s]+")
+
+
+def parse_table(text: str, name: str = "table") -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """'t0 w0; t1 w1; ...' (rows split by ';' or newlines, values by ',' or blanks) into
+    strictly increasing, finite times and finite speeds."""
+    ts: list[float] = []
+    ws: list[float] = []
+    for i, row in enumerate(r for r in _ROW_SPLIT.split(text) if r.strip()):
+        parts = [p for p in _VALUE_SPLIT.split(row.strip()) if p]
+        if len(parts) != 2:
+            raise GeorotorError(name, f"row {i + 1} {row.strip()!r}: need 'time speed', e.g. "
+                                "'0 0; 100 1.02'")
+        try:
+            t, w = float(parts[0]), float(parts[1])
+        except ValueError:
+            raise GeorotorError(name, f"row {i + 1} {row.strip()!r}: not two numbers") from None
+        if not (math.isfinite(t) and math.isfinite(w)):
+            raise GeorotorError(name, f"row {i + 1}: values must be finite, got {t}, {w}")
+        if ts and not t > ts[-1]:
+            raise GeorotorError(name, f"row {i + 1}: times must increase strictly, got {t} "
+                                f"after {ts[-1]}")
+        ts.append(t)
+        ws.append(w)
+    if not ts:
+        raise GeorotorError(name, "needs at least one row 'time speed'")
+    return tuple(ts), tuple(ws)
+
+
+class SpeedTable:
+    """phi' linear between the table's points and constant outside; phi = phi0 at t = 0.
+
+    phi'' is the slope of the segment [t_i, t_i+1) containing t (right-continuous: at a table
+    point the slope of the segment that starts there), 0 outside the table.
+
+    phi at the table points is accumulated with the trapezoidal rule, which is exact for a
+    linear speed; inside a segment phi = phi_i + w_i tau + a_i tau^2 / 2 (tau = t - t_i).
+    """
+
+    def __init__(self, times: tuple[float, ...], speeds: tuple[float, ...],
+                 phi0: float = 0.0) -> None:
+        if len(times) != len(speeds) or not times:
+            raise GeorotorError("table", "needs as many speeds as times, at least one")
+        self.times, self.speeds = tuple(times), tuple(speeds)
+        self.phi0 = checked(UNBALANCE, phi0=phi0)["phi0"]
+        n = len(times)
+        self.slopes = tuple((speeds[i + 1] - speeds[i]) / (times[i + 1] - times[i])
+                            for i in range(n - 1))
+        # phi relative to the first point, then shifted so that phi(0) = phi0
+        rel = [0.0]
+        for i in range(n - 1):
+            rel.append(rel[-1] + 0.5 * (speeds[i] + speeds[i + 1]) * (times[i + 1] - times[i]))
+        self._rel = tuple(rel)
+        self._offset = 0.0
+        self._offset = self.phi0 - self.angle(0.0)[0]
+
+    @classmethod
+    def parse(cls, text: str, phi0: float = 0.0) -> SpeedTable:
+        return cls(*parse_table(text), phi0=phi0)
+
+    def angle(self, t: float) -> tuple[float, float, float]:
+        ts = self.times
+        if t < ts[0]:  # before the table: the first speed, held
+            w = self.speeds[0]
+            return self._offset + self._rel[0] + w * (t - ts[0]), w, 0.0
+        i = bisect.bisect_right(ts, t) - 1
+        if i >= len(ts) - 1:  # after the table: the last speed, held
+            w = self.speeds[-1]
+            return self._offset + self._rel[-1] + w * (t - ts[-1]), w, 0.0
+        tau, w, a = t - ts[i], self.speeds[i], self.slopes[i]
+        return self._offset + self._rel[i] + (w + 0.5 * a * tau) * tau, w + a * tau, a
+
+
+@dataclass(frozen=True)
+class UnbalanceState:
+    """All outputs of an unbalance source at one time."""
+
+    phi: float
+    phi_dot: float
+    phi_ddot: float
+    F1: float
+    F2: float
+    Ft1: float
+    Ft2: float
+
+
+class UnbalanceSource:
+    """A shaft following an angle law, carrying the unbalance epsilon = m e.
+
+    The object behind the unbalance source FMUs: it holds the time t of its last
+    communication point and evaluates the closed forms there (no state but t).
+    """
+
+    def __init__(self, law: AngleLaw, epsilon: float, t0: float = 0.0) -> None:
+        self.law = law
+        self.epsilon = checked(UNBALANCE, epsilon=epsilon)["epsilon"]
+        self.t = check_finite("time", t0)
+
+    def at(self, t: float) -> UnbalanceState:
+        phi, w, a = self.law.angle(t)
+        F1, F2 = unbalance_force(self.epsilon, phi, w, a)
+        Ft1, Ft2 = unbalance_force(self.epsilon, phi, 0.0, a)  # the tangential part
+        return UnbalanceState(phi, w, a, F1, F2, Ft1, Ft2)
+
+    def advance(self, H: float) -> None:
+        self.t += H
+
+    def get_state(self) -> dict:
+        return {"t": self.t}
+
+    def set_state(self, state: dict) -> None:
+        try:
+            t = float(state["t"])
+        except (KeyError, TypeError, ValueError) as e:
+            raise GeorotorError("state", f"malformed state: {e}") from None
+        self.t = check_finite("time", t)
+
+
+def bearing_force(kb: float, cb: float, x1: float, x2: float, v1: float,
+                  v2: float) -> tuple[float, float]:
+    """Force of an isotropic linear bearing on the journal: F = -kb x - cb v."""
+    return -kb * x1 - cb * v1, -kb * x2 - cb * v2
+
+
+class LinearBearingModel:
+    """Stiffness kb and damping cb: an algebraic element (no state, output = f(inputs))."""
+
+    def __init__(self, kb: float, cb: float) -> None:
+        p = checked(BEARING, kb=kb, cb=cb)
+        self.kb, self.cb = p["kb"], p["cb"]
+
+    def force(self, x1: float, x2: float, v1: float, v2: float) -> tuple[float, float]:
+        return bearing_force(self.kb, self.cb, x1, x2, v1, v2)
+
+    def get_state(self) -> dict:
+        return {}
+
+    def set_state(self, state: dict) -> None:
+        pass
