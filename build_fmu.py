@@ -46,8 +46,9 @@ SLAVES = PKG / "fmi" / "slaves"
 SHIM = PKG / "fmi" / "c" / "fmi2_python.c"
 REQUIREMENTS = "numpy>=1.24\nscipy>=1.10\n"
 # What an FMU carries, relative to the package (the model's slave module is added per FMU).
-RUNTIME = ("__init__.py", "errors.py", "core", "rotor", "fmi/__init__.py", "fmi/slave.py",
-           "fmi/sequence.py", "fmi/variables.py", "fmi/state.py", "fmi/slaves/__init__.py")
+# (globs: a folder's files recursively; fmi/*.py: the shared FMI layer without the other
+# slaves and without the C sources, which are compiled, not carried)
+RUNTIME = ("__init__.py", "errors.py", "core", "rotor", "fmi/*.py", "fmi/slaves/__init__.py")
 _KEEP = ("*.py", "*.npz")  # source and package data; no caches, no C sources
 
 sys.path.insert(0, str(SRC))
@@ -148,10 +149,11 @@ def stage_runtime(model: str, stage: Path) -> tuple[str, Path]:
     the C layer>); returns (alias, that folder)."""
     tmp = stage / "georotor"
     for rel in RUNTIME + (f"fmi/slaves/{model}.py",):
-        src = PKG / rel
-        files = [src] if src.is_file() else [
-            f for f in sorted(src.rglob("*")) if f.is_file() and "__pycache__" not in f.parts
-            and any(f.match(k) for k in _KEEP)]
+        files = []
+        for src in sorted(PKG.glob(rel)):
+            files += [src] if src.is_file() else [
+                f for f in sorted(src.rglob("*")) if f.is_file() and "__pycache__" not in f.parts
+                and any(f.match(k) for k in _KEEP)]
         for f in files:
             dst = tmp / f.relative_to(PKG)
             dst.parent.mkdir(parents=True, exist_ok=True)

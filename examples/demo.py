@@ -2,7 +2,8 @@
 
 UnbalanceForcing.fmu drives JeffcottRotor.fmu (the paper's Table 1: m = k = 1, c = 0,
 Omega = 1.02 rad/s, epsilon = 0.1 kg.m, from rest, T = 2000 s), through georotor's master
-(georotor.host.cosim, fixed communication step H = 0.2 s, exp-strang with h = 1e-3 s in the rotor):
+(georotor.host.cosim, fixed communication step H = 0.2 s, exp-strang with h = 1e-3 s in the
+rotor):
 
 * drive coupling (the RotorRig.ssp wiring): the forcing's shaft angle and speed go to the
   rotor, which keeps the unbalance in the paper's finite sub-algebra over every step: the run
@@ -56,18 +57,6 @@ def runs(fmu_dir: Path) -> dict[str, tuple[str, dict, dict, dict]]:
     }
 
 
-def progress_printer(label: str, parts: int = 4):
-    """A progress callback that prints every 1/parts of the run."""
-    state = {"next": 1}
-
-    def progress(t: float, stop: float) -> None:
-        if t >= state["next"] * stop / parts - 1e-9:
-            print(f"  {label}: t = {t:7.1f} / {stop:g} s", flush=True)
-            state["next"] += 1
-
-    return progress
-
-
 def main(argv: list[str] | None = None) -> None:
     import matplotlib
 
@@ -78,6 +67,7 @@ def main(argv: list[str] | None = None) -> None:
     from georotor.core.forcing import unbalance
     from georotor.core.systems import jeffcott
     from georotor.host.cosim import System, simulate
+    from georotor.host.progress import Progress
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fmu-dir", type=Path, default=ROOT / "models",
@@ -97,8 +87,9 @@ def main(argv: list[str] | None = None) -> None:
         print(f"co-simulating: {label} (H = {H} s, h = {H_INT} s, T = {args.t_end:g} s)",
               flush=True)
         t0 = time.perf_counter()
-        results[name] = simulate(s, args.t_end, H, outputs=["rotor.q1"],
-                                 progress=progress_printer(name))
+        bar = Progress(args.t_end, label=f"  {name}", lines=4)
+        results[name] = simulate(s, args.t_end, H, outputs=["rotor.q1"], progress=bar)
+        bar.close()
         walls[name] = time.perf_counter() - t0
 
     t = results["drive"]["time"]

@@ -25,3 +25,12 @@ def fmu_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("fmus")
     build_fmu.build_all(out)
     return out
+
+
+# Hypothesis: the same examples on every run (CI included), derived from each test's name;
+# GEOROTOR_HYPOTHESIS=random draws new ones (and prints the seed to reproduce a failure).
+from hypothesis import settings  # noqa: E402
+
+settings.register_profile("fixed", derandomize=True, database=None, print_blob=True)
+settings.register_profile("random", derandomize=False, print_blob=True)
+settings.load_profile(os.environ.get("GEOROTOR_HYPOTHESIS", "fixed"))

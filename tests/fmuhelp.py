@@ -1,12 +1,17 @@
-"""Helpers for the FMU tests: fmpy's FMU2Slave with the FMU's log messages captured.
+"""Helpers for the FMU tests: one :class:`Instance` interface over two ways to drive a model.
 
-Everything goes through fmpy, as a user drives the FMU. The log of several instances is
-routed by instance name (georotor.host.fmulog, the router the project's masters use too): every
-:class:`Instance` gets a unique name and its own list.
+* :class:`Unzipped`: a built FMU through fmpy's FMU2Slave, as a user drives it (the C layer
+  included). The log of several instances is routed by instance name (georotor.host.fmulog,
+  the router the project's masters use too): every :class:`Instance` gets a unique name.
+* :class:`InProcess`: the model's :class:`georotor.fmi.Slave` itself, driven through
+  :class:`SlaveDriver`, which calls the ``_fmi_*`` methods as the C layer does and raises as
+  fmpy does (fast, no build, no compiler: the FMI semantics tests use it).
 """
 
 from __future__ import annotations
 
+import ctypes
+import importlib
 import itertools
 import math
 import shutil
@@ -14,6 +19,7 @@ import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
+from xml.etree.ElementTree import ElementTree
 
 import pytest
 from fmpy import extract, read_model_description
@@ -38,21 +44,168 @@ class Unzipped:
     def instance(self, **kw: Any) -> Instance:
         return Instance(self, **kw)
 
+    def open(self, name: str, logging_on: bool) -> tuple[list, Any]:
+        """(log, FMU2Slave) of a new instance."""
+        log = fmulog.register(name)
+        slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                          modelIdentifier=self.md.coSimulation.modelIdentifier,
+                          instanceName=name)
+        slave.instantiate(callbacks=fmulog.callbacks(), loggingOn=logging_on)
+        return log, slave
+
+    def close(self, name: str, log: list, slave: Any) -> None:
+        slave.freeInstance()
+        fmulog.unregister(name, log)
+
     def cleanup(self) -> None:
         shutil.rmtree(self.dir, ignore_errors=True)
 
 
-class Instance:
-    """One FMU2Slave instance; set/get by variable name, with its own captured log."""
+class InProcess:
+    """A model's Slave class in this process, with the model description it declares (read
+    back by fmpy, so tests look variables up as for a built FMU)."""
 
-    def __init__(self, fmu: Unzipped, name: str | None = None, logging_on: bool = False) -> None:
+    def __init__(self, model: str, where: Path) -> None:
+        module = importlib.import_module(f"georotor.fmi.slaves.{model}")
+        self.cls = getattr(module, model)
+        self.path = Path(where) / f"{model}_modelDescription.xml"
+        ElementTree(self.cls(instance_name="md").to_xml("in-process")).write(
+            self.path, encoding="UTF-8", xml_declaration=True)
+        self.md = read_model_description(str(self.path))
+        self.vars = {v.name: v for v in self.md.modelVariables}
+
+    def instance(self, **kw: Any) -> Instance:
+        return Instance(self, **kw)
+
+    def open(self, name: str, logging_on: bool) -> tuple[list, Any]:
+        log: list = []
+        return log, SlaveDriver(self.cls(instance_name=name), log, logging_on)
+
+    def close(self, name: str, log: list, slave: Any) -> None:
+        slave.freeInstance()
+
+    def cleanup(self) -> None:
+        self.path.unlink(missing_ok=True)
+
+
+class SlaveDriver:
+    """FMU2Slave's methods on a Slave object, as the FMI C layer calls it: values converted as
+    C converts them, the slave's log queue forwarded (messages above fmi2OK, or all with
+    logging on) and a status above fmi2Warning raised as fmpy raises it."""
+
+    def __init__(self, slave: Any, log: list, logging_on: bool = False) -> None:
+        self.obj, self.log, self.logging_on = slave, log, logging_on
+
+    def _done(self, fn: str, status: int) -> int:
+        for m in self.obj.log_queue:
+            if m.status > OK or self.logging_on:
+                self.log.append((m.status, m.category, m.msg))
+        self.obj.log_queue.clear()
+        if status > WARNING:
+            raise FMICallException(function=fn, status=status)
+        return status
+
+    def setupExperiment(self, tolerance: float | None = None, startTime: float = 0.0,
+                        stopTime: float | None = None) -> int:
+        return self._done("fmi2SetupExperiment", self.obj._fmi_setup_experiment(
+            tolerance is not None, tolerance or 0.0, float(startTime), stopTime is not None,
+            0.0 if stopTime is None else float(stopTime)))
+
+    def enterInitializationMode(self) -> int:
+        return self._done("fmi2EnterInitializationMode",
+                          self.obj._fmi_enter_initialization_mode())
+
+    def exitInitializationMode(self) -> int:
+        return self._done("fmi2ExitInitializationMode",
+                          self.obj._fmi_exit_initialization_mode())
+
+    def doStep(self, currentCommunicationPoint: float, communicationStepSize: float,
+               noSetFMUStatePriorToCurrentPoint: bool = True) -> int:
+        return self._done("fmi2DoStep", self.obj._fmi_do_step(
+            float(currentCommunicationPoint), float(communicationStepSize),
+            bool(noSetFMUStatePriorToCurrentPoint)))
+
+    def terminate(self) -> int:
+        return self._done("fmi2Terminate", self.obj._fmi_terminate())
+
+    def reset(self) -> int:
+        return self._done("fmi2Reset", self.obj._fmi_reset())
+
+    def freeInstance(self) -> None:
+        self.obj._fmi_free()
+        self._done("fmi2FreeInstance", OK)
+
+    def _get(self, kind: str, vr: list[int], conv: Callable[[Any], Any]) -> list:
+        status, values = self.obj._fmi_get(kind, [int(v) for v in vr])
+        self._done(f"fmi2Get{kind}", status)
+        return [conv(v) for v in values]
+
+    def getReal(self, vr: list[int]) -> list[float]:
+        return self._get("Real", vr, float)
+
+    def getInteger(self, vr: list[int]) -> list[int]:
+        return self._get("Integer", vr, lambda v: ctypes.c_int(v).value)
+
+    def getBoolean(self, vr: list[int]) -> list[bool]:
+        return self._get("Boolean", vr, bool)
+
+    def getString(self, vr: list[int]) -> list[bytes]:
+        return self._get("String", vr, lambda v: v.encode())
+
+    def _set(self, kind: str, vr: list[int], values: list) -> int:
+        return self._done(f"fmi2Set{kind}", self.obj._fmi_set(kind, [int(v) for v in vr],
+                                                             values))
+
+    def setReal(self, vr: list[int], value: list) -> int:
+        return self._set("Real", vr, [ctypes.c_double(v).value for v in value])
+
+    def setInteger(self, vr: list[int], value: list) -> int:
+        return self._set("Integer", vr, [ctypes.c_int(v).value for v in value])
+
+    def setBoolean(self, vr: list[int], value: list) -> int:
+        return self._set("Boolean", vr, [bool(ctypes.c_int(v).value) for v in value])
+
+    def setString(self, vr: list[int], value: list) -> int:
+        return self._set("String", vr, [None if v is None else
+                                        (v.decode("utf-8", "replace") if isinstance(v, bytes)
+                                         else str(v)) for v in value])
+
+    def getFMUstate(self) -> Any:
+        state = self.obj._fmi_get_state()
+        self._done("fmi2GetFMUstate", OK)
+        return state
+
+    def setFMUstate(self, state: Any) -> int:
+        return self._done("fmi2SetFMUstate", self.obj._fmi_set_state(state))
+
+    def freeFMUstate(self, state: Any) -> None:
+        self._done("fmi2FreeFMUstate", OK)
+
+    def serializeFMUstate(self, state: Any) -> bytes:
+        blob = self.obj._fmi_serialize(state)
+        self._done("fmi2SerializeFMUstate", OK)
+        return blob
+
+    def deSerializeFMUstate(self, serializedState: bytes, state: Any = None) -> Any:
+        restored = self.obj._fmi_deserialize(bytes(serializedState))
+        self._done("fmi2DeSerializeFMUstate", ERROR if restored is None else OK)
+        return restored
+
+    def getRealStatus(self, kind: int) -> float:
+        status, value = self.obj._fmi_status("Real", int(kind))
+        self._done("fmi2GetRealStatus", status)
+        return value
+
+
+class Instance:
+    """One instance (FMU2Slave, or SlaveDriver in-process); set/get by variable name, with its
+    own captured log."""
+
+    def __init__(self, fmu: Unzipped | InProcess, name: str | None = None,
+                 logging_on: bool = False) -> None:
         self.fmu = fmu
         self.name = name or f"inst{next(_names)}"
-        self.log = fmulog.register(self.name)
-        self.slave = FMU2Slave(guid=fmu.md.guid, unzipDirectory=fmu.dir,
-                               modelIdentifier=fmu.md.coSimulation.modelIdentifier,
-                               instanceName=self.name)
-        self.slave.instantiate(callbacks=fmulog.callbacks(), loggingOn=logging_on)
+        self.log, self.slave = fmu.open(self.name, logging_on)
         self.alive = True
 
     # --- values by name -----------------------------------------------------------------
@@ -119,14 +272,23 @@ class Instance:
     def free(self) -> None:
         if self.alive:
             self.alive = False
-            self.slave.freeInstance()
-            fmulog.unregister(self.name, self.log)
+            self.fmu.close(self.name, self.log, self.slave)
 
     def __enter__(self) -> Instance:
         return self
 
     def __exit__(self, *exc: Any) -> None:
         self.free()
+
+
+def in_process_session(model: str = "JeffcottRotor") -> Iterator[InProcess]:
+    """For a fixture: the model's Slave, in-process (its model description in a temporary
+    folder, removed after)."""
+    where = Path(tempfile.mkdtemp(prefix=f"{model}_md_"))
+    try:
+        yield InProcess(model, where)
+    finally:
+        shutil.rmtree(where, ignore_errors=True)
 
 
 def unzip_session(fmu_dir: Path, model: str = "JeffcottRotor") -> Iterator[Unzipped]:

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
-from fmuhelp import Unzipped, unzip_session
+from fmuhelp import InProcess, Unzipped, in_process_session, unzip_session
 
 from georotor.rotor import fedata
 
@@ -28,7 +28,13 @@ REACTIONS = ("bearing1_Fx", "bearing1_Fy", "bearing2_Fx", "bearing2_Fy", "suppor
 
 
 @pytest.fixture(scope="module")
-def ferotor(fmu_dir: Path):
+def ferotor():
+    """The slave in-process (the FMI semantics); the default run also goes through the FMU."""
+    yield from in_process_session("FERotor")
+
+
+@pytest.fixture(scope="module")
+def ferotor_fmu(fmu_dir: Path):
     yield from unzip_session(fmu_dir, "FERotor")
 
 
@@ -82,14 +88,14 @@ def test_fmu_validates_and_has_the_interface(fmu_dir: Path) -> None:
     ("midpoint", 2.5e-6, 5e-4),  # measured 1.5e-4 (second order once omega_max h < 1)
     ("gauss4", 1e-5, 1e-6),  # any core method: the 4th-order Gauss method, measured 1.5e-7
 ])
-def test_default_run_is_rosss_reference_case(ferotor: Unzipped, method: str, h: float,
+def test_default_run_is_rosss_reference_case(ferotor_fmu: Unzipped, method: str, h: float,
                                              bound: float) -> None:
     """The defaults are ROSS's rotor_example reference case (W = 500 rad/s, 1e-3 kg m at node 2,
     probe at node 3): the FMU's response from rest equals the exact solution stored in
     ross_reference.json (every 1 ms over 1 s), relative to its peak."""
     ex = REF["rotor_example"]["time_response"]["exact"]
     exact = np.column_stack([ex["x"], ex["y"]])
-    with ferotor.instance() as inst:
+    with ferotor_fmu.instance() as inst:
         inst.init(method=method, h=h)
         y = run(inst, 1e-3, 1000)
     err = np.abs(y - exact).max() / np.abs(exact).max()
@@ -118,7 +124,7 @@ FREE = {"rotor_example": (100.0, 0.3, 5e-4), "rotor_example_with_damping": (100.
 
 
 @pytest.mark.parametrize("name", fedata.BUNDLED)
-def test_free_response_frequencies_equal_ross_run_modal(ferotor: Unzipped, name: str) -> None:
+def test_free_response_frequencies_equal_ross_run_modal(ferotor: InProcess, name: str) -> None:
     """Released from static deflections in x and in y at the probe node (no unbalance), the FMU's
     probe signals (4 channels) contain the first two modes at speed at ROSS's run_modal wn and wd
     to 0.1 % (measured with a 24-term matrix pencil: 1.9e-6, 7.4e-6, 1.8e-5)."""
@@ -166,7 +172,7 @@ STEADY = [("rotor_example_with_damping", 100.0), ("rotor_example_with_damping", 
 
 
 @pytest.mark.parametrize("name,W", STEADY)
-def test_steady_unbalance_amplitude_equals_harmonic_solution(ferotor: Unzipped, models,
+def test_steady_unbalance_amplitude_equals_harmonic_solution(ferotor: InProcess, models,
                                                              name: str, W: float) -> None:
     """The FMU's probe amplitude after the transient equals |X| of (K - W^2 M + i W (C + W G))
     X = F to 0.5 % (midpoint, h = 2.5e-5: its error (W h)^2/12-like, amplified near the
@@ -185,7 +191,7 @@ def test_steady_unbalance_amplitude_equals_harmonic_solution(ferotor: Unzipped, 
     np.testing.assert_allclose(np.angle(Xs / X), 0.0, atol=5e-3)  # the phase too [rad]
 
 
-def test_modal_strang_converges_to_the_full_response(ferotor: Unzipped, models) -> None:
+def test_modal_strang_converges_to_the_full_response(ferotor: InProcess, models) -> None:
     """modal-strang's steady amplitude tends to the full model's harmonic solution as the number
     of modes grows (rotor_example_with_damping at 300 rad/s; measured 8.2e-3, 2.0e-3, 1.4e-5 for
     4, 8, 16 modes): the truncation error dominates and falls with r."""
@@ -210,7 +216,7 @@ def test_modal_strang_converges_to_the_full_response(ferotor: Unzipped, models) 
 @pytest.mark.parametrize("method,h,bound", [("midpoint", 1e-4, 1e-11),
                                             ("gyro-strang", 1.0 / 51948.0, 1e-3),
                                             ("modal-strang", 1e-4, 1e-11)])
-def test_energy_output_conserved_without_damping(ferotor: Unzipped, method: str, h: float,
+def test_energy_output_conserved_without_damping(ferotor: InProcess, method: str, h: float,
                                                  bound: float) -> None:
     """rotor_example (C = 0) released from a static load, no unbalance: the energy output stays
     at its start value (the bounds and measured values are those of tests/test_fe.py's
@@ -227,7 +233,7 @@ def test_energy_output_conserved_without_damping(ferotor: Unzipped, method: str,
 
 
 @pytest.mark.parametrize("name", ["rotor_example", "compressor_example"])
-def test_bearing_reactions_balance_a_static_load(ferotor: Unzipped, models, name: str) -> None:
+def test_bearing_reactions_balance_a_static_load(ferotor: InProcess, models, name: str) -> None:
     """At rest in the static deflection under (Fx, Fy) the supports carry the load: the sum of
     all bearing and seal reactions is -F (the shaft's own elastic forces sum to zero: rigid
     translation is in the null space of K_shaft); for rotor_example (two bearings, nothing
@@ -248,7 +254,7 @@ def test_bearing_reactions_balance_a_static_load(ferotor: Unzipped, models, name
         np.testing.assert_allclose(r["bearing1_Fy"] + r["bearing2_Fy"], -Fy, rtol=1e-8)
 
 
-def test_drive_inputs_reproduce_the_internal_unbalance(ferotor: Unzipped) -> None:
+def test_drive_inputs_reproduce_the_internal_unbalance(ferotor: InProcess) -> None:
     """drive = true with phi = W t, phi_dot = W (exact for constant speed) gives the internal
     unbalance's response to rounding."""
     W, H, n = 500.0, 1e-3, 50
@@ -265,7 +271,7 @@ def test_drive_inputs_reproduce_the_internal_unbalance(ferotor: Unzipped) -> Non
     np.testing.assert_allclose(np.asarray(rows), ya[1:], rtol=0, atol=1e-12 * np.abs(ya).max())
 
 
-def test_state_save_restore_and_serialize_are_bit_identical(ferotor: Unzipped) -> None:
+def test_state_save_restore_and_serialize_are_bit_identical(ferotor: InProcess) -> None:
     with ferotor.instance() as inst:
         inst.init(model="compressor_example", Omega=1047.2, probe_node=28, unbalance_node=29,
                   force_node=28)
@@ -318,7 +324,7 @@ def _bad_cases(tmp: Path) -> list[tuple[dict, tuple[str, ...]]]:
     ]
 
 
-def test_bad_input_gives_fmi2error_and_a_message(ferotor: Unzipped, tmp_path: Path) -> None:
+def test_bad_input_gives_fmi2error_and_a_message(ferotor: InProcess, tmp_path: Path) -> None:
     """Each bad model file or parameter: fmi2ExitInitializationMode returns fmi2Error with a log
     message naming the key or variable and what is allowed; the host goes on."""
     for values, match in _bad_cases(tmp_path):

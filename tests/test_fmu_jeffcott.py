@@ -18,7 +18,7 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.util import read_csv, read_ref_opt_file, validate_result
 from fmpy.validation import validate_fmu
-from fmuhelp import Unzipped, unzip_session
+from fmuhelp import InProcess, Unzipped, in_process_session, unzip_session
 
 from georotor.core.bea import symplecticity_defect
 from georotor.core.exact import exact_solution
@@ -39,6 +39,11 @@ C_FREE = 0.1 * 1.02**2 / (1.02**2 - 1.0)
 @pytest.fixture(scope="module")
 def rotor(fmu_dir: Path) -> Iterator[Unzipped]:
     yield from unzip_session(fmu_dir)
+
+
+@pytest.fixture(scope="module")
+def slave() -> Iterator[InProcess]:
+    yield from in_process_session()
 
 
 @pytest.fixture(scope="module")
@@ -197,7 +202,7 @@ GEOMETRIC = ["verlet", "gyro-strang", "exp-strang", "midpoint", "gauss4", "yoshi
 NON_GEOMETRIC = ["heun", "rk4", "extrapolation", "sdirk2"]
 
 
-def one_step_matrix_through_fmu(rotor: Unzipped, method: str, H: float, h: float,
+def one_step_matrix_through_fmu(rotor: Unzipped | InProcess, method: str, H: float, h: float,
                                 m: float, k: float) -> np.ndarray:
     """R with x(H) = R x(0), column by column from the four unit start states (epsilon = 0,
     no force): one communication step each, in one instance reset between them."""
@@ -213,11 +218,11 @@ def one_step_matrix_through_fmu(rotor: Unzipped, method: str, H: float, h: float
 
 
 @pytest.mark.parametrize("method", GEOMETRIC + NON_GEOMETRIC)
-def test_one_step_map_is_symplectic_for_geometric_methods(rotor: Unzipped, method: str) -> None:
+def test_one_step_map_is_symplectic_for_geometric_methods(slave: InProcess, method: str) -> None:
     """|R^T J R - J| for one communication step (5 substeps, omega h = 0.12): rounding level
     (<= 2.2e-15 seen) for the geometric methods, clearly not for the others (rk4, the
     closest, 2.3e-7; heun 2.8e-4)."""
-    R = one_step_matrix_through_fmu(rotor, method, H=0.5, h=0.1, m=2.0, k=3.0)
+    R = one_step_matrix_through_fmu(slave, method, H=0.5, h=0.1, m=2.0, k=3.0)
     defect = symplecticity_defect(R)
     assert (METHODS[method].geometric) == (method in GEOMETRIC)
     if method in GEOMETRIC:
@@ -235,14 +240,14 @@ def test_one_step_map_is_symplectic_for_geometric_methods(rotor: Unzipped, metho
 
 # --- outputs ------------------------------------------------------------------------------
 @pytest.mark.parametrize("m,k,h", [(1.0, 1.0, 0.01), (2.0, 3.0, 0.3), (0.5, 8.0, 0.4)])
-def test_omega_h_output(rotor: Unzipped, m: float, k: float, h: float) -> None:
+def test_omega_h_output(slave: InProcess, m: float, k: float, h: float) -> None:
     """omega_h is the backward-error natural frequency: verlet (2/h) asin(omega h / 2),
     midpoint (2/h) atan(omega h / 2), exp-strang (exact linear flow) omega itself."""
     omega = math.sqrt(k / m)
     expected = {"verlet": 2.0 / h * math.asin(omega * h / 2.0),
                 "midpoint": 2.0 / h * math.atan(omega * h / 2.0), "exp-strang": omega}
     for method, value in expected.items():
-        with rotor.instance() as inst:
+        with slave.instance() as inst:
             inst.init(m=m, k=k, method=method, h=h)
             # read off eigenvalue angles of R: relative rounding ~ 1e-16 / (omega h) <= 1e-14
             assert inst.real("omega_h") == pytest.approx(value, rel=1e-12, abs=0.0)
@@ -250,7 +255,7 @@ def test_omega_h_output(rotor: Unzipped, m: float, k: float, h: float) -> None:
             assert inst.real("omega_h") == pytest.approx(value, rel=1e-12, abs=0.0)
 
 
-def test_energy_output(rotor: Unzipped) -> None:
+def test_energy_output(slave: InProcess) -> None:
     """energy = p^2 / 2m + k q^2 / 2 of the state outputs; without forcing and damping it is
     conserved to rounding by exp-strang (exact flow), bounded by verlet (no drift: it
     oscillates by O((omega h)^2)), and grows under heun."""
@@ -258,7 +263,7 @@ def test_energy_output(rotor: Unzipped) -> None:
     omega = math.sqrt(k / m)
     runs = {}
     for method, h in (("exp-strang", 0.1), ("verlet", 0.1), ("heun", 0.1)):
-        with rotor.instance() as inst:
+        with slave.instance() as inst:
             inst.init(m=m, k=k, epsilon=0.0, method=method, h=h, q1=1.0, p2=0.5)
             rows = np.array(inst.run(0.5, 2000, names=(*STATES, "energy")))
         q1, q2, p1, p2, E = rows.T
@@ -275,11 +280,11 @@ def test_energy_output(rotor: Unzipped) -> None:
     assert runs["heun"][-1] > E0 * (1 + 1e-3)  # Heun's one-step map has radius > 1
 
 
-def test_drive_inputs_reproduce_the_internal_unbalance(rotor: Unzipped) -> None:
+def test_drive_inputs_reproduce_the_internal_unbalance(slave: InProcess) -> None:
     """drive = true with the inputs phi = Omega t, phi_dot = Omega is the internal unbalance
     (drive = false): the same exosystem over every step, so the same numbers."""
     H, n, Om = 0.1, 500, 1.02
-    with rotor.instance() as a, rotor.instance() as b:
+    with slave.instance() as a, slave.instance() as b:
         a.init(method="verlet", h=0.05)
         b.init(method="verlet", h=0.05, drive=True)
         t = 0.0
@@ -291,7 +296,7 @@ def test_drive_inputs_reproduce_the_internal_unbalance(rotor: Unzipped) -> None:
             assert a.states() == b.states()
 
 
-def test_extrapolated_force_inputs(rotor: Unzipped) -> None:
+def test_extrapolated_force_inputs(slave: InProcess) -> None:
     """A force ramp F1 = r t sampled at the communication points: "hold" lags it by r H / 2
     on average, suddenly from t = 0: the undamped rotor's step response to that peaks at twice
     the static r H / 2 (k = 1), r H; "extrapolate" follows the ramp after the first step (no
@@ -302,7 +307,7 @@ def test_extrapolated_force_inputs(rotor: Unzipped) -> None:
     ref = exact_solution(jeffcott(), f, np.zeros(4), t)
     errs = {}
     for mode in ("hold", "extrapolate"):
-        with rotor.instance() as inst:
+        with slave.instance() as inst:
             inst.init(method="exp-strang", h=0.01, epsilon=0.0, input_mode=mode)
             rows = []
             for i in range(n):
@@ -314,7 +319,7 @@ def test_extrapolated_force_inputs(rotor: Unzipped) -> None:
     assert errs["extrapolate"] <= r * H**2  # the first step's r H^2 / 2 (5.4e-5 seen) + quadrature
 
 
-def test_variable_communication_steps(rotor: Unzipped) -> None:
+def test_variable_communication_steps(slave: InProcess) -> None:
     """H varying from step to step (each divided into ceil(H/h) substeps) gives exactly the
     core's result for the same H sequence, and the accuracy of a run at the fixed step h."""
     rng = np.random.default_rng(3)
@@ -322,7 +327,7 @@ def test_variable_communication_steps(rotor: Unzipped) -> None:
     h = 0.05
     for method in ("verlet", "exp-strang"):
         core = jeffcott_model(method=method, h=h)
-        with rotor.instance() as inst:
+        with slave.instance() as inst:
             inst.init(method=method, h=h)
             t, ts, rows, core_rows = 0.0, [0.0], [], []
             for H in Hs:
@@ -334,7 +339,7 @@ def test_variable_communication_steps(rotor: Unzipped) -> None:
         assert rows == core_rows  # bit-identical: the FMU is the core
         err = np.abs(np.array(rows) - exact(np.array(ts))[1:]).max()
         n = int(t // h)
-        with rotor.instance() as inst:
+        with slave.instance() as inst:
             inst.init(method=method, h=h)
             fixed = np.array(inst.run(h, n))
         err_fixed = np.abs(fixed - exact(h * np.arange(n + 1))[1:]).max()

@@ -1,12 +1,16 @@
-"""A stateful property test: random FMI call sequences on JeffcottRotor.fmu through fmpy.
+"""A stateful property test: random FMI call sequences on the JeffcottRotor slave, in-process
+(the slave as the C layer calls it) and, with fewer examples, through the built FMU.
 
-Hypothesis drives one FMU2Slave instance with random calls (setup, initialization, parameter
+Hypothesis drives one instance with random calls (setup, initialization, parameter
 and input sets with good and bad values, steps of random length, gets, FMU state get / set /
 serialize, terminate, reset) next to an oracle: the FMI 2.0 call-sequence rules plus a core
 RotorModel driven with the same parameters and inputs. Every call must give the oracle's
 status; a legal sequence gives exactly (bit for bit) the oracle's outputs; a refused call
 (illegal in its state, or a bad value) gives fmi2Error with a log message and has no effect;
 the host never crashes.
+
+The examples are derandomized by default (tests/conftest.py: the same sequences on every run,
+in CI too); ``GEOROTOR_HYPOTHESIS=random pytest tests/test_fmu_property.py`` draws new ones.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ from typing import Any
 
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
-from fmuhelp import ERROR, OK, Instance, Unzipped, unzip_session
+from fmuhelp import ERROR, OK, InProcess, Instance, Unzipped, in_process_session, unzip_session
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import (
@@ -55,21 +59,27 @@ INPUT_VALUES = [0.0, 0.2, -0.3, 1.0, NAN, INF]
 STEPS = [0.1, 0.25, 0.5, 0.0, -0.1]
 
 
-def valid(name: str, value: Any) -> bool:
-    """Whether fmi2SetXXX accepts the value (the interface's documented ranges)."""
+def documented_ranges(fmu: Unzipped | InProcess) -> dict[str, tuple[float, float]]:
+    """(min, max) of every numeric variable, as the model description declares them."""
+    out = {}
+    for v in fmu.md.modelVariables:
+        if v.type in ("Real", "Integer"):
+            out[v.name] = (-math.inf if v.min is None else float(v.min),
+                           math.inf if v.max is None else float(v.max))
+    return out
+
+
+def valid(name: str, value: Any, ranges: dict[str, tuple[float, float]]) -> bool:
+    """Whether fmi2SetXXX must accept the value: the documented interface (finite numbers
+    within the declared min/max; a method of the list; a documented input mode)."""
     if name == "method":
         return value in METHODS
     if name == "input_mode":
         return value in ("hold", "extrapolate")
     if name == "drive":
         return True
-    if not math.isfinite(value):
-        return False
-    if name in ("m", "k", "h"):
-        return value > 0
-    if name in ("c", "epsilon"):
-        return value >= 0
-    return True
+    lo, hi = ranges[name]
+    return math.isfinite(value) and lo <= value <= hi
 
 
 class Oracle:
@@ -93,7 +103,8 @@ class Oracle:
 
 
 class FMUMachine(RuleBasedStateMachine):
-    fmu: Unzipped  # set by the test
+    fmu: Unzipped | InProcess  # set by the test
+    ranges: dict[str, tuple[float, float]] = {}
 
     saved = Bundle("saved")
 
@@ -103,15 +114,14 @@ class FMUMachine(RuleBasedStateMachine):
         self.oracle = Oracle()
         self.states: list = []  # every FMU state taken, freed at the end
 
-    @initialize(initialized=st.sampled_from([True, True, True, False]),
-                values=st.fixed_dictionaries({
-                    name: st.sampled_from([v for v in vs if valid(name, v)])
-                    for name, vs in VALUES.items()}))
-    def instantiate(self, initialized: bool, values: dict[str, Any]) -> None:
+    @initialize(initialized=st.sampled_from([True, True, True, False]), data=st.data())
+    def instantiate(self, initialized: bool, data: st.DataObject) -> None:
         """A fresh instance; mostly taken through a legal initialization with valid values
         (so that the random calls after it reach the stepping), sometimes left instantiated."""
         self.inst = self.fmu.instance()
         if initialized:
+            values = {name: data.draw(st.sampled_from(
+                [v for v in vs if valid(name, v, self.ranges)])) for name, vs in VALUES.items()}
             self.setup_experiment(0.0)
             self.enter_initialization_mode()
             for name, value in values.items():
@@ -174,7 +184,8 @@ class FMUMachine(RuleBasedStateMachine):
     def set_parameter_or_start(self, name: str, data: st.DataObject) -> None:
         value = data.draw(st.sampled_from(VALUES[name]))
         o = self.oracle
-        legal = o.mode in ("instantiated", "initializationMode") and valid(name, value)
+        legal = (o.mode in ("instantiated", "initializationMode")
+                 and valid(name, value, self.ranges))
         self.call(legal, lambda: self.inst.set(**{name: value}))
         if legal:
             o.values[name] = value
@@ -269,12 +280,21 @@ class FMUMachine(RuleBasedStateMachine):
             assert math.isfinite(self.inst.slave.getRealStatus(2))
 
 
-def test_random_call_sequences(fmu_dir: Path) -> None:
+def _run(fmu: Unzipped | InProcess, examples: int) -> None:
+    FMUMachine.fmu, FMUMachine.ranges = fmu, documented_ranges(fmu)
+    run_state_machine_as_test(FMUMachine, settings=settings(
+        max_examples=examples, stateful_step_count=50, deadline=None,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much]))
+
+
+def test_random_call_sequences() -> None:
+    for slave in in_process_session():
+        _run(slave, 200)
+
+
+def test_random_call_sequences_through_the_fmu(fmu_dir: Path) -> None:
     for fmu in unzip_session(fmu_dir):
-        FMUMachine.fmu = fmu
-        run_state_machine_as_test(FMUMachine, settings=settings(
-            max_examples=200, stateful_step_count=50, deadline=None,
-            suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much]))
+        _run(fmu, 30)
 
 
 def test_machine_draws_every_settable_variable(fmu_dir: Path) -> None:

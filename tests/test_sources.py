@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from fmpy import read_csv, simulate_fmu
 from fmpy.util import read_ref_opt_file, validate_result
-from fmuhelp import Unzipped, unzip_session
+from fmuhelp import InProcess, in_process_session
 
 from georotor.core.forcing import unbalance, unbalance_force
 from georotor.errors import GeorotorError
@@ -40,18 +40,18 @@ def _make_ref(model: str):
 
 
 @pytest.fixture(scope="module")
-def forcing(fmu_dir: Path):
-    yield from unzip_session(fmu_dir, "UnbalanceForcing")
+def forcing():
+    yield from in_process_session("UnbalanceForcing")
 
 
 @pytest.fixture(scope="module")
-def profile(fmu_dir: Path):
-    yield from unzip_session(fmu_dir, "SpeedProfile")
+def profile():
+    yield from in_process_session("SpeedProfile")
 
 
 @pytest.fixture(scope="module")
-def bearing(fmu_dir: Path):
-    yield from unzip_session(fmu_dir, "LinearBearing")
+def bearing():
+    yield from in_process_session("LinearBearing")
 
 
 # --- the core ---------------------------------------------------------------------------
@@ -132,7 +132,7 @@ OUT = ("phi", "phi_dot", "F1", "F2", "Ft1", "Ft2")
 
 
 @pytest.mark.parametrize("t0", [0.0, 12.5])
-def test_unbalance_forcing_outputs_at_start_and_after_steps(forcing: Unzipped,
+def test_unbalance_forcing_outputs_at_start_and_after_steps(forcing: InProcess,
                                                             t0: float) -> None:
     p = {"epsilon": 0.3, "Omega": 1.7, "alpha": 0.05, "phi0": -0.4}
     with forcing.instance() as f:
@@ -150,7 +150,7 @@ def test_unbalance_forcing_outputs_at_start_and_after_steps(forcing: Unzipped,
             assert np.allclose(f.get(*OUT), _closed(t, *p.values()), rtol=1e-14, atol=1e-13)
 
 
-def test_unbalance_forcing_state_and_bad_input(forcing: Unzipped) -> None:
+def test_unbalance_forcing_state_and_bad_input(forcing: InProcess) -> None:
     with forcing.instance() as f:
         f.init(alpha=0.2)
         f.slave.doStep(0.0, 1.0)
@@ -167,7 +167,7 @@ def test_unbalance_forcing_state_and_bad_input(forcing: Unzipped) -> None:
         f.refused(lambda: f.set(Omega=math.inf), match="Omega")
 
 
-def test_speed_profile_fmu(profile: Unzipped) -> None:
+def test_speed_profile_fmu(profile: InProcess) -> None:
     tab = "0 0.5; 50 1.5; 80 1.0"
     st = SpeedTable.parse(tab, 0.3)
     names = ("phi", "phi_dot", "phi_ddot", "F1", "F2", "Ft1", "Ft2")
@@ -187,7 +187,7 @@ def test_speed_profile_fmu(profile: Unzipped) -> None:
         f.refused(lambda: f.set(table="0 1; -1 2"), match=("table", "increase strictly"))
 
 
-def test_bearing_outputs_follow_inputs_at_once(bearing: Unzipped) -> None:
+def test_bearing_outputs_follow_inputs_at_once(bearing: InProcess) -> None:
     """Direct feedthrough: after setting inputs the outputs are -kb x - cb v, in
     initialization mode, between steps, and unchanged by a step."""
     with bearing.instance() as b:
@@ -242,7 +242,7 @@ def test_source_reference_results(fmu_dir: Path, model: str) -> None:
     assert np.abs(_rows(res[idx], names) - _rows(ref, names)).max() <= 1e-12 * scale
 
 
-def test_bearing_reference_results(fmu_dir: Path, bearing: Unzipped) -> None:
+def test_bearing_reference_results(fmu_dir: Path, bearing: InProcess) -> None:
     """LinearBearing_in.csv -> LinearBearing_ref.csv: set the interpolated inputs at every
     point, read F (feedthrough: fmpy's simulate_fmu would show F one step late)."""
     mod = _make_ref("LinearBearing")

@@ -232,10 +232,11 @@ def test_rig_points_equal_direct_rig_runs(fmu: str) -> None:
         assert row["max_abs_q1"] == float(np.abs(res["rotor.q1"]).max())
 
 
-def test_georotor_sweep_is_callable_without_importing_dask_eagerly() -> None:
-    """georotor.sweep(...) is the sweep; importing georotor (as every FMU does) loads no dask."""
-    code = ("import sys, georotor; assert 'dask' not in sys.modules; "
-            "from georotor.sweeps import sweep; assert georotor.sweep is sweep")
+def test_importing_georotor_loads_no_host_tool() -> None:
+    """Importing georotor (as every FMU imports its copy) loads no dask, fmpy or matplotlib;
+    georotor.sweeps does, on demand."""
+    code = ("import sys, georotor; assert not {'dask', 'fmpy', 'matplotlib'} & set(sys.modules);"
+            " from georotor.sweeps import sweep; assert 'dask' in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
 
 

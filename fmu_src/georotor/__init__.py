@@ -10,7 +10,7 @@ What runs inside an FMU (an FMU carries a copy of exactly these):
   model description, state blobs, the slaves, the C layer).
 
 Host-side tools, never bundled: :mod:`.host` (FMU log routing, the co-simulation master, the
-rig), :mod:`.sweeps` (parameter sweeps on dask, ``georotor.sweep(...)``), :mod:`.paper` (the
+rig), :mod:`.sweeps` (parameter sweeps on dask, ``georotor.sweeps.sweep``), :mod:`.paper` (the
 paper's figure and table, the resonance picture) and :mod:`.cli` (the ``georotor`` command).
 """
 
@@ -28,12 +28,3 @@ __all__ = [
 ]
 __version__ = "0.2.0"
 
-
-def __getattr__(name: str):
-    # georotor.sweep(...) without importing dask at package import (an FMU imports this
-    # package in-process, and carries no sweeps): loaded on first use only.
-    if name == "sweep":
-        from .sweeps import sweep
-
-        return sweep
-    raise AttributeError(f"module 'georotor' has no attribute {name!r}")

@@ -133,6 +133,17 @@ class Slave:
               start: float = 0.0) -> Var:
         return self.add(name, "Real", "input", "continuous", start, description, unit)
 
+    def drive_inputs(self) -> None:
+        """The parameter ``drive`` and the shaft inputs of a rotor driven by a shaft source
+        (UnbalanceForcing, SpeedProfile): phi extrapolated as phi + phi_dot (t - t_k) over a
+        step, phi_ddot held (the tangential part of the unbalance force in a run-up)."""
+        self.parameter("drive", False, "unbalance from the shaft angle inputs phi, phi_dot "
+                       "instead of Omega t", None, None, type="Boolean")
+        self.input("phi", "shaft angle (used when drive = true)", "rad")
+        self.input("phi_dot", "shaft speed (used when drive = true)", "rad/s")
+        self.input("phi_ddot", "shaft angular acceleration (used when drive = true; held over "
+                   "a step: the tangential part of the unbalance force in a run-up)", "rad/s2")
+
     def state_output(self, name: str, description: str, unit: str | None = None) -> Var:
         """A state as an output with initial="exact": settable before initialization."""
         return self.add(name, "Real", "output", "continuous", 0.0, description, unit, "exact")

@@ -2,7 +2,7 @@
 (simulated time, as a :func:`georotor.host.cosim.simulate` progress callback).
 
 On a terminal a bar redrawn in place, ``label [#####     ] 12/41  1 failed  3.2 s``; otherwise
-(a log file, CI) one line per tenth of the way.
+(a log file, CI) one line per ``1/lines`` of the way (default: a tenth).
 """
 
 from __future__ import annotations
@@ -16,14 +16,15 @@ class Progress:
     """Progress towards ``total`` (points, or seconds of simulated time)."""
 
     def __init__(self, total: float, label: str = "", enabled: bool = True, width: int = 30,
-                 stream: TextIO | None = None) -> None:
+                 stream: TextIO | None = None, lines: int = 10) -> None:
         self.total, self.label, self.enabled, self.width = total, label, enabled, width
+        self.lines = lines
         self.stream = sys.stderr if stream is None else stream
         self.done: float = 0
         self.failed = 0
         self.t0 = time.perf_counter()
         self.tty = self.stream.isatty()
-        self._last_tenth = -1
+        self._last_part = -1
         self._show()
 
     def step(self, failed: bool = False) -> None:
@@ -44,10 +45,10 @@ class Progress:
         if not self.enabled:
             return
         frac = min(1.0, self.done / self.total) if self.total else 1.0
-        tenth = int(frac * 10)
-        if not self.tty and tenth == self._last_tenth and frac < 1.0:
+        part = int(frac * self.lines)
+        if not self.tty and part == self._last_part and frac < 1.0:
             return
-        self._last_tenth = tenth
+        self._last_part = part
         bar = "#" * int(round(frac * self.width))
         count = (f"{self.done:g}/{self.total:g}" if float(self.done).is_integer()
                  and float(self.total).is_integer() else f"{100 * frac:.0f} %")

@@ -47,6 +47,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -152,17 +153,10 @@ def resonance_curves(
     return out
 
 
-def resonance_figure(
-    out_png: str,
-    h: float = DEFAULT_H,
-    Omegas: Sequence[float] | np.ndarray | None = None,
-    T: float = DEFAULT_T,
-    methods: Sequence[str] = METHODS,
-    m: float = 1.0,
-    k: float = 1.0,
-    epsilon: float = 0.1,
-) -> ResonanceCurves:
-    """Draw the resonance picture into out_png; return the curves it shows.
+def resonance_figure(out_png: str, curves: ResonanceCurves | None = None,
+                     **options: Any) -> ResonanceCurves:
+    """Draw the resonance picture into out_png; return the curves it shows (``curves``, or
+    :func:`resonance_curves` of ``options``).
 
     Left: the whole Omega range, every method, log scale. Right: the resonance zoomed, exact and
     the geometric methods, each with its backward-error prediction (dashed) and omega_h (dotted).
@@ -172,7 +166,9 @@ def resonance_figure(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    cur = resonance_curves(h, Omegas, T, methods, m, k, epsilon)
+    cur = resonance_curves(**options) if curves is None else curves
+    h, T, m, k, epsilon = cur.h, cur.T, cur.m, cur.k, cur.epsilon
+    methods = [n for n in cur.peaks if n != "exact"]
     Om = cur.Omegas
     fine = np.linspace(Om.min(), Om.max(), 4001)  # the law is cheap: draw it smooth
     geo = [n for n in methods if get_method(n).geometric]

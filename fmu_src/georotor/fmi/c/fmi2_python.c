@@ -373,47 +373,28 @@ static PyObject *call_get(Component *c, const char *kind, const fmi2ValueReferen
     return vals;
 }
 
-fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
-{
-    if (comp == NULL) return fmi2Error;
-    BEGIN
-    PyObject *vals = call_get(c, "Real", vr, nvr, &st_);
-    if (vals) {
-        for (size_t i = 0; i < nvr; i++) value[i] = PyFloat_AsDouble(PyList_GetItem(vals, (Py_ssize_t)i));
-        if (PyErr_Occurred()) st_ = py_error(c, "fmi2GetReal");
-        Py_DECREF(vals);
-    }
-    END
-}
+static fmi2Boolean as_boolean(PyObject *v) { return PyObject_IsTrue(v) > 0 ? fmi2True : fmi2False; }
 
-fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
-{
-    if (comp == NULL) return fmi2Error;
-    BEGIN
-    PyObject *vals = call_get(c, "Integer", vr, nvr, &st_);
-    if (vals) {
-        for (size_t i = 0; i < nvr; i++) value[i] = (fmi2Integer)PyLong_AsLong(PyList_GetItem(vals, (Py_ssize_t)i));
-        if (PyErr_Occurred()) st_ = py_error(c, "fmi2GetInteger");
-        Py_DECREF(vals);
+/* fmi2GetReal/Integer/Boolean: each Python value converted by conv */
+#define GETTER(fname, ctype, kind, conv)                                                   \
+    fmi2Status fname(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,        \
+                     ctype value[])                                                        \
+    {                                                                                      \
+        if (comp == NULL) return fmi2Error;                                                \
+        BEGIN                                                                              \
+        PyObject *vals = call_get(c, kind, vr, nvr, &st_);                                 \
+        if (vals) {                                                                        \
+            for (size_t i = 0; i < nvr; i++)                                               \
+                value[i] = (ctype)conv(PyList_GetItem(vals, (Py_ssize_t)i));               \
+            if (PyErr_Occurred()) st_ = py_error(c, #fname);                               \
+            Py_DECREF(vals);                                                               \
+        }                                                                                  \
+        END                                                                                \
     }
-    END
-}
 
-fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
-{
-    if (comp == NULL) return fmi2Error;
-    BEGIN
-    PyObject *vals = call_get(c, "Boolean", vr, nvr, &st_);
-    if (vals) {
-        for (size_t i = 0; i < nvr; i++) {
-            int b = PyObject_IsTrue(PyList_GetItem(vals, (Py_ssize_t)i));
-            value[i] = b > 0 ? fmi2True : fmi2False;
-        }
-        if (PyErr_Occurred()) st_ = py_error(c, "fmi2GetBoolean");
-        Py_DECREF(vals);
-    }
-    END
-}
+GETTER(fmi2GetReal, fmi2Real, "Real", PyFloat_AsDouble)
+GETTER(fmi2GetInteger, fmi2Integer, "Integer", PyLong_AsLong)
+GETTER(fmi2GetBoolean, fmi2Boolean, "Boolean", as_boolean)
 
 fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
@@ -446,35 +427,23 @@ static fmi2Status call_set(Component *c, const char *kind, const fmi2ValueRefere
     return status_of(c, r, "fmi2Set");
 }
 
-fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
-{
-    if (comp == NULL) return fmi2Error;
-    BEGIN
-    PyObject *vals = PyList_New((Py_ssize_t)nvr);
-    for (size_t i = 0; i < nvr; i++) PyList_SetItem(vals, (Py_ssize_t)i, PyFloat_FromDouble(value[i]));
-    st_ = call_set(c, "Real", vr, nvr, vals);
-    END
-}
+/* fmi2SetReal/Integer/Boolean: the values as a list of Python objects made by conv */
+#define SETTER(fname, ctype, kind, conv)                                                   \
+    fmi2Status fname(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,        \
+                     const ctype value[])                                                  \
+    {                                                                                      \
+        if (comp == NULL) return fmi2Error;                                                \
+        BEGIN                                                                              \
+        PyObject *vals = PyList_New((Py_ssize_t)nvr);                                      \
+        for (size_t i = 0; i < nvr; i++)                                                   \
+            PyList_SetItem(vals, (Py_ssize_t)i, conv(value[i]));                           \
+        st_ = call_set(c, kind, vr, nvr, vals);                                            \
+        END                                                                                \
+    }
 
-fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
-{
-    if (comp == NULL) return fmi2Error;
-    BEGIN
-    PyObject *vals = PyList_New((Py_ssize_t)nvr);
-    for (size_t i = 0; i < nvr; i++) PyList_SetItem(vals, (Py_ssize_t)i, PyLong_FromLong(value[i]));
-    st_ = call_set(c, "Integer", vr, nvr, vals);
-    END
-}
-
-fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
-{
-    if (comp == NULL) return fmi2Error;
-    BEGIN
-    PyObject *vals = PyList_New((Py_ssize_t)nvr);
-    for (size_t i = 0; i < nvr; i++) PyList_SetItem(vals, (Py_ssize_t)i, PyBool_FromLong(value[i]));
-    st_ = call_set(c, "Boolean", vr, nvr, vals);
-    END
-}
+SETTER(fmi2SetReal, fmi2Real, "Real", PyFloat_FromDouble)
+SETTER(fmi2SetInteger, fmi2Integer, "Integer", PyLong_FromLong)
+SETTER(fmi2SetBoolean, fmi2Boolean, "Boolean", PyBool_FromLong)
 
 fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
@@ -651,49 +620,23 @@ static fmi2Status status_query(fmi2Component comp, const char *kind, int which, 
     return (sv < 0 || sv > 4) ? fmi2Error : (fmi2Status)sv;
 }
 
-fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Status *value)
-{
-    if (comp == NULL || value == NULL) return fmi2Error;
-    BEGIN
-    PyObject *v = NULL;
-    st_ = status_query(comp, "Status", (int)s, &v);
-    if (st_ <= fmi2Warning && v) *value = (fmi2Status)PyLong_AsLong(v);
-    Py_XDECREF(v);
-    END
-}
+/* fmi2GetStatus and fmi2GetReal/Integer/BooleanStatus: the slave's answer, converted */
+#define STATUS_GETTER(fname, ctype, kind, conv)                                            \
+    fmi2Status fname(fmi2Component comp, const fmi2StatusKind s, ctype *value)             \
+    {                                                                                      \
+        if (comp == NULL || value == NULL) return fmi2Error;                               \
+        BEGIN                                                                              \
+        PyObject *v = NULL;                                                                \
+        st_ = status_query(comp, kind, (int)s, &v);                                        \
+        if (st_ <= fmi2Warning && v) *value = (ctype)conv(v);                              \
+        Py_XDECREF(v);                                                                     \
+        END                                                                                \
+    }
 
-fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Real *value)
-{
-    if (comp == NULL || value == NULL) return fmi2Error;
-    BEGIN
-    PyObject *v = NULL;
-    st_ = status_query(comp, "Real", (int)s, &v);
-    if (st_ <= fmi2Warning && v) *value = PyFloat_AsDouble(v);
-    Py_XDECREF(v);
-    END
-}
-
-fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Integer *value)
-{
-    if (comp == NULL || value == NULL) return fmi2Error;
-    BEGIN
-    PyObject *v = NULL;
-    st_ = status_query(comp, "Integer", (int)s, &v);
-    if (st_ <= fmi2Warning && v) *value = (fmi2Integer)PyLong_AsLong(v);
-    Py_XDECREF(v);
-    END
-}
-
-fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Boolean *value)
-{
-    if (comp == NULL || value == NULL) return fmi2Error;
-    BEGIN
-    PyObject *v = NULL;
-    st_ = status_query(comp, "Boolean", (int)s, &v);
-    if (st_ <= fmi2Warning && v) *value = PyObject_IsTrue(v) > 0 ? fmi2True : fmi2False;
-    Py_XDECREF(v);
-    END
-}
+STATUS_GETTER(fmi2GetStatus, fmi2Status, "Status", PyLong_AsLong)
+STATUS_GETTER(fmi2GetRealStatus, fmi2Real, "Real", PyFloat_AsDouble)
+STATUS_GETTER(fmi2GetIntegerStatus, fmi2Integer, "Integer", PyLong_AsLong)
+STATUS_GETTER(fmi2GetBooleanStatus, fmi2Boolean, "Boolean", as_boolean)
 
 fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusKind s, fmi2String *value)
 {

@@ -70,18 +70,13 @@ class FERotor(Slave):
         P("unbalance_phase", 0.0, "unbalance phase", "rad", FE["unbalance_phase"])
         P("force_node", 3, "node where the inputs Fx, Fy act", None, FE["force_node"],
           type="Integer")
-        P("drive", False, "unbalance from the shaft angle inputs phi, phi_dot instead of Omega t",
-          None, None, type="Boolean")
         P("release_Fx", 0.0, "start at rest in the static deflection under this force at "
           "force_node (a release test); 0 with release_Fy = 0: start at q = 0", "N",
           FE["release_Fx"])
         P("release_Fy", 0.0, "see release_Fx", "N", FE["release_Fy"])
         self.input("Fx", "external force in x at force_node", "N")
         self.input("Fy", "external force in y at force_node", "N")
-        self.input("phi", "shaft angle (used when drive = true)", "rad")
-        self.input("phi_dot", "shaft speed (used when drive = true)", "rad/s")
-        self.input("phi_ddot", "shaft angular acceleration (used when drive = true; held over a "
-                   "step: the tangential part of the unbalance force)", "rad/s2")
+        self.drive_inputs()
         what = {"probe_x": ("displacement x at probe_node", "m"),
                 "probe_y": ("displacement y at probe_node", "m"),
                 "bearing1_Fx": ("reaction force x of the first bearing on the shaft", "N"),

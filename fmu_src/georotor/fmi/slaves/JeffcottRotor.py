@@ -41,8 +41,6 @@ class JeffcottRotor(Slave):
           type="String")
         P("h", 0.01, "largest internal step; a communication step H takes ceil(H/h) substeps",
           "s", R["h"])
-        P("drive", False, "unbalance from the shaft angle inputs phi, phi_dot instead of Omega t",
-          None, None, type="Boolean")
         P("input_mode", HOLD, "force inputs over a step: 'hold' (constant) or 'extrapolate' "
           "(linear, from the last two communication points)", None, check_input_mode,
           type="String")
@@ -53,10 +51,7 @@ class JeffcottRotor(Slave):
             self.state_output(name, what + " (state; start value settable)", unit)
         self.input("F1", "external horizontal force on the disc", "N")
         self.input("F2", "external vertical force on the disc", "N")
-        self.input("phi", "shaft angle (used when drive = true)", "rad")
-        self.input("phi_dot", "shaft speed (used when drive = true)", "rad/s")
-        self.input("phi_ddot", "shaft angular acceleration (used when drive = true; held over a "
-                   "step: the tangential part of the unbalance force in a run-up)", "rad/s2")
+        self.drive_inputs()
         self.output("energy", "kinetic plus potential energy", "J")
         self.output("v1", "horizontal velocity q1'", "m/s")
         self.output("v2", "vertical velocity q2'", "m/s")

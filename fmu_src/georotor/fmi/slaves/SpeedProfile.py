@@ -25,7 +25,7 @@ variables to a :class:`georotor.rotor.sources.UnbalanceSource` with a
 from __future__ import annotations
 
 from ...rotor.sources import UNBALANCE, SpeedTable, UnbalanceSource, parse_table
-from ..slave import Slave
+from ..shaft import ShaftSource
 
 DEFAULT_TABLE = "0 0.5; 200 1.5"
 
@@ -35,7 +35,7 @@ def _table(text: str) -> str:
     return text
 
 
-class SpeedProfile(Slave):
+class SpeedProfile(ShaftSource):
     description_text = ("Drive following a speed table: exact shaft angle, speed and "
                         "unbalance force")
     default_start, default_stop, default_step = 0.0, 300.0, 0.1
@@ -47,24 +47,10 @@ class SpeedProfile(Slave):
         P("phi0", 0.0, "shaft angle at t = 0", "rad", UNBALANCE["phi0"])
         P("epsilon", 0.1, "unbalance m e (eccentric mass times eccentricity)", "kg.m",
           UNBALANCE["epsilon"])
-        self.output("phi", "shaft angle (exact integral of the speed table)", "rad")
-        self.output("phi_dot", "shaft speed from the table", "rad/s")
-        self.output("phi_ddot", "angular acceleration (slope of the current table segment)",
-                    "rad/s2")
-        self.output("F1", "horizontal unbalance force -eps (phi'^2 cos phi + phi'' sin phi)", "N")
-        self.output("F2", "vertical unbalance force eps (phi'^2 sin phi - phi'' cos phi)", "N")
-        self.output("Ft1", "tangential part of F1: -eps phi'' sin phi", "N")
-        self.output("Ft2", "tangential part of F2: -eps phi'' cos phi", "N")
+        self.declare_outputs("shaft angle (exact integral of the speed table)",
+                             "shaft speed from the table",
+                             "angular acceleration (slope of the current table segment)")
 
     def build(self) -> UnbalanceSource:
         v = self.v
         return UnbalanceSource(SpeedTable.parse(v("table"), v("phi0")), v("epsilon"), self.time)
-
-    def step(self, t: float, H: float) -> None:
-        self.core.advance(H)
-
-    def read(self) -> None:
-        s = self.core.at(self.core.t)
-        vals = self.values
-        vals["phi"], vals["phi_dot"], vals["phi_ddot"] = s.phi, s.phi_dot, s.phi_ddot
-        vals["F1"], vals["F2"], vals["Ft1"], vals["Ft2"] = s.F1, s.F2, s.Ft1, s.Ft2

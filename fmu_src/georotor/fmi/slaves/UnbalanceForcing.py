@@ -23,10 +23,10 @@ This class only maps FMI variables to a :class:`georotor.rotor.sources.Unbalance
 from __future__ import annotations
 
 from ...rotor.sources import UNBALANCE, ConstantAcceleration, UnbalanceSource
-from ..slave import Slave
+from ..shaft import ShaftSource
 
 
-class UnbalanceForcing(Slave):
+class UnbalanceForcing(ShaftSource):
     description_text = ("Unbalance of a shaft at constant angular acceleration (run-up): shaft "
                         "angle, speed and unbalance force in closed form")
     default_start, default_stop, default_step = 0.0, 100.0, 0.1
@@ -40,25 +40,10 @@ class UnbalanceForcing(Slave):
         P("alpha", 0.0, "constant angular acceleration (run-up if > 0)", "rad/s2",
           UNBALANCE["alpha"])
         P("phi0", 0.0, "shaft angle at t = 0", "rad", UNBALANCE["phi0"])
-        self.output("phi", "shaft angle phi0 + Omega t + alpha t^2/2", "rad")
-        self.output("phi_dot", "shaft speed Omega + alpha t", "rad/s")
-        self.output("phi_ddot", "shaft angular acceleration alpha", "rad/s2")
-        self.output("F1", "horizontal unbalance force -eps (phi'^2 cos phi + phi'' sin phi)", "N")
-        self.output("F2", "vertical unbalance force eps (phi'^2 sin phi - phi'' cos phi)", "N")
-        self.output("Ft1", "tangential part of F1: -eps phi'' sin phi", "N")
-        self.output("Ft2", "tangential part of F2: -eps phi'' cos phi", "N")
+        self.declare_outputs("shaft angle phi0 + Omega t + alpha t^2/2",
+                             "shaft speed Omega + alpha t", "shaft angular acceleration alpha")
 
     def build(self) -> UnbalanceSource:
         v = self.v
         law = ConstantAcceleration(v("Omega"), v("alpha"), v("phi0"))
         return UnbalanceSource(law, v("epsilon"), self.time)
-
-    def step(self, t: float, H: float) -> None:
-        self.core.advance(H)
-
-    def read(self) -> None:
-        s = self.core.at(self.core.t)
-        vals = self.values
-        vals["phi"], vals["phi_dot"], vals["F1"], vals["F2"] = s.phi, s.phi_dot, s.F1, s.F2
-        vals["phi_ddot"] = s.phi_ddot
-        vals["Ft1"], vals["Ft2"] = s.Ft1, s.Ft2
