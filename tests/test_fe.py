@@ -299,6 +299,38 @@ def test_explicit_methods_refuse_h_beyond_the_limit(models) -> None:
     fe.FERotorModel(m, 500.0, "midpoint", 1e-2)  # implicit: any h
 
 
+# --- speed-dependent bearings ------------------------------------------------------------------
+def test_speed_dependent_matrices(models) -> None:
+    """K(W), C(W) of the compressor (bearings and seals tabulated over speed): the exported K
+    and C at the export speed; each grid point's coefficients there; linear in between; the
+    end values held outside the grid (reported); the models without a grid: K, C."""
+    m = models["compressor_example"]
+    with np.load(fedata.bundled_path("compressor_example"), allow_pickle=False) as d:
+        K_shaft, C_shaft = d["K_shaft"], d["C_shaft"]  # ROSS's matrices without the bearings
+    K, C, inside = m.matrices_at(m.speed)
+    assert inside
+    np.testing.assert_allclose(K, m.K, rtol=0, atol=1e-12 * np.abs(m.K).max())
+    np.testing.assert_allclose(C, m.C, rtol=0, atol=1e-12 * np.abs(m.C).max())
+    g = m.speed_grid
+    for i in (0, 5, len(g) - 1):
+        K, C, inside = m.matrices_at(g[i])
+        assert inside
+        np.testing.assert_allclose(K - K_shaft, m.scatter(m.bearing_K_grid[:, i]),
+                                   rtol=0, atol=1e-9 * np.abs(m.K).max())
+        np.testing.assert_allclose(C - C_shaft, m.scatter(m.bearing_C_grid[:, i]),
+                                   rtol=0, atol=1e-9 * np.abs(m.C).max())
+    mid = 0.5 * (g[3] + g[4])
+    Kb, Cb, _ = m.coefficients_at(mid)
+    np.testing.assert_allclose(Kb, 0.5 * (m.bearing_K_grid[:, 3] + m.bearing_K_grid[:, 4]))
+    for W, end in ((0.0, 0), (g[0] - 1.0, 0), (3 * g[-1], -1)):
+        Kb, Cb, inside = m.coefficients_at(W)
+        assert not inside
+        np.testing.assert_array_equal(Kb, m.bearing_K_grid[:, end])
+    r = models["rotor_example"]
+    K, C, inside = r.matrices_at(123.0)
+    assert K is r.K and C is r.C and inside and r.Ksdt is not None
+
+
 # --- bad input ------------------------------------------------------------------------------
 def _save(path: Path, **arrays) -> Path:
     np.savez(path, **arrays)
@@ -331,6 +363,17 @@ def test_a_users_npz_loads(tmp_path: Path, good) -> None:
     (lambda d: d.update(node_positions=np.zeros(6)), r"node_positions.*7 numbers"),
     (lambda d: d.update(bearing_nodes=np.array([0, 9]), bearing_K=np.zeros((2, 2, 2)),
                         bearing_C=np.zeros((2, 2, 2))), r"bearing_nodes.*0\.\.6"),
+    (lambda d: d.update(Ksdt=np.zeros((28, 3))), r"model\['Ksdt'\].*square"),
+    (lambda d: d.update(coef_speed_grid=np.array([1.0, 2.0])), r"speed grid needs all of"),
+    (lambda d: d.update(bearing_nodes=np.array([0]), bearing_K=np.zeros((1, 2, 2)),
+                        bearing_C=np.zeros((1, 2, 2)), coef_speed_grid=np.array([2.0, 1.0]),
+                        bearing_K_grid=np.zeros((1, 2, 2, 2)),
+                        bearing_C_grid=np.zeros((1, 2, 2, 2))), r"strictly increasing"),
+    (lambda d: d.update(bearing_nodes=np.array([0]), bearing_K=np.zeros((1, 2, 2)),
+                        bearing_C=np.zeros((1, 2, 2)), coef_speed_grid=np.array([1.0, 2.0]),
+                        bearing_K_grid=np.zeros((1, 3, 2, 2)),
+                        bearing_C_grid=np.zeros((1, 2, 2, 2))), r"bearing_K_grid.*\(1, 2, 2, 2\)"),
+    (lambda d: d.update(probe_node=np.int64(7)), r"probe_node.*0\.\.6"),
 ])
 def test_malformed_models_are_refused_naming_the_key(tmp_path: Path, good, change, match) -> None:
     change(good)

@@ -7,15 +7,19 @@ can never run code. Required keys: ``M, K, C, G`` (ndof x ndof float64), ``dofs_
 [x, y, alpha, beta] or 6: ROSS's [x, y, z, alpha, beta, theta]) and ``node_positions`` [m].
 Optional: ``speed`` (the speed K and C were evaluated at), ``provenance``, ``bearing_nodes``,
 ``bearing_tags``, ``bearing_types``, ``bearing_K``, ``bearing_C`` ((n_b, 2, 2) lateral
-coefficients of each bearing/seal on the x, y dofs of its node).
+coefficients of each bearing/seal on the x, y dofs of its node, at ``speed``), ``Ksdt`` (the
+stiffness that multiplies the shaft's angular acceleration in a run-up), a speed grid
+``coef_speed_grid`` (n_s increasing speeds [rad/s]) with ``bearing_K_grid``, ``bearing_C_grid``
+((n_b, n_s, 2, 2): each element's coefficients there), and ``probe_node``,
+``unbalance_node`` (the model's own default nodes).
 
 Node numbers are ROSS's (0-based); the dof of direction ``local`` at ``node`` is
 ``dofs_per_node * node + local`` (x: local 0, y: local 1, in both layouts).
 
-K and C are frozen at the model's export ``speed``: a run at another Omega changes only the
-gyroscopic term Omega G (for speed-dependent bearings that is an approximation; the model's
-``speed_dependent`` flag says when). The coefficient grids of the compressor export are not
-interpolated here.
+K and C are the matrices at the export ``speed``. With a speed grid, K(W) and C(W) at any speed
+W are :meth:`FEModel.matrices_at`: the matrices without the bearings and seals, plus every
+element's coefficients interpolated linearly in W between the grid points (held at the end
+values outside the grid, which the call reports).
 
 What this module gives (the FMU's core object, :mod:`georotor.rotor.fe`, and in-process users):
 
@@ -73,6 +77,11 @@ class FEModel:
     bearing_types: tuple[str, ...] = ()
     bearing_K: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 2)))
     bearing_C: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 2)))
+    Ksdt: np.ndarray | None = None  # multiplies the angular acceleration W' (None: not given)
+    speed_grid: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    bearing_K_grid: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2, 2)))
+    bearing_C_grid: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2, 2)))
+    defaults: dict[str, int] = field(default_factory=dict)  # probe_node, unbalance_node
 
     @property
     def ndof(self) -> int:
@@ -107,6 +116,43 @@ class FEModel:
     def rotor(self, Omega: float) -> Rotor:
         """The core's Rotor at speed Omega (K, C as exported, at ``self.speed``)."""
         return rotor(self.M, self.K, self.C, self.G, check_finite("Omega", Omega))
+
+    # --- speed-dependent bearings ------------------------------------------------------------
+    @property
+    def has_speed_grid(self) -> bool:
+        return self.speed_grid.size > 0
+
+    def coefficients_at(self, W: float) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(K_b, C_b, inside): every element's (n_b, 2, 2) coefficients at speed W, linear
+        between the grid points, the end values held outside; ``inside``: W within the grid.
+        Without a grid, the coefficients at the export speed (inside = True)."""
+        if not self.has_speed_grid:
+            return self.bearing_K, self.bearing_C, True
+        g = self.speed_grid
+        w = min(max(float(W), g[0]), g[-1])
+        i = min(int(np.searchsorted(g, w, side="right")) - 1, len(g) - 2)
+        a = (w - g[i]) / (g[i + 1] - g[i])
+        Kb = (1 - a) * self.bearing_K_grid[:, i] + a * self.bearing_K_grid[:, i + 1]
+        Cb = (1 - a) * self.bearing_C_grid[:, i] + a * self.bearing_C_grid[:, i + 1]
+        return Kb, Cb, bool(g[0] <= W <= g[-1])
+
+    def scatter(self, coef: np.ndarray) -> np.ndarray:
+        """The ndof x ndof matrix of element coefficients (n_b, 2, 2) on their nodes' x, y."""
+        out = np.zeros((self.ndof, self.ndof))
+        for b, node in enumerate(self.bearing_nodes):
+            i = self.dof(int(node), 0)
+            out[i:i + 2, i:i + 2] += coef[b]
+        return out
+
+    def matrices_at(self, W: float) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(K(W), C(W), inside): the matrices with every element's coefficients at speed W
+        (:meth:`coefficients_at`); K and C themselves without a speed grid."""
+        if not self.has_speed_grid:
+            return self.K, self.C, True
+        Kb, Cb, inside = self.coefficients_at(W)
+        K0 = self.K - self.scatter(self.bearing_K)  # shaft and disks: speed-independent
+        C0 = self.C - self.scatter(self.bearing_C)
+        return K0 + self.scatter(Kb), C0 + self.scatter(Cb), inside
 
     def omega_max(self) -> float:
         """Highest undamped non-rotating natural frequency sqrt(max eig(sym K, M)) [rad/s]."""
@@ -299,7 +345,43 @@ def load(model: str | Path, data_dir: Path | None = None) -> FEModel:
         prov = _scalar(data, "provenance", files, "")
         dep = bool(_scalar(data, "speed_dependent", files, False))
         bearings = _bearings(data, files, n // dpn)
-    return FEModel(name, M, K, C, G, dpn, pos, float(speed), dep, str(prov), *bearings)
+        Ksdt = _matrix("Ksdt", _entry(data, "Ksdt"), n) if "Ksdt" in files else None
+        grid = _speed_grid(data, files, len(bearings[0]))
+        defaults = {}
+        for key in ("probe_node", "unbalance_node"):
+            node = _scalar(data, key, files)
+            if node is not None:
+                if isinstance(node, bool) or not isinstance(node, (int, np.integer)) \
+                        or not 0 <= node < n // dpn:
+                    raise GeorotorError(f"model[{key!r}]", f"must be a node number in "
+                                        f"0..{n // dpn - 1}, got {node!r}")
+                defaults[key] = int(node)
+    return FEModel(name, M, K, C, G, dpn, pos, float(speed), dep, str(prov), *bearings, Ksdt,
+                   *grid, defaults)
+
+
+def _speed_grid(data, files, nb: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    keys = ("coef_speed_grid", "bearing_K_grid", "bearing_C_grid")
+    present = [k for k in keys if k in files]
+    if not present:
+        return np.zeros(0), np.zeros((0, 0, 2, 2)), np.zeros((0, 0, 2, 2))
+    if len(present) != len(keys):
+        raise GeorotorError("model", f"a speed grid needs all of {', '.join(keys)}; found only "
+                            f"{', '.join(present)}")
+    g = _entry(data, "coef_speed_grid")
+    if g.dtype != np.float64 or g.ndim != 1 or len(g) < 2 or not np.all(np.isfinite(g)) \
+            or not np.all(np.diff(g) > 0):
+        raise GeorotorError("model['coef_speed_grid']", "must be at least 2 finite, strictly "
+                            f"increasing speeds [rad/s], got {g.dtype} {g.shape}")
+    out = []
+    for key in keys[1:]:
+        a = _entry(data, key)
+        if a.dtype != np.float64 or a.shape != (nb, len(g), 2, 2) or not np.all(np.isfinite(a)):
+            raise GeorotorError(f"model[{key!r}]", f"must be finite float64 of shape "
+                                f"({nb}, {len(g)}, 2, 2) (per bearing and grid speed), got "
+                                f"{a.dtype} {a.shape}")
+        out.append(a.copy())
+    return g.copy(), out[0], out[1]
 
 
 def _bearings(data, files, n_nodes: int):
