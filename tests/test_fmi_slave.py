@@ -17,8 +17,10 @@ import pytest
 from fmpy.fmi1 import FMICallException
 from fmuhelp import InProcess, Instance, all_finite, in_process_session
 
+from georotor.core.grid import Grid
 from georotor.core.methods import METHODS, stability_limit
 from georotor.core.systems import jeffcott
+from georotor.fmi.slave import TIME_ULPS
 
 STATES = ("q1", "q2", "p1", "p2")
 OUT = (*STATES, "energy", "v1", "v2")
@@ -157,7 +159,7 @@ BAD_BLOBS = {  # name: (blob maker, text the message must contain)
     "bad-core": (lambda b: mutate(b, lambda d: d.update(core=[1, 2])),
                  "core state must be a mapping"),
     "deep-nesting": (lambda b: b"[" * 200_000, "not JSON"),
-    "huge": (lambda b: b + b" " * (2 << 20), "too large"),
+    "huge": (lambda b: b + b" " * (2 << 20), "larger than any state of 'JeffcottRotor'"),
 }
 
 
@@ -358,20 +360,55 @@ def test_bad_communication_step_is_refused(rotor: InProcess, H: float) -> None:
     assert rows == clean_run(rotor, 20, **SETTINGS)
 
 
-def test_the_fmu_follows_the_masters_clock(rotor: InProcess) -> None:
-    """Each currentCommunicationPoint within 1e-9 (relative) of the FMU's time is accepted and
-    becomes its time: rounding of a master's clock (t0 + n H, or sums) never accumulates into
-    a refusal. Here every step's point is 0.6e-9 t late (twice the tolerance after 2 steps)."""
-    H = 0.1
+def _ulp_steps(t0: float, H: float, n: int) -> dict[str, list[float]]:
+    """The communication points of n steps of H from t0 as masters compute them."""
+    ns0, Hns = round(t0 * 1e9), round(H * 1e9)
+    grid = Grid(t0, t0 + n * H, H)
+    sums = [t0]
+    for _ in range(n):
+        sums.append(sums[-1] + H)
+    return {"t0 + k H (fmpy, the C host)": [t0 + k * H for k in range(n + 1)],
+            "running sum": sums,
+            "georotor.core.grid.Grid": grid.points()[: n + 1],
+            "libcosim (integer ns / 1e9)": [(ns0 + k * Hns) / 1e9 for k in range(n + 1)]}
+
+
+@pytest.mark.parametrize("t0,H", [(0.0, 0.1), (1e9, 0.1), (1e9, 1e-3), (3.7e7, 0.02)])
+def test_the_fmu_follows_the_masters_clock(rotor: InProcess, t0: float, H: float) -> None:
+    """Each master's clock is accepted and becomes the FMU's time (so rounding never
+    accumulates into a refusal), also at t = 1e9 s over thousands of steps.
+
+    (Issue 11, item 8: this test used to accept a point 0.6e-9 t late at every step, a
+    master whose clock runs wrong by 1e-9 relative. At t = 1e9 that tolerance accepts a
+    point 1 s off: a missed or repeated step of 0.6 s. No master's clock is wrong by more
+    than a few ulps (slave.TIME_ULPS), so the premise became the four real clocks.)"""
+    n = 3000
+    for name, points in _ulp_steps(t0, H, n).items():
+        with rotor.instance() as inst:
+            inst.init(start_time=points[0], **SETTINGS)
+            for k in range(n):
+                step = points[k + 1] - points[k] if "libcosim" not in name else round(
+                    H * 1e9) / 1e9
+                inst.slave.doStep(points[k], step)
+                assert inst.slave.getRealStatus(2) == points[k] + step, name
+            assert inst.errors() == [], name
+
+
+def test_a_point_off_by_more_than_a_few_ulps_is_refused(rotor: InProcess) -> None:
+    """(Issue 11, item 8.) At t = 1e9 a gap of 0.9 s and a step back of 0.6 s were taken as
+    the current time; now a point off by more than TIME_ULPS ulps of t is refused, and a
+    step too short to advance the time past that tolerance too."""
+    t = 1e9
     with rotor.instance() as inst:
-        inst.init(start_time=1000.0, **SETTINGS)
-        t = 1000.0
-        for _ in range(100):
-            inst.slave.doStep(t, H)
-            assert inst.slave.getRealStatus(2) == t + H  # fmi2LastSuccessfulTime
-            t = t + H + 0.6e-9 * t
-        assert inst.errors() == []
-        inst.refused(inst.slave.doStep, t + 2e-9 * t, H, match="differs from the FMU's time")
+        inst.init(start_time=t, **SETTINGS)
+        before = inst.get(*OUT)
+        tol = TIME_ULPS * math.ulp(t + t)  # ulps of |t| + |startTime|
+        for point in (t + 0.9, t - 0.6, t + 2 * tol, t - 2 * tol):
+            inst.refused(inst.slave.doStep, point, 0.1, match="differs from the FMU's time")
+        inst.refused(inst.slave.doStep, t, tol, match="above the time resolution")
+        assert inst.get(*OUT) == before and inst.slave.getRealStatus(2) == t
+        inst.slave.doStep(t + tol / 2, 0.1)  # within the tolerance: accepted, its time
+        assert inst.slave.getRealStatus(2) == t + tol / 2 + 0.1
 
 
 # --- illegal call sequences ---------------------------------------------------------------

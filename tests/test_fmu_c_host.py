@@ -58,6 +58,10 @@ def test_a_c_host_runs_the_fmu(host: Path, fmu_dir: Path, tmp_path: Path) -> Non
     assert any("communicationStepSize must be finite and > 0" in line for line in lines)
     out = np.array([float(line.split()[1]) for line in lines if line.startswith("OUT ")])
     core = jeffcott_model()  # the FMU's defaults
-    expected = np.array([core.advance(H, (0.0, 0.0))[0] for _ in range(n)])
+    expected = []
+    for k in range(n):
+        core.t = k * H  # the FMU follows the host's clock, k H (its own sum differs by ulps)
+        expected.append(core.advance(H, (0.0, 0.0))[0])
+    expected = np.array(expected)
     assert len(out) == n and np.array_equal(out, expected)
     assert lines[-1] == "DONE"

@@ -20,6 +20,22 @@ class GeorotorError(ValueError):
         self.variable = variable
 
 
+class NonFiniteError(GeorotorError):
+    """A result (a state, an output) that would not be a finite number: the input was finite
+    but too large for the model (an overflow) or the method is unstable at its step. The FMI
+    layer refuses the call and adds the parameters and inputs most likely to be the cause."""
+
+
+# Longest rendering of a user's value in a message (a 1 MB string is not echoed back).
+SHOWN = 80
+
+
+def shown(value: object) -> str:
+    """repr(value), cut to SHOWN characters for a message."""
+    text = repr(value)
+    return text if len(text) <= SHOWN else f"{text[:SHOWN - 20]}...({len(text)} characters)"
+
+
 @dataclass(frozen=True)
 class Range:
     """Finite numbers from ``low`` to ``high``; an open end excludes the bound itself."""
@@ -44,7 +60,7 @@ class Range:
         return "finite"
 
     def contains(self, v: float) -> bool:
-        if not math.isfinite(v):
+        if not isinstance(v, int) and not math.isfinite(v):  # (an int is exact, maybe huge)
             return False
         if v < self.low or (self.low_open and v == self.low):
             return False
@@ -58,7 +74,10 @@ class Range:
                 raise GeorotorError(name, f"must be a whole number {self.text()}, got {value}")
             v: float = int(value)
         else:
-            v = float(value)
+            try:
+                v = float(value)
+            except OverflowError:  # an int beyond the double range
+                v = math.inf if value > 0 else -math.inf
             if not math.isfinite(v):
                 raise GeorotorError(name, f"must be a finite number, got {v}")
         if not self.contains(v):

@@ -10,6 +10,13 @@ Each ``_fmi_*`` method is called by the FMU's C layer (``fmi/c/fmi2_python.c``) 
 fmi2Status; nothing may raise through it. A rejected call has no effect: the instance keeps
 the state it had, so a master may correct the call and go on.
 
+No output is ever a non-finite number with fmi2OK: after every step, every set that changes
+an output (direct feedthrough) and every build of the core, :meth:`Slave._check_outputs`
+checks every output and calculated parameter (the cheap way where the core certifies a group
+of outputs, :meth:`Slave.certify`); a non-finite one makes the call an fmi2Error naming the
+outputs and the parameters and inputs most likely to have caused them, and the call is taken
+back (the core's ``undo()`` reverts its last step).
+
 A model subclasses :class:`Slave`, declares its variables in :meth:`Slave.declare` and
 implements :meth:`Slave.build` (make the core object from the parameters), :meth:`Slave.step`
 (advance it) and :meth:`Slave.read` (copy the core's outputs into the variables); the numerics
@@ -21,11 +28,12 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Callable
+from operator import itemgetter
 from pathlib import Path
 from typing import Any, NamedTuple
 from xml.etree.ElementTree import Element
 
-from ..errors import GeorotorError, Range
+from ..errors import GeorotorError, NonFiniteError, Range
 from . import state as blobs
 from .sequence import (
     INITIALIZATION,
@@ -47,6 +55,24 @@ CATEGORIES = {
 }
 _CATEGORY = {WARNING: "logStatusWarning", DISCARD: "logStatusDiscard", ERROR: "logStatusError",
              FATAL: "logStatusFatal"}
+
+# The master's currentCommunicationPoint is taken as the FMU's time when it is within TIME_ULPS
+# ulps of |t| + |t_start| of it. Derivation: the FMU's time is fl(t_k + H_k) (one rounding,
+# 1/2 ulp); a master's next point is its own clock, rounded at most twice more: t0 + k H (the
+# product and the sum, 1/2 ulp of |t0| + |k H| <= |t| + |t0| each; fmpy, the C host),
+# a running sum t + H (1/2 ulp), georotor.core.grid.Grid (exact, rounded once) or libcosim's
+# integer nanoseconds converted to seconds (int -> double and the division: 1/2 ulp each).
+# Together at most 2 ulps; 4 leaves a factor 2 (t and t + H in different binades).
+TIME_ULPS = 4.0
+# A step must advance the time by more than twice that tolerance, or a master one step off
+# would be accepted: H > 2 TIME_ULPS ulp(x), and ulp(x) <= x 2^-52 for x = |t| + |t_start|.
+MIN_STEP_REL = 2.0 * TIME_ULPS * 2.0 ** -52
+# How many parameters and inputs a non-finite result's message names as its likely causes.
+SUSPECTS = 4
+
+
+def _finite(v: Any) -> bool:
+    return isinstance(v, int) or math.isfinite(v)  # (an int is exact; bool is an int)
 
 
 class Message(NamedTuple):
@@ -84,10 +110,13 @@ class Slave:
         self._all_lazy: frozenset[str] = frozenset()
         self._feedthrough: frozenset[str] = frozenset()
         self._stale: frozenset[str] = frozenset()
+        self._certificates: list[tuple[Callable[[], bool], tuple[str, ...]]] = []
+        self._timed = False  # the core has a time t that follows the master's clock
         self.declare()
         self._starts = dict(self.values)
         self._names = {kind: {v.vr: v.name for v in self.fmi_vars if v.type == kind}
                        for kind in ("Real", "Integer", "Boolean", "String")}
+        self._plan_output_checks()
 
     # --- declarations (subclasses) -----------------------------------------------------
     def declare(self) -> None:
@@ -182,6 +211,54 @@ class Slave:
             var.depends_on, var.depends_kind = tuple(depends_on), kind
             self._feedthrough = self._feedthrough | {name}
 
+    def certify(self, certificate: Callable[[], bool], names: tuple[str, ...]) -> None:
+        """Outputs ``names`` are certainly finite whenever ``certificate()`` is True (a cheap
+        bound from the core, e.g. on the state's norm): the output check after a step then
+        neither reads nor computes them. When it is False they are computed and checked."""
+        self._certificates.append((certificate, tuple(names)))
+
+    def _plan_output_checks(self) -> None:
+        """What :meth:`_check_outputs` looks at: the numeric outputs read() writes (eager) and
+        the lazy ones, minus those a certificate covers."""
+        covered = {n for _, names in self._certificates for n in names}
+        numeric = [v for v in self.fmi_vars if v.type in ("Real", "Integer")]
+        outputs = [v.name for v in numeric if v.causality == "output" and v.name not in covered]
+        eager = self._eager = tuple(n for n in outputs if n not in self._lazy)
+        self._eager_get = itemgetter(*eager, eager[0]) if eager else None  # always a tuple
+        self._lazy_checked = tuple(n for n in outputs if n in self._lazy)
+        self._calculated = tuple(v.name for v in numeric if v.causality == "calculatedParameter")
+
+    def _check_outputs(self, calculated: bool = False) -> None:
+        """NonFiniteError naming every output (and, with ``calculated``, calculated parameter)
+        that is not a finite number; lazy outputs a certificate does not cover are computed
+        here (and kept: a master reading them pays nothing more)."""
+        values = self.values
+        get = self._eager_get
+        # hypot: inf if any value is inf, nan if one is nan, never a spurious overflow of the
+        # sum of squares (one C call for the common case of all finite)
+        suspect = get is not None and not math.isfinite(math.hypot(*get(values)))
+        todo = list(self._lazy_checked)
+        for certificate, names in self._certificates:
+            if not certificate():
+                todo += names
+        if not (suspect or todo or calculated):
+            return
+        names = list(self._calculated) if calculated else []
+        if suspect:
+            names += self._eager
+        stale = self._stale
+        for name in todo:
+            if name in stale:
+                values[name] = self._lazy[name]()
+                stale = stale - {name}
+            names.append(name)
+        self._stale = stale
+        bad = [n for n in names if not _finite(values[n])]
+        if bad:
+            shown = ", ".join(f"{n} = {values[n]!r}" for n in bad)
+            raise NonFiniteError("output" if len(bad) == 1 else "outputs",
+                                 f"{shown}: not a finite number")
+
     def _read(self) -> None:
         self.read()
         self._stale = self._all_lazy
@@ -199,19 +276,68 @@ class Slave:
         try:
             r = fn()
             return OK if r is None else r
-        except GeorotorError as e:
-            return self._error(f"{where}: {e}")
         except Exception as e:  # never let Python errors escape into the host
-            return self._error(f"{where}: internal error {type(e).__name__}: {e}")
+            return self._refuse(where, e)
+
+    def _refuse(self, where: str, e: Exception) -> int:
+        """fmi2Error with the message of ``e``: a GeorotorError as it is (a non-finite result
+        with its likely causes), anything else as an internal error."""
+        if isinstance(e, NonFiniteError):
+            return self._error(f"{where}: {e}; refused, the instance is unchanged. "
+                               f"{self._suspects()}")
+        if isinstance(e, GeorotorError):
+            return self._error(f"{where}: {e}")
+        return self._error(f"{where}: internal error {type(e).__name__}: {e}")
+
+    def _suspects(self) -> str:
+        """The numeric parameters and inputs (and, before the end of initialization, the start
+        values of the states) whose magnitude is farthest from 1, most extreme first: an
+        overflow comes from a value far too large (or a divisor far too small)."""
+        starts = self.mode in (INSTANTIATED, INITIALIZATION)
+        ranked = []
+        for var in self.fmi_vars:
+            if var.type not in ("Real", "Integer") or not (
+                    var.causality in ("parameter", "input")
+                    or (starts and var.initial == "exact")):
+                continue
+            v = self.values[var.name]
+            if v and _finite(v):
+                ranked.append((abs(math.log10(abs(float(v)))), var.name, v))
+        ranked.sort(key=lambda r: -r[0])
+        if not ranked:
+            return "No parameter or input is nonzero: an unstable method (h too large)?"
+        listed = ", ".join(f"{name} = {v:.6g}" for _, name, v in ranked[:SUSPECTS])
+        return (f"Parameters and inputs, most extreme first: {listed} (or an unstable method "
+                "at its step h)")
 
     def _illegal(self, fn: str, name: str | None = None) -> int:
         return self._error(illegal_message(fn, self.mode, name))
 
     def _ensure_core(self) -> None:
+        """Build the core from the parameters if needed, its outputs checked; on failure the
+        instance keeps its previous core and values."""
         if self._dirty or self.core is None:
-            self.core = self.build()
-            self._dirty = False
-            self._read()
+            saved = (self.core, self._dirty, self._timed, self._stale, dict(self.values))
+            try:
+                self._install(self.build())
+            except BaseException:
+                self.core, self._dirty, self._timed, self._stale, self.values = saved
+                raise
+
+    def _install(self, core: Any, state: dict | None = None) -> None:
+        """Make ``core`` this instance's core (restored to ``state`` if given), read and check
+        its outputs."""
+        self.core = core
+        self._timed = hasattr(core, "t")
+        if state:
+            self.set_core_state(state)
+        self._dirty = False
+        self._read()
+        self._check_outputs(calculated=True)
+
+    def undo_step(self) -> None:
+        """Take back the last step of the core (it keeps one step to undo)."""
+        self.core.undo()
 
     # --- FMI functions --------------------------------------------------------------------
     def _fmi_setup_experiment(self, tol_defined: int, tol: float, start: float,
@@ -243,28 +369,47 @@ class Slave:
         return self._guard(go, "fmi2ExitInitializationMode")
 
     def _fmi_do_step(self, t: float, H: float, no_set_prior: int) -> int:
-        # The hot path of every co-simulation: kept flat (no closures, no extra calls).
+        # The hot path of every co-simulation: kept flat (no closures, few calls).
         if self.mode != STEP_COMPLETE:  # = legal("fmi2DoStep", ...), inlined
             return self._illegal("fmi2DoStep")
         if not (H > 0.0 and math.isfinite(H)):
             return self._error(f"fmi2DoStep: communicationStepSize must be finite and > 0, got {H}")
         time = self.time
-        # 1e-9 relative: far above the rounding of a master's own t0 + k H or running sum
-        # (k eps, 1e-9 only after ~1e7 steps) and far below any real mismatch (a step or more)
-        if not abs(t - time) <= 1e-9 * (abs(time) if abs(time) > 1.0 else 1.0):  # (NaN too)
-            return self._error(f"fmi2DoStep: currentCommunicationPoint {t!r} differs from the "
-                               f"FMU's time {time!r}")
+        if t != time:
+            tol = TIME_ULPS * math.ulp(abs(time) + abs(self.start_time))
+            if not abs(t - time) <= tol:  # (NaN too)
+                return self._error(f"fmi2DoStep: currentCommunicationPoint {t!r} differs from "
+                                   f"the FMU's time {time!r} (by more than {tol:.3g} s, "
+                                   f"{TIME_ULPS:g} ulps)")
+        end = t + H
+        if not (H > MIN_STEP_REL * (abs(t) + abs(self.start_time)) and end < math.inf):
+            return self._error(f"fmi2DoStep: communicationStepSize {H!r} at time {t!r}: the "
+                               "end time t + H must be finite and the step above the time "
+                               f"resolution there, {MIN_STEP_REL:.3g} (|t| + |startTime|)")
+        core = self.core
+        timed = self._timed and t != time
+        if timed:
+            core.t = t  # the master's clock (the core's own sum may differ by rounding)
         try:
-            self.step(time, H)  # the core's step is atomic: a refused step has no effect
-        except GeorotorError as e:
-            return self._error(f"fmi2DoStep: {e}")
+            self.step(t, H)  # the core's step is atomic: a refused step has no effect
         except Exception as e:  # never let Python errors escape into the host
-            return self._error(f"fmi2DoStep: internal error {type(e).__name__}: {e}")
+            if timed:
+                core.t = time
+            return self._refuse("fmi2DoStep", e)
+        try:
+            self.read()
+            self._stale = self._all_lazy
+            self._check_outputs()
+        except Exception as e:  # the outputs: take the step back
+            self.undo_step()
+            if self._timed:
+                core.t = time
+            self.read()
+            self._stale = self._all_lazy
+            return self._refuse("fmi2DoStep", e)
         # the master's clock, not a sum of H: a master computing t = t0 + n H would otherwise
-        # drift away from the FMU's sum by ~n eps t and be refused after ~1e8 steps
-        self.time = t + H
-        self.read()
-        self._stale = self._all_lazy
+        # drift away from the FMU's sum by ~n eps t and be refused
+        self.time = end
         return OK
 
     def _fmi_terminate(self) -> int:
@@ -328,11 +473,20 @@ class Slave:
                 staged[var.name] = var.accept(value)
             except GeorotorError as e:
                 return self._error(f"fmi2Set{kind}: {e}")
-        self.values.update(staged)  # all or nothing
         if self._feedthrough and self.core is not None and any(
             self.by_name[n].causality == "input" for n in staged
-        ):
+        ):  # outputs with direct feedthrough change now: checked now
+            before = {n: self.values[n] for n in staged}, self._stale
+            self.values.update(staged)
             self._stale = self._stale | self._feedthrough
+            try:
+                self._check_outputs()
+            except Exception as e:
+                self.values.update(before[0])
+                self._stale = before[1] | self._feedthrough
+                return self._refuse(f"fmi2Set{kind}", e)
+        else:
+            self.values.update(staged)  # all or nothing
         if self.mode in (INSTANTIATED, INITIALIZATION) and any(
             self.by_name[n].causality == "parameter" or self.by_name[n].initial == "exact"
             for n in staged
@@ -366,20 +520,20 @@ class Slave:
         def go() -> None:
             s = blobs.validate(state, self.modelName, self.by_name)
             previous = (self.values, self.mode, self.time, self.start_time, self.core, self._dirty,
-                        self._stale)
+                        self._stale, self._timed)
             try:
                 self.values = copy.deepcopy(s["values"])
                 self.mode, self.time, self.start_time = s["mode"], s["time"], s["start_time"]
                 if s["core"] is not None:
-                    self.core = self.build()
-                    self.set_core_state(copy.deepcopy(s["core"]))
-                    self._dirty = False
-                    self._read()
+                    self._install(self.build(), copy.deepcopy(s["core"]))
+                    if self._timed and self.core.t != self.time:
+                        raise GeorotorError("FMUstate", f"the core's time {self.core.t!r} is "
+                                            f"not the FMU's time {self.time!r}")
                 else:
                     self.core, self._dirty, self._stale = None, True, frozenset()
             except Exception:
                 (self.values, self.mode, self.time, self.start_time, self.core,
-                 self._dirty, self._stale) = previous
+                 self._dirty, self._stale, self._timed) = previous
                 raise
 
         return self._guard(go, "fmi2SetFMUstate")
@@ -389,10 +543,14 @@ class Slave:
 
     def _fmi_deserialize(self, blob: bytes) -> dict | None:
         try:
-            return blobs.from_bytes(blob, self.modelName, self.by_name)
-        except GeorotorError as e:
-            self._error(f"fmi2DeSerializeFMUstate: {e}")
+            return blobs.from_bytes(blob, self.modelName, self.by_name, self.state_bytes_limit())
+        except Exception as e:
+            self._refuse("fmi2DeSerializeFMUstate", e)
             return None
+
+    def state_bytes_limit(self) -> int:
+        """The largest state blob this model can make (:func:`.state.bytes_limit`)."""
+        return blobs.bytes_limit(self.fmi_vars)
 
     # --- modelDescription.xml ------------------------------------------------------
     def description(self, guid: str, generation_date: str = "") -> Description:

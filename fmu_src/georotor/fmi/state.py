@@ -10,15 +10,23 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 from ..errors import GeorotorError
-from .sequence import STATES
+from .sequence import INITIALIZATION, INSTANTIATED, STATES, STEP_COMPLETE, TERMINATED
 from .variables import Var
 
 FORMAT = "georotor-fmu-state/1"
-MAX_BYTES = 1 << 20  # a state blob is a few hundred bytes; refuse anything huge
+# The largest blob a model can make, what from_bytes accepts (bytes_limit): its variables at
+# their largest plus its core's state. A number or a boolean is at most 32 bytes of JSON with
+# its name (repr of a double: <= 24 characters); a string of L characters at most 12 L + 2
+# (json.dumps escapes a character outside ASCII as \\uXXXX, one outside the BMP as a pair of
+# them); the core's state (x, t, inputs: a few hundred numbers for the Jeffcott rotor, 2 ndof
+# + a few for an FE rotor) fits in CORE_BYTES up to 40 000 states (25 bytes a number), more
+# than an FE model within the memory budget has (georotor.rotor.fedata).
+NUMBER_BYTES = 32
+CORE_BYTES = 1 << 20
 _PY_TYPES = {"Real": (int, float), "Integer": (int,), "Boolean": (bool,), "String": (str,)}
 
 
@@ -47,23 +55,60 @@ def validate(state: Any, model: str, variables: Mapping[str, Var]) -> dict:
         if not isinstance(value, _PY_TYPES[var.type]) or is_bool_number:
             raise GeorotorError("FMUstate", f"{name} has the wrong type")
         clean[name] = var.accept(value)
+    times = {}
     for key in ("time", "start_time"):
         v = state.get(key)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        times[key] = _finite_float(v)
+        if times[key] is None:
             raise GeorotorError("FMUstate", f"{key} must be a finite number")
     core = state.get("core")
     if core is not None and not isinstance(core, dict):
         raise GeorotorError("FMUstate", "core state must be a mapping")
-    return {**state, "values": clean}
+    # what the call sequence makes: no core before initialization, one from its end on (a
+    # state taken there always has it); the time starts at the start time and only grows
+    mode = state["mode"]
+    if mode == INSTANTIATED and core is not None:
+        raise GeorotorError("FMUstate", "a state before initialization has no core state")
+    if mode in (STEP_COMPLETE, TERMINATED) and core is None:
+        raise GeorotorError("FMUstate", f"a state in {mode!r} must have a core state")
+    if mode == INITIALIZATION and times["time"] != times["start_time"]:
+        raise GeorotorError("FMUstate", "in initialization mode the time is the start time")
+    if mode in (STEP_COMPLETE, TERMINATED) and not times["time"] >= times["start_time"]:
+        raise GeorotorError("FMUstate", "the time is before the start time")
+    return {**state, "values": clean, **times}
+
+
+def _finite_float(v: Any) -> float | None:
+    """v as a float if it is a finite number (a bool is not; 10**400 is not finite)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return None
+    try:
+        f = float(v)
+    except OverflowError:
+        return None
+    return f if math.isfinite(f) else None
+
+
+def bytes_limit(variables: Iterable[Var]) -> int:
+    """The largest serialized state of a model with these variables (see NUMBER_BYTES)."""
+    size = CORE_BYTES
+    for var in variables:
+        size += NUMBER_BYTES + len(var.name)
+        if var.type == "String":
+            size += 12 * var.max_length + 2
+    return size
 
 
 def to_bytes(state: dict) -> bytes:
     return json.dumps(state, allow_nan=False, separators=(",", ":")).encode("utf-8")
 
 
-def from_bytes(blob: bytes, model: str, variables: Mapping[str, Var]) -> dict:
-    if len(blob) > MAX_BYTES:
-        raise GeorotorError("FMUstate", f"blob of {len(blob)} bytes is too large")
+def from_bytes(blob: bytes, model: str, variables: Mapping[str, Var], max_bytes: int) -> dict:
+    """The state in ``blob``, validated; refused unread if longer than ``max_bytes`` (the
+    model's own bytes_limit)."""
+    if len(blob) > max_bytes:
+        raise GeorotorError("FMUstate", f"blob of {len(blob)} bytes is larger than any state "
+                            f"of {model!r} ({max_bytes} bytes at most)")
     try:
         state = json.loads(blob.decode("utf-8"))
     except (UnicodeDecodeError, ValueError, RecursionError):  # (Recursion: deep nesting)

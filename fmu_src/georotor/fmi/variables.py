@@ -20,6 +20,10 @@ UNITS: dict[str, dict[str, int]] = {
     "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2},
 }
 TYPES = ("Real", "Integer", "Boolean", "String")
+# The default longest String value: PATH_MAX of Linux (a model path is the longest string a
+# georotor FMU takes, apart from a speed table).
+MAX_STRING = 4096
+INT32 = (-(2 ** 31), 2 ** 31 - 1)
 
 
 @dataclass
@@ -40,6 +44,9 @@ class Var:
     # after initialization)
     depends_on: tuple[str, ...] = ()
     depends_kind: str = "dependent"
+    # String values: the longest accepted (a model path, a method name; a speed table sets
+    # its own). A bound on what a set or a state blob may hold (fmi.state.bytes_limit).
+    max_length: int = MAX_STRING
 
     def __post_init__(self) -> None:
         if self.type not in TYPES:
@@ -54,6 +61,9 @@ class Var:
     def accept(self, value: Any) -> Any:
         """The value as this variable's Python type, checked; GeorotorError naming it."""
         value = convert(self, value)
+        if self.type == "String" and len(value) > self.max_length:
+            raise GeorotorError(self.name, f"at most {self.max_length} characters, got "
+                                f"{len(value)}")
         if self.range is not None:
             value = self.range.check(self.name, value)
         if self.check is not None:
@@ -71,7 +81,10 @@ def convert(var: Var, value: Any) -> Any:
                 raise GeorotorError(var.name, f"must be a finite number, got {v}")
             return v
         if var.type == "Integer":
-            return int(value)
+            v = int(value)
+            if not INT32[0] <= v <= INT32[1]:  # fmi2Integer is a C int
+                raise GeorotorError(var.name, f"must be an fmi2Integer (32 bits), got {v}")
+            return v
         if var.type == "Boolean":
             return bool(value)
     except (TypeError, ValueError, OverflowError) as e:

@@ -194,6 +194,23 @@ class FERotorModel:
         """One communication step H with the force inputs (Fx, Fy) at force_node held."""
         return self.core.advance(H, F, phi, phi_dot, phi_ddot)
 
+    def undo(self) -> None:
+        self.core.undo()
+
+    @property
+    def t(self) -> float:
+        """The time of the state (the core's)."""
+        return self.core.t
+
+    @t.setter
+    def t(self, t: float) -> None:
+        self.core.t = t
+
+    @property
+    def bounded(self) -> bool:
+        """The core's certificate: energy and velocities certainly finite."""
+        return self.core.bounded
+
     def get_state(self) -> dict:
         return self.core.get_state()
 

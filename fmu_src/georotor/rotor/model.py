@@ -14,12 +14,18 @@ every forcing is an exosystem (:mod:`georotor.core.forcing`):
 So the whole communication step is one matrix, the N-th power of the method's extended
 one-step matrix, cached per (substep, N, forcing frequencies): a step costs one small matrix
 product whatever N is, and is the same map as N looped substeps up to rounding.
+
+Bounds (see ROUNDING_WORK_MAX): a step of more rounding work than a composed power can carry
+accurately is refused, naming the limit; after every step ``bounded`` says whether every
+quantity derived from the state (energy, velocities) is certainly finite (the FMI layer
+checks the outputs with it), and ``undo()`` takes the last step back.
 """
 
 from __future__ import annotations
 
 import math
 import struct
+import sys
 
 import numpy as np
 
@@ -34,6 +40,7 @@ from ..errors import (
     NONNEGATIVE,
     POSITIVE,
     GeorotorError,
+    NonFiniteError,
     check_finite,
     check_positive,
     checked,
@@ -52,6 +59,7 @@ def check_input_mode(mode: str) -> str:
 # 4-state Jeffcott rotor); above it on arrays (measured at 272 states: 13.8 -> 8.7 us a step).
 _LIST_PATH_MAX = 32
 _dot = np.ndarray.dot  # for small arrays the least call overhead (np.dot, @ cost more)
+_hypot = math.hypot
 # distinct (H, frequency) step maps kept. A run-up changes phi_dot every step (a miss each
 # time); fmpy's simulate_fmu passes H = t_{k+1} - t_k, which takes 15-19 values differing in
 # the last bits over a run: 64 keeps those all.
@@ -59,6 +67,28 @@ CACHE_SIZE = 64
 # Steppers (the method's sub-flows prepared for a substep) kept: few substep sizes occur in a
 # run, and an FE rotor's stepper holds several n x n matrices.
 STEPPERS = 4
+
+# The accuracy of a communication step of N substeps, and its limit.
+#
+# The composed map is S^N by binary powering (numpy's matrix_power: floor(log2 N) squarings
+# and as many products at most). The method's one-step matrix S is itself computed with a
+# relative error of about max(1, theta) eps, theta = h_s rho: the substep times a bound rho on
+# the rates of the system and its forcing (an exponential of norm theta is a power of about
+# theta unit steps, a solve with I - h_s A / 2 has condition about theta). For a power-bounded
+# S (geometric methods: eigenvalues on the unit circle; damped or stable ones: inside) a
+# squaring doubles the relative error of its factor and adds eps: after the squarings that
+# make S^N the error is about N max(1, theta) eps, the "rounding work" W = N max(1, theta)
+# times eps. N looped substeps accumulate the same (each rounds once), so composing never
+# loses more than looping; but past W eps ~ 1 the result is noise (an eigenvalue of modulus
+# 1 + eps, raised to N = 1e17, grows by e^11: the issue's |q| = 1.6e4 at H = 1e15, h = 0.01).
+# Measured against the closed forms (tests/test_long_steps.py): the relative error is below
+# W eps / 2 up to N = 1e12 for the Jeffcott rotor and FE rotors. A step with W > 1e12 is
+# refused: its relative error would exceed about 1e12 eps = 2.2e-4.
+ROUNDING_WORK_MAX = 1e12
+# Bound of every quantity derived from the state that bounded certifies: a quarter of the
+# largest double, so that rounding (a factor 1 + n eps < 2 for any n here) and the sums of
+# the bounds below cannot overflow.
+_DERIVED_MAX = sys.float_info.max / 4
 
 
 class RotorModel:
@@ -89,6 +119,9 @@ class RotorModel:
         self.drive = bool(drive)
         self.input_mode = check_input_mode(input_mode)
         check_stable(self.method, system, self.h)
+        self._rate = fastest_rate(system)
+        self._x_cert = _state_bound(system)
+        self.check_work(1, self.h, 0.0 if self.drive or self.epsilon == 0.0 else self.Omega)
         self.force_B = _input_matrix(system, force_dofs, force_B, "force_B")
         self.unbalance_B = _input_matrix(system, unbalance_dofs, unbalance_B, "unbalance_B")
         if self.unbalance_B.shape[1] != 2:
@@ -109,10 +142,27 @@ class RotorModel:
     # --- state ------------------------------------------------------------------------
     def reset(self, t0: float = 0.0, x0: np.ndarray | None = None) -> None:
         self.t = float(t0)
-        self.x = np.zeros(self.system.n) if x0 is None else np.asarray(x0, float).copy()
+        x = np.zeros(self.system.n) if x0 is None else np.asarray(x0, float).copy()
+        if x.shape != (self.system.n,) or not np.all(np.isfinite(x)):
+            raise GeorotorError("x0", f"must be {self.system.n} finite numbers")
+        self.x = x
         self._xl: list[float] | None = self.x.tolist()
         self._F_prev: list[float] | None = None
         self._t_prev = self.t
+        self.bounded = self._certify(x)
+        self._undo = self._snapshot()
+
+    def _certify(self, x: np.ndarray) -> bool:
+        """Whether every derived quantity (energy, velocities) is certainly finite at x."""
+        with np.errstate(over="ignore"):
+            return math.sqrt(float(_dot(x, x))) <= self._x_cert
+
+    def _snapshot(self) -> tuple:
+        return (self.x, self._xl, self.t, self._F_prev, self._t_prev, self.bounded)
+
+    def undo(self) -> None:
+        """Take back the last step (one step is kept; a second undo does nothing more)."""
+        self.x, self._xl, self.t, self._F_prev, self._t_prev, self.bounded = self._undo
 
     def get_state(self) -> dict:
         """Plain data (floats and lists), enough to continue bit-identically."""
@@ -133,10 +183,15 @@ class RotorModel:
             raise GeorotorError("state", f"malformed state: {e}") from None
         if x.shape != (n,) or not np.all(np.isfinite(x)) or not math.isfinite(t):
             raise GeorotorError("state", f"x must be {n} finite numbers and t finite")
-        if F_prev is not None and len(F_prev) != self._nf:
-            raise GeorotorError("state", "F_prev has the wrong length")
+        if F_prev is not None and (len(F_prev) != self._nf
+                                   or not all(map(math.isfinite, F_prev))):
+            raise GeorotorError("state", f"F_prev must be None or {self._nf} finite numbers")
+        if not (math.isfinite(t_prev) and t_prev <= t):
+            raise GeorotorError("state", "t_prev must be a finite time not after t")
         self.t, self.x, self._t_prev, self._F_prev = t, x, t_prev, F_prev
         self._xl = x.tolist()
+        self.bounded = self._certify(x)
+        self._undo = self._snapshot()
 
     # --- outputs ----------------------------------------------------------------------
     @property
@@ -209,13 +264,45 @@ class RotorModel:
             st = self._steppers.put(h, Stepper(self.system, self.method, h))
         return st
 
+    def check_work(self, N: float, hs: float, omega: float) -> None:
+        """Refuse N substeps of hs at forcing frequency omega when their rounding work
+        N max(1, theta), theta = hs max(rate, |omega|), exceeds ROUNDING_WORK_MAX."""
+        theta = hs * max(self._rate, abs(omega))
+        work = N * max(1.0, theta)
+        if work <= ROUNDING_WORK_MAX:
+            return
+        if theta > ROUNDING_WORK_MAX and hs * self._rate <= ROUNDING_WORK_MAX:  # the forcing
+            name = "phi_dot" if self.drive else "Omega"
+            raise GeorotorError(name, f"the unbalance speed {omega:.6g} rad/s times the substep "
+                                f"{hs:g} s is {theta:.3g} rad; at most {ROUNDING_WORK_MAX:g} "
+                                f"keeps a step accurate: |{name}| must be below "
+                                f"{ROUNDING_WORK_MAX / hs:.3g} rad/s at this h")
+        if theta > ROUNDING_WORK_MAX:
+            raise GeorotorError("h", f"h = {hs:g} s times the fastest rate of the system, "
+                                f"{self._rate:.3g} 1/s (a bound on its eigenvalues), is "
+                                f"{theta:.3g}; at most {ROUNDING_WORK_MAX:g} keeps a step "
+                                f"accurate: h must be below {ROUNDING_WORK_MAX / self._rate:.3g}"
+                                " s (or check m, k, c: M, K, C)")
+        raise GeorotorError("communicationStepSize", f"a step of {N:.4g} substeps (of "
+                            f"{hs:g} s) has rounding work N max(1, h rate) = {work:.3g}; at "
+                            f"most {ROUNDING_WORK_MAX:g} keeps its relative error below "
+                            f"{ROUNDING_WORK_MAX * 2.2e-16:.1g}: take shorter communication "
+                            "steps (or a larger h)")
+
+    def substeps(self, H: float, omega: float) -> int:
+        """ceil(H / h) substeps for a step H at forcing frequency omega, within the limit."""
+        self.check_work(H / self.h, self.h, omega)  # before ceil: H / h may be inf
+        N = substeps(H, self.h)
+        self.check_work(N, H / N, omega)
+        return N
+
     def step_map(self, H: float, omega: float, forcing: ExoForcing) -> np.ndarray:
         """Rows of x in the matrix of one communication step on Z = (x, u) (cached per H and
         unbalance frequency; ``forcing`` only supplies the layout on a cache miss)."""
         key = (H, omega)
         Phi = self.cache.get(key)
         if Phi is None:
-            N = substeps(H, self.h)
+            N = self.substeps(H, omega)
             S = self.stepper(H / N).extended_matrix(forcing)
             Phi = self.cache.put(key, np.linalg.matrix_power(S, N)[: self.system.n])
         return Phi
@@ -251,19 +338,57 @@ class RotorModel:
             self._pack(z, 0, *self.xl, *u)
             x = self._apply(Phi, z)
             xl = x.tolist()
-            if not math.isfinite(sum(xl)):  # inf - inf is nan: any non-finite entry shows
-                raise GeorotorError("h", "the state became non-finite (unstable step?)")
+            # |x| within the bound of _state_bound: energy and velocities are finite; hypot is
+            # nan or inf for a non-finite entry, never a spurious overflow
+            bounded = _hypot(*xl) <= self._x_cert
+            if not bounded and not all(map(math.isfinite, xl)):
+                raise NonFiniteError("state", "q, p would not be finite after this step")
         else:  # finite-element sizes: array copies beat list conversions of n floats
             z[:n] = self.x
             z[n:] = u
             x = self._apply(Phi, z)
-            if not math.isfinite(x.sum()):
-                raise GeorotorError("h", "the state became non-finite (unstable step?)")
+            bounded = math.sqrt(_dot(x, x)) <= self._x_cert  # (x.x may overflow: then False)
+            if not bounded and not np.all(np.isfinite(x)):
+                raise NonFiniteError("state", "q, p would not be finite after this step")
             xl = None
-        self.x, self._xl = x, xl
+        self._undo = (self.x, self._xl, self.t, self._F_prev, self._t_prev, self.bounded)
+        self.x, self._xl, self.bounded = x, xl, bounded
         self._F_prev, self._t_prev = Fl, self.t
         self.t += H
         return x
+
+
+def fastest_rate(system: Rotor) -> float:
+    """A bound on the eigenvalues of A (natural frequencies, damping rates) [1/s]: the row-sum
+    norm of A balanced (scipy's matrix_balance: a diagonal similarity of powers of 2, so the
+    q and p units do not inflate it; any norm of a similar matrix bounds the spectral
+    radius). O(n^2)."""
+    from scipy.linalg import matrix_balance
+
+    rate = math.inf
+    if np.all(np.isfinite(system.A)):
+        B = matrix_balance(system.A, permute=False)[0]
+        rate = float(np.abs(B).sum(axis=1).max())
+    if not math.isfinite(rate):
+        raise GeorotorError("A", "the system matrix [[0, M^-1], [-K, -(C + Omega G) M^-1]] "
+                            "has entries beyond the double range: check M (or m), K (k), C (c)"
+                            " and Omega")
+    return rate
+
+
+def _state_bound(system: Rotor) -> float:
+    """|x|_2 below which the energy and the velocities are certainly finite.
+
+    Energy p^T M^-1 p / 2 + q^T K_s q / 2 and velocities v = M^-1 p, evaluated in floating
+    point: every partial sum is at most |p|^T |M^-1| |p| <= |M^-1|_F |p|^2 (and alike for K_s,
+    and |M^-1|_F |p| for v; |A| is elementwise, Cauchy-Schwarz), so all stay below
+    _DERIVED_MAX if (|M^-1|_F + |K_s|_F) |x|^2 / 2 and |M^-1|_F |x| do."""
+    mi = float(np.linalg.norm(system.Minv))
+    ks = float(np.linalg.norm(0.5 * (system.K + system.K.T)))
+    quad = 0.5 * (mi + ks)
+    bounds = [math.sqrt(_DERIVED_MAX / quad) if quad > 0 else math.inf,
+              _DERIVED_MAX / mi if mi > 0 else math.inf]
+    return min(bounds)
 
 
 def _input_matrix(

@@ -31,7 +31,6 @@ import scipy.sparse.linalg as spla
 
 from ..core.cache import LRU
 from ..core.forcing import ExoForcing
-from ..core.simulate import substeps
 from ..core.systems import Rotor
 from .model import CACHE_SIZE, HOLD, RotorModel
 
@@ -122,22 +121,24 @@ class MidpointModel(RotorModel):
             lu = self._lus.put(hs, spla.splu(midpoint_matrix(self.system, hs)))
         return lu
 
-    def choose(self, H: float, m: int) -> str:
+    def choose(self, H: float, m: int, N: int | None = None) -> str:
+        """"dense" or "sparse" for a step H of N substeps (default ceil(H / h)) with m
+        exosystem inputs."""
         if self.force is not None:
             return self.force
         if self.system.n > DENSE_MAX_STATES:
             return "sparse"
-        N = substeps(H, self.h)
+        N = self.substeps(H, 0.0) if N is None else N
         lu = self.factor(H / N)  # cheap (banded: milliseconds), needed for the count anyway
         nnz_lu = lu.L.nnz + lu.U.nnz
         sparse = sparse_cost(self.system, nnz_lu, N, m)
         return "dense" if dense_cost(self.system, m) <= sparse else "sparse"
 
     def step_map(self, H: float, omega: float, forcing: ExoForcing) -> np.ndarray | SparsePlan:
-        path = self.choose(H, forcing.m)
+        N = self.substeps(H, omega)  # the limit on a step's rounding work, for both paths
+        path = self.choose(H, forcing.m, N)
         self.paths[H] = path
         if path == "dense":
             return super().step_map(H, omega, forcing)
-        N = substeps(H, self.h)
         return self.cache.put((H, omega), SparsePlan(self.system, self.factor(H / N), H / N, N,
                                                      forcing))
