@@ -42,9 +42,12 @@ from pathlib import Path
 
 import numpy as np
 import scipy.linalg as sla
+from numpy.lib import format as npformat
 
+from ..core.cache import MEMORY_FRACTION
+from ..core.cache import memory_budget as budget_bytes
 from ..core.systems import Rotor, rotor
-from ..errors import GeorotorError, Range, check_finite
+from ..errors import GeorotorError, Range, check_finite, shown
 
 REQUIRED = ("M", "K", "C", "G", "dofs_per_node", "node_positions")
 MATRICES = ("M", "K", "C", "G")
@@ -248,12 +251,16 @@ def resolve(model: str | Path, data_dir: Path | None = None) -> tuple[str, Path]
         p = bundled_path(text, data_dir)
         if p is not None:
             return text, p
-        raise GeorotorError("model", f"no bundled model {text!r}; bundled: {', '.join(BUNDLED)}; "
-                            "or give a path to an .npz file")
-    p = Path(text).expanduser()
-    if not p.is_file():
-        raise GeorotorError("model", f"file {text!r} not found (give a bundled model name: "
-                            f"{', '.join(BUNDLED)}, or a path to an existing .npz)")
+        raise GeorotorError("model", f"no bundled model {shown(text)}; bundled: "
+                            f"{', '.join(BUNDLED)}; or give a path to an .npz file")
+    try:
+        p = Path(text).expanduser()
+        found = p.is_file()
+    except (OSError, ValueError, RuntimeError):  # a name too long, a NUL byte, no home
+        found = False
+    if not found:
+        raise GeorotorError("model", f"file {shown(text)} not found (give a bundled model "
+                            f"name: {', '.join(BUNDLED)}, or a path to an existing .npz)")
     return p.stem, p
 
 
@@ -290,24 +297,133 @@ def _scalar(data, key: str, files, default=None):
     return a.item()
 
 
-def load(model: str | Path, data_dir: Path | None = None) -> FEModel:
+# --- the memory a model needs, from the .npy headers, before anything is read --------------
+# The memory budget parameter [bytes]: 0 for the default (georotor.core.cache.memory_budget).
+MEMORY_BUDGET = Range(0.0)
+# Keys a model file may hold that load() reads (others are never read).
+KNOWN = REQUIRED + ("speed", "provenance", "speed_dependent", "bearing_tags", "bearing_types",
+                    "Ksdt", "coef_speed_grid", "bearing_K_grid", "bearing_C_grid", "probe_node",
+                    "unbalance_node") + BEARING_KEYS
+
+
+def work_matrices(method: str = "midpoint") -> float:
+    """The working memory of an FE model with ``method``, in ndof x ndof float64 matrices,
+    besides the file's own arrays: load, the core's rotor (M^-1, D, A), omega_max, the stepper
+    and the first step's map (the step-map cache is bounded apart: model.STEP_MAP_SHARE).
+
+    Measured with tracemalloc over load, build and a first step (benchmarks/fe_memory.py
+    prints them): 46 for midpoint's dense composed map (22 for its sparse path), 33 to 45 for
+    the splitting methods (verlet, gyro-strang, exp-strang, yoshida4), 7 for modal-strang,
+    99 for gauss4 (2 stages) and 275 for rk4 (4 stages): an implicit Runge-Kutta step solves
+    for its s stages at once, a system of (2 s ndof)^2. 20 s^2 + 30 is above each (s = 1 for
+    the splittings)."""
+    from ..core.methods import METHODS
+
+    m = METHODS.get(method)
+    s = len(m.butcher.b) if m is not None and m.butcher is not None else 1
+    return 20.0 * s * s + 30.0
+
+
+def _headers(path: Path) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+    """(shape, dtype) of each known key of the .npz, from its .npy header (the data is not
+    read: a zip member is decompressed only as far as its header)."""
+    out = {}
+    try:
+        with zipfile.ZipFile(path) as zf:
+            for info in zf.infolist():
+                key = info.filename[:-4] if info.filename.endswith(".npy") else info.filename
+                if key not in KNOWN or key in out:
+                    continue
+                with zf.open(info) as f:
+                    try:
+                        version = npformat.read_magic(f)
+                        if version == (1, 0):
+                            shape, _, dtype = npformat.read_array_header_1_0(f)
+                        elif version == (2, 0):
+                            shape, _, dtype = npformat.read_array_header_2_0(f)
+                        else:
+                            raise ValueError(f".npy format version {version} (1.0 and 2.0 are "
+                                             "read)")
+                    except ValueError as e:
+                        raise GeorotorError(f"model[{key!r}]", f"not a .npy array: {e}"
+                                            ) from None
+                if dtype.hasobject:
+                    raise GeorotorError(f"model[{key!r}]", "refused: an object array (a model "
+                                        "file is data and is never unpickled)")
+                out[key] = (tuple(int(d) for d in shape), dtype)
+    except (OSError, EOFError, zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError,
+            RuntimeError) as e:
+        if _is_npy(path):
+            raise GeorotorError("model", f"{shown(str(path))} is a single .npy array, not an "
+                                f".npz archive with the keys {', '.join(REQUIRED)}") from None
+        raise GeorotorError("model", f"{shown(str(path))} is not a readable .npz archive: {e}"
+                            ) from None
+    return out
+
+
+def _is_npy(path: Path) -> bool:
+    try:
+        with open(path, "rb") as f:
+            return f.read(len(npformat.MAGIC_PREFIX)) == npformat.MAGIC_PREFIX
+    except OSError:
+        return False
+
+
+def memory_need(model: str | Path, data_dir: Path | None = None,
+                method: str = "midpoint") -> tuple[float, int]:
+    """(bytes, ndof): the memory a model file needs with ``method`` (its arrays as declared
+    in their headers plus work_matrices ndof^2 doubles), read from the headers alone."""
+    _, path = resolve(model, data_dir)
+    heads = _headers(path)
+    if "M" not in heads:
+        raise GeorotorError("model", f"{shown(str(path))} lacks the key(s) M; required: "
+                            f"{', '.join(REQUIRED)}")
+    shape = heads["M"][0]
+    if len(shape) != 2 or shape[0] != shape[1]:
+        raise GeorotorError("model['M']", f"must be a square matrix, got shape {shape}")
+    n = shape[0]
+    arrays = sum(math.prod(sh) * dt.itemsize for sh, dt in heads.values())
+    return float(arrays) + work_matrices(method) * 8.0 * n * n, n
+
+
+def check_memory(model: str | Path, data_dir: Path | None = None, method: str = "midpoint",
+                 budget: float = 0.0) -> float:
+    """The need of :func:`memory_need`, or GeorotorError if it exceeds the memory budget
+    (``budget`` bytes if > 0, else georotor.core.cache.memory_budget())."""
+    need, n = memory_need(model, data_dir, method)
+    limit = budget_bytes(budget)
+    if need > limit:
+        how = ("the parameter memory_budget" if budget > 0 else
+               f"{MEMORY_FRACTION:g} of the available memory, /proc/meminfo MemAvailable; "
+               "raise it with the parameter memory_budget")
+        raise GeorotorError("model", f"a model of {n} dofs with {method!r} needs about "
+                            f"{need / 1e6:.4g} MB (its arrays and about {work_matrices(method):g}"
+                            f" ndof x ndof working matrices), more than the memory budget "
+                            f"{limit / 1e6:.4g} MB ({how})")
+    return need
+
+
+def load(model: str | Path, data_dir: Path | None = None, method: str = "midpoint",
+         memory_budget: float = 0.0) -> FEModel:
     """Load and validate a model: a bundled name or a path to an ``.npz``. Raises
-    GeorotorError naming the key."""
+    GeorotorError naming the key. Its memory need with ``method`` is checked against the
+    budget (:func:`check_memory`) before any array is read."""
     name, path = resolve(model, data_dir)
+    check_memory(path, None, method, memory_budget)
     try:
         data = np.load(path, allow_pickle=False)
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
-        raise GeorotorError("model", f"{str(path)!r} is not a readable .npz archive: {e}"
+        raise GeorotorError("model", f"{shown(str(path))} is not a readable .npz archive: {e}"
                             ) from None
     if not isinstance(data, np.lib.npyio.NpzFile):
-        raise GeorotorError("model", f"{str(path)!r} is a single .npy array, not an .npz "
+        raise GeorotorError("model", f"{shown(str(path))} is a single .npy array, not an .npz "
                             f"archive with the keys {', '.join(REQUIRED)}")
     with data:
         files = set(data.files)
         missing = [k for k in REQUIRED if k not in files]
         if missing:
-            raise GeorotorError("model", f"{str(path)!r} lacks the key(s) {', '.join(missing)}; "
-                                f"required: {', '.join(REQUIRED)}")
+            raise GeorotorError("model", f"{shown(str(path))} lacks the key(s) "
+                                f"{', '.join(missing)}; required: {', '.join(REQUIRED)}")
         M = _matrix("M", _entry(data, "M"), None)
         n = M.shape[0]
         K, C, G = (_matrix(k, _entry(data, k), n) for k in ("K", "C", "G"))
@@ -339,7 +455,8 @@ def load(model: str | Path, data_dir: Path | None = None) -> FEModel:
         if not np.all(np.isfinite(pos)):
             raise GeorotorError("model['node_positions']", "must be finite")
         speed = _scalar(data, "speed", files, math.nan)
-        if "speed" in files and (isinstance(speed, (str, bytes, bool))
+        if "speed" in files and (isinstance(speed, bool)
+                                 or not isinstance(speed, (int, float))
                                  or not math.isfinite(float(speed))):
             raise GeorotorError("model['speed']", f"must be a finite number [rad/s], got {speed!r}")
         prov = _scalar(data, "provenance", files, "")

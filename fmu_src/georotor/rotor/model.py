@@ -30,7 +30,7 @@ import sys
 import numpy as np
 
 from ..core import bea
-from ..core.cache import LRU
+from ..core.cache import LRU, memory_budget
 from ..core.forcing import Block, ExoForcing, drive_state, unbalance_force
 from ..core.methods import Stepper, check_stable, get_method
 from ..core.simulate import substeps
@@ -64,6 +64,11 @@ _hypot = math.hypot
 # time); fmpy's simulate_fmu passes H = t_{k+1} - t_k, which takes 15-19 values differing in
 # the last bits over a run: 64 keeps those all.
 CACHE_SIZE = 64
+# ... and at most this share of the memory budget (georotor.core.cache.memory_budget) in step
+# maps (at least one is kept): a dense FE map is n_s (n_s + m) doubles, 72 MB at 1500 dofs,
+# so 64 of them would take 4.6 GB. The model's own estimate (georotor.rotor.fedata) covers
+# one map; the rest of the budget the cache.
+STEP_MAP_SHARE = 0.25
 # Steppers (the method's sub-flows prepared for a substep) kept: few substep sizes occur in a
 # run, and an FE rotor's stepper holds several n x n matrices.
 STEPPERS = 4
@@ -126,7 +131,8 @@ class RotorModel:
         self.unbalance_B = _input_matrix(system, unbalance_dofs, unbalance_B, "unbalance_B")
         if self.unbalance_B.shape[1] != 2:
             raise GeorotorError("unbalance_B", "the unbalance acts in two directions: n x 2")
-        self.cache: LRU[np.ndarray] = LRU(CACHE_SIZE)  # (H, omega) -> step map
+        # (H, omega) -> step map
+        self.cache: LRU[np.ndarray] = LRU(CACHE_SIZE, STEP_MAP_SHARE * memory_budget())
         self._steppers: LRU[Stepper] = LRU(STEPPERS)
         self._nf = self.force_B.shape[1]
         nu = self._nf * (2 if input_mode == EXTRAPOLATE else 1)

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from ..core.forcing import unbalance_force
-from ..errors import FINITE, NONNEGATIVE, GeorotorError, check_finite, checked
+from ..errors import FINITE, NONNEGATIVE, GeorotorError, check_finite, checked, shown
 
 # The sources' parameters and their ranges (their FMUs declare these).
 UNBALANCE = {"epsilon": NONNEGATIVE, "Omega": FINITE, "alpha": FINITE, "phi0": FINITE}
@@ -71,12 +71,13 @@ def parse_table(text: str, name: str = "table") -> tuple[tuple[float, ...], tupl
     for i, row in enumerate(r for r in _ROW_SPLIT.split(text) if r.strip()):
         parts = [p for p in _VALUE_SPLIT.split(row.strip()) if p]
         if len(parts) != 2:
-            raise GeorotorError(name, f"row {i + 1} {row.strip()!r}: need 'time speed', e.g. "
-                                "'0 0; 100 1.02'")
+            raise GeorotorError(name, f"row {i + 1} {shown(row.strip())}: need 'time speed', "
+                                "e.g. '0 0; 100 1.02'")
         try:
             t, w = float(parts[0]), float(parts[1])
         except ValueError:
-            raise GeorotorError(name, f"row {i + 1} {row.strip()!r}: not two numbers") from None
+            raise GeorotorError(name, f"row {i + 1} {shown(row.strip())}: not two numbers"
+                                ) from None
         if not (math.isfinite(t) and math.isfinite(w)):
             raise GeorotorError(name, f"row {i + 1}: values must be finite, got {t}, {w}")
         if ts and not t > ts[-1]:
@@ -86,6 +87,14 @@ def parse_table(text: str, name: str = "table") -> tuple[tuple[float, ...], tupl
         ws.append(w)
     if not ts:
         raise GeorotorError(name, "needs at least one row 'time speed'")
+    for i in range(len(ts) - 1):  # the segment's slope and angle increment must be finite
+        dt = ts[i + 1] - ts[i]
+        slope, dphi = (ws[i + 1] - ws[i]) / dt, 0.5 * (ws[i] + ws[i + 1]) * dt
+        if not (math.isfinite(dt) and math.isfinite(slope) and math.isfinite(dphi)):
+            raise GeorotorError(name, f"rows {i + 1} and {i + 2}: the acceleration (w1 - w0) / "
+                                f"(t1 - t0) = {slope:.3g} rad/s2 and the angle increment "
+                                f"{dphi:.3g} rad must be finite (times {ts[i]:g}, {ts[i + 1]:g};"
+                                f" speeds {ws[i]:g}, {ws[i + 1]:g})")
     return tuple(ts), tuple(ws)
 
 
@@ -112,6 +121,9 @@ class SpeedTable:
         rel = [0.0]
         for i in range(n - 1):
             rel.append(rel[-1] + 0.5 * (speeds[i] + speeds[i + 1]) * (times[i + 1] - times[i]))
+        if not math.isfinite(rel[-1]):
+            raise GeorotorError("table", f"the shaft angle over the table, {rel[-1]:g} rad, "
+                                "must be finite")
         self._rel = tuple(rel)
         self._offset = 0.0
         self._offset = self.phi0 - self.angle(0.0)[0]
@@ -156,16 +168,25 @@ class UnbalanceSource:
     def __init__(self, law: AngleLaw, epsilon: float, t0: float = 0.0) -> None:
         self.law = law
         self.epsilon = checked(UNBALANCE, epsilon=epsilon)["epsilon"]
-        self.t = check_finite("time", t0)
+        self.t = self._t_undo = check_finite("time", t0)
 
     def at(self, t: float) -> UnbalanceState:
+        """The outputs at t; nan forces where the angle is not finite (an overflow of the angle
+        law: the FMI layer refuses such outputs by name)."""
         phi, w, a = self.law.angle(t)
+        if not math.isfinite(phi):  # cos and sin of inf are undefined (math raises)
+            return UnbalanceState(phi, w, a, math.nan, math.nan, math.nan, math.nan)
         F1, F2 = unbalance_force(self.epsilon, phi, w, a)
         Ft1, Ft2 = unbalance_force(self.epsilon, phi, 0.0, a)  # the tangential part
         return UnbalanceState(phi, w, a, F1, F2, Ft1, Ft2)
 
     def advance(self, H: float) -> None:
+        self._t_undo = self.t
         self.t += H
+
+    def undo(self) -> None:
+        """Take back the last advance."""
+        self.t = self._t_undo
 
     def get_state(self) -> dict:
         return {"t": self.t}
@@ -175,7 +196,7 @@ class UnbalanceSource:
             t = float(state["t"])
         except (KeyError, TypeError, ValueError) as e:
             raise GeorotorError("state", f"malformed state: {e}") from None
-        self.t = check_finite("time", t)
+        self.t = self._t_undo = check_finite("time", t)
 
 
 def bearing_force(kb: float, cb: float, x1: float, x2: float, v1: float,
@@ -193,6 +214,9 @@ class LinearBearingModel:
 
     def force(self, x1: float, x2: float, v1: float, v2: float) -> tuple[float, float]:
         return bearing_force(self.kb, self.cb, x1, x2, v1, v2)
+
+    def undo(self) -> None:
+        pass  # no state
 
     def get_state(self) -> dict:
         return {}

@@ -29,10 +29,10 @@ import numpy as np
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 
-from ..core.cache import LRU
+from ..core.cache import LRU, memory_budget
 from ..core.forcing import ExoForcing
 from ..core.systems import Rotor
-from .model import CACHE_SIZE, HOLD, RotorModel
+from .model import CACHE_SIZE, HOLD, STEP_MAP_SHARE, RotorModel
 
 # Interpreter cost of one sparse substep in dense multiply-add equivalents: measured here
 # (2 cores, OpenBLAS 1 thread) a sparse substep of the 224-dof compressor takes 24 us of which
@@ -66,6 +66,12 @@ class SparsePlan:
         self.U_half = forcing.u_propagator(0.5 * hs) if self.m else np.zeros((0, 0))
         self.U = forcing.u_propagator(hs) if self.m else np.zeros((0, 0))
 
+    @property
+    def nbytes(self) -> int:
+        """Memory of its own arrays (the LU is the factor cache's)."""
+        return (self.K.data.nbytes + self.M.data.nbytes + self.Eh.nbytes + self.U.nbytes
+                + self.U_half.nbytes)
+
     def __call__(self, z: np.ndarray) -> np.ndarray:
         nd, hs, h2 = self.nd, self.hs, 0.5 * self.hs
         q = z[:nd].copy()
@@ -81,6 +87,11 @@ class SparsePlan:
             q += hs * vm
             p = 2.0 * (M @ vm) - p
         return np.concatenate([q, p])
+
+
+def _lu_bytes(lu: spla.SuperLU) -> int:
+    """Memory of a sparse LU: a double and an index per stored entry of L and U."""
+    return 12 * (lu.L.nnz + lu.U.nnz)
 
 
 def sparse_cost(system: Rotor, nnz_lu: int, N: int, m: int) -> float:
@@ -109,7 +120,8 @@ class MidpointModel(RotorModel):
         if force not in (None, "dense", "sparse"):
             raise ValueError(f"force must be None, 'dense' or 'sparse', got {force!r}")
         self.force = force
-        self._lus: LRU[spla.SuperLU] = LRU(CACHE_SIZE)
+        self._lus: LRU[spla.SuperLU] = LRU(CACHE_SIZE, STEP_MAP_SHARE * memory_budget(),
+                                           _lu_bytes)
         self.paths: dict[float, str] = {}  # H -> "dense" / "sparse" (what was chosen)
         super().__init__(system, "midpoint", h, input_mode=input_mode, **kw)
         self._apply = _apply

@@ -37,7 +37,7 @@ from __future__ import annotations
 import math
 
 from ...rotor.fe import FE, FE_METHODS, OUTPUTS, FERotorModel, fe_method
-from ...rotor.fedata import BUNDLED, load
+from ...rotor.fedata import BUNDLED, MEMORY_BUDGET, load
 from ..slave import WARNING, Slave
 
 
@@ -74,6 +74,9 @@ class FERotor(Slave):
           "force_node (a release test); 0 with release_Fy = 0: start at q = 0", "N",
           FE["release_Fx"])
         P("release_Fy", 0.0, "see release_Fx", "N", FE["release_Fy"])
+        P("memory_budget", 0.0, "bytes the model may take (0: half the memory available at "
+          "initialization, /proc/meminfo MemAvailable); a model needing more is refused before "
+          "it is read", None, MEMORY_BUDGET)
         self.input("Fx", "external force in x at force_node", "N")
         self.input("Fy", "external force in y at force_node", "N")
         self.drive_inputs()
@@ -104,7 +107,8 @@ class FERotor(Slave):
 
     def build(self) -> FERotorModel:
         v = self.v
-        fe = load(v("model"), self.package_path("rotor", "fe_models"))
+        fe = load(v("model"), self.package_path("rotor", "fe_models"), fe_method(v("method")),
+                  v("memory_budget"))
         model = FERotorModel(
             fe, v("Omega"), v("method"), v("h"), v("modes"), v("probe_node"),
             v("unbalance_node"), v("unbalance_me"), v("unbalance_phase"), v("force_node"),
