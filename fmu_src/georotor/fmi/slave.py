@@ -153,10 +153,15 @@ class Slave:
         return var
 
     def parameter(self, name: str, start: Any, description: str, unit: str | None = None,
-                  check: Range | Callable[[Any], Any] | None = None, type: str = "Real") -> Var:
+                  check: Range | Callable[[Any], Any] | None = None, type: str = "Real",
+                  max_length: int | None = None) -> Var:
         """A fixed parameter; ``check``: its accepted Range (also its min/max in the model
-        description) or a function raising GeorotorError."""
-        return self.add(name, type, "parameter", "fixed", start, description, unit, None, check)
+        description) or a function raising GeorotorError; ``max_length``: of a String (default
+        variables.MAX_STRING)."""
+        var = self.add(name, type, "parameter", "fixed", start, description, unit, None, check)
+        if max_length is not None:
+            var.max_length = max_length
+        return var
 
     def input(self, name: str, description: str, unit: str | None = None,
               start: float = 0.0) -> Var:

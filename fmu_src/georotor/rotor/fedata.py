@@ -311,12 +311,12 @@ def work_matrices(method: str = "midpoint") -> float:
     besides the file's own arrays: load, the core's rotor (M^-1, D, A), omega_max, the stepper
     and the first step's map (the step-map cache is bounded apart: model.STEP_MAP_SHARE).
 
-    Measured with tracemalloc over load, build and a first step (benchmarks/fe_memory.py
-    prints them): 46 for midpoint's dense composed map (22 for its sparse path), 33 to 45 for
-    the splitting methods (verlet, gyro-strang, exp-strang, yoshida4), 7 for modal-strang,
-    99 for gauss4 (2 stages) and 275 for rk4 (4 stages): an implicit Runge-Kutta step solves
-    for its s stages at once, a system of (2 s ndof)^2. 20 s^2 + 30 is above each (s = 1 for
-    the splittings)."""
+    An implicit Runge-Kutta step solves for its s stages at once: a system of (2 s ndof)^2,
+    its right-hand sides and solution of 2 s ndof x 2 s (ndof + 1), so its work grows as
+    s^2; the splittings (s = 1 here) hold a few exponentials and products of the 2 ndof
+    state. 20 s^2 + 30 is above what tracemalloc measures over load, build and a first step
+    for every method (benchmarks/fe_memory.py prints both; tests/test_reliability.py checks
+    the estimate against the measurement)."""
     from ..core.methods import METHODS
 
     m = METHODS.get(method)

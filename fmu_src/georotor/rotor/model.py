@@ -86,9 +86,9 @@ STEPPERS = 4
 # times eps. N looped substeps accumulate the same (each rounds once), so composing never
 # loses more than looping; but past W eps ~ 1 the result is noise (an eigenvalue of modulus
 # 1 + eps, raised to N = 1e17, grows by e^11: the issue's |q| = 1.6e4 at H = 1e15, h = 0.01).
-# Measured against the closed forms (tests/test_long_steps.py): the relative error is below
-# W eps / 2 up to N = 1e12 for the Jeffcott rotor and FE rotors. A step with W > 1e12 is
-# refused: its relative error would exceed about 1e12 eps = 2.2e-4.
+# The accuracy promised: a relative error (largest entry) of at most 2 W eps, checked against
+# the closed forms up to N = 1e12 (tests/test_long_steps.py; README, Reliability). A step with
+# W > 1e12 is refused: its relative error could exceed 2e12 eps = 4.4e-4.
 ROUNDING_WORK_MAX = 1e12
 # Bound of every quantity derived from the state that bounded certifies: a quarter of the
 # largest double, so that rounding (a factor 1 + n eps < 2 for any n here) and the sums of

@@ -28,6 +28,9 @@ from ...rotor.sources import UNBALANCE, SpeedTable, UnbalanceSource, parse_table
 from ..shaft import ShaftSource
 
 DEFAULT_TABLE = "0 0.5; 200 1.5"
+# The longest table: 16 Mi characters, a million rows of 16 characters (a measured profile
+# at 1 kHz for 17 minutes); its FMU state blob may then reach 12 times that (fmi.state).
+TABLE_MAX_LENGTH = 1 << 24
 
 
 def _table(text: str) -> str:
@@ -43,7 +46,8 @@ class SpeedProfile(ShaftSource):
     def declare(self) -> None:
         P = self.parameter
         P("table", DEFAULT_TABLE, "shaft speed table 'time speed; time speed; ...' [s, rad/s], "
-          "linear in between, held outside", None, _table, type="String")
+          "linear in between, held outside", None, _table, type="String",
+          max_length=TABLE_MAX_LENGTH)
         P("phi0", 0.0, "shaft angle at t = 0", "rad", UNBALANCE["phi0"])
         P("epsilon", 0.1, "unbalance m e (eccentric mass times eccentricity)", "kg.m",
           UNBALANCE["epsilon"])
