@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
-from fmuhelp import ERROR, InProcess, in_process_session
+from fmuhelp import ERROR, InProcess
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 

@@ -69,6 +69,7 @@ TIME_ULPS = 4.0
 MIN_STEP_REL = 2.0 * TIME_ULPS * 2.0 ** -52
 # How many parameters and inputs a non-finite result's message names as its likely causes.
 SUSPECTS = 4
+_INF = math.inf
 
 
 def _finite(v: Any) -> bool:
@@ -232,6 +233,9 @@ class Slave:
         self._eager_get = itemgetter(*eager, eager[0]) if eager else None  # always a tuple
         self._lazy_checked = tuple(n for n in outputs if n in self._lazy)
         self._calculated = tuple(v.name for v in numeric if v.causality == "calculatedParameter")
+        # the hot path's shortcut: one certificate covering every output, nothing else to check
+        only = len(self._certificates) == 1 and not eager and not self._lazy_checked
+        self._sole_certificate = self._certificates[0][0] if only else None
 
     def _check_outputs(self, calculated: bool = False) -> None:
         """NonFiniteError naming every output (and, with ``calculated``, calculated parameter)
@@ -242,7 +246,7 @@ class Slave:
         # hypot: inf if any value is inf, nan if one is nan, never a spurious overflow of the
         # sum of squares (one C call for the common case of all finite)
         suspect = get is not None and not math.isfinite(math.hypot(*get(values)))
-        todo = list(self._lazy_checked)
+        todo = self._lazy_checked
         for certificate, names in self._certificates:
             if not certificate():
                 todo += names
@@ -387,7 +391,7 @@ class Slave:
                                    f"the FMU's time {time!r} (by more than {tol:.3g} s, "
                                    f"{TIME_ULPS:g} ulps)")
         end = t + H
-        if not (H > MIN_STEP_REL * (abs(t) + abs(self.start_time)) and end < math.inf):
+        if not (H > MIN_STEP_REL * (abs(t) + abs(self.start_time)) and end < _INF):
             return self._error(f"fmi2DoStep: communicationStepSize {H!r} at time {t!r}: the "
                                "end time t + H must be finite and the step above the time "
                                f"resolution there, {MIN_STEP_REL:.3g} (|t| + |startTime|)")
@@ -404,7 +408,9 @@ class Slave:
         try:
             self.read()
             self._stale = self._all_lazy
-            self._check_outputs()
+            sole = self._sole_certificate
+            if sole is None or not sole():
+                self._check_outputs()
         except Exception as e:  # the outputs: take the step back
             self.undo_step()
             if self._timed:

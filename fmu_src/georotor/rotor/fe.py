@@ -16,7 +16,7 @@ import scipy.linalg as sla
 from ..core.methods import METHODS, get_method, stability_theta
 from ..errors import FINITE, NODE, NONNEGATIVE, POSITIVE, GeorotorError, Range, checked
 from .fedata import FEModel
-from .model import HOLD, RotorModel
+from .model import DERIVED_MAX, HOLD, RotorModel
 from .sparse import MidpointModel
 
 MODAL = "modal-strang"
@@ -113,6 +113,9 @@ class FERotorModel:
             self.core = RotorModel(system, stepped, h, **args)
         self.stepped_method = stepped
         self._outputs = self._output_map(probe)
+        # |x| below which outputs() is certainly finite: each partial sum of a row is at most
+        # |O|_F |x| (Cauchy-Schwarz), kept below model.DERIVED_MAX
+        self._y_cert = DERIVED_MAX / max(float(np.linalg.norm(self._outputs)), 1e-300)
         self.reset(t0, release)
 
     # --- outputs --------------------------------------------------------------------------
@@ -210,6 +213,11 @@ class FERotorModel:
     def bounded(self) -> bool:
         """The core's certificate: energy and velocities certainly finite."""
         return self.core.bounded
+
+    @property
+    def outputs_bounded(self) -> bool:
+        """outputs() certainly finite at the current state."""
+        return self.core.norm <= self._y_cert
 
     def get_state(self) -> dict:
         return self.core.get_state()

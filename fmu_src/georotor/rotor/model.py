@@ -93,7 +93,7 @@ ROUNDING_WORK_MAX = 1e12
 # Bound of every quantity derived from the state that bounded certifies: a quarter of the
 # largest double, so that rounding (a factor 1 + n eps < 2 for any n here) and the sums of
 # the bounds below cannot overflow.
-_DERIVED_MAX = sys.float_info.max / 4
+DERIVED_MAX = sys.float_info.max / 4
 
 
 class RotorModel:
@@ -159,16 +159,19 @@ class RotorModel:
         self._undo = self._snapshot()
 
     def _certify(self, x: np.ndarray) -> bool:
-        """Whether every derived quantity (energy, velocities) is certainly finite at x."""
+        """Set ``norm`` (|x|_2, inf if it overflows) and return whether every derived quantity
+        (energy, velocities) is certainly finite at x."""
         with np.errstate(over="ignore"):
-            return math.sqrt(float(_dot(x, x))) <= self._x_cert
+            self.norm = math.sqrt(float(_dot(x, x)))
+        return self.norm <= self._x_cert
 
     def _snapshot(self) -> tuple:
-        return (self.x, self._xl, self.t, self._F_prev, self._t_prev, self.bounded)
+        return (self.x, self._xl, self.t, self._F_prev, self._t_prev, self.bounded, self.norm)
 
     def undo(self) -> None:
         """Take back the last step (one step is kept; a second undo does nothing more)."""
-        self.x, self._xl, self.t, self._F_prev, self._t_prev, self.bounded = self._undo
+        (self.x, self._xl, self.t, self._F_prev, self._t_prev, self.bounded,
+         self.norm) = self._undo
 
     def get_state(self) -> dict:
         """Plain data (floats and lists), enough to continue bit-identically."""
@@ -346,19 +349,22 @@ class RotorModel:
             xl = x.tolist()
             # |x| within the bound of _state_bound: energy and velocities are finite; hypot is
             # nan or inf for a non-finite entry, never a spurious overflow
-            bounded = _hypot(*xl) <= self._x_cert
+            norm = _hypot(*xl)
+            bounded = norm <= self._x_cert
             if not bounded and not all(map(math.isfinite, xl)):
                 raise NonFiniteError("state", "q, p would not be finite after this step")
         else:  # finite-element sizes: array copies beat list conversions of n floats
             z[:n] = self.x
             z[n:] = u
             x = self._apply(Phi, z)
-            bounded = math.sqrt(_dot(x, x)) <= self._x_cert  # (x.x may overflow: then False)
+            norm = math.sqrt(_dot(x, x))  # (x.x may overflow: then inf, not bounded)
+            bounded = norm <= self._x_cert
             if not bounded and not np.all(np.isfinite(x)):
                 raise NonFiniteError("state", "q, p would not be finite after this step")
             xl = None
-        self._undo = (self.x, self._xl, self.t, self._F_prev, self._t_prev, self.bounded)
-        self.x, self._xl, self.bounded = x, xl, bounded
+        self._undo = (self.x, self._xl, self.t, self._F_prev, self._t_prev, self.bounded,
+                      self.norm)
+        self.x, self._xl, self.bounded, self.norm = x, xl, bounded, norm
         self._F_prev, self._t_prev = Fl, self.t
         self.t += H
         return x
@@ -388,12 +394,12 @@ def _state_bound(system: Rotor) -> float:
     Energy p^T M^-1 p / 2 + q^T K_s q / 2 and velocities v = M^-1 p, evaluated in floating
     point: every partial sum is at most |p|^T |M^-1| |p| <= |M^-1|_F |p|^2 (and alike for K_s,
     and |M^-1|_F |p| for v; |A| is elementwise, Cauchy-Schwarz), so all stay below
-    _DERIVED_MAX if (|M^-1|_F + |K_s|_F) |x|^2 / 2 and |M^-1|_F |x| do."""
+    DERIVED_MAX if (|M^-1|_F + |K_s|_F) |x|^2 / 2 and |M^-1|_F |x| do."""
     mi = float(np.linalg.norm(system.Minv))
     ks = float(np.linalg.norm(0.5 * (system.K + system.K.T)))
     quad = 0.5 * (mi + ks)
-    bounds = [math.sqrt(_DERIVED_MAX / quad) if quad > 0 else math.inf,
-              _DERIVED_MAX / mi if mi > 0 else math.inf]
+    bounds = [math.sqrt(DERIVED_MAX / quad) if quad > 0 else math.inf,
+              DERIVED_MAX / mi if mi > 0 else math.inf]
     return min(bounds)
 
 
