@@ -6,24 +6,21 @@ The reference is independent of the code under test: the method's extended one-s
 written from its definition (exp-strang: exact flow h/2, forcing kick h, exact flow h/2 on
 the extended generator; midpoint: (I - h A/2)^-1 (I + h A/2) and its forcing at the midpoint)
 and raised to the N-th power in 50-digit arithmetic (mpmath), whose own rounding, N 1e-50,
-is negligible."""
+is negligible (benchmarks/long_steps.py: it prints the errors)."""
 
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
-import mpmath as mp
-import numpy as np
 import pytest
 from fmuhelp import InProcess, in_process_session
 
-from georotor.core.systems import rotor
-from georotor.rotor.model import ROUNDING_WORK_MAX, RotorModel, jeffcott_model
-from georotor.rotor.sparse import MidpointModel
+from georotor.rotor.model import ROUNDING_WORK_MAX, jeffcott_model
 
-EPS = np.finfo(float).eps
-mp.mp.dps = 50
-NS = [10**k for k in range(2, 13)] + [3 * 10**11 + 7, 999_999_999_989]
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+from long_steps import errors, fe_dense_model  # noqa: E402  (the reference lives there)
 
 
 @pytest.fixture(scope="module")
@@ -31,83 +28,20 @@ def rotor_fmu():
     yield from in_process_session("JeffcottRotor")
 
 
-def _mp(a: np.ndarray) -> mp.matrix:
-    return mp.matrix(np.asarray(a, float).tolist())
-
-
-def _block(n: int, m: int, parts: dict) -> mp.matrix:
-    out = mp.zeros(n + m, n + m)
-    for (r0, c0), X in parts.items():
-        for i in range(X.rows):
-            for j in range(X.cols):
-                out[r0 + i, c0 + j] = X[i, j]
-    return out
-
-
-def reference_S(model: RotorModel, method: str, h: float) -> tuple[mp.matrix, object]:
-    """The method's extended one-step matrix on Z = (x, u), from its definition, in mp."""
-    fo = model.exo_forcing(*model.exo_state([0.0] * model._nf, 0.0, 0.0, 0.0))
-    Sg, E = fo.generator()
-    n, m = model.system.n, Sg.shape[0]
-    A, Sm, Em, hh = _mp(model.system.A), _mp(Sg), _mp(E), mp.mpf(h)
-    if method == "exp-strang":  # flow(h/2) kick(h) flow(h/2); u advances with the flows
-        flow = mp.expm(_block(n, m, {(0, 0): A, (n, n): Sm}) * (hh / 2))
-        kick = mp.eye(n + m) + _block(n, m, {(0, n): Em * hh})
-        return flow * kick * flow, fo
-    assert method == "midpoint"  # x1 = x0 + h (A (x0 + x1)/2 + E u(h/2))
-    eye = mp.eye(n)
-    L = (eye - A * (hh / 2)) ** -1
-    return _block(n, m, {(0, 0): L * (eye + A * (hh / 2)),
-                         (0, n): L * Em * mp.expm(Sm * (hh / 2)) * hh,
-                         (n, n): mp.expm(Sm * hh)}), fo
-
-
-def mp_power(S: mp.matrix, N: int) -> mp.matrix:
-    out, base = mp.eye(S.rows), S
-    while N:
-        if N & 1:
-            out = out * base
-        base, N = base * base, N >> 1
-    return out
-
-
-def _errors(model: RotorModel, method: str, h: float) -> list[tuple[int, float, float]]:
-    """(N, relative error of the step map, the promised bound 2 W eps) for each N."""
-    S, fo = reference_S(model, method, h)
-    omega = fo.blocks[-1].omega if len(fo.blocks) > 1 else 0.0
-    n, out = model.system.n, []
-    for N in NS:
-        model.cache.clear()
-        Phi = model.step_map(N * h, omega, fo)
-        ref = mp_power(S, N)
-        R = np.array([[float(ref[i, j]) for j in range(ref.cols)] for i in range(n)])
-        theta = h * max(model._rate, abs(omega))
-        out.append((N, float(np.abs(Phi - R).max() / np.abs(R).max()),
-                    2.0 * N * max(1.0, theta) * EPS))
-    return out
-
-
 @pytest.mark.parametrize("method", ["exp-strang", "midpoint"])
 def test_jeffcott_step_of_n_substeps_is_as_accurate_as_promised(method: str) -> None:
     """The paper's rotor with its unbalance (Omega = 1.02, h = 0.01): the relative error of a
     step of N substeps is at most 2 N max(1, theta) eps for N up to 1e12 (so at most 4.4e-4,
     and it stays bounded: no growth of the amplitude)."""
-    for N, err, bound in _errors(jeffcott_model(method=method, h=0.01), method, 0.01):
+    for N, err, bound in errors(jeffcott_model(method=method, h=0.01), method, 0.01):
         assert err <= bound, (N, err, bound)
 
 
 def test_fe_dense_path_step_of_n_substeps_is_as_accurate_as_promised() -> None:
     """The FE dense path (rotor.sparse.MidpointModel, composed map) on a small gyroscopic,
     damped rotor-bearing model with an unbalance: the same bound up to N = 1e12."""
-    M = np.diag([1.0, 1.0, 0.01, 0.01])
-    K = np.array([[2e4, 0, -1e3, 0], [0, 2e4, 0, -1e3], [-1e3, 0, 1e3, 0], [0, -1e3, 0, 1e3]])
-    G = np.zeros((4, 4))
-    G[2, 3], G[3, 2] = 0.02, -0.02
-    sysm = rotor(M, K, 1e-3 * K, G, 300.0)
-    h = 1e-4
-    model = MidpointModel(sysm, h, force="dense", epsilon=1e-3, Omega=300.0,
-                          unbalance_dofs=(0, 1))
-    for N, err, bound in _errors(model, "midpoint", h):
+    model, h = fe_dense_model()
+    for N, err, bound in errors(model, "midpoint", h):
         assert err <= bound, (N, err, bound)
     assert set(model.paths.values()) == {"dense"}
 
