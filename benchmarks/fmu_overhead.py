@@ -128,8 +128,9 @@ class Runner:
         shutil.rmtree(self.unzip, ignore_errors=True)
 
 
-def measure(fmu_dir: Path, reps: int) -> dict[str, float]:
-    """Seconds per doStep + getReal, min over interleaved repetitions, per configuration."""
+def measure(fmu_dir: Path, reps: int, baseline: Path | None = None) -> dict[str, float]:
+    """Seconds per doStep + getReal, min over interleaved repetitions, per configuration
+    (``baseline``: a JeffcottRotor.fmu built from another tree, measured alongside)."""
     minimal = build_minimal(fmu_dir)
     ours = fmu_dir / "JeffcottRotor.fmu"
     configs = {  # name: (fmu, start values, calls per batch)
@@ -138,6 +139,10 @@ def measure(fmu_dir: Path, reps: int) -> dict[str, float]:
         "georotor, 1000 substeps": (ours, {"method": "verlet", "h": H / 1000}, 2000),
         "minimal, 1000 substeps": (minimal, {"h": H / 1000}, 20),
     }
+    if baseline is not None:  # (each FMU carries its own runtime: both load side by side)
+        configs["baseline, 1 substep"] = (baseline, {"method": "verlet", "h": H}, 2000)
+        configs["baseline, 1000 substeps"] = (baseline, {"method": "verlet", "h": H / 1000},
+                                              2000)
     runners = {name: Runner(f, start, f"bench{i}")
                for i, (name, (f, start, _)) in enumerate(configs.items())}
     best = {name: float("inf") for name in configs}
@@ -158,6 +163,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--reps", type=int, default=15, help="interleaved repetitions")
     ap.add_argument("--fmu-dir", type=Path, default=None,
                     help="folder with a built JeffcottRotor.fmu (default: build one fresh)")
+    ap.add_argument("--baseline", type=Path, default=None,
+                    help="a JeffcottRotor.fmu built from another tree, to compare with")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="georotor_bench_") as td:
         out = Path(td)
@@ -169,7 +176,7 @@ def main(argv: list[str] | None = None) -> None:
             import shutil
 
             shutil.copy(args.fmu_dir / "JeffcottRotor.fmu", out)
-        best = measure(out, args.reps)
+        best = measure(out, args.reps, args.baseline)
     print(f"\ndoStep + getReal([q1]) through fmpy FMU2Slave, H = {H} s, verlet, "
           f"min over {args.reps} interleaved repetitions")
     print(f"{'configuration':26s} {'us per step':>12s}")
@@ -185,6 +192,10 @@ def main(argv: list[str] | None = None) -> None:
           f"{'met' if r1000 <= GOAL_1000 else 'NOT met'})")
     print(f"per substep at 1000:    georotor {per_sub:.1f} ns, minimal {per_sub_min:.1f} ns "
           f"(goal about 75 ns or less)")
+    if args.baseline is not None:
+        for n in ("1 substep", "1000 substeps"):
+            ratio = best[f"georotor, {n}"] / best[f"baseline, {n}"]
+            print(f"against the baseline, {n}: {ratio:.3f}")
 
 
 if __name__ == "__main__":

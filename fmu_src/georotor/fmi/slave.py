@@ -28,7 +28,7 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Callable
-from operator import itemgetter
+from operator import attrgetter, itemgetter
 from pathlib import Path
 from typing import Any, NamedTuple
 from xml.etree.ElementTree import Element
@@ -111,7 +111,7 @@ class Slave:
         self._all_lazy: frozenset[str] = frozenset()
         self._feedthrough: frozenset[str] = frozenset()
         self._stale: frozenset[str] = frozenset()
-        self._certificates: list[tuple[Callable[[], bool], tuple[str, ...]]] = []
+        self._certificates: list[tuple[Callable[[Any], bool], tuple[str, ...]]] = []
         self._timed = False  # the core has a time t that follows the master's clock
         self.declare()
         self._starts = dict(self.values)
@@ -217,11 +217,11 @@ class Slave:
             var.depends_on, var.depends_kind = tuple(depends_on), kind
             self._feedthrough = self._feedthrough | {name}
 
-    def certify(self, certificate: Callable[[], bool], names: tuple[str, ...]) -> None:
-        """Outputs ``names`` are certainly finite whenever ``certificate()`` is True (a cheap
-        bound from the core, e.g. on the state's norm): the output check after a step then
-        neither reads nor computes them. When it is False they are computed and checked."""
-        self._certificates.append((certificate, tuple(names)))
+    def certify(self, attribute: str, names: tuple[str, ...]) -> None:
+        """Outputs ``names`` are certainly finite whenever the core's ``attribute`` is True (a
+        cheap bound the core keeps, e.g. on the state's norm): the output check after a step
+        then neither reads nor computes them. When it is False they are computed and checked."""
+        self._certificates.append((attrgetter(f"core.{attribute}"), tuple(names)))
 
     def _plan_output_checks(self) -> None:
         """What :meth:`_check_outputs` looks at: the numeric outputs read() writes (eager) and
@@ -248,7 +248,7 @@ class Slave:
         suspect = get is not None and not math.isfinite(math.hypot(*get(values)))
         todo = self._lazy_checked
         for certificate, names in self._certificates:
-            if not certificate():
+            if not certificate(self):
                 todo += names
         if not (suspect or todo or calculated):
             return
@@ -409,7 +409,7 @@ class Slave:
             self.read()
             self._stale = self._all_lazy
             sole = self._sole_certificate
-            if sole is None or not sole():
+            if sole is None or not sole(self):
                 self._check_outputs()
         except Exception as e:  # the outputs: take the step back
             self.undo_step()

@@ -216,8 +216,8 @@ class FERotorModel:
 
     @property
     def outputs_bounded(self) -> bool:
-        """outputs() certainly finite at the current state."""
-        return self.core.norm <= self._y_cert
+        """outputs() and energy() certainly finite at the current state."""
+        return self.core.bounded and self.core.norm <= self._y_cert
 
     def get_state(self) -> dict:
         return self.core.get_state()

@@ -92,8 +92,7 @@ class FERotor(Slave):
             self.output(name, *what[name])
         self.output("energy", "kinetic plus potential energy", "J")
         self.lazy("energy", lambda: self.core.energy())
-        self.certify(lambda: self.core.bounded and self.core.outputs_bounded,
-                     ("energy", *OUTPUTS))
+        self.certify("outputs_bounded", ("energy", *OUTPUTS))
         for i, name in enumerate(OUTPUTS[2:], start=2):
             self.lazy(name, lambda i=i: float(self._y[i]))
         C = self.calculated_parameter

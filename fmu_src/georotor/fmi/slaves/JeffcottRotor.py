@@ -60,7 +60,7 @@ class JeffcottRotor(Slave):
         self.lazy("energy", lambda: self.core.energy())
         self.lazy("v1", lambda: float(self.core.velocities()[0]))
         self.lazy("v2", lambda: float(self.core.velocities()[1]))
-        self.certify(lambda: self.core.bounded, ("q1", "q2", "p1", "p2", "energy", "v1", "v2"))
+        self.certify("bounded", ("q1", "q2", "p1", "p2", "energy", "v1", "v2"))
 
     def build(self):
         v = self.v
