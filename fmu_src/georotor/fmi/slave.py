@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 from xml.etree.ElementTree import Element
 
-from ..errors import GeorotorError, NonFiniteError, Range
+from ..errors import GeorotorError, NonFiniteError, Range, shown
 from . import state as blobs
 from .sequence import (
     INITIALIZATION,
@@ -313,11 +313,15 @@ class Slave:
             if v and _finite(v):
                 ranked.append((abs(math.log10(abs(float(v)))), var.name, v))
         ranked.sort(key=lambda r: -r[0])
+        # String parameters set (a speed table, a model file) may hold the extreme value
+        strings = ", ".join(f"{v.name} = {shown(self.values[v.name])}" for v in self.fmi_vars
+                            if v.type == "String" and self.values[v.name] != self._starts[v.name])
+        strings = f"; set: {strings}" if strings else ""
         if not ranked:
-            return "No parameter or input is nonzero: an unstable method (h too large)?"
+            return f"No parameter or input is nonzero{strings}: an unstable method (h too large)?"
         listed = ", ".join(f"{name} = {v:.6g}" for _, name, v in ranked[:SUSPECTS])
-        return (f"Parameters and inputs, most extreme first: {listed} (or an unstable method "
-                "at its step h)")
+        return (f"Parameters and inputs, most extreme first: {listed}{strings} (or an unstable "
+                "method at its step h)")
 
     def _illegal(self, fn: str, name: str | None = None) -> int:
         return self._error(illegal_message(fn, self.mode, name))
@@ -435,6 +439,7 @@ class Slave:
         self.time = self.start_time = 0.0
         self.core = None
         self._dirty = True
+        self._timed = False
         self._stale = frozenset()  # lazy outputs need a core: none until the next build
         return OK
 
