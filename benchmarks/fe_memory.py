@@ -60,6 +60,7 @@ def measure(path: str, method: str, H: float, h: float) -> tuple[float, str]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ndof", type=int, nargs="+", default=[160, 400])
+    ap.add_argument("--methods", nargs="+", default=None, help="only these methods")
     args = ap.parse_args()
     for ndof in args.ndof:
         with tempfile.TemporaryDirectory() as d:
@@ -70,12 +71,15 @@ def main() -> None:
             print(f"  {'method':14s} {'path':9s} {'measured':>9s} {'estimate':>9s}  "
                   "(ndof^2 doubles besides the arrays)   need [MB]  wall [s]")
             for method, H, h in CASES:
+                if args.methods and method not in args.methods:
+                    continue
                 t0 = time.perf_counter()
                 peak, way = measure(path, method, H, h)
                 wall = time.perf_counter() - t0
                 need = memory_need(path, method=method)[0]
-                print(f"  {method:14s} {way:9s} {(peak - arrays) / (8.0 * ndof**2):9.1f} "
-                      f"{work_matrices(method):9.1f}  {'':35s} {need / 1e6:8.1f}  {wall:7.2f}")
+                work = (peak - arrays) / (8.0 * ndof**2)
+                print(f"  {method:14s} {way:9s} {work:9.1f} {work_matrices(method, ndof):9.1f}"
+                      f"  {'':35s} {need / 1e6:8.1f}  {wall:7.2f}")
 
 
 if __name__ == "__main__":

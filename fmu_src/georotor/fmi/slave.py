@@ -243,8 +243,9 @@ class Slave:
         here (and kept: a master reading them pays nothing more)."""
         values = self.values
         get = self._eager_get
-        # hypot: inf if any value is inf, nan if one is nan, never a spurious overflow of the
-        # sum of squares (one C call for the common case of all finite)
+        # hypot: inf if a value is inf, nan if one is nan (one C call for the common case of
+        # all finite); inf too if the norm itself exceeds the double range: then each value
+        # is checked below, so no finite output is refused
         suspect = get is not None and not math.isfinite(math.hypot(*get(values)))
         todo = self._lazy_checked
         for certificate, names in self._certificates:
@@ -264,9 +265,9 @@ class Slave:
         self._stale = stale
         bad = [n for n in names if not _finite(values[n])]
         if bad:
-            shown = ", ".join(f"{n} = {values[n]!r}" for n in bad)
+            listed = ", ".join(f"{n} = {values[n]!r}" for n in bad)
             raise NonFiniteError("output" if len(bad) == 1 else "outputs",
-                                 f"{shown}: not a finite number")
+                                 f"{listed}: not a finite number")
 
     def _read(self) -> None:
         self.read()

@@ -306,7 +306,7 @@ KNOWN = REQUIRED + ("speed", "provenance", "speed_dependent", "bearing_tags", "b
                     "unbalance_node") + BEARING_KEYS
 
 
-def work_matrices(method: str = "midpoint") -> float:
+def work_matrices(method: str = "midpoint", ndof: int = 0) -> float:
     """The working memory of an FE model with ``method``, in ndof x ndof float64 matrices,
     besides the file's own arrays: load, the core's rotor (M^-1, D, A), omega_max, the stepper
     and the first step's map (the step-map cache is bounded apart: model.STEP_MAP_SHARE).
@@ -316,9 +316,14 @@ def work_matrices(method: str = "midpoint") -> float:
     s^2; the splittings (s = 1 here) hold a few exponentials and products of the 2 ndof
     state. 20 s^2 + 30 is above what tracemalloc measures over load, build and a first step
     for every method (benchmarks/fe_memory.py prints both; tests/test_reliability.py checks
-    the estimate against the measurement)."""
+    the estimate against the measurement). Midpoint on a model too large for a dense
+    composed map (more than sparse.DENSE_MAX_STATES states) keeps only the dense M^-1, D and
+    A and a sparse LU: 30 is above its measurement too."""
     from ..core.methods import METHODS
+    from .sparse import DENSE_MAX_STATES
 
+    if method == "midpoint" and 2 * ndof > DENSE_MAX_STATES:
+        return 30.0
     m = METHODS.get(method)
     s = len(m.butcher.b) if m is not None and m.butcher is not None else 1
     return 20.0 * s * s + 30.0
@@ -383,7 +388,7 @@ def memory_need(model: str | Path, data_dir: Path | None = None,
         raise GeorotorError("model['M']", f"must be a square matrix, got shape {shape}")
     n = shape[0]
     arrays = sum(math.prod(sh) * dt.itemsize for sh, dt in heads.values())
-    return float(arrays) + work_matrices(method) * 8.0 * n * n, n
+    return float(arrays) + work_matrices(method, n) * 8.0 * n * n, n
 
 
 def check_memory(model: str | Path, data_dir: Path | None = None, method: str = "midpoint",
@@ -396,9 +401,10 @@ def check_memory(model: str | Path, data_dir: Path | None = None, method: str = 
         how = ("the parameter memory_budget" if budget > 0 else
                f"{MEMORY_FRACTION:g} of the available memory, /proc/meminfo MemAvailable; "
                "raise it with the parameter memory_budget")
+        work = work_matrices(method, n)
         raise GeorotorError("model", f"a model of {n} dofs with {method!r} needs about "
-                            f"{need / 1e6:.4g} MB (its arrays and about {work_matrices(method):g}"
-                            f" ndof x ndof working matrices), more than the memory budget "
+                            f"{need / 1e6:.4g} MB (its arrays and about {work:g} ndof x ndof "
+                            "working matrices), more than the memory budget "
                             f"{limit / 1e6:.4g} MB ({how})")
     return need
 
