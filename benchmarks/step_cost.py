@@ -3,11 +3,11 @@ a baseline source tree: what the checks of issue 11 (outputs, time, undo) add to
 
 Per configuration: fmi2DoStep plus fmi2GetReal of the states/outputs, for JeffcottRotor
 (verlet, 1 substep: the hot path of every co-simulation) and FERotor (rotor_example, 28
-dofs, midpoint, the dense composed map). The current tree and the baseline (``--baseline
-DIR``: another checkout's root, e.g. ``git worktree add /tmp/base main``) run in separate
-processes, alternately, ``--reps`` times; each repetition times a batch of steps and the
-minimum over the repetitions is reported (the least disturbed estimate on a shared machine),
-with the ratio.
+dofs, midpoint, the dense composed map); and the Jeffcott core's RotorModel.advance alone.
+The current tree and the baseline (``--baseline DIR``: another checkout's root, e.g.
+``git worktree add /tmp/base main``) run in separate processes, alternately, ``--reps``
+times; each repetition times a batch of steps and the minimum over the repetitions is
+reported (the least disturbed estimate on a shared machine), with the ratio.
 
     python benchmarks/step_cost.py [--baseline DIR] [--reps 7]
 """
@@ -25,6 +25,9 @@ ROOT = Path(__file__).resolve().parent.parent
 CASES = {"JeffcottRotor verlet, 1 substep": ("JeffcottRotor", {"method": "verlet"}, 0.01,
                                               ("q1", "q2", "p1", "p2"), 20000),
          "FERotor 28 dofs midpoint dense": ("FERotor", {}, 1e-4, ("probe_x", "probe_y"), 4000)}
+
+
+CORE = "RotorModel.advance alone (Jeffcott)"
 
 
 def measure() -> dict[str, float]:
@@ -55,6 +58,15 @@ def measure() -> dict[str, float]:
             t += H
         out[label] = (time.perf_counter() - t0) / n
         assert not [m for m in s.log_queue if m.status > 1], s.log_queue
+    from georotor.rotor.model import jeffcott_model
+
+    core = jeffcott_model(method="verlet")  # the core alone: RotorModel.advance
+    F = (0.0, 0.0)
+    core.advance(0.01, F)
+    t0 = time.perf_counter()
+    for _ in range(20000):
+        core.advance(0.01, F)
+    out[CORE] = (time.perf_counter() - t0) / 20000
     return out
 
 
@@ -80,8 +92,8 @@ def main() -> None:
         for name, root in trees.items():
             for label, t in run_tree(root).items():
                 best[name][label] = min(best[name].get(label, t), t)
-    for label in CASES:
-        line = f"{label:34s} current {best['current'][label] * 1e6:7.2f} us"
+    for label in (*CASES, CORE):
+        line = f"{label:38s} current {best['current'][label] * 1e6:7.2f} us"
         if args.baseline:
             b = best["baseline"][label]
             line += f"   baseline {b * 1e6:7.2f} us   ratio {best['current'][label] / b:.3f}"

@@ -486,3 +486,24 @@ def test_ferotor_model_rejects_a_nonfinite_system(tmp_path: Path) -> None:
     fe = fedata.load("rotor_example")
     with pytest.raises(GeorotorError, match="double range"):
         FERotorModel(fe, 1e308)
+
+
+# --- end to end: the same through the built FMUs (the C layer, fmpy) ------------------------
+@pytest.mark.parametrize("model,values,call,match", [
+    ("UnbalanceForcing", {"Omega": 0.0, "alpha": 1e300}, (0.0, 10.0), ("F1", "alpha = 1e+300")),
+    ("JeffcottRotor", {}, (0.0, 1e15), ("communicationStepSize", "at most 1e+12")),
+    ("JeffcottRotor", {}, (0.6, 0.1), ("differs from the FMU's time",)),
+])
+def test_refusals_through_the_built_fmu(fmu_dir: Path, model: str, values: dict, call: tuple,
+                                        match: tuple) -> None:
+    """A refused step through fmpy and the C layer: fmi2Error, the message, no effect."""
+    from fmuhelp import unzip_session
+
+    for fmu in unzip_session(fmu_dir, model):
+        with fmu.instance() as inst:
+            inst.init(**values)
+            names = outputs(fmu)
+            before = inst.get(*names)
+            inst.refused(inst.slave.doStep, *call, match=match)
+            assert inst.get(*names) == before and inst.slave.getRealStatus(2) == 0.0
+            inst.slave.doStep(0.0, 1e-3 if model == "JeffcottRotor" else 1e-160)
