@@ -85,7 +85,7 @@ STEPPERS = 4
 # make S^N the error is about N max(1, theta) eps, the "rounding work" W = N max(1, theta)
 # times eps. N looped substeps accumulate the same (each rounds once), so composing never
 # loses more than looping; but past W eps ~ 1 the result is noise (an eigenvalue of modulus
-# 1 + eps, raised to N = 1e17, grows by e^11: the issue's |q| = 1.6e4 at H = 1e15, h = 0.01).
+# 1 + eps, raised to N = 1e17, grows by e^11).
 # The accuracy promised: a relative error (largest entry) of at most 2 W eps, checked against
 # the closed forms up to N = 1e12 (tests/test_long_steps.py; README, Reliability). A step with
 # W > 1e12 is refused: its relative error could exceed 2e12 eps = 4.4e-4.
