@@ -372,7 +372,7 @@ def test_fmu_contents(rotor: Unzipped) -> None:
     assert not any(n.startswith(("resources/georotor/", "resources/pythonfmu/")) for n in names)
     assert not any("__pycache__" in n or n.endswith(".pyc") for n in names)
     assert "numpy" in req and "scipy" in req
-    for text in ("Host requirements", "requirements.txt", "stability limit", "LD_PRELOAD"):
+    for text in ("Host requirements", "requirements.txt", "stability limit", "GEOROTOR_PYTHON"):
         assert text in doc
     for name in METHODS:
         assert f"<code>{name}</code>" in doc

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import copy
 import math
+from array import array
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -47,6 +48,11 @@ CATEGORIES = {
 }
 _CATEGORY = {WARNING: "logStatusWarning", DISCARD: "logStatusDiscard", ERROR: "logStatusError",
              FATAL: "logStatusFatal"}
+# The value buffers shared with the C layer (c/fmi2_python.c, bind_buffers): per-variable flags
+F_FRESH = 1  # the buffer holds the current value and a get of it is legal now
+F_DIRECT_SET = 2  # the C layer may store a set of this variable into the buffer itself
+CTL_INPUTS_DIRTY = 0  # control byte: the C layer stored a set (it writes it into self.values)
+_KIND = {"Real": b"R", "Integer": b"I", "Boolean": b"B", "String": b"S"}
 
 
 class Message(NamedTuple):
@@ -88,6 +94,72 @@ class Slave:
         self._starts = dict(self.values)
         self._names = {kind: {v.vr: v.name for v in self.fmi_vars if v.type == kind}
                        for kind in ("Real", "Integer", "Boolean", "String")}
+        self._init_buffers()
+
+    # --- value buffers read by the C layer ------------------------------------------------
+    def _init_buffers(self) -> None:
+        """The C layer serves fmi2GetReal/Integer/Boolean from these without calling Python
+        and stores fmi2SetReal/... of plain inputs into them (c/fmi2_python.c)."""
+        n = len(self.fmi_vars)
+        self._kinds = b"".join(_KIND[v.type] for v in self.fmi_vars)
+        self._rbuf = array("d", bytes(8 * n))
+        self._ibuf = array("i", bytes(4 * n))
+        self._flags = array("B", bytes(n))
+        self._ctl = array("B", bytes(4))
+        self._buffered = [v for v in self.fmi_vars if v.type != "String"]
+        # inputs the C layer may store itself: no check beyond finiteness, and no output
+        # depends on an input directly (a set must make such outputs stale: Python does that)
+        self._direct = () if self._feedthrough else tuple(
+            (v.name, v.vr, v.type) for v in self.fmi_vars
+            if v.causality == "input" and v.type != "String" and v.check is None
+            and v.range is None)
+        self._direct_vrs = frozenset(vr for _, vr, _ in self._direct)
+        # after an OK step the C layer copies these from self.values into the buffer (the
+        # outputs read() writes) and marks the lazy ones not fresh (the next get asks Python)
+        self._step_outputs = tuple((v.vr, v.name) for v in self.fmi_vars
+                                   if v.causality == "output" and v.type == "Real"
+                                   and v.name not in self._lazy)
+        self._lazy_vrs = tuple(self.by_name[name].vr for name in self._lazy)
+
+    def _fmi_buffers(self) -> tuple:
+        """For the C layer, once per instance: (kinds, reals, ints, flags, ctl, step_outputs,
+        lazy_vrs, direct_inputs). Contract: after _fmi_do_step only the step outputs and the
+        lazy outputs have changed; any other change of a value goes through _publish."""
+        return (self._kinds, self._rbuf, self._ibuf, self._flags, self._ctl,
+                self._step_outputs, self._lazy_vrs, self._direct)
+
+    def _publish(self) -> None:
+        """Every Real, Integer and Boolean value into the buffers, flagged as the mode allows:
+        fresh (served by C) in stepComplete and terminated unless a lazy output is stale;
+        direct sets of plain inputs where an input may be set."""
+        v, rb, ib, fl = self.values, self._rbuf, self._ibuf, self._flags
+        readable = self.mode in (STEP_COMPLETE, TERMINATED)
+        direct = self.mode in (INSTANTIATED, INITIALIZATION, STEP_COMPLETE)
+        stale, direct_vrs = self._stale, self._direct_vrs
+        for var in self._buffered:
+            x = v[var.name]
+            if var.type == "Real":
+                rb[var.vr] = x
+            else:
+                ib[var.vr] = int(x)
+            f = F_FRESH if readable and var.name not in stale else 0
+            if direct and var.vr in direct_vrs:
+                f |= F_DIRECT_SET
+            fl[var.vr] = f
+
+    def _publish_values(self, names) -> None:
+        """These values (just set or computed) into the buffers, fresh where the mode allows."""
+        readable = self.mode in (STEP_COMPLETE, TERMINATED)
+        for name in names:
+            var = self.by_name[name]
+            if var.type == "String":
+                continue
+            if var.type == "Real":
+                self._rbuf[var.vr] = self.values[name]
+            else:
+                self._ibuf[var.vr] = int(self.values[name])
+            if readable and name not in self._stale:
+                self._flags[var.vr] |= F_FRESH
 
     # --- declarations (subclasses) -----------------------------------------------------
     def declare(self) -> None:
@@ -230,6 +302,7 @@ class Slave:
         self.mode = INITIALIZATION
         self.time = self.start_time
         self._dirty = True
+        self._publish()
         return OK
 
     def _fmi_exit_initialization_mode(self) -> int:
@@ -239,6 +312,7 @@ class Slave:
         def go() -> None:
             self._ensure_core()
             self.mode = STEP_COMPLETE
+            self._publish()
 
         return self._guard(go, "fmi2ExitInitializationMode")
 
@@ -265,21 +339,24 @@ class Slave:
         self.time = t + H
         self.read()
         self._stale = self._all_lazy
-        return OK
+        return OK  # the C layer copies the step outputs into its buffer (_fmi_buffers)
 
     def _fmi_terminate(self) -> int:
         if not legal("fmi2Terminate", self.mode):
             return self._illegal("fmi2Terminate")
         self.mode = TERMINATED
+        self._publish()
         return OK
 
     def _fmi_reset(self) -> int:
+        self._ctl[CTL_INPUTS_DIRTY] = 0
         self.values = dict(self._starts)
         self.mode = INSTANTIATED
         self.time = self.start_time = 0.0
         self.core = None
         self._dirty = True
         self._stale = frozenset()  # lazy outputs need a core: none until the next build
+        self._publish()
         return OK
 
     def _fmi_free(self) -> int:
@@ -304,6 +381,7 @@ class Slave:
             for name in todo:
                 self.values[name] = self._lazy[name]()
             self._stale = stale - todo
+            self._publish_values(todo)  # computed: served from the buffer until the next step
         values = self.values
         return OK, [values[name] for name in names]
 
@@ -329,10 +407,13 @@ class Slave:
             except GeorotorError as e:
                 return self._error(f"fmi2Set{kind}: {e}")
         self.values.update(staged)  # all or nothing
+        self._publish_values(staged)
         if self._feedthrough and self.core is not None and any(
             self.by_name[n].causality == "input" for n in staged
         ):
             self._stale = self._stale | self._feedthrough
+            for name in self._feedthrough:
+                self._flags[self.by_name[name].vr] &= ~F_FRESH & 0xFF
         if self.mode in (INSTANTIATED, INITIALIZATION) and any(
             self.by_name[n].causality == "parameter" or self.by_name[n].initial == "exact"
             for n in staged
@@ -352,9 +433,11 @@ class Slave:
 
     # --- FMU state: plain data only ---------------------------------------------------
     def _fmi_get_state(self) -> dict:
-        for name in self._stale:  # a state holds current values only
+        computed = self._stale
+        for name in computed:  # a state holds current values only
             self.values[name] = self._lazy[name]()
         self._stale = frozenset()
+        self._publish_values(computed)
         # a core built before a parameter was set is not the instance's state: the core is
         # rebuilt from the values when the state is restored (at exitInitializationMode)
         fresh = self.core is not None and not self._dirty
@@ -381,6 +464,7 @@ class Slave:
                 (self.values, self.mode, self.time, self.start_time, self.core,
                  self._dirty, self._stale) = previous
                 raise
+            self._publish()
 
         return self._guard(go, "fmi2SetFMUstate")
 

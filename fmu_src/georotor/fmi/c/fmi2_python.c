@@ -1,81 +1,314 @@
 /*
- * fmi2_python.c: the FMI 2.0 co-simulation C API of a georotor FMU, calling the slave's
- * Python object (georotor.fmi.Slave) for everything.
+ * fmi2_python.c: the FMI 2.0 co-simulation layer of a georotor FMU over its Python slave
+ * (georotor.fmi.Slave), built into resources/georotor_layer.so. Loaded by the FMU's loader
+ * (fmi2_loader.c, binaries/linux64/<Model>.so) once a CPython is in the process; its Python
+ * symbols bind to that interpreter (the loader put it in the global scope, or the host is
+ * Python). CPython limited API 3.10 (stable ABI): the same binary works in any CPython >= 3.10.
  *
  * Why not pythonfmu 0.7.0's own binary: it turns every Python exception into fmi2Fatal and
  * frees the Python instance (the next call dereferences it and crashes the host), its setters
  * can only return fmi2OK, and doStep can only return fmi2OK or fmi2Discard. Here every Python
  * method of the FMI layer returns an fmi2Status (0..4); an exception that still escapes is
- * logged and returned as fmi2Error, and the instance stays usable. The call sequence itself
- * is enforced on the Python side (georotor/fmi.py), in one place for every model.
+ * logged and returned as fmi2Error, and the instance stays usable. The call sequence itself is
+ * enforced on the Python side (georotor/fmi/sequence.py), in one place for every model.
  *
- * Built by build_fmu.py against the host Python's headers with the limited API (3.10+);
- * Python symbols are resolved from the loading process (a Python host, or LD_PRELOAD of
- * libpython for other hosts; the interpreter is started if it is not running).
- *
- * The FMU's Python package (resources/georotor_<hash>/, named after its content) is loaded
- * through its own import spec, never through sys.path: the host's sys.path and modules stay as
- * they were, and two FMUs (or two builds of one) never share modules.
+ * Besides:
+ *  - instance and FMU-state pointers are tagged (magic number) and kept in a registry of live
+ *    pointers; a pointer is looked up before it is ever dereferenced: double free, a call
+ *    after free, a foreign or garbage FMU state give fmi2Error and a message (to the
+ *    instance's logger where the instance is valid, to stderr where it is not);
+ *  - every entry point checks that the interpreter is alive (Py_IsInitialized and not
+ *    finalizing) before it touches Python: after the host's Python has shut down (C++ static
+ *    destructors, atexit) calls return fmi2Error, fmi2FreeInstance frees the C side only;
+ *  - log messages are taken off the slave's queue before they are delivered, with the GIL
+ *    released, and a logger that calls back into the FMU gets each message exactly once
+ *    (nested calls leave theirs in the queue; the outer delivery loop sends them);
+ *  - KeyboardInterrupt inside the slave (Ctrl-C in a Python host) gives fmi2Error and is
+ *    handed back to the host's interpreter with PyErr_SetInterrupt;
+ *  - fmi2GetReal/Integer/Boolean are served from value buffers the slave keeps current
+ *    (no GIL, no Python: Slave._fmi_buffers, Slave._publish), and fmi2SetReal of plain inputs
+ *    is stored there directly: a co-simulation step enters Python once, in fmi2DoStep;
+ *  - the FMU's Python package (resources/georotor_<hash>/, named after its content) is loaded
+ *    through its own import spec, never through sys.path: the host's sys.path and modules stay
+ *    as they were, and two FMUs (or two builds of one) never share modules.
  */
 #define Py_LIMITED_API 0x030A0000
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
+#include <dlfcn.h>
+#include <math.h>
+#include <pthread.h>
+#include <stdint.h>
 
-#include "fmi2Functions.h"
+#include "georotor_fmi2.h"
 
-typedef struct {
-    PyObject *slave;            /* the georotor.fmi.Slave instance */
-    PyObject *log_queue;        /* slave.log_queue (the same list for the instance's life) */
-    PyObject *strings;          /* keeps fmi2GetString results alive until the next call */
-    PyObject *do_step, *get, *set; /* the slave's hot methods, bound once (no per-call lookup) */
+#define EXPORT __attribute__((visibility("default")))
+#define COMP_MAGIC 0x47524f54434f4d50ULL  /* "GROTCOMP" */
+#define STATE_MAGIC 0x47524f5453544154ULL /* "GROTSTAT" */
+#define DEAD_MAGIC 0xdeadbeefdeadbeefULL
+
+/* per-variable flags the slave keeps in its flags buffer */
+#define F_FRESH 1 /* the buffer holds the current value and a get is legal now */
+#define F_DIRECT_SET 2 /* a set may be stored in the buffer (finite Real / any Int/Bool) */
+/* control bytes */
+#define CTL_INPUTS_DIRTY 0 /* the C layer stored a set: the slave must pull before using values */
+
+typedef struct Component {
+    uint64_t magic;
+    PyObject *slave, *log_queue, *do_step, *get, *set, *strings;
+    PyObject *bufs[4], *views[4]; /* reals, ints, flags, ctl arrays and memoryviews (pins) */
+    double *reals;
+    int32_t *ints;
+    uint8_t *flags, *ctl;
+    const char *kinds; /* per value reference: 'R', 'I', 'B', 'S' (owned by kinds_obj) */
+    PyObject *kinds_obj;
+    PyObject *values_name; /* "values": slave.values, the dict of current values */
+    size_t n_out, n_lazy, n_in;
+    uint32_t *out_vr, *lazy_vr, *in_vr; /* copied after each OK doStep / stale after it / direct inputs */
+    PyObject **out_key, **in_key;
+    char *in_kind;
+    size_t nvars;
     fmi2CallbackFunctions cb;
     char *name;
     int logging_on;
+    int ncats;
+    char **cats;
+    int delivering, depth, free_pending;
 } Component;
 
-static void log_plain(const Component *c, fmi2Status status, const char *category, const char *msg)
+typedef struct {
+    uint64_t magic;
+    Component *owner;
+    PyObject *obj;
+} State;
+
+static GeorotorHostInfo host;
+static PyObject *kind_str[4]; /* "Real", "Integer", "Boolean", "String" */
+
+/* ---- registry of live pointers ---------------------------------------------------- */
+enum { K_FREE = 0, K_COMP = 1, K_STATE = 2, K_TOMB = 3 };
+typedef struct { void *p; int kind; } Slot;
+static Slot *slots = NULL;
+static size_t cap = 0, used = 0;
+static pthread_mutex_t reg_lock = PTHREAD_MUTEX_INITIALIZER;
+/* recently freed instances, to name them in a message */
+static struct { void *p; char name[64]; } freed_ring[64];
+static unsigned freed_next = 0;
+
+static size_t hash_ptr(void *p) { uintptr_t x = (uintptr_t)p; x ^= x >> 33; x *= 0xff51afd7ed558ccdULL; x ^= x >> 33; return (size_t)x; }
+
+static Slot *find_slot(void *p)
 {
-    if (c->cb.logger != NULL) {
-        /* the message goes through "%s": no format string from Python ever reaches printf */
-        c->cb.logger(c->cb.componentEnvironment, c->name, status, category, "%s", msg);
+    if (cap == 0) return NULL;
+    for (size_t i = hash_ptr(p) & (cap - 1), k = 0; k < cap; i = (i + 1) & (cap - 1), k++) {
+        if (slots[i].kind == K_FREE) return NULL;
+        if (slots[i].p == p && slots[i].kind != K_TOMB) return &slots[i];
+    }
+    return NULL;
+}
+
+static int reg_add_locked(void *p, int kind)
+{
+    if ((used + 1) * 2 > cap) {
+        size_t ncap = cap ? cap * 2 : 64;
+        Slot *ns = (Slot *)calloc(ncap, sizeof(Slot));
+        if (!ns) return -1;
+        for (size_t i = 0; i < cap; i++)
+            if (slots[i].kind == K_COMP || slots[i].kind == K_STATE) {
+                size_t j = hash_ptr(slots[i].p) & (ncap - 1);
+                while (ns[j].kind != K_FREE) j = (j + 1) & (ncap - 1);
+                ns[j] = slots[i];
+            }
+        free(slots);
+        slots = ns;
+        cap = ncap;
+        used = 0;
+        for (size_t i = 0; i < cap; i++) used += slots[i].kind != K_FREE;
+    }
+    size_t j = hash_ptr(p) & (cap - 1);
+    while (slots[j].kind == K_COMP || slots[j].kind == K_STATE) j = (j + 1) & (cap - 1);
+    if (slots[j].kind == K_FREE) used++;
+    slots[j].p = p;
+    slots[j].kind = kind;
+    return 0;
+}
+
+static int reg_add(void *p, int kind)
+{
+    pthread_mutex_lock(&reg_lock);
+    int r = reg_add_locked(p, kind);
+    pthread_mutex_unlock(&reg_lock);
+    return r;
+}
+
+static void reg_remove(void *p)
+{
+    pthread_mutex_lock(&reg_lock);
+    Slot *s = find_slot(p);
+    if (s) s->kind = K_TOMB;
+    pthread_mutex_unlock(&reg_lock);
+}
+
+static int reg_is(void *p, int kind)
+{
+    pthread_mutex_lock(&reg_lock);
+    Slot *s = find_slot(p);
+    int r = s && s->kind == kind;
+    pthread_mutex_unlock(&reg_lock);
+    return r;
+}
+
+/* A live instance of this FMU, or NULL and a message on stderr (the pointer cannot be
+ * trusted, so neither can its logger). */
+static Component *checked(fmi2Component comp, const char *where)
+{
+    if (comp == NULL) {
+        fprintf(stderr, "georotor FMU: %s: the instance is NULL (fmi2Error)\n", where);
+        return NULL;
+    }
+    if (reg_is(comp, K_COMP)) {
+        Component *c = (Component *)comp;
+        if (c->magic == COMP_MAGIC && !c->free_pending) return c;
+    }
+    const char *was = NULL;
+    pthread_mutex_lock(&reg_lock);
+    for (unsigned i = 0; i < 64; i++)
+        if (freed_ring[i].p == comp) was = freed_ring[i].name;
+    pthread_mutex_unlock(&reg_lock);
+    if (was)
+        fprintf(stderr, "georotor FMU: %s: instance %p ('%s') was already freed with "
+                "fmi2FreeInstance (fmi2Error; nothing done)\n", where, comp, was);
+    else
+        fprintf(stderr, "georotor FMU: %s: %p is not a live instance of this FMU (freed, or "
+                "never returned by its fmi2Instantiate) (fmi2Error; nothing done)\n", where, comp);
+    return NULL;
+}
+
+/* ---- is Python usable? ------------------------------------------------------------ */
+typedef int (*fn_int_void)(void);
+static fn_int_void is_finalizing = NULL; /* _Py_IsFinalizing / Py_IsFinalizing, when exported */
+static int python_gone = 0;
+
+static int py_alive(void)
+{
+    if (python_gone) return 0;
+    if (!Py_IsInitialized() || (is_finalizing && is_finalizing())) {
+        python_gone = 1; /* our objects belonged to that interpreter: never touch them again */
+        return 0;
+    }
+    return 1;
+}
+
+static void dead_note(const char *where)
+{
+    static int said = 0;
+    if (!said) {
+        said = 1;
+        fprintf(stderr, "georotor FMU: %s called after the Python interpreter shut down: "
+                "nothing done (fmi2Error); later such calls are not reported\n", where);
     }
 }
 
-/* Forward the slave's log queue (pythonfmu LogMsg objects: status, category, msg). */
+/* ---- logging ------------------------------------------------------------------------ */
+static void log_plain(const Component *c, fmi2Status status, const char *category, const char *msg)
+{
+    if (c->cb.logger != NULL)
+        c->cb.logger(c->cb.componentEnvironment, c->name, status, category, "%s", msg);
+}
+
+static int category_on(const Component *c, const char *cat)
+{
+    if (!c->logging_on) return 0;
+    if (c->ncats == 0) return 1;
+    for (int i = 0; i < c->ncats; i++)
+        if (strcmp(c->cats[i], cat) == 0 || strcmp(c->cats[i], "logAll") == 0) return 1;
+    return 0;
+}
+
+typedef struct { int status; char *cat, *msg; } Msg;
+
+static char *dup_utf8(PyObject *s, const char *fallback)
+{
+    const char *u = (s && PyUnicode_Check(s)) ? PyUnicode_AsUTF8AndSize(s, NULL) : NULL;
+    if (!u) { PyErr_Clear(); u = fallback; }
+    size_t n = strlen(u);
+    char *d = (char *)malloc(n + 1);
+    if (d) memcpy(d, u, n + 1);
+    return d;
+}
+
+/* Deliver the slave's queued messages: (status, category, msg) tuples or objects with those
+ * attributes (pythonfmu's LogMsg). Taken off the queue and copied first, delivered with the
+ * GIL released; a nested call (the logger calling back into this instance) leaves its
+ * messages queued for the loop below. Called with the GIL held. */
 static void drain_log(Component *c)
 {
-    if (c->slave == NULL) return;
-    PyObject *queue = c->log_queue;
-    if (queue == NULL) return;
-    Py_ssize_t n = PyList_Size(queue);
-    if (n <= 0) { PyErr_Clear(); return; } /* the common case: nothing to say */
-    for (Py_ssize_t i = 0; i < n; i++) {
-        PyObject *m = PyList_GetItem(queue, i); /* borrowed */
-        PyObject *st = PyObject_GetAttrString(m, "status");
-        PyObject *cat = PyObject_GetAttrString(m, "category");
-        PyObject *msg = PyObject_GetAttrString(m, "msg");
-        long status = st ? PyLong_AsLong(st) : 0;
-        if (PyErr_Occurred()) { PyErr_Clear(); status = 0; }
-        const char *cs = (cat && PyUnicode_Check(cat)) ? PyUnicode_AsUTF8AndSize(cat, NULL) : "logAll";
-        const char *ms = (msg && PyUnicode_Check(msg)) ? PyUnicode_AsUTF8AndSize(msg, NULL) : "";
-        if (cs == NULL || ms == NULL) { PyErr_Clear(); cs = "logAll"; ms = "(unprintable message)"; }
-        if (status > fmi2OK || c->logging_on) log_plain(c, (fmi2Status)status, cs, ms);
-        Py_XDECREF(st); Py_XDECREF(cat); Py_XDECREF(msg);
+    if (c->log_queue == NULL || c->delivering) return;
+    c->delivering = 1;
+    for (;;) {
+        Py_ssize_t n = PyList_Size(c->log_queue);
+        if (n <= 0) { PyErr_Clear(); break; }
+        PyObject *batch = PyList_GetSlice(c->log_queue, 0, n);
+        if (!batch || PyList_SetSlice(c->log_queue, 0, n, NULL) != 0) { Py_XDECREF(batch); PyErr_Clear(); break; }
+        Msg *m = (Msg *)calloc((size_t)n, sizeof(Msg));
+        Py_ssize_t k = 0;
+        for (Py_ssize_t i = 0; m && i < n; i++) {
+            PyObject *e = PyList_GetItem(batch, i); /* borrowed */
+            PyObject *st, *cat, *msg;
+            if (PyTuple_Check(e) && PyTuple_Size(e) == 3) {
+                st = PyTuple_GetItem(e, 0); cat = PyTuple_GetItem(e, 1); msg = PyTuple_GetItem(e, 2);
+                Py_XINCREF(st); Py_XINCREF(cat); Py_XINCREF(msg);
+            } else {
+                st = PyObject_GetAttrString(e, "status");
+                cat = PyObject_GetAttrString(e, "category");
+                msg = PyObject_GetAttrString(e, "msg");
+            }
+            long status = st ? PyLong_AsLong(st) : 0;
+            if (PyErr_Occurred()) { PyErr_Clear(); status = 0; }
+            if (status < 0 || status > fmi2Pending) status = fmi2Error;
+            const char *cs = (cat && PyUnicode_Check(cat)) ? PyUnicode_AsUTF8AndSize(cat, NULL) : NULL;
+            if (!cs) { PyErr_Clear(); cs = "logAll"; }
+            if (status > fmi2OK || category_on(c, cs)) {
+                m[k].status = (int)status;
+                m[k].cat = dup_utf8(cat, "logAll");
+                m[k].msg = dup_utf8(msg, "(unprintable message)");
+                k++;
+            }
+            Py_XDECREF(st); Py_XDECREF(cat); Py_XDECREF(msg);
+        }
+        Py_DECREF(batch);
+        if (k > 0 && c->cb.logger) {
+            PyThreadState *ts = PyEval_SaveThread();
+            for (Py_ssize_t i = 0; i < k; i++)
+                log_plain(c, (fmi2Status)m[i].status, m[i].cat ? m[i].cat : "logAll",
+                          m[i].msg ? m[i].msg : "");
+            PyEval_RestoreThread(ts);
+        }
+        for (Py_ssize_t i = 0; m && i < k; i++) { free(m[i].cat); free(m[i].msg); }
+        free(m);
     }
-    PyList_SetSlice(queue, 0, n, NULL);
+    c->delivering = 0;
 }
 
 /* An exception escaped the Python layer: log it and answer fmi2Error (never fatal). */
 static fmi2Status py_error(Component *c, const char *where)
 {
+    if (PyErr_ExceptionMatches(PyExc_KeyboardInterrupt)) {
+        PyErr_Clear();
+        drain_log(c);
+        char buf[512];
+        snprintf(buf, sizeof buf, "%s: interrupted (KeyboardInterrupt)%s; the instance's state "
+                 "is undefined until fmi2Reset or fmi2FreeInstance", where,
+                 host.started_interpreter ? "" : ": the interrupt is handed back to the host");
+        log_plain(c, fmi2Error, "logStatusError", buf);
+        if (!host.started_interpreter) PyErr_SetInterrupt(); /* the host's Python raises it */
+        return fmi2Error;
+    }
     PyObject *type, *value, *tb;
     PyErr_Fetch(&type, &value, &tb);
     const char *text = "unknown Python error";
-    PyObject *repr = value ? PyObject_Repr(value) : NULL;
+    PyObject *repr = value ? PyObject_Repr(value) : (type ? PyObject_Repr(type) : NULL);
     if (repr) {
         const char *s = PyUnicode_AsUTF8AndSize(repr, NULL);
         if (s) text = s;
@@ -100,46 +333,65 @@ static fmi2Status status_of(Component *c, PyObject *r, const char *where)
     return (s < 0 || s > fmi2Pending) ? fmi2Error : (fmi2Status)s;
 }
 
-/* the type name of the hot getter/setter calls (created once, at the first instantiation) */
-static PyObject *kind_real = NULL;
+static void really_free(Component *c);
 
-#define BEGIN PyGILState_STATE gil_ = PyGILState_Ensure(); Component *c = (Component *)comp; fmi2Status st_ = fmi2Error; (void)c;
-#define END   PyGILState_Release(gil_); return st_;
-
-/* ---------------------------------------------------------------------------------- */
-const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-const char *fmi2GetVersion(void) { return fmi2Version; }
-
-static void ensure_python(void)
+/* Inputs stored directly by fmi2SetReal/... (fast path) into slave.values, in C, before any
+ * Python code of the slave runs. */
+static void pull_inputs(Component *c)
 {
-    if (!Py_IsInitialized()) {
-        Py_InitializeEx(0);
-        PyEval_SaveThread(); /* release the GIL: every call takes it with PyGILState_Ensure */
+    c->ctl[CTL_INPUTS_DIRTY] = 0;
+    PyObject *values = PyObject_GetAttr(c->slave, c->values_name);
+    if (values == NULL || !PyDict_Check(values)) { Py_XDECREF(values); PyErr_Clear(); return; }
+    for (size_t i = 0; i < c->n_in; i++) {
+        uint32_t vr = c->in_vr[i];
+        PyObject *x = c->in_kind[i] == 'R' ? PyFloat_FromDouble(c->reals[vr])
+                    : c->in_kind[i] == 'B' ? PyBool_FromLong(c->ints[vr]) : PyLong_FromLong(c->ints[vr]);
+        if (x) { PyDict_SetItem(values, c->in_key[i], x); Py_DECREF(x); }
     }
+    Py_DECREF(values);
+    PyErr_Clear();
 }
 
-static char *uri_to_path(const char *uri)
+/* After an OK doStep: the slave's new outputs into the buffer (still F_FRESH), the lazy ones
+ * not fresh any more. */
+static void publish_step(Component *c)
 {
-    const char *p = uri;
-    if (strncmp(p, "file://", 7) == 0) p += 7;
-    if (strncmp(p, "localhost/", 10) == 0) p += 9;
-    char *out = (char *)malloc(strlen(p) + 1);
-    char *o = out;
-    for (; *p; p++) {
-        if (p[0] == '%' && p[1] && p[2]) {
-            char hex[3] = {p[1], p[2], 0};
-            *o++ = (char)strtol(hex, NULL, 16);
-            p += 2;
+    PyObject *values = PyObject_GetAttr(c->slave, c->values_name);
+    if (values == NULL || !PyDict_Check(values)) {
+        Py_XDECREF(values);
+        PyErr_Clear();
+        for (size_t i = 0; i < c->nvars; i++) c->flags[i] &= (uint8_t)~F_FRESH; /* ask Python */
+        return;
+    }
+    for (size_t i = 0; i < c->n_out; i++) {
+        PyObject *x = PyDict_GetItem(values, c->out_key[i]); /* borrowed */
+        double d = x ? PyFloat_AsDouble(x) : -1.0;
+        if (x == NULL || (d == -1.0 && PyErr_Occurred())) {
+            PyErr_Clear();
+            c->flags[c->out_vr[i]] &= (uint8_t)~F_FRESH;
         } else {
-            *o++ = *p;
+            c->reals[c->out_vr[i]] = d;
         }
     }
-    *o = 0;
-    size_t n = strlen(out);
-    while (n > 1 && out[n - 1] == '/') out[--n] = 0;
-    return out;
+    for (size_t i = 0; i < c->n_lazy; i++) c->flags[c->lazy_vr[i]] &= (uint8_t)~F_FRESH;
+    Py_DECREF(values);
 }
 
+/* every entry point: a checked instance, a live interpreter, the GIL */
+#define ENTER(where)                                                                       \
+    Component *c = checked(comp, where);                                                   \
+    if (c == NULL) return fmi2Error;                                                       \
+    if (!py_alive()) { dead_note(where); return fmi2Error; }                               \
+    PyGILState_STATE gil_ = PyGILState_Ensure();                                           \
+    fmi2Status st_ = fmi2Error;                                                            \
+    c->depth++;                                                                            \
+    if (c->ctl && c->ctl[CTL_INPUTS_DIRTY]) pull_inputs(c);
+#define LEAVE                                                                              \
+    if (--c->depth == 0 && c->free_pending) really_free(c);                                \
+    PyGILState_Release(gil_);                                                              \
+    return st_;
+
+/* ---- importing the slave: its own import spec, sys.path untouched --------------------- */
 static char *read_first_line(const char *dir, const char *file)
 {
     char path[4096];
@@ -203,161 +455,329 @@ static PyObject *loader_fn(void)
     return fn;
 }
 
-fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
-                              fmi2String fmuResourceLocation,
-                              const fmi2CallbackFunctions *functions, fmi2Boolean visible,
-                              fmi2Boolean loggingOn)
+/* ---- buffers ------------------------------------------------------------------------ */
+static void *array_address(PyObject *arr, size_t want_items, size_t itemsize)
 {
-    if (functions == NULL) return NULL;
-    Component tmp = {0};
-    tmp.cb = *functions;
-    tmp.name = (char *)(instanceName ? instanceName : "");
-    if (fmuType != fmi2CoSimulation) {
-        log_plain(&tmp, fmi2Error, "logStatusError",
-                  "fmi2Instantiate: this FMU supports co-simulation only (fmuType = fmi2CoSimulation)");
-        return NULL;
+    PyObject *is = PyObject_GetAttrString(arr, "itemsize");
+    long isz = is ? PyLong_AsLong(is) : -1;
+    Py_XDECREF(is);
+    PyObject *info = PyObject_CallMethod(arr, "buffer_info", NULL); /* array.array: (addr, n) */
+    void *p = NULL;
+    if (info && PyTuple_Check(info) && PyTuple_Size(info) == 2 && isz == (long)itemsize) {
+        p = PyLong_AsVoidPtr(PyTuple_GetItem(info, 0));
+        long n = PyLong_AsLong(PyTuple_GetItem(info, 1));
+        if (n < (long)want_items) p = NULL;
     }
-    if (fmuResourceLocation == NULL) {
-        log_plain(&tmp, fmi2Error, "logStatusError", "fmi2Instantiate: fmuResourceLocation is missing");
-        return NULL;
+    Py_XDECREF(info);
+    if (PyErr_Occurred()) return NULL;
+    if (!p) PyErr_SetString(PyExc_TypeError, "_fmi_buffers: arrays of the wrong type or size");
+    return p;
+}
+
+/* slave._fmi_buffers() -> (kinds: bytes, reals: array('d'), ints: array('i'), flags:
+ * array('B'), ctl: array('B')). A memoryview of each is kept: while it lives the array cannot be
+ * resized (BufferError), so the addresses stay valid; the arrays stay alive as long as we hold
+ * them. */
+static int bind_buffers(Component *c)
+{
+    PyObject *r = PyObject_CallMethod(c->slave, "_fmi_buffers", NULL);
+    if (!r) return -1;
+    if (!PyTuple_Check(r) || PyTuple_Size(r) != 8 || !PyBytes_Check(PyTuple_GetItem(r, 0))) {
+        Py_DECREF(r);
+        PyErr_SetString(PyExc_TypeError, "_fmi_buffers must return (bytes, 4 arrays, 3 tuples)");
+        return -1;
     }
-    char *resources = uri_to_path(fmuResourceLocation);
-    char *module = read_first_line(resources, "slavemodule.txt");
-    char *klass = read_first_line(resources, "slaveclass.txt");
-    if (!module || !klass) {
-        log_plain(&tmp, fmi2Error, "logStatusError",
-                  "fmi2Instantiate: resources/slavemodule.txt or slaveclass.txt not found");
-        free(resources); free(module); free(klass);
-        return NULL;
+    /* (vr, name) of the outputs copied after a step; vrs of the lazy outputs; (vr, name, kind)
+     * of the inputs a set may store directly */
+    PyObject *outs = PyTuple_GetItem(r, 5), *lazy = PyTuple_GetItem(r, 6), *ins = PyTuple_GetItem(r, 7);
+    if (!PyTuple_Check(outs) || !PyTuple_Check(lazy) || !PyTuple_Check(ins)) {
+        Py_DECREF(r);
+        PyErr_SetString(PyExc_TypeError, "_fmi_buffers: items 5..7 must be tuples");
+        return -1;
     }
-    ensure_python();
-    PyGILState_STATE gil = PyGILState_Ensure();
+    c->n_out = (size_t)PyTuple_Size(outs);
+    c->n_lazy = (size_t)PyTuple_Size(lazy);
+    c->n_in = (size_t)PyTuple_Size(ins);
+    c->out_vr = (uint32_t *)calloc(c->n_out + 1, sizeof(uint32_t));
+    c->out_key = (PyObject **)calloc(c->n_out + 1, sizeof(PyObject *));
+    c->lazy_vr = (uint32_t *)calloc(c->n_lazy + 1, sizeof(uint32_t));
+    c->in_vr = (uint32_t *)calloc(c->n_in + 1, sizeof(uint32_t));
+    c->in_key = (PyObject **)calloc(c->n_in + 1, sizeof(PyObject *));
+    c->in_kind = (char *)calloc(c->n_in + 1, 1);
+    for (size_t i = 0; i < c->n_out; i++) {
+        PyObject *e = PyTuple_GetItem(outs, (Py_ssize_t)i);
+        c->out_vr[i] = (uint32_t)PyLong_AsUnsignedLong(PyTuple_GetItem(e, 0));
+        c->out_key[i] = PyTuple_GetItem(e, 1);
+        Py_XINCREF(c->out_key[i]);
+    }
+    for (size_t i = 0; i < c->n_lazy; i++)
+        c->lazy_vr[i] = (uint32_t)PyLong_AsUnsignedLong(PyTuple_GetItem(lazy, (Py_ssize_t)i));
+    for (size_t i = 0; i < c->n_in; i++) {
+        PyObject *e = PyTuple_GetItem(ins, (Py_ssize_t)i);
+        c->in_key[i] = PyTuple_GetItem(e, 0);
+        Py_XINCREF(c->in_key[i]);
+        c->in_vr[i] = (uint32_t)PyLong_AsUnsignedLong(PyTuple_GetItem(e, 1));
+        const char *k = PyUnicode_AsUTF8AndSize(PyTuple_GetItem(e, 2), NULL);
+        c->in_kind[i] = k ? k[0] : 'R';
+    }
+    c->values_name = PyUnicode_InternFromString("values");
+    if (PyErr_Occurred()) { Py_DECREF(r); return -1; }
+    c->kinds_obj = PyTuple_GetItem(r, 0);
+    Py_INCREF(c->kinds_obj);
+    c->nvars = (size_t)PyBytes_Size(c->kinds_obj);
+    c->kinds = PyBytes_AsString(c->kinds_obj);
+    size_t sizes[4] = {sizeof(double), sizeof(int32_t), 1, 1};
+    size_t counts[4] = {c->nvars, c->nvars, c->nvars, 4};
+    void *ptrs[4] = {0};
+    for (int i = 0; i < 4; i++) {
+        c->bufs[i] = PyTuple_GetItem(r, i + 1);
+        Py_INCREF(c->bufs[i]);
+        c->views[i] = PyMemoryView_FromObject(c->bufs[i]);
+        if (!c->views[i]) { Py_DECREF(r); return -1; }
+        ptrs[i] = array_address(c->bufs[i], counts[i], sizes[i]);
+        if (!ptrs[i]) { Py_DECREF(r); return -1; }
+    }
+    Py_DECREF(r);
+    for (size_t i = 0; i < c->n_out; i++)
+        if (c->out_vr[i] >= c->nvars) { PyErr_SetString(PyExc_ValueError, "_fmi_buffers: vr"); return -1; }
+    for (size_t i = 0; i < c->n_lazy; i++)
+        if (c->lazy_vr[i] >= c->nvars) { PyErr_SetString(PyExc_ValueError, "_fmi_buffers: vr"); return -1; }
+    for (size_t i = 0; i < c->n_in; i++)
+        if (c->in_vr[i] >= c->nvars) { PyErr_SetString(PyExc_ValueError, "_fmi_buffers: vr"); return -1; }
+    c->reals = (double *)ptrs[0];
+    c->ints = (int32_t *)ptrs[1];
+    c->flags = (uint8_t *)ptrs[2];
+    c->ctl = (uint8_t *)ptrs[3];
+    return 0;
+}
+
+static void release_buffers(Component *c)
+{
+    for (int i = 0; i < 4; i++) {
+        if (c->views[i]) {
+            PyObject *r = PyObject_CallMethod(c->views[i], "release", NULL);
+            if (!r) PyErr_Clear();
+            Py_XDECREF(r);
+        }
+        Py_CLEAR(c->views[i]);
+        Py_CLEAR(c->bufs[i]);
+    }
+    Py_CLEAR(c->kinds_obj);
+    for (size_t i = 0; c->out_key && i < c->n_out; i++) Py_XDECREF(c->out_key[i]);
+    for (size_t i = 0; c->in_key && i < c->n_in; i++) Py_XDECREF(c->in_key[i]);
+    free(c->out_vr); free(c->out_key); free(c->lazy_vr); free(c->in_vr); free(c->in_key); free(c->in_kind);
+    c->out_vr = c->lazy_vr = c->in_vr = NULL; c->out_key = c->in_key = NULL; c->in_kind = NULL;
+    c->n_out = c->n_lazy = c->n_in = 0;
+    Py_CLEAR(c->values_name);
+    c->reals = NULL; c->ints = NULL; c->flags = NULL; c->ctl = NULL; c->kinds = NULL; c->nvars = 0;
+}
+
+/* ---------------------------------------------------------------------------------- */
+static fmi2Component Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                                 fmi2String fmuResourceLocation,
+                                 const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                                 fmi2Boolean loggingOn)
+{
+    /* the loader checked: functions, type, resources, GUID, a live interpreter */
+    if (!py_alive()) return NULL;
+    char *res = gr_uri_to_path(fmuResourceLocation);
+    char *module = res ? read_first_line(res, "slavemodule.txt") : NULL;
+    char *klass = res ? read_first_line(res, "slaveclass.txt") : NULL;
     Component *c = (Component *)calloc(1, sizeof(Component));
+    if (!res || !module || !klass || !c) {
+        if (res && (!module || !klass) && functions->logger)
+            functions->logger(functions->componentEnvironment, instanceName ? instanceName : "",
+                              fmi2Error, "logStatusError", "%s",
+                              "fmi2Instantiate: resources/slavemodule.txt or slaveclass.txt "
+                              "not found");
+        free(res); free(module); free(klass); free(c);
+        return NULL;
+    }
     c->cb = *functions;
-    c->name = (char *)malloc(strlen(tmp.name) + 1);
-    strcpy(c->name, tmp.name);
+    const char *nm = instanceName ? instanceName : "";
+    c->name = (char *)malloc(strlen(nm) + 1);
+    strcpy(c->name, nm);
     c->logging_on = loggingOn ? 1 : 0;
 
+    PyGILState_STATE gil = PyGILState_Ensure();
+    if (kind_str[0] == NULL) {
+        const char *k[4] = {"Real", "Integer", "Boolean", "String"};
+        for (int i = 0; i < 4; i++) kind_str[i] = PyUnicode_InternFromString(k[i]);
+    }
+    if (c->logging_on) {
+        PyObject *sys = PyImport_ImportModule("sys");
+        PyObject *ver = sys ? PyObject_GetAttrString(sys, "version") : NULL;
+        PyObject *exe = sys ? PyObject_GetAttrString(sys, "executable") : NULL;
+        PyObject *pre = sys ? PyObject_GetAttrString(sys, "prefix") : NULL;
+        const char *v = ver ? PyUnicode_AsUTF8AndSize(ver, NULL) : "?";
+        const char *e = exe ? PyUnicode_AsUTF8AndSize(exe, NULL) : "?";
+        const char *p = pre ? PyUnicode_AsUTF8AndSize(pre, NULL) : "?";
+        PyErr_Clear();
+        char buf[2400];
+        snprintf(buf, sizeof buf, "fmi2Instantiate: Python %.80s (sys.executable %s, sys.prefix "
+                 "%s) from %s%s", v ? v : "?", e ? e : "?", p ? p : "?", host.python_source,
+                 host.started_interpreter ? ", started by this FMU" : "");
+        log_plain(c, fmi2OK, "logAll", buf);
+        Py_XDECREF(sys); Py_XDECREF(ver); Py_XDECREF(exe); Py_XDECREF(pre);
+    }
     PyObject *load = loader_fn(); /* borrowed (kept for the process's life) */
-    PyObject *mod = NULL; /* (the loader returns the class itself) */
-    PyObject *cls = load ? PyObject_CallFunction(load, "sss", resources, module, klass) : NULL;
-    if (cls != NULL) {
+    PyObject *cls = load ? PyObject_CallFunction(load, "sss", res, module, klass) : NULL;
+    if (cls) {
         PyObject *args = PyTuple_New(0);
-        PyObject *kw = Py_BuildValue("{s:s,s:s,s:O,s:s}", "instance_name", c->name,
-                                     "resources", resources, "visible",
-                                     visible ? Py_True : Py_False, "guid",
+        PyObject *kw = Py_BuildValue("{s:s,s:s,s:O,s:s}", "instance_name", c->name, "resources",
+                                     res, "visible", visible ? Py_True : Py_False, "guid",
                                      fmuGUID ? fmuGUID : "");
-        c->slave = PyObject_Call(cls, args, kw);
+        c->slave = (args && kw) ? PyObject_Call(cls, args, kw) : NULL;
         Py_XDECREF(args); Py_XDECREF(kw);
+        Py_DECREF(cls);
     }
+    const char *fail = NULL;
+    char failbuf[1800];
     if (c->slave == NULL) {
-        /* e.g. numpy missing in the host's Python: say so and refuse to instantiate */
-        py_error(c, "fmi2Instantiate (the FMU needs Python with the packages in "
-                    "resources/requirements.txt)");
-        Py_XDECREF(cls); Py_XDECREF(mod);
+        snprintf(failbuf, sizeof failbuf, "fmi2Instantiate (the FMU needs Python with the "
+                 "packages in resources/requirements.txt; this process runs %s)",
+                 host.python_source);
+        fail = failbuf;
+    } else {
+        c->do_step = PyObject_GetAttrString(c->slave, "_fmi_do_step");
+        c->get = PyObject_GetAttrString(c->slave, "_fmi_get");
+        c->set = PyObject_GetAttrString(c->slave, "_fmi_set");
+        c->log_queue = PyObject_GetAttrString(c->slave, "log_queue");
+        if (!c->do_step || !c->get || !c->set || !c->log_queue || !PyList_Check(c->log_queue))
+            fail = "fmi2Instantiate (the slave lacks the georotor FMI interface)";
+        else if (bind_buffers(c) != 0)
+            fail = "fmi2Instantiate (the slave's value buffers)";
+    }
+    if (fail) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "bad slave");
+        py_error(c, fail);
+        release_buffers(c);
+        Py_XDECREF(c->do_step); Py_XDECREF(c->get); Py_XDECREF(c->set);
+        Py_XDECREF(c->log_queue); Py_XDECREF(c->slave);
         PyGILState_Release(gil);
-        free(c->name); free(c); free(resources); free(module); free(klass);
+        free(c->name); free(c); free(res); free(module); free(klass);
         return NULL;
     }
-    Py_XDECREF(cls); Py_XDECREF(mod);
-    c->do_step = PyObject_GetAttrString(c->slave, "_fmi_do_step");
-    c->get = PyObject_GetAttrString(c->slave, "_fmi_get");
-    c->set = PyObject_GetAttrString(c->slave, "_fmi_set");
-    if (c->do_step == NULL || c->get == NULL || c->set == NULL) {
-        py_error(c, "fmi2Instantiate (the slave is not a georotor.fmi.Slave)");
-        Py_XDECREF(c->do_step); Py_XDECREF(c->get); Py_XDECREF(c->set); Py_DECREF(c->slave);
-        PyGILState_Release(gil);
-        free(c->name); free(c); free(resources); free(module); free(klass);
-        return NULL;
-    }
-    c->log_queue = PyObject_GetAttrString(c->slave, "log_queue");
-    if (c->log_queue != NULL && !PyList_Check(c->log_queue)) { Py_DECREF(c->log_queue); c->log_queue = NULL; }
-    if (c->log_queue == NULL) PyErr_Clear();
-    if (kind_real == NULL) kind_real = PyUnicode_InternFromString("Real");
     drain_log(c);
     PyGILState_Release(gil);
-    free(resources); free(module); free(klass);
+    c->magic = COMP_MAGIC;
+    reg_add(c, K_COMP);
+    free(res); free(module); free(klass);
     return (fmi2Component)c;
 }
 
-void fmi2FreeInstance(fmi2Component comp)
+static void free_states_of(Component *c, int with_python);
+
+static void really_free(Component *c)
 {
-    if (comp == NULL) return;
-    PyGILState_STATE gil = PyGILState_Ensure();
-    Component *c = (Component *)comp;
+    /* called with the GIL held and Python alive */
+    free_states_of(c, 1);
     PyObject *r = PyObject_CallMethod(c->slave, "_fmi_free", NULL);
     if (r == NULL) PyErr_Clear();
     Py_XDECREF(r);
-    Py_XDECREF(c->log_queue);
-    Py_XDECREF(c->do_step); Py_XDECREF(c->get); Py_XDECREF(c->set);
-    Py_XDECREF(c->slave);
-    Py_XDECREF(c->strings);
-    PyGILState_Release(gil);
+    release_buffers(c);
+    Py_XDECREF(c->log_queue); Py_XDECREF(c->do_step); Py_XDECREF(c->get); Py_XDECREF(c->set);
+    Py_XDECREF(c->slave); Py_XDECREF(c->strings);
+    c->magic = DEAD_MAGIC;
+    for (int i = 0; i < c->ncats; i++) free(c->cats[i]);
+    free(c->cats);
     free(c->name);
     free(c);
 }
 
-fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t nCategories,
-                               const fmi2String categories[])
+static void FreeInstance(fmi2Component comp)
 {
-    if (comp == NULL) return fmi2Error;
-    BEGIN
-    (void)nCategories; (void)categories;
-    c->logging_on = loggingOn ? 1 : 0;
-    st_ = fmi2OK;
-    END
+    Component *c = checked(comp, "fmi2FreeInstance");
+    if (c == NULL) return;
+    /* unregister first: from now on every call with this pointer is refused */
+    reg_remove(c);
+    pthread_mutex_lock(&reg_lock);
+    freed_ring[freed_next % 64].p = c;
+    gr_strlcpy(freed_ring[freed_next % 64].name, c->name, 64);
+    freed_next++;
+    pthread_mutex_unlock(&reg_lock);
+    if (!py_alive()) {
+        /* the interpreter is gone: its objects with it. Free our C memory only. */
+        free_states_of(c, 0);
+        c->magic = DEAD_MAGIC;
+        free(c->name);
+        free(c);
+        return;
+    }
+    PyGILState_STATE gil = PyGILState_Ensure();
+    if (c->depth > 0) c->free_pending = 1; /* freed from inside its own logger: later */
+    else really_free(c);
+    PyGILState_Release(gil);
 }
 
-fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
-                               fmi2Real tolerance, fmi2Real startTime,
-                               fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+static fmi2Status SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t nCategories,
+                                  const fmi2String categories[])
 {
-    if (comp == NULL) return fmi2Error;
-    BEGIN
+    ENTER("fmi2SetDebugLogging")
+    c->logging_on = loggingOn ? 1 : 0;
+    for (int i = 0; i < c->ncats; i++) free(c->cats[i]);
+    free(c->cats);
+    c->cats = NULL;
+    c->ncats = 0;
+    if (nCategories > 0 && categories != NULL) {
+        c->cats = (char **)calloc(nCategories, sizeof(char *));
+        for (size_t i = 0; c->cats && i < nCategories; i++)
+            if (categories[i]) {
+                c->cats[c->ncats] = (char *)malloc(strlen(categories[i]) + 1);
+                strcpy(c->cats[c->ncats++], categories[i]);
+            }
+    }
+    st_ = fmi2OK;
+    LEAVE
+}
+
+static fmi2Status SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
+                                  fmi2Real tolerance, fmi2Real startTime,
+                                  fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    ENTER("fmi2SetupExperiment")
     st_ = status_of(c, PyObject_CallMethod(c->slave, "_fmi_setup_experiment", "(idd id)",
                                            (int)toleranceDefined, tolerance, startTime,
                                            (int)stopTimeDefined, stopTime),
                     "fmi2SetupExperiment");
-    END
+    LEAVE
 }
 
 #define SIMPLE(fname, pyname)                                                              \
-    fmi2Status fname(fmi2Component comp)                                                   \
+    static fmi2Status fname(fmi2Component comp)                                            \
     {                                                                                      \
-        if (comp == NULL) return fmi2Error;                                                \
-        BEGIN                                                                              \
-        st_ = status_of(c, PyObject_CallMethod(c->slave, pyname, NULL), #fname);           \
-        END                                                                                \
+        ENTER("fmi2" #fname)                                                               \
+        st_ = status_of(c, PyObject_CallMethod(c->slave, pyname, NULL), "fmi2" #fname);    \
+        LEAVE                                                                              \
     }
 
-SIMPLE(fmi2EnterInitializationMode, "_fmi_enter_initialization_mode")
-SIMPLE(fmi2ExitInitializationMode, "_fmi_exit_initialization_mode")
-SIMPLE(fmi2Terminate, "_fmi_terminate")
-SIMPLE(fmi2Reset, "_fmi_reset")
+SIMPLE(EnterInitializationMode, "_fmi_enter_initialization_mode")
+SIMPLE(ExitInitializationMode, "_fmi_exit_initialization_mode")
+SIMPLE(Terminate, "_fmi_terminate")
+SIMPLE(Reset, "_fmi_reset")
 
-/* --- getters and setters -------------------------------------------------------------- */
+/* ---- getters and setters -------------------------------------------------------------- */
 static PyObject *vr_list(const fmi2ValueReference vr[], size_t nvr)
 {
     PyObject *l = PyList_New((Py_ssize_t)nvr);
-    for (size_t i = 0; i < nvr; i++) PyList_SetItem(l, (Py_ssize_t)i, PyLong_FromUnsignedLong(vr[i]));
+    for (size_t i = 0; l && i < nvr; i++) PyList_SetItem(l, (Py_ssize_t)i, PyLong_FromUnsignedLong(vr[i]));
     return l;
 }
 
-/* Call getter pyname(kind, vrs) -> (status, values); fill via conv. */
-static PyObject *call_get(Component *c, const char *kind, const fmi2ValueReference vr[],
-                          size_t nvr, fmi2Status *st)
+/* the slow path: slave._fmi_get(kind, vrs) -> (status, values) */
+static PyObject *call_get(Component *c, int kind, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Status *st)
 {
-    if (nvr > 0 && vr == NULL) { *st = fmi2Error; log_plain(c, fmi2Error, "logStatusError", "vr is NULL"); return NULL; }
     PyObject *vrs = vr_list(vr, nvr);
-    PyObject *k = strcmp(kind, "Real") == 0 ? (Py_INCREF(kind_real), kind_real) : PyUnicode_FromString(kind);
-    PyObject *r = PyObject_CallFunctionObjArgs(c->get, k, vrs, NULL);
-    Py_DECREF(k);
-    Py_DECREF(vrs);
+    PyObject *r = vrs ? PyObject_CallFunctionObjArgs(c->get, kind_str[kind], vrs, NULL) : NULL;
+    Py_XDECREF(vrs);
     if (r == NULL) { *st = py_error(c, "fmi2Get"); return NULL; }
-    PyObject *s = PyTuple_GetItem(r, 0), *vals = PyTuple_GetItem(r, 1);
+    PyObject *s = PyTuple_Check(r) ? PyTuple_GetItem(r, 0) : NULL;
+    PyObject *vals = PyTuple_Check(r) ? PyTuple_GetItem(r, 1) : NULL;
     if (s == NULL || vals == NULL || !PyList_Check(vals)) {
         Py_DECREF(r);
-        *st = py_error(c, "fmi2Get (bad result)");
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "_fmi_get: bad result");
+        *st = py_error(c, "fmi2Get");
         return NULL;
     }
     long sv = PyLong_AsLong(s);
@@ -373,244 +793,426 @@ static PyObject *call_get(Component *c, const char *kind, const fmi2ValueReferen
     return vals;
 }
 
-static fmi2Boolean as_boolean(PyObject *v) { return PyObject_IsTrue(v) > 0 ? fmi2True : fmi2False; }
-
-/* fmi2GetReal/Integer/Boolean: each Python value converted by conv */
-#define GETTER(fname, ctype, kind, conv)                                                   \
-    fmi2Status fname(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,        \
-                     ctype value[])                                                        \
-    {                                                                                      \
-        if (comp == NULL) return fmi2Error;                                                \
-        BEGIN                                                                              \
-        PyObject *vals = call_get(c, kind, vr, nvr, &st_);                                 \
-        if (vals) {                                                                        \
-            for (size_t i = 0; i < nvr; i++)                                               \
-                value[i] = (ctype)conv(PyList_GetItem(vals, (Py_ssize_t)i));               \
-            if (PyErr_Occurred()) st_ = py_error(c, #fname);                               \
-            Py_DECREF(vals);                                                               \
+/* The fast path: every vr of the right kind and fresh in the buffer; no Python, no GIL. The
+ * buffers are written only by the slave inside calls of this same instance, which the master
+ * does not overlap with this one (FMI: one instance, one thread at a time). */
+#define FAST_GET(KCHAR, SRC, CONV)                                                          \
+    Component *fc = checked(comp, where);                                                  \
+    if (fc == NULL) return fmi2Error;                                                      \
+    if (nvr > 0 && (vr == NULL || value == NULL)) {                                        \
+        if (!py_alive()) return fmi2Error;                                                 \
+        PyGILState_STATE g = PyGILState_Ensure();                                          \
+        log_plain(fc, fmi2Error, "logStatusError", "fmi2Get: vr or value is NULL");        \
+        PyGILState_Release(g);                                                             \
+        return fmi2Error;                                                                  \
+    }                                                                                      \
+    if (fc->flags && py_alive()) {                                                         \
+        size_t i = 0;                                                                      \
+        for (; i < nvr; i++) {                                                             \
+            fmi2ValueReference v = vr[i];                                                  \
+            if (v >= fc->nvars || fc->kinds[v] != KCHAR || !(fc->flags[v] & F_FRESH)) break; \
+            value[i] = CONV(fc->SRC[v]);                                                   \
         }                                                                                  \
-        END                                                                                \
+        if (i == nvr) return fmi2OK;                                                       \
     }
 
-GETTER(fmi2GetReal, fmi2Real, "Real", PyFloat_AsDouble)
-GETTER(fmi2GetInteger, fmi2Integer, "Integer", PyLong_AsLong)
-GETTER(fmi2GetBoolean, fmi2Boolean, "Boolean", as_boolean)
+#define AS_IS(x) (x)
+#define AS_BOOL(x) ((x) ? fmi2True : fmi2False)
 
-fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
+static fmi2Status GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 {
-    if (comp == NULL) return fmi2Error;
-    BEGIN
-    PyObject *vals = call_get(c, "String", vr, nvr, &st_);
+    const char *where = "fmi2GetReal";
+    FAST_GET('R', reals, AS_IS)
+    ENTER("fmi2GetReal")
+    PyObject *vals = call_get(c, 0, vr, nvr, &st_);
     if (vals) {
-        Py_XDECREF(c->strings);
-        c->strings = vals; /* the UTF-8 buffers live as long as these str objects */
-        for (size_t i = 0; i < nvr; i++) {
-            PyObject *s = PyList_GetItem(vals, (Py_ssize_t)i);
-            const char *u = PyUnicode_Check(s) ? PyUnicode_AsUTF8AndSize(s, NULL) : NULL;
-            if (u == NULL) { st_ = py_error(c, "fmi2GetString"); break; }
-            value[i] = u;
-        }
+        for (size_t i = 0; i < nvr; i++) value[i] = PyFloat_AsDouble(PyList_GetItem(vals, (Py_ssize_t)i));
+        if (PyErr_Occurred()) st_ = py_error(c, "fmi2GetReal");
+        Py_DECREF(vals);
     }
-    END
+    LEAVE
 }
 
-static fmi2Status call_set(Component *c, const char *kind, const fmi2ValueReference vr[],
-                           size_t nvr, PyObject *vals)
+static fmi2Status GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
+{
+    const char *where = "fmi2GetInteger";
+    FAST_GET('I', ints, AS_IS)
+    ENTER("fmi2GetInteger")
+    PyObject *vals = call_get(c, 1, vr, nvr, &st_);
+    if (vals) {
+        for (size_t i = 0; i < nvr; i++) value[i] = (fmi2Integer)PyLong_AsLong(PyList_GetItem(vals, (Py_ssize_t)i));
+        if (PyErr_Occurred()) st_ = py_error(c, "fmi2GetInteger");
+        Py_DECREF(vals);
+    }
+    LEAVE
+}
+
+static fmi2Status GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
+{
+    const char *where = "fmi2GetBoolean";
+    FAST_GET('B', ints, AS_BOOL)
+    ENTER("fmi2GetBoolean")
+    PyObject *vals = call_get(c, 2, vr, nvr, &st_);
+    if (vals) {
+        for (size_t i = 0; i < nvr; i++) {
+            int b = PyObject_IsTrue(PyList_GetItem(vals, (Py_ssize_t)i));
+            value[i] = b > 0 ? fmi2True : fmi2False;
+        }
+        if (PyErr_Occurred()) st_ = py_error(c, "fmi2GetBoolean");
+        Py_DECREF(vals);
+    }
+    LEAVE
+}
+
+static fmi2Status GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
+{
+    ENTER("fmi2GetString")
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        log_plain(c, fmi2Error, "logStatusError", "fmi2GetString: vr or value is NULL");
+    } else {
+        PyObject *vals = call_get(c, 3, vr, nvr, &st_);
+        if (vals) {
+            Py_XDECREF(c->strings);
+            c->strings = vals; /* the UTF-8 buffers live as long as these str objects */
+            for (size_t i = 0; i < nvr; i++) {
+                PyObject *s = PyList_GetItem(vals, (Py_ssize_t)i);
+                const char *u = PyUnicode_Check(s) ? PyUnicode_AsUTF8AndSize(s, NULL) : NULL;
+                if (u == NULL) {
+                    if (!PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "not a str");
+                    st_ = py_error(c, "fmi2GetString");
+                    break;
+                }
+                value[i] = u;
+            }
+        }
+    }
+    LEAVE
+}
+
+static fmi2Status call_set(Component *c, int kind, const fmi2ValueReference vr[], size_t nvr,
+                           PyObject *vals)
 {
     if (vals == NULL) return py_error(c, "fmi2Set");
     PyObject *vrs = vr_list(vr, nvr);
-    PyObject *k = strcmp(kind, "Real") == 0 ? (Py_INCREF(kind_real), kind_real) : PyUnicode_FromString(kind);
-    PyObject *r = PyObject_CallFunctionObjArgs(c->set, k, vrs, vals, NULL);
-    Py_DECREF(k);
-    Py_DECREF(vrs);
+    PyObject *r = vrs ? PyObject_CallFunctionObjArgs(c->set, kind_str[kind], vrs, vals, NULL) : NULL;
+    Py_XDECREF(vrs);
     Py_DECREF(vals);
     return status_of(c, r, "fmi2Set");
 }
 
-/* fmi2SetReal/Integer/Boolean: the values as a list of Python objects made by conv */
-#define SETTER(fname, ctype, kind, conv)                                                   \
-    fmi2Status fname(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,        \
-                     const ctype value[])                                                  \
-    {                                                                                      \
-        if (comp == NULL) return fmi2Error;                                                \
-        BEGIN                                                                              \
-        PyObject *vals = PyList_New((Py_ssize_t)nvr);                                      \
-        for (size_t i = 0; i < nvr; i++)                                                   \
-            PyList_SetItem(vals, (Py_ssize_t)i, conv(value[i]));                           \
-        st_ = call_set(c, kind, vr, nvr, vals);                                            \
-        END                                                                                \
+/* The fast path of a set: every vr directly settable now (the slave says so per variable),
+ * every Real finite; all or nothing. The slave pulls the values before it next uses them. */
+#define FAST_SET(KCHAR, DST, OK_VALUE)                                                      \
+    Component *fc = checked(comp, where);                                                  \
+    if (fc == NULL) return fmi2Error;                                                      \
+    if (nvr > 0 && vr != NULL && value != NULL && fc->flags && py_alive()) {               \
+        size_t i = 0;                                                                      \
+        for (; i < nvr; i++) {                                                             \
+            fmi2ValueReference v = vr[i];                                                  \
+            if (v >= fc->nvars || fc->kinds[v] != KCHAR || !(fc->flags[v] & F_DIRECT_SET)  \
+                || !(OK_VALUE(value[i])))                                                  \
+                break;                                                                     \
+        }                                                                                  \
+        if (i == nvr) {                                                                    \
+            for (i = 0; i < nvr; i++) fc->DST[vr[i]] = value[i];                           \
+            fc->ctl[CTL_INPUTS_DIRTY] = 1;                                                 \
+            return fmi2OK;                                                                 \
+        }                                                                                  \
     }
 
-SETTER(fmi2SetReal, fmi2Real, "Real", PyFloat_FromDouble)
-SETTER(fmi2SetInteger, fmi2Integer, "Integer", PyLong_FromLong)
-SETTER(fmi2SetBoolean, fmi2Boolean, "Boolean", PyBool_FromLong)
+#define FINITE(x) isfinite(x)
+#define ANY(x) 1
+#define IS_BOOL(x) ((x) == fmi2True || (x) == fmi2False)
 
-fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
+static fmi2Status SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
 {
-    if (comp == NULL) return fmi2Error;
-    BEGIN
-    PyObject *vals = PyList_New((Py_ssize_t)nvr);
-    for (size_t i = 0; i < nvr; i++) {
-        PyObject *s = value[i] ? PyUnicode_DecodeUTF8(value[i], (Py_ssize_t)strlen(value[i]), "replace")
-                               : (Py_INCREF(Py_None), Py_None);
-        PyList_SetItem(vals, (Py_ssize_t)i, s);
+    const char *where = "fmi2SetReal";
+    FAST_SET('R', reals, FINITE)
+    ENTER("fmi2SetReal")
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        log_plain(c, fmi2Error, "logStatusError", "fmi2SetReal: vr or value is NULL");
+    } else {
+        PyObject *vals = PyList_New((Py_ssize_t)nvr);
+        for (size_t i = 0; vals && i < nvr; i++) PyList_SetItem(vals, (Py_ssize_t)i, PyFloat_FromDouble(value[i]));
+        st_ = call_set(c, 0, vr, nvr, vals);
     }
-    st_ = call_set(c, "String", vr, nvr, vals);
-    END
+    LEAVE
 }
 
-/* --- FMU state ---------------------------------------------------------------------- */
-fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state)
+static fmi2Status SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
 {
-    if (comp == NULL || state == NULL) return fmi2Error;
-    BEGIN
-    PyObject *r = PyObject_CallMethod(c->slave, "_fmi_get_state", NULL);
-    if (r == NULL) {
-        st_ = py_error(c, "fmi2GetFMUstate");
+    const char *where = "fmi2SetInteger";
+    FAST_SET('I', ints, ANY)
+    ENTER("fmi2SetInteger")
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        log_plain(c, fmi2Error, "logStatusError", "fmi2SetInteger: vr or value is NULL");
     } else {
-        if (*state != NULL) Py_DECREF((PyObject *)*state); /* reuse: replace the old one */
-        *state = (fmi2FMUstate)r;
-        drain_log(c);
+        PyObject *vals = PyList_New((Py_ssize_t)nvr);
+        for (size_t i = 0; vals && i < nvr; i++) PyList_SetItem(vals, (Py_ssize_t)i, PyLong_FromLong(value[i]));
+        st_ = call_set(c, 1, vr, nvr, vals);
+    }
+    LEAVE
+}
+
+static fmi2Status SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
+{
+    const char *where = "fmi2SetBoolean";
+    FAST_SET('B', ints, IS_BOOL)
+    ENTER("fmi2SetBoolean")
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        log_plain(c, fmi2Error, "logStatusError", "fmi2SetBoolean: vr or value is NULL");
+    } else {
+        PyObject *vals = PyList_New((Py_ssize_t)nvr);
+        for (size_t i = 0; vals && i < nvr; i++) PyList_SetItem(vals, (Py_ssize_t)i, PyBool_FromLong(value[i]));
+        st_ = call_set(c, 2, vr, nvr, vals);
+    }
+    LEAVE
+}
+
+static fmi2Status SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
+{
+    ENTER("fmi2SetString")
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        log_plain(c, fmi2Error, "logStatusError", "fmi2SetString: vr or value is NULL");
+    } else {
+        PyObject *vals = PyList_New((Py_ssize_t)nvr);
+        for (size_t i = 0; vals && i < nvr; i++) {
+            PyObject *s = value[i] ? PyUnicode_DecodeUTF8(value[i], (Py_ssize_t)strlen(value[i]), "replace")
+                                   : (Py_INCREF(Py_None), Py_None);
+            PyList_SetItem(vals, (Py_ssize_t)i, s);
+        }
+        st_ = call_set(c, 3, vr, nvr, vals);
+    }
+    LEAVE
+}
+
+/* ---- FMU state: tagged, registered, owned by an instance ------------------------------- */
+static int state_ok(Component *c, fmi2FMUstate s, const char *where)
+{
+    if (s == NULL) {
+        char buf[256];
+        snprintf(buf, sizeof buf, "%s: the FMU state is NULL", where);
+        log_plain(c, fmi2Error, "logStatusError", buf);
+        return 0;
+    }
+    if (!reg_is(s, K_STATE) || ((State *)s)->magic != STATE_MAGIC) {
+        char buf[400];
+        snprintf(buf, sizeof buf, "%s: %p is not an FMU state of this FMU (never made by its "
+                 "fmi2GetFMUstate/fmi2DeSerializeFMUstate, or already freed)", where, (void *)s);
+        log_plain(c, fmi2Error, "logStatusError", buf);
+        return 0;
+    }
+    return 1;
+}
+
+static void free_state(State *s, int with_python)
+{
+    reg_remove(s);
+    s->magic = DEAD_MAGIC;
+    if (with_python) Py_XDECREF(s->obj);
+    free(s);
+}
+
+static void free_states_of(Component *c, int with_python)
+{
+    /* states die with their instance (the master must not use them after fmi2FreeInstance) */
+    for (;;) {
+        State *victim = NULL;
+        pthread_mutex_lock(&reg_lock);
+        for (size_t i = 0; i < cap && !victim; i++)
+            if (slots[i].kind == K_STATE && ((State *)slots[i].p)->owner == c) victim = (State *)slots[i].p;
+        pthread_mutex_unlock(&reg_lock);
+        if (!victim) break;
+        free_state(victim, with_python);
+    }
+}
+
+/* *state: NULL (make a new one) or a state of this instance to overwrite */
+static fmi2Status store_state(Component *c, fmi2FMUstate *state, PyObject *obj, const char *where)
+{
+    if (*state != NULL) {
+        if (!state_ok(c, *state, where)) { Py_DECREF(obj); return fmi2Error; }
+        State *s = (State *)*state;
+        Py_XDECREF(s->obj);
+        s->obj = obj;
+        s->owner = c;
+        return fmi2OK;
+    }
+    State *s = (State *)calloc(1, sizeof(State));
+    if (!s) { Py_DECREF(obj); return fmi2Error; }
+    s->magic = STATE_MAGIC;
+    s->owner = c;
+    s->obj = obj;
+    reg_add(s, K_STATE);
+    *state = (fmi2FMUstate)s;
+    return fmi2OK;
+}
+
+static fmi2Status GetFMUstate(fmi2Component comp, fmi2FMUstate *state)
+{
+    ENTER("fmi2GetFMUstate")
+    if (state == NULL) {
+        log_plain(c, fmi2Error, "logStatusError", "fmi2GetFMUstate: FMUstate pointer is NULL");
+    } else if (*state != NULL && !state_ok(c, *state, "fmi2GetFMUstate (*FMUstate must be NULL "
+                                               "or a state to overwrite)")) {
+        /* refused before any Python work */
+    } else {
+        PyObject *r = PyObject_CallMethod(c->slave, "_fmi_get_state", NULL);
+        if (r == NULL) {
+            st_ = py_error(c, "fmi2GetFMUstate");
+        } else {
+            drain_log(c);
+            st_ = store_state(c, state, r, "fmi2GetFMUstate");
+        }
+    }
+    LEAVE
+}
+
+static fmi2Status SetFMUstate(fmi2Component comp, fmi2FMUstate state)
+{
+    ENTER("fmi2SetFMUstate")
+    if (state_ok(c, state, "fmi2SetFMUstate"))
+        st_ = status_of(c, PyObject_CallMethod(c->slave, "_fmi_set_state", "(O)",
+                                               ((State *)state)->obj), "fmi2SetFMUstate");
+    LEAVE
+}
+
+static fmi2Status FreeFMUstate(fmi2Component comp, fmi2FMUstate *state)
+{
+    ENTER("fmi2FreeFMUstate")
+    if (state == NULL || *state == NULL) {
+        st_ = fmi2OK; /* nothing to free */
+    } else if (state_ok(c, *state, "fmi2FreeFMUstate")) {
+        free_state((State *)*state, 1);
+        *state = NULL;
         st_ = fmi2OK;
     }
-    END
-}
-
-fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate state)
-{
-    if (comp == NULL) return fmi2Error;
-    BEGIN
-    if (state == NULL) {
-        log_plain(c, fmi2Error, "logStatusError", "fmi2SetFMUstate: state is NULL");
-    } else {
-        st_ = status_of(c, PyObject_CallMethod(c->slave, "_fmi_set_state", "(O)", (PyObject *)state),
-                        "fmi2SetFMUstate");
-    }
-    END
-}
-
-fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *state)
-{
-    if (comp == NULL) return fmi2Error;
-    BEGIN
-    if (state != NULL && *state != NULL) {
-        Py_DECREF((PyObject *)*state);
-        *state = NULL;
-    }
-    st_ = fmi2OK;
-    END
+    LEAVE
 }
 
 static PyObject *serialize(Component *c, fmi2FMUstate state)
 {
-    return PyObject_CallMethod(c->slave, "_fmi_serialize", "(O)", (PyObject *)state);
+    return PyObject_CallMethod(c->slave, "_fmi_serialize", "(O)", ((State *)state)->obj);
 }
 
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate state, size_t *size)
+static fmi2Status SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate state, size_t *size)
 {
-    if (comp == NULL || state == NULL || size == NULL) return fmi2Error;
-    BEGIN
-    PyObject *b = serialize(c, state);
-    if (b == NULL || !PyBytes_Check(b)) {
+    ENTER("fmi2SerializedFMUstateSize")
+    if (size == NULL) {
+        log_plain(c, fmi2Error, "logStatusError", "fmi2SerializedFMUstateSize: size is NULL");
+    } else if (state_ok(c, state, "fmi2SerializedFMUstateSize")) {
+        PyObject *b = serialize(c, state);
+        if (b == NULL || !PyBytes_Check(b)) {
+            if (b && !PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "not bytes");
+            Py_XDECREF(b);
+            st_ = py_error(c, "fmi2SerializedFMUstateSize");
+        } else {
+            *size = (size_t)PyBytes_Size(b);
+            Py_DECREF(b);
+            st_ = fmi2OK;
+        }
+    }
+    LEAVE
+}
+
+static fmi2Status SerializeFMUstate(fmi2Component comp, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
+{
+    ENTER("fmi2SerializeFMUstate")
+    if (bytes == NULL) {
+        log_plain(c, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: bytes is NULL");
+    } else if (state_ok(c, state, "fmi2SerializeFMUstate")) {
+        PyObject *b = serialize(c, state);
+        char *buf = NULL;
+        Py_ssize_t n = 0;
+        if (b == NULL || PyBytes_AsStringAndSize(b, &buf, &n) != 0) {
+            st_ = py_error(c, "fmi2SerializeFMUstate");
+        } else if ((size_t)n > size) {
+            log_plain(c, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: buffer too small");
+        } else {
+            memcpy(bytes, buf, (size_t)n);
+            st_ = fmi2OK;
+        }
         Py_XDECREF(b);
-        st_ = py_error(c, "fmi2SerializedFMUstateSize");
-    } else {
-        *size = (size_t)PyBytes_Size(b);
-        Py_DECREF(b);
-        st_ = fmi2OK;
     }
-    END
+    LEAVE
 }
 
-fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
+static fmi2Status DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serializedState[], size_t size,
+                                      fmi2FMUstate *state)
 {
-    if (comp == NULL || state == NULL || bytes == NULL) return fmi2Error;
-    BEGIN
-    PyObject *b = serialize(c, state);
-    char *buf = NULL;
-    Py_ssize_t n = 0;
-    if (b == NULL || PyBytes_AsStringAndSize(b, &buf, &n) != 0) {
-        st_ = py_error(c, "fmi2SerializeFMUstate");
-    } else if ((size_t)n > size) {
-        log_plain(c, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: buffer too small");
+    ENTER("fmi2DeSerializeFMUstate")
+    if (state == NULL || (serializedState == NULL && size > 0)) {
+        log_plain(c, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate: NULL argument");
+    } else if (*state != NULL && !state_ok(c, *state, "fmi2DeSerializeFMUstate (*FMUstate must "
+                                               "be NULL or a state to overwrite)")) {
     } else {
-        memcpy(bytes, buf, (size_t)n);
-        st_ = fmi2OK;
+        PyObject *b = PyBytes_FromStringAndSize(serializedState, (Py_ssize_t)size);
+        PyObject *r = b ? PyObject_CallMethod(c->slave, "_fmi_deserialize", "(O)", b) : NULL;
+        Py_XDECREF(b);
+        if (r == NULL) {
+            st_ = py_error(c, "fmi2DeSerializeFMUstate");
+        } else if (r == Py_None) { /* the Python layer refused the blob (and logged why) */
+            Py_DECREF(r);
+            drain_log(c);
+        } else {
+            drain_log(c);
+            st_ = store_state(c, state, r, "fmi2DeSerializeFMUstate");
+        }
     }
-    Py_XDECREF(b);
-    END
+    LEAVE
 }
 
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serializedState[], size_t size,
-                                   fmi2FMUstate *state)
-{
-    if (comp == NULL || state == NULL || (serializedState == NULL && size > 0)) return fmi2Error;
-    BEGIN
-    PyObject *b = PyBytes_FromStringAndSize(serializedState, (Py_ssize_t)size);
-    PyObject *r = b ? PyObject_CallMethod(c->slave, "_fmi_deserialize", "(O)", b) : NULL;
-    Py_XDECREF(b);
-    if (r == NULL) {
-        st_ = py_error(c, "fmi2DeSerializeFMUstate");
-    } else if (r == Py_None) {
-        /* the Python layer refused the blob (and logged why) */
-        Py_DECREF(r);
-        drain_log(c);
-    } else {
-        if (*state != NULL) Py_DECREF((PyObject *)*state);
-        *state = (fmi2FMUstate)r;
-        drain_log(c);
-        st_ = fmi2OK;
-    }
-    END
-}
-
-/* --- not supported (not advertised in modelDescription.xml) --------------------------- */
-#define UNSUPPORTED(msg)                                                                   \
+/* ---- not supported (not advertised in modelDescription.xml) --------------------------- */
+#define UNSUPPORTED(where, msg)                                                            \
     {                                                                                      \
-        if (comp == NULL) return fmi2Error;                                                \
-        BEGIN                                                                              \
+        ENTER(where)                                                                       \
         log_plain(c, fmi2Error, "logStatusError", msg);                                    \
-        END                                                                                \
+        LEAVE                                                                              \
     }
 
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueReference a[], size_t b,
-                                        const fmi2ValueReference d[], size_t e, const fmi2Real f[],
-                                        fmi2Real g[])
-UNSUPPORTED("fmi2GetDirectionalDerivative is not supported (providesDirectionalDerivative=false)")
+static fmi2Status GetDirectionalDerivative(fmi2Component comp, const fmi2ValueReference a[], size_t b,
+                                           const fmi2ValueReference d[], size_t e, const fmi2Real f[],
+                                           fmi2Real g[])
+UNSUPPORTED("fmi2GetDirectionalDerivative", "fmi2GetDirectionalDerivative is not supported (providesDirectionalDerivative=false)")
 
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component comp, const fmi2ValueReference a[], size_t b,
-                                       const fmi2Integer d[], const fmi2Real e[])
-UNSUPPORTED("fmi2SetRealInputDerivatives is not supported (canInterpolateInputs=false; "
-            "the slave extrapolates its inputs itself, e.g. the rotor's 'input_mode' parameter)")
+static fmi2Status SetRealInputDerivatives(fmi2Component comp, const fmi2ValueReference a[], size_t b,
+                                          const fmi2Integer d[], const fmi2Real e[])
+UNSUPPORTED("fmi2SetRealInputDerivatives", "fmi2SetRealInputDerivatives is not supported (canInterpolateInputs=false)")
 
-fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp, const fmi2ValueReference a[], size_t b,
-                                        const fmi2Integer d[], fmi2Real e[])
-UNSUPPORTED("fmi2GetRealOutputDerivatives is not supported (maxOutputDerivativeOrder=0)")
+static fmi2Status GetRealOutputDerivatives(fmi2Component comp, const fmi2ValueReference a[], size_t b,
+                                           const fmi2Integer d[], fmi2Real e[])
+UNSUPPORTED("fmi2GetRealOutputDerivatives", "fmi2GetRealOutputDerivatives is not supported (maxOutputDerivativeOrder=0)")
 
-fmi2Status fmi2CancelStep(fmi2Component comp)
-UNSUPPORTED("fmi2CancelStep: doStep is synchronous, there is nothing to cancel")
+static fmi2Status CancelStep(fmi2Component comp)
+UNSUPPORTED("fmi2CancelStep", "fmi2CancelStep: doStep is synchronous, there is nothing to cancel")
 
-/* --- stepping ------------------------------------------------------------------------ */
-fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
-                      fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+/* ---- stepping ------------------------------------------------------------------------ */
+static fmi2Status DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
+                         fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
-    if (comp == NULL) return fmi2Error;
-    BEGIN
+    ENTER("fmi2DoStep")
     PyObject *t = PyFloat_FromDouble(currentCommunicationPoint);
     PyObject *H = PyFloat_FromDouble(communicationStepSize);
-    PyObject *nsp = PyBool_FromLong(noSetFMUStatePriorToCurrentPoint);
-    st_ = status_of(c, PyObject_CallFunctionObjArgs(c->do_step, t, H, nsp, NULL),
-                    "fmi2DoStep");
-    Py_DECREF(t); Py_DECREF(H); Py_DECREF(nsp);
-    END
+    PyObject *nsp = noSetFMUStatePriorToCurrentPoint ? Py_True : Py_False;
+    PyObject *r = (t && H) ? PyObject_CallFunctionObjArgs(c->do_step, t, H, nsp, NULL) : NULL;
+    Py_XDECREF(t); Py_XDECREF(H);
+    if (r != NULL && PyLong_Check(r)) { /* the hot path: no log unless queued */
+        long s = PyLong_AsLong(r);
+        Py_DECREF(r);
+        if (s == fmi2OK || s == fmi2Warning) publish_step(c);
+        if (PyList_Size(c->log_queue) > 0) drain_log(c);
+        st_ = (s < 0 || s > fmi2Pending) ? fmi2Error : (fmi2Status)s;
+    } else {
+        st_ = status_of(c, r, "fmi2DoStep");
+    }
+    LEAVE
 }
 
-static fmi2Status status_query(fmi2Component comp, const char *kind, int which, PyObject **out)
+static fmi2Status status_query(Component *c, int kind, int which, PyObject **out)
 {
-    Component *c = (Component *)comp;
-    PyObject *r = PyObject_CallMethod(c->slave, "_fmi_status", "(si)", kind, which);
+    PyObject *r = PyObject_CallMethod(c->slave, "_fmi_status", "(Oi)", kind_str[kind], which);
     if (r == NULL) return py_error(c, "fmi2GetStatus");
-    PyObject *s = PyTuple_GetItem(r, 0);
+    PyObject *s = PyTuple_Check(r) ? PyTuple_GetItem(r, 0) : NULL;
     long sv = s ? PyLong_AsLong(s) : 3;
     if (PyErr_Occurred()) { Py_DECREF(r); return py_error(c, "fmi2GetStatus"); }
     *out = PyTuple_GetItem(r, 1);
@@ -620,30 +1222,87 @@ static fmi2Status status_query(fmi2Component comp, const char *kind, int which, 
     return (sv < 0 || sv > 4) ? fmi2Error : (fmi2Status)sv;
 }
 
-/* fmi2GetStatus and fmi2GetReal/Integer/BooleanStatus: the slave's answer, converted */
-#define STATUS_GETTER(fname, ctype, kind, conv)                                            \
-    fmi2Status fname(fmi2Component comp, const fmi2StatusKind s, ctype *value)             \
-    {                                                                                      \
-        if (comp == NULL || value == NULL) return fmi2Error;                               \
-        BEGIN                                                                              \
-        PyObject *v = NULL;                                                                \
-        st_ = status_query(comp, kind, (int)s, &v);                                        \
-        if (st_ <= fmi2Warning && v) *value = (ctype)conv(v);                              \
-        Py_XDECREF(v);                                                                     \
-        END                                                                                \
-    }
-
-STATUS_GETTER(fmi2GetStatus, fmi2Status, "Status", PyLong_AsLong)
-STATUS_GETTER(fmi2GetRealStatus, fmi2Real, "Real", PyFloat_AsDouble)
-STATUS_GETTER(fmi2GetIntegerStatus, fmi2Integer, "Integer", PyLong_AsLong)
-STATUS_GETTER(fmi2GetBooleanStatus, fmi2Boolean, "Boolean", as_boolean)
-
-fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusKind s, fmi2String *value)
+/* kind index for status queries: 0 Real, 1 Integer, 2 Boolean, 3 String; "Status" -> 4 */
+static fmi2Status GetStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Status *value)
 {
-    if (comp == NULL || value == NULL) return fmi2Error;
-    BEGIN
-    (void)s;
+    ENTER("fmi2GetStatus")
+    PyObject *v = NULL;
+    PyObject *r = value ? PyObject_CallMethod(c->slave, "_fmi_status", "(si)", "Status", (int)s) : NULL;
+    if (!value) log_plain(c, fmi2Error, "logStatusError", "fmi2GetStatus: value is NULL");
+    else if (!r) st_ = py_error(c, "fmi2GetStatus");
+    else {
+        PyObject *so = PyTuple_Check(r) ? PyTuple_GetItem(r, 0) : NULL;
+        long sv = so ? PyLong_AsLong(so) : 3;
+        v = PyTuple_Check(r) ? PyTuple_GetItem(r, 1) : NULL;
+        if (PyErr_Occurred()) st_ = py_error(c, "fmi2GetStatus");
+        else {
+            st_ = (sv < 0 || sv > 4) ? fmi2Error : (fmi2Status)sv;
+            if (st_ <= fmi2Warning && v) *value = (fmi2Status)PyLong_AsLong(v);
+            drain_log(c);
+        }
+        Py_DECREF(r);
+    }
+    LEAVE
+}
+
+static fmi2Status GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Real *value)
+{
+    ENTER("fmi2GetRealStatus")
+    PyObject *v = NULL;
+    if (value) {
+        st_ = status_query(c, 0, (int)s, &v);
+        if (st_ <= fmi2Warning && v) *value = PyFloat_AsDouble(v);
+    }
+    Py_XDECREF(v);
+    LEAVE
+}
+
+static fmi2Status GetIntegerStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Integer *value)
+{
+    ENTER("fmi2GetIntegerStatus")
+    PyObject *v = NULL;
+    if (value) {
+        st_ = status_query(c, 1, (int)s, &v);
+        if (st_ <= fmi2Warning && v) *value = (fmi2Integer)PyLong_AsLong(v);
+    }
+    Py_XDECREF(v);
+    LEAVE
+}
+
+static fmi2Status GetBooleanStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    ENTER("fmi2GetBooleanStatus")
+    PyObject *v = NULL;
+    if (value) {
+        st_ = status_query(c, 2, (int)s, &v);
+        if (st_ <= fmi2Warning && v) *value = PyObject_IsTrue(v) > 0 ? fmi2True : fmi2False;
+    }
+    Py_XDECREF(v);
+    LEAVE
+}
+
+static fmi2Status GetStringStatus(fmi2Component comp, const fmi2StatusKind s, fmi2String *value)
+{
+    ENTER("fmi2GetStringStatus")
+    (void)s; (void)value;
     log_plain(c, fmi2Discard, "logStatusDiscard", "fmi2GetStringStatus: no string status (doStep is synchronous)");
     st_ = fmi2Discard;
-    END
+    LEAVE
+}
+
+/* ---- the one exported symbol ----------------------------------------------------------- */
+static const GeorotorLayer table = {
+    GEOROTOR_LAYER_ABI,
+#define GR_INIT(f) f,
+    GEOROTOR_FMI2_FUNCTIONS(GR_INIT)
+#undef GR_INIT
+};
+
+EXPORT const GeorotorLayer *georotor_fmi2_layer_v1(const GeorotorHostInfo *info)
+{
+    if (info == NULL || info->abi != GEOROTOR_LAYER_ABI) return NULL;
+    host = *info;
+    is_finalizing = (fn_int_void)dlsym(RTLD_DEFAULT, "Py_IsFinalizing");
+    if (!is_finalizing) is_finalizing = (fn_int_void)dlsym(RTLD_DEFAULT, "_Py_IsFinalizing");
+    return &table;
 }
