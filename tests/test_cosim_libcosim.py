@@ -223,7 +223,8 @@ def test_libcosim_decimation(fmu_dir: Path, tmp_path: Path) -> None:
 
 
 # --- fmpy.ssp -------------------------------------------------------------------------
-def test_fmpy_reads_the_ssp_file(ssp: Path) -> None:
+def test_fmpy_reads_the_ssp_file(fmu_dir: Path, ssp: Path) -> None:
+    from fmpy import read_model_description
     from fmpy.ssp.ssd import read_ssd
 
     ssd = read_ssd(str(ssp))  # validates against the SSP 1.0 schema
@@ -232,10 +233,16 @@ def test_fmpy_reads_the_ssp_file(ssp: Path) -> None:
         n: f"resources/{model}.fmu" for n, (model, _) in MK.RIG["components"].items()}
     assert sorted((f"{c.startElement}.{c.startConnector}", f"{c.endElement}.{c.endConnector}")
                   for c in ssd.system.connections) == sorted(MK.RIG["connections"])
-    for name, (_, params) in MK.RIG["components"].items():
-        got = {p.name: p.value for p in comps[name].parameterBindings[0].parameterValues[0]
-               .parameters}
-        assert got == {p: MK._literal(v) for p, v in params.items()}
+    for name, (model, params) in MK.RIG["components"].items():
+        (values,) = comps[name].parameterBindings[0].parameterValues
+        assert values.name == MK.SET_NAME  # one name for every component's set (ecos)
+        got = {p.name: p.value for p in values.parameters}
+        starts = {v.name: v.start for v in read_model_description(
+            str(fmu_dir / f"{model}.fmu")).modelVariables}
+        # every parameter but the Strings equal to the FMU's start (no binding needed)
+        expected = {p: MK._literal(v) for p, v in params.items()
+                    if not (isinstance(v, str) and v == starts[p])}
+        assert got == expected and len(expected) >= len(params) - 2
 
 
 def _fmpy_parameter_set(ssp: Path, fmu_dir: Path):

@@ -15,6 +15,17 @@ For a force-coupled variant set rotor.epsilon = 0 and wire forcing.F1, F2 to the
 Parameters: the paper's Table 1 (m = k = 1, c = 0, Omega = 1.02 rad/s, epsilon = 0.1 kg.m),
 exp-strang with h = 1e-3 s, communication step 0.2 s over [0, 2000] s (DefaultExperiment, with
 the Open Simulation Platform annotation libcosim reads for its fixed-step algorithm).
+
+One SSD for every master (README, "Hosts"): libcosim, fmpy.ssp, ecos and OMSimulator.
+
+* Every component's inline ParameterSet carries the same name, the system's (``RotorRig``):
+  ecos applies parameter sets by name, one name per run (``--parameterSet RotorRig``).
+* The system carries OMSimulator's annotation (its fixed-step master and step): without it
+  OMSimulator's SSP importer refuses the system ("[NewSystem] internal error").
+* A String parameter equal to the FMU's start value gets no binding (the rig's method and
+  input_mode): OMSimulator's importer does not know String bindings (its command line logs an
+  error per binding and goes on, its Python API fails), and fmpy.ssp does not apply them. A
+  String that differs from the start value is bound (libcosim and ecos apply it).
 """
 
 from __future__ import annotations
@@ -53,7 +64,11 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd",
 }
+# OMSimulator's fixed-step master: its tolerances are those of its own solvers (unused by a
+# fixed-step co-simulation of FMUs with internal integrators); 1e-4 is its default.
+OMS_TOLERANCE = 1e-4
 # SI base-unit exponents of the units the FMUs use (SSP 1.0 ssc:BaseUnit)
 UNITS = {
     "m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "kg.m/s": {"kg": 1, "m": 1, "s": -1},
@@ -72,6 +87,14 @@ def _literal(value: object) -> str:
 
 def _ssv_type(value: object) -> str:
     return {bool: "Boolean", int: "Integer", float: "Real", str: "String"}[type(value)]
+
+
+SET_NAME = "RotorRig"  # every component's parameter set: one name applies them all (ecos)
+
+
+def bound(params: dict, starts: dict[str, str | None]) -> dict:
+    """The parameters that get a binding: all but Strings equal to the FMU's start value."""
+    return {p: v for p, v in params.items() if not (isinstance(v, str) and v == starts.get(p))}
 
 
 def _hint(rig: dict, name: str) -> str:
@@ -97,6 +120,7 @@ def ssd_text(fmu_dir: Path, rig: dict = RIG) -> str:
     wired = {dst for _, dst in rig["connections"]}
     for name, (model, params) in rig["components"].items():
         md = read_model_description(str(fmu_dir / f"{model}.fmu"))
+        params = bound(params, {v.name: v.start for v in md.modelVariables})
         conns = []
         for v in md.modelVariables:
             # every output (masters record them all) and the inputs that are connected:
@@ -123,7 +147,7 @@ source="resources/{model}.fmu">
         <ssd:ParameterBindings>
           <ssd:ParameterBinding>
             <ssd:ParameterValues>
-              <ssv:ParameterSet version="1.0" name={a(name + "-parameters")}>
+              <ssv:ParameterSet version="1.0" name={a(SET_NAME)}>
                 <ssv:Parameters>
 {pars}
                 </ssv:Parameters>
@@ -154,6 +178,16 @@ shaft: UnbalanceForcing (phi, phi_dot, phi_ddot) -> JeffcottRotor (drive = true)
     <ssd:Connections>
 {chr(10).join(links)}
     </ssd:Connections>
+    <ssd:Annotations>
+      <ssc:Annotation type="org.openmodelica">
+        <oms:Annotations>
+          <oms:SimulationInformation>
+            <oms:FixedStepMaster description="oms-ma" stepSize="{rig['step']!r}" \
+absoluteTolerance="{OMS_TOLERANCE!r}" relativeTolerance="{OMS_TOLERANCE!r}"/>
+          </oms:SimulationInformation>
+        </oms:Annotations>
+      </ssc:Annotation>
+    </ssd:Annotations>
   </ssd:System>
   <ssd:Units>
 {chr(10).join(units)}
