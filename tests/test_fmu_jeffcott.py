@@ -46,9 +46,23 @@ def slave() -> Iterator[InProcess]:
     yield from in_process_session()
 
 
+def _make_ref():
+    spec = importlib.util.spec_from_file_location("make_ref", REF_DIR / "make_ref.py")
+    make_ref = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make_ref)
+    return make_ref
+
+
 @pytest.fixture(scope="module")
 def reference() -> np.ndarray:
     return read_csv(str(REF_DIR / "JeffcottRotor_ref.csv"))
+
+
+@pytest.fixture(scope="module")
+def long_reference() -> np.ndarray:
+    """The same exact solution over the whole DefaultExperiment, [0, 2000] s every 0.5 s (the
+    stored reference covers [0, 400] s: a cross-check reference has at most 1000 rows)."""
+    return _make_ref().reference(2000.0, 0.5)
 
 
 def exact(t: np.ndarray, m: float = 1.0, k: float = 1.0, c: float = 0.0, Omega: float = 1.02,
@@ -74,25 +88,24 @@ def test_reference_files_follow_the_cross_check_layout(rotor: Unzipped,
                                                        reference: np.ndarray) -> None:
     csv = REF_DIR / "JeffcottRotor_ref.csv"
     header = csv.read_text(encoding="utf-8").splitlines()[0]
-    assert header == '"time","q1","q2","p1","p2","energy"'  # quoted, as in modelDescription
-    assert set(reference.dtype.names[1:]) <= set(rotor.vars)
-    assert csv.stat().st_size < 2_000_000
+    # quoted, as in modelDescription; every output
+    assert header == '"time","q1","q2","p1","p2","energy","v1","v2"'
+    assert set(reference.dtype.names[1:]) == {n for n, v in rotor.vars.items()
+                                              if v.causality == "output"}
+    assert len(reference) <= 1000 and csv.stat().st_size < 2_000_000
     t = reference["time"]
     de = rotor.md.defaultExperiment
-    assert t[0] == float(de.startTime) and t[-1] == float(de.stopTime)
-    assert np.all(np.diff(t) > 0)
     opt = read_ref_opt_file(str(REF_DIR / "JeffcottRotor_ref.opt"))
-    assert (opt["StartTime"], opt["StopTime"], opt["StepSize"]) == (
-        float(de.startTime), float(de.stopTime), float(de.stepSize))
+    assert t[0] == float(de.startTime) == opt["StartTime"] and t[-1] == opt["StopTime"]
+    assert opt["StopTime"] <= float(de.stopTime) and opt["StepSize"] == float(de.stepSize)
+    assert np.all(np.diff(t) > 0)
     assert (REF_DIR / "README.md").is_file()
 
 
 def test_reference_is_the_exact_solution(reference: np.ndarray) -> None:
     """make_ref.py reproduces the stored files, and they are the exact solution (checked
     here against the paper's closed form for m = k = 1, x0 = 0)."""
-    spec = importlib.util.spec_from_file_location("make_ref", REF_DIR / "make_ref.py")
-    make_ref = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(make_ref)
+    make_ref = _make_ref()
     assert crosscheck.differing(make_ref.files(), REF_DIR, **make_ref.OPTIONS) == []
     t = reference["time"]
     Om, a = 1.02, 0.1 * 1.02**2
@@ -109,15 +122,18 @@ def test_reference_is_the_exact_solution(reference: np.ndarray) -> None:
 
 def test_reference_files_are_inside_the_fmu(rotor: Unzipped) -> None:
     with zipfile.ZipFile(rotor.path) as z:
-        for name in ("JeffcottRotor_ref.csv", "JeffcottRotor_ref.opt"):
+        for name in ("JeffcottRotor_ref.csv", "JeffcottRotor_ref.opt", "JeffcottRotor_in.csv"):
             assert z.read(f"extra/{name}") == (REF_DIR / name).read_bytes()
 
 
 def test_exp_strang_matches_the_reference_tightly(rotor: Unzipped,
-                                                  reference: np.ndarray) -> None:
+                                                  long_reference: np.ndarray) -> None:
     """The issue's check: validate_result == 0 and max |q1 - exact| <= 2e-6 (exp-strang,
     h = 0.01, [0, 2000], the DefaultExperiment's communication step 0.1)."""
-    opt = read_ref_opt_file(str(REF_DIR / "JeffcottRotor_ref.opt"))
+    reference = long_reference
+    de = rotor.md.defaultExperiment
+    opt = {"StartTime": float(de.startTime), "StopTime": float(de.stopTime),
+           "StepSize": float(de.stepSize)}
     res = simulate_fmu(str(rotor.path), start_time=opt["StartTime"], stop_time=opt["StopTime"],
                        output_interval=opt["StepSize"],
                        start_values={"method": "exp-strang", "h": 0.01},
@@ -136,10 +152,11 @@ def test_exp_strang_matches_the_reference_tightly(rotor: Unzipped,
 
 @pytest.mark.parametrize("method,h", [("verlet", 0.01), ("gauss4", 0.05),
                                       ("exp-kahan-li8", 0.1), ("heun", 0.01)])
-def test_other_methods_against_the_reference(rotor: Unzipped, reference: np.ndarray,
+def test_other_methods_against_the_reference(rotor: Unzipped, long_reference: np.ndarray,
                                              method: str, h: float) -> None:
     """validate_result passes for every method (its +-10 % band is coarse: heun passes too),
     and the tight norm obeys the phase-drift bound from the FMU's own omega_h output."""
+    reference = long_reference
     res = simulate_fmu(str(rotor.path), stop_time=2000.0, output_interval=0.5,
                        start_values={"method": method, "h": h}, output=[*STATES, "omega_h"])
     assert validate_result(res, reference) == 0

@@ -35,7 +35,7 @@ TABLE = ((0.0, 0.5), (200.0, 1.5))  # the FMU's start value "0 0.5; 200 1.5"
 PHI0, EPSILON = 0.0, 0.1
 REL_TOL = 1e-6  # the cross-check layout's solver tolerance; unused by a closed-form source
 CHECK_TOL = 1e-12
-COLUMNS = ("time", "phi", "phi_dot", "phi_ddot", "F1", "F2")
+COLUMNS = ("time", "phi", "phi_dot", "phi_ddot", "F1", "F2", "Ft1", "Ft2")  # every output
 
 
 def closed_form(t: np.ndarray, table=TABLE, phi0: float = PHI0,

@@ -3,7 +3,9 @@
     python models/UnbalanceForcing/make_ref.py [--check]
 
 At the FMU's start values (epsilon = 0.1 kg.m, Omega = 1.02 rad/s, alpha = 0, phi0 = 0: the
-paper's f(t)) on its DefaultExperiment 0 .. 100 s every 0.1 s:
+paper's f(t)) on its DefaultExperiment 0 .. 100 s, every output, every OUTPUT_STEP = 0.2 s
+(501 rows: a cross-check reference should have at most 1000; 0.2 s still resolves the 6.2 s
+period, and the runs at the 0.1 s step contain the grid):
 
     phi = phi0 + Omega t + alpha t^2/2,  phi' = Omega + alpha t,
     F1 = -eps (phi'^2 cos phi + phi'' sin phi),  F2 = eps (phi'^2 sin phi - phi'' cos phi),
@@ -27,10 +29,11 @@ from georotor.host import crosscheck  # noqa: E402
 
 MODEL = "UnbalanceForcing"
 START, STOP, STEP = 0.0, 100.0, 0.1  # the FMU's DefaultExperiment
+OUTPUT_STEP = 0.2
 PARAMS = {"epsilon": 0.1, "Omega": 1.02, "alpha": 0.0, "phi0": 0.0}  # the FMU's start values
 REL_TOL = 1e-6  # the cross-check layout's solver tolerance; unused by a closed-form source
 CHECK_TOL = 1e-14
-COLUMNS = ("time", "phi", "phi_dot", "F1", "F2", "Ft1", "Ft2")
+COLUMNS = ("time", "phi", "phi_dot", "phi_ddot", "F1", "F2", "Ft1", "Ft2")  # every output
 
 
 def closed_form(t: np.ndarray, epsilon: float, Omega: float, alpha: float,
@@ -44,7 +47,7 @@ def closed_form(t: np.ndarray, epsilon: float, Omega: float, alpha: float,
 
 
 def reference() -> np.ndarray:
-    t = START + STEP * np.arange(int(round((STOP - START) / STEP)) + 1)
+    t = START + OUTPUT_STEP * np.arange(int(round((STOP - START) / OUTPUT_STEP)) + 1)
     v = closed_form(t, **PARAMS)
     return np.column_stack([t] + [v[c] for c in COLUMNS[1:]])
 
