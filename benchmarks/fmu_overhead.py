@@ -1,7 +1,8 @@
-"""The cost of one co-simulation step of JeffcottRotor.fmu through fmpy, against a minimal slave.
+"""The cost of one co-simulation step of JeffcottRotor.fmu through fmpy, against a minimal
+pythonfmu slave and a C FMU.
 
 What a master pays per communication step is ``doStep`` plus ``getReal`` of the outputs it
-reads. This measures that through fmpy's ``FMU2Slave`` (the same ctypes path for both FMUs)
+reads. This measures that through fmpy's ``FMU2Slave`` (the same ctypes path for every FMU)
 for
 
 * **georotor**: ``JeffcottRotor.fmu`` (built fresh by ``build_fmu.py``), method ``verlet``,
@@ -9,13 +10,16 @@ for
   the cached 1000-th power of the extended one-step matrix, so the cost does not grow);
 * **minimal**: the slave a user would write with pythonfmu 0.7.0 and its stock binary, stepping
   the same Stormer-Verlet (kick-drift-kick with the unbalance force) in plain scalar Python,
-  one loop iteration per substep (source embedded below, built into a temporary folder).
+  one loop iteration per substep (source embedded below, built into a temporary folder);
+* **C FMU**: the same Stormer-Verlet as a plain C co-simulation FMU in the Reference-FMUs'
+  style (source embedded below, compiled here with gcc): the floor of the per-call cost.
 
-The four configurations are measured side by side in one run, in interleaved repetitions (the
+All configurations are measured side by side in one run, in interleaved repetitions (the
 machine is shared and noisy); each repetition times a batch of calls and the minimum over the
-repetitions of the per-call mean is reported (the least disturbed estimate of the cost). The
-goals of issue 3: at 1 substep at most 1.5 times the minimal slave, at 1000 substeps at most
-0.2 times (about 75 ns per substep or less).
+repetitions of the per-call mean is reported (the least disturbed estimate of the cost), for
+doStep + getReal([q1]) and for each call alone. Goals: issue 3, at 1000 substeps at most 0.2
+times the minimal slave (about 75 ns per substep or less); issue 14, at 1 substep at most 1.0
+times the minimal slave and at most 2 times the C FMU.
 
     python benchmarks/fmu_overhead.py [--reps 15] [--fmu-dir DIR]
 """
@@ -23,16 +27,19 @@ goals of issue 3: at 1 substep at most 1.5 times the minimal slave, at 1000 subs
 from __future__ import annotations
 
 import argparse
+import shutil
+import subprocess
 import sys
 import tempfile
 import time
+import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 H = 0.01  # communication step [s]
-GOAL_1, GOAL_1000 = 1.5, 0.2
+GOAL_MINIMAL, GOAL_C, GOAL_1000 = 1.0, 2.0, 0.2
 
 # The minimal slave: pythonfmu's documented pattern, variables as attributes, plain floats.
 MINIMAL_SOURCE = '''
@@ -75,6 +82,146 @@ class MinimalRotor(Fmi2Slave):
 '''
 
 
+# The C FMU: the same model and method as the minimal slave; vr 0..4 m, k, Omega, epsilon, h
+# (parameters), 5..8 q1, q2, p1, p2 (outputs).
+C_SOURCE = r"""
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include "fmi2Functions.h"
+
+typedef struct { double v[9]; } Model;
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+fmi2Component fmi2Instantiate(fmi2String n, fmi2Type t, fmi2String g, fmi2String r,
+                              const fmi2CallbackFunctions *f, fmi2Boolean vis, fmi2Boolean lo)
+{
+    Model *m = calloc(1, sizeof(Model));
+    double start[9] = {1.0, 1.0, 1.02, 0.1, 0.01, 0, 0, 0, 0};
+    memcpy(m->v, start, sizeof start);
+    return m;
+}
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+#define OK(...) { return fmi2OK; }
+#define NO(...) { return fmi2Error; }
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean l, size_t n, const fmi2String x[]) OK()
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean a, fmi2Real b, fmi2Real t0,
+                               fmi2Boolean d, fmi2Real e) OK()
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) OK()
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) OK()
+fmi2Status fmi2Terminate(fmi2Component c) OK()
+fmi2Status fmi2Reset(fmi2Component c) OK()
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[])
+{
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] > 8) return fmi2Error;
+        v[i] = ((Model *)c)->v[vr[i]];
+    }
+    return fmi2OK;
+}
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                       const fmi2Real v[])
+{
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] > 8) return fmi2Error;
+        ((Model *)c)->v[vr[i]] = v[i];
+    }
+    return fmi2OK;
+}
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                          fmi2Integer v[]) NO()
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                          fmi2Boolean v[]) NO()
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                         fmi2String v[]) NO()
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                          const fmi2Integer v[]) NO()
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                          const fmi2Boolean v[]) NO()
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                         const fmi2String v[]) NO()
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) NO()
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) NO()
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) NO()
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n) NO()
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n) NO()
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n,
+                                   fmi2FMUstate *s) NO()
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference a[],
+    size_t b, const fmi2ValueReference d[], size_t e, const fmi2Real f[], fmi2Real g[]) NO()
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference a[],
+    size_t b, const fmi2Integer d[], const fmi2Real e[]) NO()
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference a[],
+    size_t b, const fmi2Integer d[], fmi2Real e[]) NO()
+fmi2Status fmi2CancelStep(fmi2Component c) NO()
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *v) NO()
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *v) NO()
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *v) NO()
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v) NO()
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *v) NO()
+
+fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real H, fmi2Boolean nsp)
+{
+    double *v = ((Model *)comp)->v, m = v[0], k = v[1], Om = v[2], a = v[3] * Om * Om;
+    int n = (int)ceil(H / v[4] * (1.0 - 1e-12));
+    if (n < 1) n = 1;
+    double dt = H / n, q1 = v[5], q2 = v[6], p1 = v[7], p2 = v[8];
+    for (int i = 0; i < n; i++) {
+        double c = cos(Om * t), s = sin(Om * t);
+        p1 += 0.5 * dt * (-k * q1 - a * c);
+        p2 += 0.5 * dt * (-k * q2 + a * s);
+        q1 += dt * p1 / m;
+        q2 += dt * p2 / m;
+        t += dt;
+        c = cos(Om * t);
+        s = sin(Om * t);
+        p1 += 0.5 * dt * (-k * q1 - a * c);
+        p2 += 0.5 * dt * (-k * q2 + a * s);
+    }
+    v[5] = q1; v[6] = q2; v[7] = p1; v[8] = p2;
+    return fmi2OK;
+}
+"""
+
+C_MODEL_DESCRIPTION = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="MinimalRotorC"
+  guid="{5e1f0c4a-0000-4000-8000-000000000001}" generationTool="benchmarks/fmu_overhead.py"
+  variableNamingConvention="flat" numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="MinimalRotorC" needsExecutionTool="false"
+    canHandleVariableCommunicationStepSize="true"/>
+  <DefaultExperiment startTime="0" stopTime="10" stepSize="0.01"/>
+  <ModelVariables>
+""" + "".join(
+    f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="parameter" '
+    f'variability="fixed"><Real start="{start}"/></ScalarVariable>\n'
+    for vr, (name, start) in enumerate((("m", 1.0), ("k", 1.0), ("Omega", 1.02),
+                                        ("epsilon", 0.1), ("h", 0.01)))) + "".join(
+    f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="output" '
+    f'variability="continuous" initial="exact"><Real start="0"/></ScalarVariable>\n'
+    for vr, name in enumerate(("q1", "q2", "p1", "p2"), start=5)) + """  </ModelVariables>
+  <ModelStructure><Outputs><Unknown index="6"/><Unknown index="7"/><Unknown index="8"/>
+    <Unknown index="9"/></Outputs></ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def build_c(out: Path) -> Path:
+    """MinimalRotorC.fmu: C_SOURCE compiled with gcc against the standard's headers."""
+    import fmpy
+
+    src = out / "MinimalRotorC.c"
+    src.write_text(C_SOURCE, encoding="utf-8")
+    so = out / "MinimalRotorC.so"
+    headers = Path(fmpy.__file__).parent / "c-code"
+    subprocess.run(["gcc", "-shared", "-fPIC", "-O2", f"-I{headers}", str(src), "-o", str(so),
+                    "-lm"], check=True)
+    fmu = out / "MinimalRotorC.fmu"
+    with zipfile.ZipFile(fmu, "w") as z:
+        z.writestr("modelDescription.xml", C_MODEL_DESCRIPTION)
+        z.write(so, "binaries/linux64/MinimalRotorC.so")
+    return fmu
+
+
 def build_minimal(out: Path) -> Path:
     """MinimalRotor.fmu with pythonfmu's stock binary (as a user builds it)."""
     from pythonfmu.builder import FmuBuilder
@@ -85,7 +232,8 @@ def build_minimal(out: Path) -> Path:
 
 
 class Runner:
-    """One instance stepping with H; ``batch(n)`` times n doStep + getReal([q1]) calls."""
+    """One instance stepping with H; ``batch(n, what)`` times n calls of doStep + getReal([q1])
+    ("both"), doStep alone ("step") or getReal([q1]) alone ("get")."""
 
     def __init__(self, fmu: Path, start: dict[str, float | str], tag: str) -> None:
         from fmpy import extract, read_model_description
@@ -108,45 +256,57 @@ class Runner:
         self.out = [vr["q1"]]
         self.t = 0.0
 
-    def batch(self, n: int) -> float:
+    def batch(self, n: int, what: str = "both") -> float:
         do_step, get_real, out = self.fmu.doStep, self.fmu.getReal, self.out
         t = self.t
         t0 = time.perf_counter()
-        for _ in range(n):
-            do_step(t, H)
-            get_real(out)
-            t += H
+        if what == "both":
+            for _ in range(n):
+                do_step(t, H)
+                get_real(out)
+                t += H
+        elif what == "step":
+            for _ in range(n):
+                do_step(t, H)
+                t += H
+        else:
+            for _ in range(n):
+                get_real(out)
         wall = time.perf_counter() - t0
         self.t = t
         return wall / n
 
     def close(self) -> None:
-        import shutil
-
         self.fmu.terminate()
         self.fmu.freeInstance()
         shutil.rmtree(self.unzip, ignore_errors=True)
 
 
-def measure(fmu_dir: Path, reps: int) -> dict[str, float]:
-    """Seconds per doStep + getReal, min over interleaved repetitions, per configuration."""
+WHAT = ("both", "step", "get")
+
+
+def measure(fmu_dir: Path, reps: int) -> dict[tuple[str, str], float]:
+    """Seconds per call, min over interleaved repetitions, per (configuration, what)."""
     minimal = build_minimal(fmu_dir)
+    c_fmu = build_c(fmu_dir)
     ours = fmu_dir / "JeffcottRotor.fmu"
     configs = {  # name: (fmu, start values, calls per batch)
-        "georotor, 1 substep": (ours, {"method": "verlet", "h": H}, 2000),
+        "C FMU, 1 substep": (c_fmu, {"h": H}, 2000),
         "minimal, 1 substep": (minimal, {"h": H}, 2000),
+        "georotor, 1 substep": (ours, {"method": "verlet", "h": H}, 2000),
         "georotor, 1000 substeps": (ours, {"method": "verlet", "h": H / 1000}, 2000),
         "minimal, 1000 substeps": (minimal, {"h": H / 1000}, 20),
     }
     runners = {name: Runner(f, start, f"bench{i}")
                for i, (name, (f, start, _)) in enumerate(configs.items())}
-    best = {name: float("inf") for name in configs}
+    best = {(name, w): float("inf") for name in configs for w in WHAT}
     try:
         for r in runners.values():  # warm-up: caches, first-call costs
             r.batch(50)
         for _ in range(reps):
-            for name, r in runners.items():
-                best[name] = min(best[name], r.batch(configs[name][2]))
+            for w in WHAT:
+                for name, r in runners.items():
+                    best[name, w] = min(best[name, w], r.batch(configs[name][2], w))
     finally:
         for r in runners.values():
             r.close()
@@ -159,6 +319,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--fmu-dir", type=Path, default=None,
                     help="folder with a built JeffcottRotor.fmu (default: build one fresh)")
     args = ap.parse_args(argv)
+    if shutil.which("gcc") is None:
+        sys.exit("fmu_overhead.py: gcc is needed (the C FMU is compiled here)")
     with tempfile.TemporaryDirectory(prefix="georotor_bench_") as td:
         out = Path(td)
         if args.fmu_dir is None:
@@ -166,22 +328,27 @@ def main(argv: list[str] | None = None) -> None:
 
             build_fmu.build_all(out)
         else:
-            import shutil
-
             shutil.copy(args.fmu_dir / "JeffcottRotor.fmu", out)
         best = measure(out, args.reps)
-    print(f"\ndoStep + getReal([q1]) through fmpy FMU2Slave, H = {H} s, verlet, "
-          f"min over {args.reps} interleaved repetitions")
-    print(f"{'configuration':26s} {'us per step':>12s}")
-    for name, sec in best.items():
-        print(f"{name:26s} {sec * 1e6:12.2f}")
-    r1 = best["georotor, 1 substep"] / best["minimal, 1 substep"]
-    r1000 = best["georotor, 1000 substeps"] / best["minimal, 1000 substeps"]
-    per_sub = best["georotor, 1000 substeps"] / 1000 * 1e9
-    per_sub_min = best["minimal, 1000 substeps"] / 1000 * 1e9
-    print(f"\nratio at 1 substep:     {r1:6.3f}  (goal <= {GOAL_1}: "
-          f"{'met' if r1 <= GOAL_1 else 'NOT met'})")
-    print(f"ratio at 1000 substeps: {r1000:6.3f}  (goal <= {GOAL_1000}: "
+    print(f"\nper call through fmpy FMU2Slave, H = {H} s, verlet, min over {args.reps} "
+          "interleaved repetitions (us)")
+    print(f"{'configuration':26s} {'doStep+getReal':>15s} {'doStep':>9s} {'getReal':>9s}")
+    names = sorted({n for n, _ in best}, key=list(dict.fromkeys(n for n, _ in best)).index)
+    for name in names:
+        print(f"{name:26s} {best[name, 'both'] * 1e6:15.2f} {best[name, 'step'] * 1e6:9.2f} "
+              f"{best[name, 'get'] * 1e6:9.2f}")
+    ours, minimal, c = (best[n, "both"] for n in ("georotor, 1 substep", "minimal, 1 substep",
+                                                  "C FMU, 1 substep"))
+    r_min, r_c = ours / minimal, ours / c
+    r1000 = best["georotor, 1000 substeps", "both"] / best["minimal, 1000 substeps", "both"]
+    per_sub = best["georotor, 1000 substeps", "both"] / 1000 * 1e9
+    per_sub_min = best["minimal, 1000 substeps", "both"] / 1000 * 1e9
+    print(f"\n1 substep, georotor / minimal: {r_min:6.3f}  (goal <= {GOAL_MINIMAL}: "
+          f"{'met' if r_min <= GOAL_MINIMAL else 'NOT met'})")
+    print(f"1 substep, georotor / C FMU:   {r_c:6.3f}  (goal <= {GOAL_C}: "
+          f"{'met' if r_c <= GOAL_C else 'NOT met'})")
+    print(f"1 substep, minimal / C FMU:    {minimal / c:6.3f}")
+    print(f"1000 substeps, georotor / minimal: {r1000:6.3f}  (goal <= {GOAL_1000}: "
           f"{'met' if r1000 <= GOAL_1000 else 'NOT met'})")
     print(f"per substep at 1000:    georotor {per_sub:.1f} ns, minimal {per_sub_min:.1f} ns "
           f"(goal about 75 ns or less)")

@@ -104,6 +104,9 @@ class RotorModel:
         # how a cached step map acts on Z: a matrix product here; a subclass may cache other
         # maps (georotor.rotor.sparse: a looped sparse substep plan) and set its own _apply
         self._apply = _dot
+        self._n = system.n
+        # (H, omega, step map) of the last step (nan: none yet; never equal to anything)
+        self._last_map: tuple = (math.nan, math.nan, None)
         self.reset()
 
     # --- state ------------------------------------------------------------------------
@@ -242,11 +245,18 @@ class RotorModel:
             raise GeorotorError("phi", "phi, phi_dot and phi_ddot must be finite, got "
                                 f"{phi}, {phi_dot}, {phi_ddot}")
         u, omega = self.exo_state(Fl, phi, phi_dot, phi_ddot)
-        Phi = self.cache.get((H, omega))
-        if Phi is None:
-            Phi = self.step_map(H, omega, self.exo_forcing(u, omega))
+        # the hot path of a co-simulation: the same step map as the last step (a fixed H at
+        # a fixed speed), kept in front of the LRU cache
+        last = self._last_map
+        if H == last[0] and omega == last[1]:
+            Phi = last[2]
+        else:
+            Phi = self.cache.get((H, omega))
+            if Phi is None:
+                Phi = self.step_map(H, omega, self.exo_forcing(u, omega))
+            self._last_map = (H, omega, Phi)
         z = self._z
-        n = self.system.n
+        n = self._n
         if n <= _LIST_PATH_MAX:
             self._pack(z, 0, *self.xl, *u)
             x = self._apply(Phi, z)
