@@ -99,11 +99,9 @@ def reference() -> np.ndarray:
 
 
 def files() -> crosscheck.Files:
-    inputs = np.zeros((2, 1 + len(INPUTS)))
-    inputs[:, 0] = (START, STOP)
     return {f"{MODEL}_ref.csv": reference(),
             f"{MODEL}_ref.opt": crosscheck.opt_text(START, STOP, STEP, REL_TOL),
-            f"{MODEL}_in.csv": crosscheck.table(("time", *INPUTS), inputs)}
+            f"{MODEL}_in.csv": crosscheck.constant_inputs(INPUTS, START, STOP)}
 
 
 # how --check compares (georotor.host.crosscheck.differing): per column the values span

@@ -29,6 +29,14 @@ def table(columns: Sequence[str], data: np.ndarray) -> np.ndarray:
     return out
 
 
+def constant_inputs(names: Sequence[str], start: float, stop: float,
+                    values: Sequence[float] | None = None) -> np.ndarray:
+    """An ``_in.csv`` table: inputs held at ``values`` (default 0) from start to stop (the
+    cross-check runner needs a value for every input of the FMU)."""
+    row = [0.0] * len(names) if values is None else [float(v) for v in values]
+    return table(("time", *names), np.array([[start, *row], [stop, *row]]))
+
+
 def opt_text(start: float, stop: float, step: float, rel_tol: float) -> str:
     """The .opt file: the experiment to run the cross-check with."""
     return (f"StartTime,{start!r}\nStopTime,{stop!r}\nStepSize,{step!r}\n"

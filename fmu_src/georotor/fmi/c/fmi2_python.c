@@ -819,50 +819,29 @@ static PyObject *call_get(Component *c, int kind, const fmi2ValueReference vr[],
 #define AS_IS(x) (x)
 #define AS_BOOL(x) ((x) ? fmi2True : fmi2False)
 
-static fmi2Status GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
-{
-    const char *where = "fmi2GetReal";
-    FAST_GET('R', reals, AS_IS)
-    ENTER("fmi2GetReal")
-    PyObject *vals = call_get(c, 0, vr, nvr, &st_);
-    if (vals) {
-        for (size_t i = 0; i < nvr; i++) value[i] = PyFloat_AsDouble(PyList_GetItem(vals, (Py_ssize_t)i));
-        if (PyErr_Occurred()) st_ = py_error(c, "fmi2GetReal");
-        Py_DECREF(vals);
-    }
-    LEAVE
-}
+static fmi2Boolean py_as_boolean(PyObject *v) { return PyObject_IsTrue(v) > 0 ? fmi2True : fmi2False; }
 
-static fmi2Status GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
-{
-    const char *where = "fmi2GetInteger";
-    FAST_GET('I', ints, AS_IS)
-    ENTER("fmi2GetInteger")
-    PyObject *vals = call_get(c, 1, vr, nvr, &st_);
-    if (vals) {
-        for (size_t i = 0; i < nvr; i++) value[i] = (fmi2Integer)PyLong_AsLong(PyList_GetItem(vals, (Py_ssize_t)i));
-        if (PyErr_Occurred()) st_ = py_error(c, "fmi2GetInteger");
-        Py_DECREF(vals);
+/* fmi2GetReal/Integer/Boolean: the fast path, else slave._fmi_get converted by conv */
+#define GETTER(fname, ctype, kind, KCHAR, SRC, FAST_CONV, conv)                             \
+    static fmi2Status fname(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,  \
+                            ctype value[])                                                 \
+    {                                                                                      \
+        const char *where = "fmi2" #fname;                                                 \
+        FAST_GET(KCHAR, SRC, FAST_CONV)                                                    \
+        ENTER("fmi2" #fname)                                                               \
+        PyObject *vals = call_get(c, kind, vr, nvr, &st_);                                 \
+        if (vals) {                                                                        \
+            for (size_t i = 0; i < nvr; i++)                                               \
+                value[i] = (ctype)conv(PyList_GetItem(vals, (Py_ssize_t)i));               \
+            if (PyErr_Occurred()) st_ = py_error(c, "fmi2" #fname);                        \
+            Py_DECREF(vals);                                                               \
+        }                                                                                  \
+        LEAVE                                                                              \
     }
-    LEAVE
-}
 
-static fmi2Status GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
-{
-    const char *where = "fmi2GetBoolean";
-    FAST_GET('B', ints, AS_BOOL)
-    ENTER("fmi2GetBoolean")
-    PyObject *vals = call_get(c, 2, vr, nvr, &st_);
-    if (vals) {
-        for (size_t i = 0; i < nvr; i++) {
-            int b = PyObject_IsTrue(PyList_GetItem(vals, (Py_ssize_t)i));
-            value[i] = b > 0 ? fmi2True : fmi2False;
-        }
-        if (PyErr_Occurred()) st_ = py_error(c, "fmi2GetBoolean");
-        Py_DECREF(vals);
-    }
-    LEAVE
-}
+GETTER(GetReal, fmi2Real, 0, 'R', reals, AS_IS, PyFloat_AsDouble)
+GETTER(GetInteger, fmi2Integer, 1, 'I', ints, AS_IS, PyLong_AsLong)
+GETTER(GetBoolean, fmi2Boolean, 2, 'B', ints, AS_BOOL, py_as_boolean)
 
 static fmi2Status GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
@@ -924,50 +903,28 @@ static fmi2Status call_set(Component *c, int kind, const fmi2ValueReference vr[]
 #define ANY(x) 1
 #define IS_BOOL(x) ((x) == fmi2True || (x) == fmi2False)
 
-static fmi2Status SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
-{
-    const char *where = "fmi2SetReal";
-    FAST_SET('R', reals, FINITE)
-    ENTER("fmi2SetReal")
-    if (nvr > 0 && (vr == NULL || value == NULL)) {
-        log_plain(c, fmi2Error, "logStatusError", "fmi2SetReal: vr or value is NULL");
-    } else {
-        PyObject *vals = PyList_New((Py_ssize_t)nvr);
-        for (size_t i = 0; vals && i < nvr; i++) PyList_SetItem(vals, (Py_ssize_t)i, PyFloat_FromDouble(value[i]));
-        st_ = call_set(c, 0, vr, nvr, vals);
+/* fmi2SetReal/Integer/Boolean: the fast path, else the values as Python objects made by conv */
+#define SETTER(fname, ctype, kind, KCHAR, DST, OK_VALUE, conv)                              \
+    static fmi2Status fname(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,  \
+                            const ctype value[])                                           \
+    {                                                                                      \
+        const char *where = "fmi2" #fname;                                                 \
+        FAST_SET(KCHAR, DST, OK_VALUE)                                                     \
+        ENTER("fmi2" #fname)                                                               \
+        if (nvr > 0 && (vr == NULL || value == NULL)) {                                    \
+            log_plain(c, fmi2Error, "logStatusError", "fmi2" #fname ": vr or value is NULL"); \
+        } else {                                                                           \
+            PyObject *vals = PyList_New((Py_ssize_t)nvr);                                  \
+            for (size_t i = 0; vals && i < nvr; i++)                                       \
+                PyList_SetItem(vals, (Py_ssize_t)i, conv(value[i]));                       \
+            st_ = call_set(c, kind, vr, nvr, vals);                                        \
+        }                                                                                  \
+        LEAVE                                                                              \
     }
-    LEAVE
-}
 
-static fmi2Status SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
-{
-    const char *where = "fmi2SetInteger";
-    FAST_SET('I', ints, ANY)
-    ENTER("fmi2SetInteger")
-    if (nvr > 0 && (vr == NULL || value == NULL)) {
-        log_plain(c, fmi2Error, "logStatusError", "fmi2SetInteger: vr or value is NULL");
-    } else {
-        PyObject *vals = PyList_New((Py_ssize_t)nvr);
-        for (size_t i = 0; vals && i < nvr; i++) PyList_SetItem(vals, (Py_ssize_t)i, PyLong_FromLong(value[i]));
-        st_ = call_set(c, 1, vr, nvr, vals);
-    }
-    LEAVE
-}
-
-static fmi2Status SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
-{
-    const char *where = "fmi2SetBoolean";
-    FAST_SET('B', ints, IS_BOOL)
-    ENTER("fmi2SetBoolean")
-    if (nvr > 0 && (vr == NULL || value == NULL)) {
-        log_plain(c, fmi2Error, "logStatusError", "fmi2SetBoolean: vr or value is NULL");
-    } else {
-        PyObject *vals = PyList_New((Py_ssize_t)nvr);
-        for (size_t i = 0; vals && i < nvr; i++) PyList_SetItem(vals, (Py_ssize_t)i, PyBool_FromLong(value[i]));
-        st_ = call_set(c, 2, vr, nvr, vals);
-    }
-    LEAVE
-}
+SETTER(SetReal, fmi2Real, 0, 'R', reals, FINITE, PyFloat_FromDouble)
+SETTER(SetInteger, fmi2Integer, 1, 'I', ints, ANY, PyLong_FromLong)
+SETTER(SetBoolean, fmi2Boolean, 2, 'B', ints, IS_BOOL, PyBool_FromLong)
 
 static fmi2Status SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
@@ -1245,41 +1202,23 @@ static fmi2Status GetStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Stat
     LEAVE
 }
 
-static fmi2Status GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Real *value)
-{
-    ENTER("fmi2GetRealStatus")
-    PyObject *v = NULL;
-    if (value) {
-        st_ = status_query(c, 0, (int)s, &v);
-        if (st_ <= fmi2Warning && v) *value = PyFloat_AsDouble(v);
+/* fmi2GetReal/Integer/BooleanStatus: the slave's answer, converted by conv */
+#define STATUS_GETTER(fname, ctype, kind, conv)                                             \
+    static fmi2Status fname(fmi2Component comp, const fmi2StatusKind s, ctype *value)       \
+    {                                                                                      \
+        ENTER("fmi2" #fname)                                                               \
+        PyObject *v = NULL;                                                                \
+        if (value) {                                                                       \
+            st_ = status_query(c, kind, (int)s, &v);                                       \
+            if (st_ <= fmi2Warning && v) *value = (ctype)conv(v);                          \
+        }                                                                                  \
+        Py_XDECREF(v);                                                                     \
+        LEAVE                                                                              \
     }
-    Py_XDECREF(v);
-    LEAVE
-}
 
-static fmi2Status GetIntegerStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Integer *value)
-{
-    ENTER("fmi2GetIntegerStatus")
-    PyObject *v = NULL;
-    if (value) {
-        st_ = status_query(c, 1, (int)s, &v);
-        if (st_ <= fmi2Warning && v) *value = (fmi2Integer)PyLong_AsLong(v);
-    }
-    Py_XDECREF(v);
-    LEAVE
-}
-
-static fmi2Status GetBooleanStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Boolean *value)
-{
-    ENTER("fmi2GetBooleanStatus")
-    PyObject *v = NULL;
-    if (value) {
-        st_ = status_query(c, 2, (int)s, &v);
-        if (st_ <= fmi2Warning && v) *value = PyObject_IsTrue(v) > 0 ? fmi2True : fmi2False;
-    }
-    Py_XDECREF(v);
-    LEAVE
-}
+STATUS_GETTER(GetRealStatus, fmi2Real, 0, PyFloat_AsDouble)
+STATUS_GETTER(GetIntegerStatus, fmi2Integer, 1, PyLong_AsLong)
+STATUS_GETTER(GetBooleanStatus, fmi2Boolean, 2, py_as_boolean)
 
 static fmi2Status GetStringStatus(fmi2Component comp, const fmi2StatusKind s, fmi2String *value)
 {
