@@ -101,6 +101,12 @@ def python_facts() -> str:
                        env={})
     if r.returncode != 0:
         sys.exit(f"build_fmu.py: {FACTS.name} failed:\n{r.stderr}")
+    lines = r.stdout.splitlines()
+    # the loader's limits (c/georotor_fmi2.h: GEOROTOR_MAX_PATHS, GEOROTOR_MAX_VALUE)
+    if sum(line.startswith("path=") for line in lines) > 256 or any(
+            len(line.split("=", 1)[1]) >= 1024 for line in lines):
+        sys.exit("build_fmu.py: this Python's sys.path has more than 256 entries or a path of "
+                 "1024 characters or more, beyond what the FMU's loader records")
     if "\nlibpython=/" not in r.stdout:
         print("build_fmu.py: warning: this Python has no shared libpython; the FMUs run in "
               "Python hosts only (a host without Python cannot start a static Python)")

@@ -23,14 +23,17 @@ def rotor(fmu_dir: Path) -> Iterator[Unzipped]:
 
 class PythonCalls:
     """Counts the Python functions of the FMU's own package called while active (the FMU runs
-    in this thread: sys.setprofile sees them)."""
+    in this thread: sys.setprofile sees them). The package is imported once per process under
+    its content-derived name, from the first extraction of the FMU: frames are matched by that
+    name, not by this extraction's folder."""
 
     def __init__(self, where: str) -> None:
-        self.where, self.names = str(where), []
+        alias = (Path(where) / "resources" / "slavemodule.txt").read_text().split(".")[0]
+        self.marker, self.names = f"/resources/{alias}/", []
 
     def __enter__(self) -> PythonCalls:
         def prof(frame, event, arg):
-            if event == "call" and frame.f_code.co_filename.startswith(self.where):
+            if event == "call" and self.marker in frame.f_code.co_filename:
                 self.names.append(frame.f_code.co_name)
         sys.setprofile(prof)
         return self

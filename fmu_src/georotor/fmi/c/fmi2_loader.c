@@ -226,8 +226,9 @@ static int start_python(void *h, const GeorotorCfg *cfg, Tried *t, int use_env)
     return 0;
 }
 
-/* Make sure a usable Python runs in this process. 0: yes. */
-static int ensure_python(const GeorotorCfg *recorded, const char *res, Tried *t)
+/* Make sure a usable Python runs in this process. 0: yes. ``want``: the recorded facts on
+ * entry (scratch: GEOROTOR_PYTHON's facts replace them). */
+static int ensure_python_with(GeorotorCfg *want, const char *res, Tried *t)
 {
     /* 1. a Python already initialized and visible (a Python host, or a second FMU) */
     fn_int_void is_init = (fn_int_void)dlsym(RTLD_DEFAULT, "Py_IsInitialized");
@@ -240,7 +241,6 @@ static int ensure_python(const GeorotorCfg *recorded, const char *res, Tried *t)
         return 0;
     }
     /* which interpreter we would start */
-    GeorotorCfg want = *recorded;
     const char *override = getenv("GEOROTOR_PYTHON");
     const char *ue = getenv("GEOROTOR_PYTHON_USE_ENVIRONMENT");
     int use_env = ue && ue[0] == '1';
@@ -248,16 +248,16 @@ static int ensure_python(const GeorotorCfg *recorded, const char *res, Tried *t)
         tried(t, "GEOROTOR_PYTHON=%s:", override);
         char facts[4200];
         snprintf(facts, sizeof facts, "%s/" GEOROTOR_FACTS_FILE, res);
-        if (ask_python(override, facts, &want, t, use_env) != 0) return -1;
+        if (ask_python(override, facts, want, t, use_env) != 0) return -1;
         snprintf(python_source, sizeof python_source, "GEOROTOR_PYTHON=%s (Python %s)", override,
-                 want.version);
+                 want->version);
     } else {
         tried(t, "the Python recorded at build time in resources/" GEOROTOR_CFG_FILE
-              " (%s, Python %s):", want.executable, want.version);
+              " (%s, Python %s):", want->executable, want->version);
         snprintf(python_source, sizeof python_source, "the build Python %s (Python %s)",
-                 want.executable, want.version);
+                 want->executable, want->version);
     }
-    if (!want.libpython[0]) {
+    if (!want->libpython[0]) {
         tried(t, "  this Python has no shared libpython (a static build cannot be embedded)");
         return -1;
     }
@@ -266,7 +266,7 @@ static int ensure_python(const GeorotorCfg *recorded, const char *res, Tried *t)
     dl_iterate_phdr(collect_libpython, &loaded);
     if (is_init) { /* visible but not initialized */
         Dl_info di;
-        if (dladdr((void *)is_init, &di) && di.dli_fname && !same_file(di.dli_fname, want.libpython)) {
+        if (dladdr((void *)is_init, &di) && di.dli_fname && !same_file(di.dli_fname, want->libpython)) {
             tried(t, "  refused: the process already has another CPython loaded (%s, not started);"
                   " two libpythons in one process cannot work. Remove it (LD_PRELOAD?) or point "
                   "GEOROTOR_PYTHON at the Python it belongs to", di.dli_fname);
@@ -274,32 +274,44 @@ static int ensure_python(const GeorotorCfg *recorded, const char *res, Tried *t)
         }
     }
     for (int i = 0; i < loaded.n; i++) {
-        if (!same_file(loaded.names[i], want.libpython)) {
+        if (!same_file(loaded.names[i], want->libpython)) {
             tried(t, "  refused: the process already has another libpython loaded (%s); "
                   "this FMU needs %s; two libpythons in one process cannot work",
-                  loaded.names[i], want.libpython);
+                  loaded.names[i], want->libpython);
             return -1;
         }
     }
     /* 3. load it into the global scope and start it (under a lock on the libpython file, so two
      *    FMUs instantiated at once from two threads cannot both start one) */
-    void *h = dlopen(want.libpython, RTLD_NOW | RTLD_GLOBAL);
+    void *h = dlopen(want->libpython, RTLD_NOW | RTLD_GLOBAL);
     if (!h) {
-        tried(t, "  dlopen(%s): %s", want.libpython, dlerror());
+        tried(t, "  dlopen(%s): %s", want->libpython, dlerror());
         return -1;
     }
-    int lfd = open(want.libpython, O_RDONLY | O_CLOEXEC);
+    int lfd = open(want->libpython, O_RDONLY | O_CLOEXEC);
     if (lfd >= 0) flock(lfd, LOCK_EX);
     fn_int_void is_init2 = (fn_int_void)dlsym(h, "Py_IsInitialized");
     int rc = 0;
     if (!is_init2) {
-        tried(t, "  %s has no Py_IsInitialized", want.libpython);
+        tried(t, "  %s has no Py_IsInitialized", want->libpython);
         rc = -1;
     } else if (!is_init2()) {
-        rc = start_python(h, &want, t, use_env);
+        rc = start_python(h, want, t, use_env);
     }
     if (lfd >= 0) { flock(lfd, LOCK_UN); close(lfd); }
     return rc; /* h stays open for the life of the process */
+}
+
+/* The same with a copy of the recorded facts on the heap (a cfg is a few hundred KiB: too much
+ * for the stack of a master's worker thread). */
+static int ensure_python(const GeorotorCfg *recorded, const char *res, Tried *t)
+{
+    GeorotorCfg *want = (GeorotorCfg *)malloc(sizeof *want);
+    if (!want) { tried(t, "  out of memory"); return -1; }
+    *want = *recorded;
+    int rc = ensure_python_with(want, res, t);
+    free(want);
+    return rc;
 }
 
 /* ---- fmi2Instantiate --------------------------------------------------------------- */

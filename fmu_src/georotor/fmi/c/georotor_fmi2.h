@@ -21,17 +21,21 @@
 #define GEOROTOR_CFG_FILE "georotor_python.cfg"
 #define GEOROTOR_FACTS_FILE "georotor_python_facts.py"
 #define GEOROTOR_LAYER_ABI 1
-#define GEOROTOR_MAX_PATHS 64
+/* the longest value and the most sys.path entries the cfg may hold: build_fmu.py refuses a
+ * Python beyond them (a typical venv has 5 to 10 entries of under 200 characters) */
+#define GEOROTOR_MAX_PATHS 256
+#define GEOROTOR_MAX_VALUE 1024
 
 /* ---- resources/georotor_python.cfg ---------------------------------------------------- */
 typedef struct {
     /* the FMU */
     char guid[128], model[128], layer[512];
     /* the interpreter that built it (or the one GEOROTOR_PYTHON names) */
-    char version[32], executable[1024], prefix[1024], exec_prefix[1024], base_prefix[1024],
-        base_exec_prefix[1024], libpython[1024];
+    char version[32], executable[GEOROTOR_MAX_VALUE], prefix[GEOROTOR_MAX_VALUE],
+        exec_prefix[GEOROTOR_MAX_VALUE], base_prefix[GEOROTOR_MAX_VALUE],
+        base_exec_prefix[GEOROTOR_MAX_VALUE], libpython[GEOROTOR_MAX_VALUE];
     int npaths;
-    char paths[GEOROTOR_MAX_PATHS][1024];
+    char paths[GEOROTOR_MAX_PATHS][GEOROTOR_MAX_VALUE];
 } GeorotorCfg;
 
 static void gr_strlcpy(char *dst, const char *src, size_t n)
