@@ -105,6 +105,7 @@ class RotorModel:
         # maps (georotor.rotor.sparse: a looped sparse substep plan) and set its own _apply
         self._apply = _dot
         self._n = system.n
+        self._small = system.n <= _LIST_PATH_MAX  # the hot path on Python floats
         # (H, omega, step map) of the last step (nan: none yet; never equal to anything)
         self._last_map: tuple = (math.nan, math.nan, None)
         self.reset()
@@ -256,14 +257,15 @@ class RotorModel:
                 Phi = self.step_map(H, omega, self.exo_forcing(u, omega))
             self._last_map = (H, omega, Phi)
         z = self._z
-        n = self._n
-        if n <= _LIST_PATH_MAX:
-            self._pack(z, 0, *self.xl, *u)
+        if self._small:
+            xl = self._xl
+            self._pack(z, 0, *(self.xl if xl is None else xl), *u)
             x = self._apply(Phi, z)
             xl = x.tolist()
             if not math.isfinite(sum(xl)):  # inf - inf is nan: any non-finite entry shows
                 raise GeorotorError("h", "the state became non-finite (unstable step?)")
         else:  # finite-element sizes: array copies beat list conversions of n floats
+            n = self._n
             z[:n] = self.x
             z[n:] = u
             x = self._apply(Phi, z)
