@@ -313,6 +313,52 @@ def measure(fmu_dir: Path, reps: int) -> dict[tuple[str, str], float]:
     return best
 
 
+def in_process(reps: int, n: int = 20000) -> dict[str, float]:
+    """Where a step's Python time goes, in this process (seconds per call, min over reps):
+    the slave's _fmi_do_step, RotorModel.advance, its exosystem state, and its product with the
+    step map (pack, numpy product, list) against a hand-unrolled scalar product of the same
+    nested lists (what a scalar path would cost; it cannot reproduce BLAS's FMA rounding)."""
+    import timeit
+
+    from georotor.fmi.slaves.JeffcottRotor import JeffcottRotor
+
+    slave = JeffcottRotor(instance_name="bench")
+    slave._fmi_set("String", [slave.by_name["method"].vr], ["verlet"])
+    slave._fmi_set("Real", [slave.by_name["h"].vr], [H])
+    slave._fmi_enter_initialization_mode()
+    slave._fmi_exit_initialization_mode()
+    core = slave.core
+    clock = [0.0]
+
+    def do_step() -> None:
+        t = clock[0]
+        slave._fmi_do_step(t, H, True)
+        clock[0] = t + H
+
+    for _ in range(100):
+        do_step()
+    u, omega = core.exo_state([0.0, 0.0], 0.0, 0.0, 0.0)
+    Phi = core.cache.get((H, omega))
+    rows, z, xl = Phi.tolist(), core._z, core.xl
+    m = len(rows[0])
+    body = ", ".join(" + ".join(f"r{i}[{j}] * z{j}" for j in range(m)) for i in range(len(rows)))
+    ns: dict = {}
+    exec(f"def scalar({', '.join(f'r{i}' for i in range(len(rows)))}, "  # noqa: S102
+         f"{', '.join(f'z{j}' for j in range(m))}):\n    return [{body}]\n", ns)
+    scalar = ns["scalar"]
+
+    def numpy_product() -> list[float]:
+        core._pack(z, 0, *xl, *u)
+        return core._apply(Phi, z).tolist()
+
+    calls = {"Slave._fmi_do_step": do_step,
+             "RotorModel.advance": lambda: core.advance(H, (0.0, 0.0), 0.0, 0.0, 0.0),
+             "RotorModel.exo_state": lambda: core.exo_state([0.0, 0.0], 0.0, 0.0, 0.0),
+             "product, numpy (pack, dot, tolist)": numpy_product,
+             "product, hand-unrolled scalar": lambda: scalar(*rows, *xl, *u)}
+    return {name: min(timeit.repeat(f, number=n, repeat=reps)) / n for name, f in calls.items()}
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=15, help="interleaved repetitions")
@@ -352,6 +398,9 @@ def main(argv: list[str] | None = None) -> None:
           f"{'met' if r1000 <= GOAL_1000 else 'NOT met'})")
     print(f"per substep at 1000:    georotor {per_sub:.1f} ns, minimal {per_sub_min:.1f} ns "
           f"(goal about 75 ns or less)")
+    print("\nin-process, JeffcottRotor (verlet, h = H), where a step's Python time goes (us):")
+    for name, sec in in_process(args.reps).items():
+        print(f"  {name:36s} {sec * 1e6:6.2f}")
 
 
 if __name__ == "__main__":
