@@ -150,6 +150,19 @@ def test_five_fmus_and_two_threads_in_one_process(host: Path, x: Path) -> None:
     assert "threads: UnbalanceForcing 5000 steps rc 0, JeffcottRotor 5000 steps rc 0" in lines
 
 
+@pytest.mark.parametrize("pair", [("UnbalanceForcing", "JeffcottRotor"),
+                                  ("JeffcottRotor", "JeffcottRotor")])
+def test_two_threads_instantiate_at_once_in_a_fresh_process(host: Path, x: Path,
+                                                            pair: tuple[str, str]) -> None:
+    """Neither thread finds an interpreter; one starts it (under a lock on the libpython
+    file, for two different FMUs' loaders), the other waits and uses it. Three fresh
+    processes, to give the race a chance."""
+    for _ in range(3):
+        rc, lines, err = run(host, "parallel", *[str(x / m) for m in pair], "1000")
+        assert rc == 0, "\n".join(lines) + err
+        assert f"parallel: {pair[0]} rc 0, {pair[1]} rc 0" in lines
+
+
 def test_the_rig_in_the_c_host_equals_our_master(host: Path, x: Path, fmu_dir: Path) -> None:
     """The drive-coupled rig (Jacobi, H = 0.2 s, 100 s) in the C host: bit-identical to
     georotor.host.cosim through fmpy, and on the reference (exact solution) to 1e-8."""

@@ -99,9 +99,9 @@ CTRL_C = """
     from fmpy.fmi1 import FMICallException
     u = Unzipped(sys.argv[1])
     inst = u.instance()
-    # 2e6 rows: seconds of Python in the FMU's fmi2SetString (the table is parsed and checked)
-    table = ";".join(f"{i} 1" for i in range(2_000_000))
-    threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+    # 4e6 rows: seconds of Python in the FMU's fmi2SetString (the table is parsed and checked)
+    table = ";".join(f"{i} 1" for i in range(4_000_000))
+    threading.Timer(0.2, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
     t0 = time.perf_counter()
     seen = []
     try:

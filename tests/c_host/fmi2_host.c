@@ -14,6 +14,8 @@
  *                                         prints q1, q2 at every communication point
  *   fmi2_host all      DIR1 DIR2 ...      every FMU instantiated and stepped in one process
  *   fmi2_host threads  FORCING ROTOR N    two instances stepped from two threads at once
+ *   fmi2_host parallel DIR1 DIR2 N       two FMUs instantiated at once from two threads of a
+ *                                         fresh process, then N steps each
  *   fmi2_host preload  LIBPYTHON DIR      another libpython loaded first (must be refused)
  *   fmi2_host speed    DIR N              doStep + getReal per call, no Python master at all
  */
@@ -391,6 +393,42 @@ static int mode_threads(int argc, char **argv)
     return ja.rc || jb.rc;
 }
 
+/* parallel: two FMUs instantiated at the same moment from two threads of a process without
+ * Python (both find no interpreter; one starts it, the other waits and uses it) */
+static pthread_barrier_t barrier;
+static void *run_fresh(void *p)
+{
+    Job *j = (Job *)p;
+    pthread_barrier_wait(&barrier);
+    j->c = j->f->Instantiate(j->f->id, fmi2CoSimulation, j->f->guid, j->f->uri, &cb, fmi2False,
+                             fmi2False);
+    if (!j->c) { j->rc = 2; return NULL; }
+    if (j->f->SetupExperiment(j->c, fmi2False, 0.0, 0.0, fmi2False, 0.0) != fmi2OK ||
+        j->f->EnterInitializationMode(j->c) != fmi2OK ||
+        j->f->ExitInitializationMode(j->c) != fmi2OK) { j->rc = 3; return NULL; }
+    run_job(j);
+    j->f->FreeInstance(j->c);
+    return NULL;
+}
+
+static int mode_parallel(int argc, char **argv)
+{
+    Fmu a, b;
+    load(&a, argv[2]);
+    load(&b, argv[3]);
+    long n = atol(argv[4]);
+    Job ja = {&a, NULL, n, 0, 0}, jb = {&b, NULL, n, 0, 0};
+    pthread_barrier_init(&barrier, NULL, 2);
+    pthread_t ta, tb;
+    pthread_create(&ta, NULL, run_fresh, &ja);
+    pthread_create(&tb, NULL, run_fresh, &jb);
+    pthread_join(ta, NULL);
+    pthread_join(tb, NULL);
+    printf("parallel: %s rc %d, %s rc %d\n", a.id, ja.rc, b.id, jb.rc);
+    printf("DONE\n");
+    return ja.rc || jb.rc;
+}
+
 static int mode_preload(int argc, char **argv)
 {
     int global = getenv("PRELOAD_GLOBAL") != NULL;
@@ -449,6 +487,7 @@ int main(int argc, char **argv)
     if (!strcmp(m, "rig")) return mode_rig(argc, argv);
     if (!strcmp(m, "all")) return mode_all(argc, argv);
     if (!strcmp(m, "threads")) return mode_threads(argc, argv);
+    if (!strcmp(m, "parallel")) return mode_parallel(argc, argv);
     if (!strcmp(m, "preload")) return mode_preload(argc, argv);
     if (!strcmp(m, "speed")) return mode_speed(argc, argv);
     printf("unknown mode %s\n", m);
