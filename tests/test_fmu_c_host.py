@@ -92,6 +92,15 @@ def test_the_environment_cannot_steer_the_interpreter(host: Path, x: Path, env: 
     assert lines[-1] == "DONE"
 
 
+def test_a_folder_with_a_non_ascii_name(host: Path, x: Path, tmp_path: Path) -> None:
+    """Under env -i the locale is C (ASCII); the FMU's interpreter runs in UTF-8 mode, so an
+    FMU unpacked below a folder named in another script (and with a blank) still loads."""
+    where = tmp_path / "rotors ünï ρ" / "Jeffcott rotor"
+    shutil.copytree(x / "JeffcottRotor", where)
+    rc, lines, err = run(host, "basic", str(where), "2", "0.1")
+    assert rc == 0 and lines[-1] == "DONE", "\n".join(lines) + err
+
+
 def test_a_wrong_guid_is_refused_before_python(host: Path, x: Path) -> None:
     rc, lines, _ = run(host, "guid", str(x / "JeffcottRotor"))
     assert rc == 0 and "instantiate with a wrong GUID -> NULL" in lines

@@ -167,6 +167,8 @@ typedef void (*fn_rawfree)(void *);
 typedef PyStatus (*fn_init)(const PyConfig *);
 typedef int (*fn_status_exc)(PyStatus);
 typedef PyThreadState *(*fn_save)(void);
+typedef void (*fn_precfg)(PyPreConfig *);
+typedef PyStatus (*fn_preinit)(const PyPreConfig *);
 
 #define MM_STR_(a, b) #a "." #b
 #define MM_STR(a, b) MM_STR_(a, b)
@@ -192,7 +194,20 @@ static int start_python(void *h, const GeorotorCfg *cfg, Tried *t, int use_env)
     SYM(fn_init, init_from_config, "Py_InitializeFromConfig")
     SYM(fn_status_exc, is_exc, "PyStatus_Exception")
     SYM(fn_save, save_thread, "PyEval_SaveThread")
+    SYM(fn_precfg, pre_init_isolated, "PyPreConfig_InitIsolatedConfig")
+    SYM(fn_preinit, pre_initialize, "Py_PreInitialize")
 #undef SYM
+    /* UTF-8 mode: paths are UTF-8 bytes whatever the host's locale (under env -i it is C,
+     * whose ASCII would refuse an FMU unpacked below a non-ASCII folder); first, so that the
+     * paths below are decoded that way too */
+    PyPreConfig pre;
+    pre_init_isolated(&pre);
+    pre.utf8_mode = 1;
+    PyStatus ps = pre_initialize(&pre);
+    if (is_exc(ps)) {
+        tried(t, "  Py_PreInitialize failed: %s", ps.err_msg ? ps.err_msg : "(no message)");
+        return -1;
+    }
     PyConfig config;
     init_isolated(&config); /* isolated=1, use_environment=0, no user site, no signal handlers */
     config.use_environment = use_env;
