@@ -84,13 +84,15 @@ def compile_c(out_dir: Path) -> tuple[Path, Path]:
     _gcc(flags + inc + [str(LOADER), "-o", str(loader), "-ldl", "-lpthread"])
     _gcc(flags + ["-fvisibility=hidden"] + inc + [str(LAYER), "-o", str(layer), "-ldl",
                                                     "-lpthread", "-lm"])
-    undefined = subprocess.run(["nm", "-D", "--undefined-only", str(loader)],
-                               capture_output=True, text=True).stdout
-    needed = subprocess.run(["readelf", "-d", str(loader)], capture_output=True,
-                            text=True).stdout
-    bad = [line for line in undefined.splitlines() if " Py" in line or " _Py" in line]
-    if bad or "libpython" in needed:
-        sys.exit("build_fmu.py: the loader must not need Python symbols:\n" + "\n".join(bad))
+    if shutil.which("nm") and shutil.which("readelf"):  # binutils: beside gcc as a rule
+        undefined = subprocess.run(["nm", "-D", "--undefined-only", str(loader)],
+                                   capture_output=True, text=True).stdout
+        needed = subprocess.run(["readelf", "-d", str(loader)], capture_output=True,
+                                text=True).stdout
+        bad = [line for line in undefined.splitlines() if " Py" in line or " _Py" in line]
+        if bad or "libpython" in needed:
+            sys.exit("build_fmu.py: the loader must not need Python symbols:\n"
+                     + "\n".join(bad))
     return loader, layer
 
 
@@ -104,7 +106,7 @@ def python_facts() -> str:
     lines = r.stdout.splitlines()
     # the loader's limits (c/georotor_fmi2.h: GEOROTOR_MAX_PATHS, GEOROTOR_MAX_VALUE)
     if sum(line.startswith("path=") for line in lines) > 256 or any(
-            len(line.split("=", 1)[1]) >= 1024 for line in lines):
+            len(line.partition("=")[2]) >= 1024 for line in lines):
         sys.exit("build_fmu.py: this Python's sys.path has more than 256 entries or a path of "
                  "1024 characters or more, beyond what the FMU's loader records")
     if "\nlibpython=/" not in r.stdout:
@@ -161,7 +163,7 @@ limit (fmi2Error naming the largest stable h).</p>
     model = cls.__name__
     plot = "" if not reference_plot else f"""<h2>Reference results</h2>
 <p>The cross-check reference (<code>extra/{model}_ref.csv</code>, computed independently of the
-FMU: see <code>models/{model}/make_ref.py</code> in the sources):</p>
+FMU: see <code>models/{model}/make_ref.py</code> in georotor's source tree):</p>
 <p><img src="reference.png" alt="reference results of {model}"></p>"""
     return f"""<!DOCTYPE html>
 <html><head><meta charset="utf-8"><title>{cls.__name__}</title>
