@@ -238,8 +238,8 @@ static char *dup_utf8(PyObject *s, const char *fallback)
     return d;
 }
 
-/* Deliver the slave's queued messages: (status, category, msg) tuples or objects with those
- * attributes (pythonfmu's LogMsg). Taken off the queue and copied first, delivered with the
+/* Deliver the slave's queued messages: (status, category, msg) tuples (georotor.fmi.Message)
+ * or objects with those attributes. Taken off the queue and copied first, delivered with the
  * GIL released; a nested call (the logger calling back into this instance) leaves its
  * messages queued for the loop below. Called with the GIL held. */
 static void drain_log(Component *c)
