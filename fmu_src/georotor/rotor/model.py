@@ -178,13 +178,15 @@ class RotorModel:
             else:
                 dt = self.t - self._t_prev
                 u += [(a - b) / dt for a, b in zip(F, prev)]
-        if self.epsilon == 0.0:
+        eps = self.epsilon
+        if eps == 0.0:
             return u, 0.0
         if self.drive:
-            angle, omega, acc = phi, phi_dot, phi_ddot
-        else:
-            angle, omega, acc = self.Omega * self.t, self.Omega, 0.0
-        return u + drive_state(*unbalance_force(self.epsilon, angle, omega, acc)), omega
+            u += drive_state(*unbalance_force(eps, phi, phi_dot, phi_ddot))
+            return u, phi_dot
+        Om = self.Omega  # (the hot path of a rotor alone: no tuple of angle, speed, acceleration)
+        u += drive_state(*unbalance_force(eps, Om * self.t, Om, 0.0))
+        return u, Om
 
     def forcing(self, F: tuple[float, ...] | np.ndarray | None = None, phi: float = 0.0,
                 phi_dot: float = 0.0, phi_ddot: float = 0.0) -> ExoForcing:
