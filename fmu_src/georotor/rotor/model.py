@@ -143,6 +143,10 @@ class RotorModel:
         # how a cached step map acts on Z: a matrix product here; a subclass may cache other
         # maps (georotor.rotor.sparse: a looped sparse substep plan) and set its own _apply
         self._apply = _dot
+        self._n = system.n
+        self._small = system.n <= _LIST_PATH_MAX  # the hot path on Python floats
+        # (H, omega, step map) of the last step (nan: none yet; never equal to anything)
+        self._last_map: tuple = (math.nan, math.nan, None)
         self.reset()
 
     # --- state ------------------------------------------------------------------------
@@ -238,13 +242,15 @@ class RotorModel:
             else:
                 dt = self.t - self._t_prev
                 u += [(a - b) / dt for a, b in zip(F, prev)]
-        if self.epsilon == 0.0:
+        eps = self.epsilon
+        if eps == 0.0:
             return u, 0.0
         if self.drive:
-            angle, omega, acc = phi, phi_dot, phi_ddot
-        else:
-            angle, omega, acc = self.Omega * self.t, self.Omega, 0.0
-        return u + drive_state(*unbalance_force(self.epsilon, angle, omega, acc)), omega
+            u += drive_state(*unbalance_force(eps, phi, phi_dot, phi_ddot))
+            return u, phi_dot
+        Om = self.Omega  # (the hot path of a rotor alone: no tuple of angle, speed, acceleration)
+        u += drive_state(*unbalance_force(eps, Om * self.t, Om, 0.0))
+        return u, Om
 
     def forcing(self, F: tuple[float, ...] | np.ndarray | None = None, phi: float = 0.0,
                 phi_dot: float = 0.0, phi_ddot: float = 0.0) -> ExoForcing:
@@ -338,13 +344,20 @@ class RotorModel:
             raise GeorotorError("phi", "phi, phi_dot and phi_ddot must be finite, got "
                                 f"{phi}, {phi_dot}, {phi_ddot}")
         u, omega = self.exo_state(Fl, phi, phi_dot, phi_ddot)
-        Phi = self.cache.get((H, omega))
-        if Phi is None:
-            Phi = self.step_map(H, omega, self.exo_forcing(u, omega))
+        # the hot path of a co-simulation: the same step map as the last step (a fixed H at
+        # a fixed speed), kept in front of the LRU cache
+        last = self._last_map
+        if H == last[0] and omega == last[1]:
+            Phi = last[2]
+        else:
+            Phi = self.cache.get((H, omega))
+            if Phi is None:
+                Phi = self.step_map(H, omega, self.exo_forcing(u, omega))
+            self._last_map = (H, omega, Phi)
         z = self._z
-        n = self.system.n
-        if n <= _LIST_PATH_MAX:
-            self._pack(z, 0, *self.xl, *u)
+        if self._small:
+            xl = self._xl
+            self._pack(z, 0, *(self.xl if xl is None else xl), *u)
             x = self._apply(Phi, z)
             xl = x.tolist()
             # |x| within the bound of _state_bound: energy and velocities are finite; hypot is
@@ -354,6 +367,7 @@ class RotorModel:
             if not bounded and not all(map(math.isfinite, xl)):
                 raise NonFiniteError("state", "q, p would not be finite after this step")
         else:  # finite-element sizes: array copies beat list conversions of n floats
+            n = self._n
             z[:n] = self.x
             z[n:] = u
             x = self._apply(Phi, z)
