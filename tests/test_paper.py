@@ -75,7 +75,7 @@ def test_table_exact_row(table: dict) -> None:
     assert ex["max_abs_q1"] == pytest.approx(PEAK, rel=1e-4)
     assert ex["beat_period"] == pytest.approx(BEAT, rel=1e-3)
     assert ex["predicted_beat_period"] == pytest.approx(BEAT, rel=1e-12)
-    assert abs(ex["energy_drift"]) <= 1e-12
+    assert abs(ex["relative_energy_drift"]) <= 1e-12
 
 
 def test_table_geometric_rows(table: dict) -> None:
@@ -85,7 +85,7 @@ def test_table_geometric_rows(table: dict) -> None:
         assert row["beat_period"] == pytest.approx(row["predicted_beat_period"], rel=0.01)
         # mean energies over 200 s windows (>= 60 periods pi s of the energy oscillation of
         # relative size <= theta^2/4 = 0.016) differ by <= 0.016 * pi / 200 = 2.5e-4
-        assert abs(row["energy_drift"]) <= 1e-3
+        assert abs(row["relative_energy_drift"]) <= 1e-3
     # closed forms: midpoint's omega_h < omega shortens the beat, verlet's > omega lengthens it
     h = 0.25
     assert table["midpoint"]["predicted_beat_period"] == pytest.approx(
@@ -109,14 +109,14 @@ def test_table_non_geometric_rows(table: dict) -> None:
     extra_rho2 = abs(2 / (1 - z / 2) ** 2 - 1 / (1 - z)) ** 2
     assert table["heun"]["beat_period"] is None  # grows: no beating
     assert table["extrapolation"]["beat_period"] is None  # free oscillation decays
-    assert table["heun"]["energy_drift"] == pytest.approx(
+    assert table["heun"]["relative_energy_drift"] == pytest.approx(
         _energy_drift_closed_form(heun_rho2), rel=1e-8)
-    assert table["extrapolation"]["energy_drift"] == pytest.approx(
+    assert table["extrapolation"]["relative_energy_drift"] == pytest.approx(
         _energy_drift_closed_form(extra_rho2), rel=1e-8)
     assert table["heun"]["max_abs_q1"] > 10 * PEAK
     assert not table["heun"]["geometric"] and not table["extrapolation"]["geometric"]
     for name in ("sdirk2", "rk4"):
-        assert table[name]["energy_drift"] < 0
+        assert table[name]["relative_energy_drift"] < 0
 
 
 def test_run_method_exact_is_the_closed_form() -> None:

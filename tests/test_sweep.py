@@ -42,7 +42,7 @@ from georotor.sweeps import (
 
 PARAMS = {"method": ["verlet", "heun", "bogus"], "m": [1.0, -1.0], "Omega": [0.97, 1.03]}
 T_END, STEP = 20.0, 0.1
-RESULTS = ("max_abs_q1", "max_abs_q2", "max_energy")
+RESULTS = ("max_abs_q1", "max_abs_q2", "max_abs_energy")
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +98,7 @@ def single_run(fmu: str, point: dict, t_end: float, step: float) -> dict:
         shutil.rmtree(d, ignore_errors=True)
     a = np.array(rec)
     return {"max_abs_q1": np.abs(a[:, 0]).max(), "max_abs_q2": np.abs(a[:, 1]).max(),
-            "max_energy": a[:, 2].max()}
+            "max_abs_energy": np.abs(a[:, 2]).max()}
 
 
 def test_rows_equal_single_fmpy_runs(small: SweepTable, fmu: str) -> None:
@@ -204,12 +204,14 @@ def test_parse_params_checks_names_against_the_fmu(fmu: str, capsys) -> None:
         parse_params(["m=1", "m=2"], info.variables)
     with pytest.raises(GeorotorError, match="NAME=VALUES"):
         parse_params(["Omega"], info.variables)
-    for argv in (["--param", "energy=1"], ["--param", "Omega=1", "--workers", "2",
-                                           "--scheduler", "tcp://127.0.0.1:1"]):
-        with pytest.raises(SystemExit) as e:
-            cli.main(["sweep", "--fmu", fmu, "--out", "unused", "--t-end", "1", *argv])
-        assert e.value.code == 2
-    assert "no settable variable 'energy'" in capsys.readouterr().err
+    assert cli.main(["sweep", "--fmu", fmu, "--out", "unused", "--t-end", "1",
+                     "--param", "energy=1"]) == 2
+    err = capsys.readouterr().err
+    assert "no settable variable 'energy'" in err and len(err.strip().splitlines()) == 1
+    with pytest.raises(SystemExit) as e:  # argparse's own usage error
+        cli.main(["sweep", "--fmu", fmu, "--out", "unused", "--t-end", "1", "--param",
+                  "Omega=1", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"])
+    assert e.value.code == 2
     with pytest.raises(GeorotorError, match="no settable variable"):
         sweep(fmu, {"omega_h": [1.0]}, 1.0)
 

@@ -2,29 +2,85 @@
 
 ``georotor sweep --fmu models/JeffcottRotor.fmu --param Omega=0.9:1.1:41
 --param method=verlet,midpoint,heun,exp-strang --t-end 2000 --out DIR
-[--step H] [--workers N | --scheduler ADDRESS] [--rig]``
+[--output NAME,...] [--stat rms|amplitude] [--step H] [--workers N | --scheduler ADDRESS]
+[--rig]``: the product of the ``--param`` values through the FMU on dask
+(:func:`georotor.sweeps.sweep`), ``DIR/sweep.csv`` and ``DIR/sweep.png``.
 
-runs the product of the ``--param`` values through the FMU on dask (:func:`georotor.sweeps.sweep`)
-and writes ``DIR/sweep.csv`` and ``DIR/sweep.png``. A value spec is a range ``a:b:n`` (n
-points from a to b inclusive) or a list ``x,y,z``, typed by the FMU's modelDescription
-(Real, Integer, Boolean true/false, String). Ctrl-C keeps what finished: the partial CSV and
-PNG are written and the exit status is 130.
+``georotor campbell --model NAME|PATH.npz --speeds a:b:n [--modes k] [--method M --h H]
+--out DIR``: ``DIR/campbell.csv`` and ``DIR/campbell.png`` (:func:`georotor.analysis.campbell`).
+
+``georotor unbalance --model NAME|PATH.npz --node N --me ME [--phase P] --probe P
+--speeds a:b:n --out DIR``: ``DIR/unbalance.csv`` and ``DIR/unbalance.png``
+(:func:`georotor.analysis.unbalance_response`).
+
+A value spec is a range ``a:b:n`` (n points from a to b inclusive) or a list ``x,y,z``.
+
+What every command guarantees: bad input is one line on stderr and exit status 2 (a usage
+error) before any work starts, including an output directory that cannot be written; a
+failure while working is one line and status 1; never a traceback. Rows are appended to the
+CSV as they finish, so a crash or a kill keeps them; the finished CSV is then rewritten in
+input order. Grids are capped (``--max-points``, ``--max-speeds`` go past the cap). Ctrl-C
+keeps what finished (exit status 130).
+
+Each subcommand is a pair of functions, ``_<name>_parser`` and ``_<name>_command``, listed in
+COMMANDS: adding one is adding a pair and a row.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
 
 from .errors import GeorotorError
 
+# A Campbell diagram or a Bode plot reads well with a few hundred speeds; each speed is an
+# eigen-decomposition (or a solve) of the whole model, so 10 000 keeps a mistyped n (1e6)
+# from running for days on a large model. --max-speeds goes past it.
+MAX_SPEEDS = 10_000
 
-def _parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
-    """The top-level parser and its subcommands' parsers (usage errors name the command)."""
-    ap = argparse.ArgumentParser(prog="georotor", description="georotor command line tools")
-    sub = ap.add_subparsers(dest="command", required=True)
+
+def _fail(command: str, message: str, status: int = 1) -> int:
+    """One line on stderr; the exit status."""
+    print(f"georotor {command}: {'error: ' if status == 2 else ''}{message}", file=sys.stderr)
+    return status
+
+
+def _warn(command: str, message: str) -> None:
+    print(f"georotor {command}: warning: {message}", file=sys.stderr)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
+
+
+def _real(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return v
+
+
+def _names(values: Sequence[str]) -> list[str]:
+    """``a,b`` given once or repeated, as one list."""
+    return [n.strip() for v in values for n in v.split(",") if n.strip()]
+
+
+# --- sweep ---------------------------------------------------------------------------------
+def _sweep_parser(sub: Any) -> argparse.ArgumentParser:
     sp = sub.add_parser(
         "sweep", help="sweep FMU parameters on dask (sweep.csv and sweep.png)",
         description="Run the product of the --param values, one fmpy run of the FMU per "
@@ -33,6 +89,16 @@ def _parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentPars
     sp.add_argument("--param", action="append", default=[], metavar="NAME=SPEC",
                     help="a swept parameter: a:b:n (n points, ends included) or x,y,z; "
                     "repeat for more (their product is swept)")
+    sp.add_argument("--output", action="append", default=[], metavar="NAME[,NAME...]",
+                    help="FMU outputs to record as max_abs_NAME (default: q1, q2, energy where "
+                    "the FMU has them, else all its outputs); the plot shows the first")
+    sp.add_argument("--stat", action="append", default=[], metavar="rms|amplitude",
+                    help="also record rms_NAME (root mean square over the run) or amp_NAME "
+                    "(the harmonic at the forcing frequency Omega, fitted over the steady "
+                    "window)")
+    sp.add_argument("--steady-from", type=_real, default=None, metavar="T",
+                    help="start of the steady window of --stat amplitude [s] (default: the "
+                    "second half of the run)")
     sp.add_argument("--t-end", type=float, default=None,
                     help="stop time [s] (default: the FMU's DefaultExperiment stopTime)")
     sp.add_argument("--step", type=float, default=None,
@@ -42,75 +108,311 @@ def _parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentPars
                        help="worker processes of the local cluster (default: cores)")
     where.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="a running dask scheduler, e.g. tcp://10.0.0.5:8786")
+    sp.add_argument("--scheduler-timeout", type=_real, default=None, metavar="S",
+                    help="the longest wait for any answer of the scheduler [s] (default 30)")
     sp.add_argument("--rig", action="store_true",
                     help="run each point through the co-simulated rig (georotor.host.cosim)")
+    sp.add_argument("--no-refine", action="store_true",
+                    help="no extra points near each method's omega_h (FMUs declaring omega_h, "
+                    "Omega swept)")
+    sp.add_argument("--max-points", type=_positive_int, default=None, metavar="N",
+                    help="run sweeps of more points than the cap (default 100000)")
     sp.add_argument("--out", required=True, help="output directory")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
-    return ap, {"sweep": sp}
+    return sp
 
 
 def _sweep_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     """``georotor sweep``; ``ap`` is its subparser (usage errors name the subcommand)."""
-    from .sweeps import SweepInterrupted, fmu_info, parse_params, plot_sweep, sweep
+    from .host.table import RowJournal, writable_dir
+    from .sweeps import (
+        MAX_POINTS,
+        SweepInterrupted,
+        SweepLost,
+        choose_outputs,
+        fmu_info,
+        parse_params,
+        plot_sweep,
+        result_columns,
+        sweep,
+    )
+    from .sweeps.cluster import SCHEDULER_TIMEOUT, check_address
+    from .sweeps.table import STATS
 
+    cmd = "sweep"
+    max_points = args.max_points or MAX_POINTS
+    timeout = SCHEDULER_TIMEOUT if args.scheduler_timeout is None else args.scheduler_timeout
     try:
         info = fmu_info(args.fmu)
-        params = parse_params(args.param, info.variables)
+        params = parse_params(args.param, info.variables, max_points)
+        if not params:
+            raise GeorotorError("--param", "give at least one NAME=SPEC; settable: "
+                                + ", ".join(info.variables))
+        t_end = args.t_end if args.t_end is not None else info.stop_time
+        if t_end is None:
+            raise GeorotorError("--t-end", "is needed (the FMU has no DefaultExperiment "
+                                "stopTime)")
+        if args.workers is not None and args.workers < 1:
+            raise GeorotorError("--workers", "must be >= 1")
+        if not timeout > 0:
+            raise GeorotorError("--scheduler-timeout", f"must be > 0, got {timeout:g}")
+        if args.scheduler is not None:
+            check_address(args.scheduler)
+        outputs = choose_outputs(info, _names(args.output))
+        stats = tuple(dict.fromkeys(_names(args.stat)))
+        unknown = [s for s in stats if s not in STATS]
+        if unknown:
+            raise GeorotorError("--stat", f"unknown statistic {unknown[0]!r}; known: "
+                                + ", ".join(STATS))
+        columns = tuple(params) + result_columns(outputs, stats)
+        out = writable_dir(args.out)
     except GeorotorError as e:
-        ap.error(str(e))
-    if not params:
-        ap.error("give at least one --param NAME=SPEC; settable: " + ", ".join(info.variables))
-    t_end = args.t_end if args.t_end is not None else info.stop_time
-    if t_end is None:
-        ap.error("--t-end is needed (the FMU has no DefaultExperiment stopTime)")
-    if args.workers is not None and args.workers < 1:
-        ap.error("--workers must be >= 1")
-    os.makedirs(args.out, exist_ok=True)
-    csv_path = os.path.join(args.out, "sweep.csv")
-    png_path = os.path.join(args.out, "sweep.png")
+        return _fail(cmd, str(e), 2)
+    csv_path, png_path = out / "sweep.csv", out / "sweep.png"
+    journal = RowJournal(csv_path, columns)
     status = 0
     try:
         table = sweep(info.path, params, t_end, step=args.step, workers=args.workers,
-                      scheduler=args.scheduler, rig=args.rig, progress=not args.no_progress)
+                      scheduler=args.scheduler, rig=args.rig, progress=not args.no_progress,
+                      outputs=outputs, stats=stats, t_steady=args.steady_from,
+                      refine=not args.no_refine, max_points=max_points,
+                      on_row=lambda i, row: journal.append(row), timeout=timeout)
     except SweepInterrupted as e:
         table, status = e.table, 130
     except KeyboardInterrupt:  # before the first point was submitted: nothing to keep
-        print("interrupted before the sweep started; nothing written", file=sys.stderr)
+        journal.close()
+        print("interrupted before the sweep started; nothing computed", file=sys.stderr)
         return 130
+    except SweepLost as e:
+        table, status = e.table, 1
+        _fail(cmd, str(e))
     except GeorotorError as e:
-        print(f"georotor sweep: {e}", file=sys.stderr)
-        return 1
-    except OSError as e:  # dask's comm errors (no scheduler at the address, ...) are OSErrors
+        journal.close()
+        return _fail(cmd, str(e), 2 if journal.count == 0 else 1)
+    except OSError as e:  # dask's comm errors (a local cluster that cannot start, ...)
+        journal.close()
         where = f"the scheduler {args.scheduler}" if args.scheduler else "the local cluster"
-        print(f"georotor sweep: cannot use {where}: {e}", file=sys.stderr)
-        return 1
-    table.to_csv(csv_path)  # the CSV first: a second Ctrl-C while plotting loses only the PNG
-    wrote = csv_path
-    if len(table):
+        return _fail(cmd, f"cannot use {where}: {e}")
+    journal.close()
+    table.to_csv(csv_path)  # input order; the CSV first: a second Ctrl-C loses only the PNG
+    wrote = str(csv_path)
+    try:
+        table.check()
+    except GeorotorError as e:
+        _fail(cmd, f"{e}; wrote {csv_path}")
+        status = status or 1
+    if len(table) > len(table.failed):
         try:
             plot_sweep(table, png_path)
             wrote = f"{csv_path} and {png_path}"
         except KeyboardInterrupt:
             print("interrupted while plotting: sweep.png not written", file=sys.stderr)
             status = 130
+        except GeorotorError as e:
+            _fail(cmd, f"{e}: sweep.png not written")
+            status = status or 1
     nfail = len(table.failed)
-    if status:
+    extra = table.meta.get("refined", 0)
+    near = f" ({extra} near omega_h)" if extra else ""
+    if status == 130:
         print(f"interrupted: {len(table)} of {table.total} points finished; wrote {wrote}",
               file=sys.stderr)
-    else:
-        print(f"{len(table)} points, {nfail} failed (see the error column); wrote {wrote}"
-              if nfail else f"{len(table)} points; wrote {wrote}")
+    elif status == 0:
+        print(f"{len(table)} points{near}, {nfail} failed (see the error column); wrote {wrote}"
+              if nfail else f"{len(table)} points{near}; wrote {wrote}")
     return status
 
 
+# --- campbell and unbalance ----------------------------------------------------------------
+def _model_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--model", required=True, metavar="NAME|PATH.npz",
+                   help="a bundled model (rotor_example, rotor_example_with_damping, "
+                   "compressor_example) or an .npz with M, K, C, G, dofs_per_node, "
+                   "node_positions")
+    p.add_argument("--speeds", required=True, metavar="a:b:n",
+                   help="shaft speeds [rad/s]: a:b:n (n speeds from a to b) or x,y,z")
+    p.add_argument("--max-speeds", type=_positive_int, default=MAX_SPEEDS, metavar="N",
+                   help=f"allow more speeds than the cap ({MAX_SPEEDS})")
+    p.add_argument("--out", required=True, help="output directory")
+
+
+def _campbell_parser(sub: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "campbell", help="Campbell diagram of an FE rotor (campbell.csv and campbell.png)",
+        description="Damped natural frequencies of M q'' + (C(W) + W G) q' + K(W) q = 0 over "
+        "the shaft speed W, whirl and log dec per mode, and with --method the frequency of "
+        "each mode under the method's one-step map at step h (its omega_h).")
+    _model_args(p)
+    p.add_argument("--modes", type=_positive_int, default=6, help="modes shown (default 6)")
+    p.add_argument("--method", default=None, help="a method name (e.g. midpoint, verlet)")
+    p.add_argument("--h", type=_real, default=None, help="its step [s]")
+    return p
+
+
+def _unbalance_parser(sub: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "unbalance", help="steady unbalance response of an FE rotor (unbalance.csv, .png)",
+        description="The steady response at the probe node to an unbalance me at a node, "
+        "Fx = me W^2 cos(W t + phase), Fy = me W^2 sin(W t + phase), from the harmonic "
+        "solution with K(W), C(W): amplitude, phase and orbit semi-major axis over speed.")
+    _model_args(p)
+    p.add_argument("--node", type=int, default=None,
+                   help="unbalance node (ROSS numbering; default: the model file's own)")
+    p.add_argument("--me", type=_real, required=True, help="unbalance m e [kg m]")
+    p.add_argument("--phase", type=_real, default=0.0, help="unbalance phase [rad]")
+    p.add_argument("--probe", type=int, default=None,
+                   help="probe node (default: the model file's own)")
+    return p
+
+
+def _tabulate(cmd: str, out: Path, stem: str, columns: Sequence[str],
+              compute: Callable[[Callable[[list[dict]], None]], Any],
+              plot: Callable[[Any, Path], None], describe: Callable[[Any], str]) -> int:
+    """Run ``compute(on_rows)`` with every row appended to DIR/<stem>.csv as it comes, then
+    write the table in order and its picture DIR/<stem>.png."""
+    from .host.table import RowJournal
+
+    csv_path, png_path = out / f"{stem}.csv", out / f"{stem}.png"
+    journal = RowJournal(csv_path, columns)
+    try:
+        table = compute(journal.extend)
+    except KeyboardInterrupt:
+        journal.close()
+        print(f"interrupted: {journal.count} rows kept in {csv_path}; no picture",
+              file=sys.stderr)
+        return 130
+    except GeorotorError as e:
+        journal.close()
+        kept = f" ({journal.count} rows kept in {csv_path})" if journal.count else ""
+        return _fail(cmd, f"{e}{kept}", 1 if journal.count else 2)
+    journal.close()
+    table.to_csv(csv_path)
+    for w in table.meta.get("warnings", []):
+        _warn(cmd, w)
+    try:
+        plot(table, png_path)
+    except KeyboardInterrupt:
+        print(f"interrupted while plotting: wrote {csv_path}, not {png_path.name}",
+              file=sys.stderr)
+        return 130
+    print(f"{describe(table)}; wrote {csv_path} and {png_path}")
+    return 0
+
+
+def _speeds_and_out(args: argparse.Namespace) -> tuple[list[float], Path]:
+    from .host.table import writable_dir
+    from .sweeps.spec import parse_values
+
+    speeds = parse_values(args.speeds, "Real", "--speeds", args.max_speeds)
+    return speeds, writable_dir(args.out)
+
+
+def _campbell_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from .analysis.campbell import COLUMNS, campbell
+    from .analysis.plot import plot_campbell
+    from .rotor.fedata import load
+
+    cmd = "campbell"
+    try:
+        fe = load(args.model)
+        if (args.method is None) != (args.h is None):
+            raise GeorotorError("--method" if args.method is None else "--h",
+                                "give both --method and --h, or neither")
+        if args.method is not None:
+            from .core.methods import get_method
+
+            get_method(args.method)
+            if not args.h > 0:
+                raise GeorotorError("--h", f"must be > 0, got {args.h:g}")
+        speeds, out = _speeds_and_out(args)
+    except GeorotorError as e:
+        return _fail(cmd, str(e), 2)
+
+    def describe(t: Any) -> str:
+        crit = ", ".join(f"{c['speed_rad_s']:.5g} (mode {c['mode']}, {c['whirl']})"
+                         for c in t.critical_speeds())
+        return (f"{len(speeds)} speeds x {args.modes} modes of {fe.name}; critical speeds "
+                f"[rad/s]: {crit or 'none in the range'}")
+
+    return _tabulate(cmd, out, "campbell", COLUMNS,
+                     lambda on_rows: campbell(fe, speeds, args.modes, args.method, args.h,
+                                              on_rows=on_rows),
+                     plot_campbell, describe)
+
+
+def _unbalance_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from .analysis.plot import plot_unbalance
+    from .analysis.unbalance import COLUMNS, check_unbalance, unbalance_response
+    from .rotor.fedata import load
+
+    cmd = "unbalance"
+    try:
+        fe = load(args.model)
+        nodes = {}
+        for opt, key in (("node", "unbalance_node"), ("probe", "probe_node")):
+            v = getattr(args, opt)
+            if v is None:
+                if key not in fe.defaults:
+                    raise GeorotorError(f"--{opt}", f"is needed: {fe.name!r} has no default "
+                                        f"{key} (its nodes are 0..{fe.n_nodes - 1})")
+                v = fe.defaults[key]
+            nodes[opt] = fe.check_node(f"--{opt}", v)
+        if not args.me > 0:
+            raise GeorotorError("--me", f"must be > 0 [kg m], got {args.me:g}")
+        speeds, out = _speeds_and_out(args)
+    except GeorotorError as e:
+        return _fail(cmd, str(e), 2)
+    grid = (float(fe.speed_grid[0]), float(fe.speed_grid[-1])) if fe.has_speed_grid else None
+
+    def compute(on_rows: Callable[[list[dict]], None]) -> Any:
+        t = unbalance_response(fe, nodes["node"], args.me, speeds, nodes["probe"],
+                               args.phase, on_rows=on_rows)
+        check_unbalance(t)
+        return t
+
+    def describe(t: Any) -> str:
+        a = t["major_axis_m"]
+        k = max(range(len(a)), key=lambda i: a[i] if math.isfinite(a[i]) else -1.0)
+        return (f"{len(speeds)} speeds of {fe.name}; largest orbit semi-major axis "
+                f"{a[k]:.4g} m at {t['speed_rad_s'][k]:.5g} rad/s")
+
+    return _tabulate(cmd, out, "unbalance", COLUMNS, compute,
+                     lambda t, png: plot_unbalance(t, png, grid), describe)
+
+
+# --- the command table ---------------------------------------------------------------------
+Command = tuple[str, Callable[[Any], argparse.ArgumentParser],
+                Callable[[argparse.ArgumentParser, argparse.Namespace], int]]
+COMMANDS: tuple[Command, ...] = (
+    ("sweep", _sweep_parser, _sweep_command),
+    ("campbell", _campbell_parser, _campbell_command),
+    ("unbalance", _unbalance_parser, _unbalance_command),
+)
+
+
+def _parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
+    """The top-level parser and its subcommands' parsers (usage errors name the command)."""
+    ap = argparse.ArgumentParser(prog="georotor", description="georotor command line tools")
+    sub = ap.add_subparsers(dest="command", required=True)
+    return ap, {name: add(sub) for name, add, _ in COMMANDS}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the console script; returns the exit status."""
-    ap, commands = _parsers()
+    """Entry point of the console script; returns the exit status. An unexpected error is
+    one line too (GEOROTOR_TRACEBACK=1 shows the traceback, for a bug report)."""
+    ap, parsers = _parsers()
     args = ap.parse_args(argv)
-    if args.command == "sweep":
-        return _sweep_command(commands["sweep"], args)
-    ap.error(f"unknown command {args.command}")  # pragma: no cover - argparse refuses first
-    return 2  # pragma: no cover
+    run = {name: fn for name, _, fn in COMMANDS}[args.command]
+    try:
+        return run(parsers[args.command], args)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:
+        if os.environ.get("GEOROTOR_TRACEBACK"):
+            raise
+        return _fail(args.command, f"internal error: {type(e).__name__}: {e} (please report "
+                     "it; GEOROTOR_TRACEBACK=1 shows where)")
 
 
 if __name__ == "__main__":

@@ -11,7 +11,8 @@ time or inside an FMU. Run it with a Python that has ROSS installed, for example
 it imports only with ``plotly<6``.) Options: ``--models NAME ...``, ``--out-dir DIR``,
 ``--repeats N`` (ROSS Newmark timing runs), ``--also-6dof`` (also write ``<name>_6dof.npz``),
 ``--no-time-response`` (skip the slow time-response references, keeping those already in the
-json).
+json), ``--frequency-domain-only`` (write only the Campbell and unbalance-response references
+below into the json, leaving the .npz files and every other reference as they are).
 
 What is written
 ---------------
@@ -41,7 +42,11 @@ What is written
 
 ``ross_reference.json``: ROSS ``run_modal`` natural frequencies, critical speeds, unbalance
 responses at a probe node and ``run_time_response`` references (with wall times), per model;
-see its ``conventions`` entry.
+see its ``conventions`` entry. ``campbell`` and ``unbalance_bode`` (the references of
+``georotor campbell`` and ``georotor unbalance``): ROSS's ``run_campbell`` and the
+``run_modal`` eigenvalues at the same speeds, and ``run_unbalance_response`` over speed with
+the orbit's major axis from ROSS's ``Orbit``, all on ROSS's own 4-DOF rotor
+(``convert_6dof_to_4dof``: bearing and seal coefficients at each speed, ROSS's spline).
 
 Why 4 DOF per node (lateral only) and not ROSS's 6
 --------------------------------------------------
@@ -118,6 +123,19 @@ MODELS = {
         probe_node=28,
         speeds=[450.0, 600.0, 800.0, 1047.1975511965977, 1150.0],
     ),
+}
+# Speeds [rad/s] of the frequency-domain references (georotor campbell / unbalance). The
+# compressor's are the nodes of its exported coefficient grid (where georotor's linear K(W),
+# C(W) equal ROSS's spline exactly) and, for the unbalance, also the midpoints between them
+# (where they differ by the interpolation); the others cover 0 to past the 6th mode's
+# critical speed.
+CAMPBELL_MODES = 6  # run_campbell(frequencies=6), ROSS's default
+FREQUENCY_DOMAIN = {
+    "rotor_example": dict(campbell=np.linspace(0.0, 1000.0, 11),
+                          unbalance=np.linspace(10.0, 1000.0, 12)),
+    "rotor_example_with_damping": dict(campbell=np.linspace(0.0, 800.0, 9),
+                                       unbalance=np.linspace(20.0, 1200.0, 12)),
+    "compressor_example": dict(campbell="grid", unbalance="grid+mid"),
 }
 UNBALANCE_ME = 1e-3  # kg m
 UNBALANCE_PHASE = 0.0  # rad
@@ -461,6 +479,97 @@ def export_model(rs, name: str, cfg: dict, args) -> dict:
     return ref
 
 
+def coefficient_grid(rotor) -> np.ndarray:
+    """The speed grid export_model writes for a speed-dependent rotor (inside every table)."""
+    brgs = [b for b in rotor.bearing_elements if b.frequency is not None]
+    lo = max(min(b.frequency) for b in brgs)
+    hi = min(max(b.frequency) for b in brgs)
+    return np.linspace(lo, hi, 15)
+
+
+def frequency_domain_refs(rs, name: str, cfg: dict) -> dict:
+    """ROSS's run_campbell (with the run_modal eigenvalue pool at the same speeds) and
+    run_unbalance_response over speed (with the orbit's major axis), on ROSS's 4-DOF rotor."""
+    from ross.results import Orbit
+    from ross.utils import convert_6dof_to_4dof
+
+    with warnings.catch_warnings(), quiet():
+        warnings.simplefilter("ignore")
+        rotor4 = convert_6dof_to_4dof(getattr(rs, name)())
+    spec = FREQUENCY_DOMAIN[name]
+    if isinstance(spec["campbell"], str):  # "grid": the coefficient grid's speeds
+        grid = coefficient_grid(rotor4)
+        camp_speeds = grid
+        unb_speeds = np.sort(np.concatenate([grid, 0.5 * (grid[1:] + grid[:-1])]))
+    else:
+        camp_speeds, unb_speeds = spec["campbell"], spec["unbalance"]
+    k = CAMPBELL_MODES
+    print(f"  run_campbell ({len(camp_speeds)} speeds) ...")
+    with warnings.catch_warnings(), quiet():
+        warnings.simplefilter("ignore")
+        camp = rotor4.run_campbell(np.asarray(camp_speeds, float), frequencies=k)
+        whirl = {0.0: "forward", 0.5: "mixed", 1.0: "backward"}
+        pools = []
+        for w in camp_speeds:  # the eigenvalues run_campbell chose from (its num_modes)
+            m = rotor4.run_modal(float(w), num_modes=2 * (k + 2))
+            ev = np.asarray(m.evalues)
+            pools.append(dict(evalues_real=[float(x) for x in ev.real],
+                              evalues_imag=[float(x) for x in ev.imag]))
+    campbell = dict(
+        note=(
+            "rotor4 = ross.utils.convert_6dof_to_4dof(ross.<name>()) (lateral DOFs only, as the "
+            ".npz; bearing and seal coefficients at each speed from ROSS's splines). "
+            f"run_campbell(speeds, frequencies={k}): wd [rad/s] (damped natural frequency, "
+            "Im lambda), log_dec (2 pi zeta / sqrt(1 - zeta^2), zeta = -Re lambda / |lambda|) "
+            "and whirl (forward/backward: every node's orbit kappa > 0 / < 0, else mixed) per "
+            "speed and mode, modes followed by ROSS's MAC tracking (threshold 0.9; a mode not "
+            "found is replaced by an unused one). pool: rotor4.run_modal(speed, num_modes="
+            f"{2 * (k + 2)}).evalues at the same speeds, the eigenvalues run_campbell selects "
+            "from (ARPACK, the 2 num_modes nearest 1, |lambda| > 0.1, sorted by wd)"
+        ),
+        frequencies=k,
+        speeds=[float(w) for w in camp_speeds],
+        wd=np.asarray(camp.wd).tolist(),
+        log_dec=np.asarray(camp.log_dec).tolist(),
+        whirl=[[whirl[float(v)] for v in row] for row in np.asarray(camp.whirl_values)],
+        pool=pools,
+    )
+    unb, probe = int(cfg["unbalance_node"]), int(cfg["probe_node"])
+    print(f"  run_unbalance_response ({len(unb_speeds)} speeds) ...")
+    with warnings.catch_warnings(), quiet():
+        warnings.simplefilter("ignore")
+        resp = rotor4.run_unbalance_response(
+            node=[unb], unbalance_magnitude=[UNBALANCE_ME], unbalance_phase=[UNBALANCE_PHASE],
+            frequency=np.asarray(unb_speeds, dtype=float))
+    fr = np.asarray(resp.forced_resp)
+    X, Y = fr[4 * probe], fr[4 * probe + 1]
+    pos = float(rotor4.nodes_pos[probe])
+    major = [float(Orbit(node=probe, node_pos=pos, ru_e=x, rv_e=y).major_axis)
+             for x, y in zip(X, Y)]
+    bode = dict(
+        note=(
+            "rotor4.run_unbalance_response(node=[unbalance_node], unbalance_magnitude=[me], "
+            "unbalance_phase=[phase], frequency=speeds) (K(W), C(W) at each speed, ROSS's "
+            "splines); at the probe node x = Re(X exp(iWt)), y = Re(Y exp(iWt)): |X|, arg X, "
+            "|Y|, arg Y, and ross.results.Orbit(ru_e=X, rv_e=Y).major_axis, the orbit's "
+            "semi-major axis (sqrt of the largest eigenvalue of T T^T)"
+            + ("; speeds: the 15 nodes of the exported coefficient grid and the 14 midpoints"
+               if isinstance(spec["unbalance"], str) else "")
+        ),
+        unbalance_node=unb,
+        unbalance_magnitude=UNBALANCE_ME,
+        unbalance_phase=UNBALANCE_PHASE,
+        probe_node=probe,
+        speeds=[float(w) for w in unb_speeds],
+        x_magnitude=[float(v) for v in np.abs(X)],
+        x_phase=[float(v) for v in np.angle(X)],
+        y_magnitude=[float(v) for v in np.abs(Y)],
+        y_phase=[float(v) for v in np.angle(Y)],
+        major_axis=major,
+    )
+    return dict(campbell=campbell, unbalance_bode=bode)
+
+
 def check_npz(path: Path, arrays: dict) -> None:
     with np.load(path, allow_pickle=False) as z:
         assert set(z.files) == set(arrays)
@@ -571,6 +680,9 @@ def main(argv=None) -> int:
     p.add_argument("--repeats", type=int, default=3, help="ROSS Newmark timing runs")
     p.add_argument("--also-6dof", action="store_true", help="also write <name>_6dof.npz")
     p.add_argument("--no-time-response", action="store_true")
+    p.add_argument("--frequency-domain-only", action="store_true",
+                   help="only (re)write the campbell and unbalance_bode references of the json; "
+                   "the .npz files and the other references stay as they are")
     args = p.parse_args(argv)
 
     try:
@@ -597,7 +709,7 @@ def main(argv=None) -> int:
     Path(args.out_dir).mkdir(parents=True, exist_ok=True)
     ref_path = Path(args.out_dir) / "ross_reference.json"
     doc = json.loads(ref_path.read_text()) if ref_path.exists() else {}
-    doc.update(
+    header = dict(
         description=(
             "ROSS reference data for the finite-element rotors in models/fe/*.npz, written by "
             "models/fe/export_ross.py"
@@ -625,13 +737,25 @@ def main(argv=None) -> int:
             "magnitude |Q|, phase arg(Q) [rad]. Modal keys are repr(speed)."
         ),
     )
+    if args.frequency_domain_only:  # the rest of the file stays as its own run wrote it
+        doc["frequency_domain"] = {k: header[k] for k in ("versions", "machine", "generated")}
+    else:
+        doc.update(header)
     doc.setdefault("models", {})
     for name in args.models:
         print(f"{name}:")
-        entry = export_model(rs, name, MODELS[name], args)
         old = doc["models"].get(name, {})
-        if args.no_time_response and "time_response" in old:
-            entry["time_response"] = old["time_response"]  # keep the earlier (slow) references
+        if args.frequency_domain_only:
+            if not old:
+                print(f"  {name} has no entry in {ref_path} yet: run a full export first",
+                      file=sys.stderr)
+                return 2
+            entry = dict(old)
+        else:
+            entry = export_model(rs, name, MODELS[name], args)
+            if args.no_time_response and "time_response" in old:
+                entry["time_response"] = old["time_response"]  # keep the earlier (slow) ones
+        entry.update(frequency_domain_refs(rs, name, MODELS[name]))
         doc["models"][name] = entry
         ref_path.write_text(json.dumps(doc, indent=1) + "\n")
     print(f"wrote {ref_path} ({ref_path.stat().st_size / 1e6:.2f} MB)")

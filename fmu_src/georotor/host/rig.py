@@ -6,7 +6,7 @@ the rig programmatically; models/RotorRig/make_ssp.py describes the same rig as 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -39,12 +39,12 @@ def rig_system(rotor_fmu: str | Path, point: Mapping[str, Any],
     return s.connect_all(RIG_DRIVE)
 
 
-def sweep_point(fmu: str, point: Mapping[str, Any], t_end: float,
-                step: float) -> dict[str, float]:
+def sweep_point(fmu: str, point: Mapping[str, Any], t_end: float, step: float,
+                outputs: Sequence[str] = ("q1", "q2", "energy")
+                ) -> tuple[np.ndarray, np.ndarray]:
     """One point of ``georotor sweep --rig``: the rig run to t_end at communication step
-    ``step``; the peaks the sweep records."""
+    ``step``; (the communication points, the rotor's ``outputs`` there, one column each)."""
     res = simulate(rig_system(fmu, point), t_end, step,
-                   outputs=["rotor.q1", "rotor.q2", "rotor.energy"])
-    return {"max_abs_q1": float(np.abs(res["rotor.q1"]).max()),
-            "max_abs_q2": float(np.abs(res["rotor.q2"]).max()),
-            "max_energy": float(res["rotor.energy"].max())}
+                   outputs=[f"rotor.{name}" for name in outputs])
+    return (np.asarray(res["time"], float),
+            np.column_stack([np.asarray(res[f"rotor.{name}"], float) for name in outputs]))

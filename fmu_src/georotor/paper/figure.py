@@ -18,7 +18,8 @@ Omega = 1.02 rad/s, epsilon = 0.1 kg m, x0 = 0) and writes
                             one-step matrix (:func:`georotor.core.bea.omega_h`) [s]; given for
                             every method (for Heun and extrapolation it is the beat their
                             omega_h would produce, hidden by their growth or decay);
-  ``energy_drift``          drift of the energy of the *unforced* rotor under the method (the
+  ``relative_energy_drift`` relative drift of the energy of the *unforced* rotor under the
+                            method (the
                             forced energy beats, so it has no meaningful drift): from
                             x0 = (1, 0, 0, 1) (a circular whirl, E = 1 J), over the same h and
                             [0, T], the mean energy over the last tenth of the run divided by
@@ -30,7 +31,12 @@ Omega = 1.02 rad/s, epsilon = 0.1 kg m, x0 = 0) and writes
 
 The figure and the table come from the same runs; :func:`paper_table` and
 :func:`measure_beat_period` are the function API the tests call. (A resonance sweep,
-``--sweep``, adds DIR/resonance.png from :mod:`georotor.paper.resonance`.)
+``--sweep``, adds DIR/resonance.png from :mod:`georotor.paper.resonance`, at the same h and T.)
+
+Command-line limits (:func:`check_run`): 0 < h <= H_MAX (every explicit method of the table
+stays stable on the rotor, Heun grows by at most 2x per natural period) and at most
+MAX_SAMPLES samples per run (T / h, and T / EXACT_DT for the exact run); a run that still
+overflows (Heun's growth over a long T) is reported, not drawn.
 """
 
 from __future__ import annotations
@@ -39,6 +45,7 @@ import argparse
 import csv
 import math
 import os
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -47,9 +54,10 @@ import numpy as np
 from ..core import bea
 from ..core.exact import exact_solution
 from ..core.forcing import ExoForcing, no_forcing, unbalance
-from ..core.methods import get_method
+from ..core.methods import get_method, stability_theta
 from ..core.simulate import simulate
 from ..core.systems import PAPER, Rotor, jeffcott
+from ..errors import GeorotorError
 
 # The step and horizon of the figure: h = 0.25 s (theta = omega h = 0.25) shows every effect
 # the paper describes within T = 2000 s (6.4 exact beats of 314.16 s): midpoint's beat is
@@ -65,7 +73,7 @@ TABLE_METHODS = (
     "exp-strang", "gauss4", "rk4", "sdirk2", "yoshida4", "blanes-moan4", "kahan-li8",
 )
 COLUMNS = ("method", "h", "geometric", "max_abs_q1", "beat_period", "predicted_beat_period",
-           "energy_drift")
+           "relative_energy_drift")
 
 _LABELS = {
     "exact": "exact solution",
@@ -85,6 +93,44 @@ BEAT_DEPTH = 0.5
 # The exact run is sampled finely so its max |q1| is the true peak: sampling every dt misses
 # the crest by at most 1 - cos(dt/2) relatively (1.25e-5 for dt = 0.01 s; 5.1505 m stays 5.1505).
 EXACT_DT = 0.01
+# Samples per run at most: the figure keeps q1(t) and t of its 13 runs (16 bytes a sample),
+# and a run's state x (32 bytes a sample) exists while it runs: 1e6 samples are about
+# 0.25 GB, T <= 1e4 s for the exact run at EXACT_DT.
+MAX_SAMPLES = 1_000_000
+
+
+def h_max() -> float:
+    """The largest h at which every explicit method of the table is stable on the paper's
+    rotor (omega = 1 rad/s): the smallest stability_theta (Heun, which has no stability
+    interval: where it grows by 2x per natural period)."""
+    omega = math.sqrt(PAPER["k"] / PAPER["m"])
+    return min(stability_theta(m) for m in dict.fromkeys(FIGURE_PANELS + TABLE_METHODS)
+               if m != "exact") / omega
+
+
+def check_run(h: float, T: float) -> None:
+    """GeorotorError naming --h or --T outside the limits of the module doc."""
+    if not (math.isfinite(h) and 0.0 < h <= h_max()):
+        raise GeorotorError("--h", f"must be in (0, {h_max():.4g}] s (every explicit method "
+                            f"of the table stable: Heun's limit), got {h:g}")
+    if not (math.isfinite(T) and T > h):
+        raise GeorotorError("--T", f"must be finite and > h = {h:g} s, got {T:g}")
+    n = max(T / h, T / EXACT_DT)
+    if n > MAX_SAMPLES:
+        raise GeorotorError("--h" if T / h > T / EXACT_DT else "--T",
+                            f"T = {T:g} s with h = {h:g} s is {n:.3g} samples per run, more "
+                            f"than the limit {MAX_SAMPLES:.0e} (T <= "
+                            f"{MAX_SAMPLES * min(h, EXACT_DT):g} s at this h)")
+
+
+def check_rows(rows: list[dict]) -> None:
+    """GeorotorError naming the methods whose runs overflowed (a non-finite table value)."""
+    bad = [r["method"] for r in rows
+           if any(isinstance(r[k], float) and not math.isfinite(r[k])
+                  for k in ("max_abs_q1", "relative_energy_drift"))]
+    if bad:
+        raise GeorotorError("--T", f"the run of {', '.join(bad)} overflows at this h and T "
+                            "(growth beyond the largest float): choose a smaller h or T")
 
 
 def paper_problem() -> tuple[Rotor, ExoForcing, np.ndarray]:
@@ -188,7 +234,7 @@ def table_row(method: str, h: float = DEFAULT_H, T: float = DEFAULT_T,
         "max_abs_q1": float(np.abs(run.q1).max()),
         "beat_period": measure_beat_period(run.t, run.q1),
         "predicted_beat_period": bea.beat_period(PAPER["Omega"], w_h),
-        "energy_drift": energy_drift(method, h, T),
+        "relative_energy_drift": energy_drift(method, h, T),
     }
 
 
@@ -205,7 +251,7 @@ def _fmt(key: str, v) -> str:
         return "yes" if v else "no"
     if key == "h":
         return f"{v:g}"
-    if key == "energy_drift":
+    if key == "relative_energy_drift":
         return f"{v:.3e}"
     if isinstance(v, float):
         return f"{v:.4f}" if key == "max_abs_q1" else f"{v:.2f}"
@@ -245,7 +291,7 @@ def plot_figure(runs: dict[str, PaperRun], rows: dict[str, dict], path: str) -> 
         if bp is not None:
             beat = f"beat period {bp:.1f} s (predicted {row['predicted_beat_period']:.1f} s)"
         else:  # say why, from the unforced energy drift (> 1 % either way)
-            drift = row["energy_drift"]
+            drift = row["relative_energy_drift"]
             why = ("amplitude grows" if drift > 0.01 else
                    "free oscillation decays" if drift < -0.01 else "")
             beat = "no beating" + (f" ({why})" if why else "")
@@ -267,10 +313,13 @@ def plot_figure(runs: dict[str, PaperRun], rows: dict[str, dict], path: str) -> 
 
 
 def make_paper_outputs(out: str, h: float = DEFAULT_H, T: float = DEFAULT_T) -> list[dict]:
-    """Write DIR/paper_figure.png and DIR/paper_table.csv; return the table rows."""
+    """Write DIR/paper_figure.png and DIR/paper_table.csv; return the table rows
+    (GeorotorError when a run overflowed: nothing is written then)."""
     os.makedirs(out, exist_ok=True)
-    runs = {m: run_method(m, h, T) for m in dict.fromkeys(FIGURE_PANELS + TABLE_METHODS)}
-    rows = [table_row(m, h, T, runs[m]) for m in TABLE_METHODS]
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below
+        runs = {m: run_method(m, h, T) for m in dict.fromkeys(FIGURE_PANELS + TABLE_METHODS)}
+        rows = [table_row(m, h, T, runs[m]) for m in TABLE_METHODS]
+    check_rows(rows)
     by_name = {row["method"]: row for row in rows}
     for m in FIGURE_PANELS:  # the figure's methods are table rows too, but be safe
         by_name.setdefault(m, table_row(m, h, T, runs[m]))
@@ -280,27 +329,44 @@ def make_paper_outputs(out: str, h: float = DEFAULT_H, T: float = DEFAULT_T) -> 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m georotor.paper", description=__doc__.split("\n")[0])
+    """``python -m georotor.paper``: one line and exit status 2 for bad --out, --h, --T
+    (checked before any run), 1 for a run that overflows, never a traceback."""
+    prog = "python -m georotor.paper"
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n")[0])
     p.add_argument("--out", required=True, help="output directory")
-    p.add_argument("--h", type=float, default=DEFAULT_H, help="step h [s] (default %(default)s)")
-    p.add_argument("--T", type=float, default=DEFAULT_T, help="horizon [s] (default %(default)s)")
+    p.add_argument("--h", type=float, default=DEFAULT_H,
+                   help=f"step h [s] (default %(default)s; at most {h_max():.4g})")
+    p.add_argument("--T", type=float, default=DEFAULT_T,
+                   help=f"horizon [s] (default %(default)s; at most {MAX_SAMPLES:.0e} samples "
+                   "per run)")
     p.add_argument("--sweep", action="store_true",
                    help="also draw DIR/resonance.png: peak |q1| over Omega in 0.9..1.1 per "
-                        "method, with the backward-error prediction (georotor.paper.resonance)")
+                        "method at the same h and T, with the backward-error prediction "
+                        "(georotor.paper.resonance)")
     args = p.parse_args(argv)
-    if not (args.h > 0 and math.isfinite(args.h) and args.T > args.h):
-        p.error("need h > 0 and T > h")
-    rows = make_paper_outputs(args.out, args.h, args.T)
+    from ..host.table import writable_dir
+
+    try:
+        check_run(args.h, args.T)
+        out = str(writable_dir(args.out))
+    except GeorotorError as e:
+        print(f"{prog}: error: {e}", file=sys.stderr)
+        return 2
+    try:
+        rows = make_paper_outputs(out, args.h, args.T)
+    except GeorotorError as e:
+        print(f"{prog}: {e}", file=sys.stderr)
+        return 1
     width = max(len(c) for c in COLUMNS)
     print("  ".join(f"{c:>{width}}" for c in COLUMNS))
     for row in rows:
         print("  ".join(f"{_fmt(c, row[c]):>{width}}" for c in COLUMNS))
-    print(f"wrote {os.path.join(args.out, 'paper_figure.png')} and "
-          f"{os.path.join(args.out, 'paper_table.csv')}")
+    print(f"wrote {os.path.join(out, 'paper_figure.png')} and "
+          f"{os.path.join(out, 'paper_table.csv')}")
     if args.sweep:
         from .resonance import resonance_figure
 
-        png = os.path.join(args.out, "resonance.png")
-        resonance_figure(png)
-        print(f"wrote {png}")
+        png = os.path.join(out, "resonance.png")
+        resonance_figure(png, h=args.h, T=args.T)
+        print(f"wrote {png} (h = {args.h:g} s, T = {args.T:g} s, as the table)")
     return 0

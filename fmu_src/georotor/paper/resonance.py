@@ -57,13 +57,16 @@ from ..core.forcing import unbalance
 from ..core.methods import get_method
 from ..core.simulate import simulate
 from ..core.systems import jeffcott
+from .figure import DEFAULT_H as FIGURE_H
+from .figure import DEFAULT_T as FIGURE_T
 
-# h = 0.3 s (theta = omega h = 0.3) shifts the geometric resonances visibly but not grossly
-# (verlet +0.38 %, midpoint -0.74 %, exp-strang 0: its linear flow is exact) and T = 1500 s
-# makes them sharp (width ~ 2 pi / T = 0.004 rad/s, smaller than the shifts) while Heun's
-# growth over the run stays readable on a log scale (exp(omega^4 h^3 T / 8) ~ 160).
-DEFAULT_H = 0.3
-DEFAULT_T = 1500.0
+# The paper figure's h and T (georotor.paper.figure: h = 0.25 s, T = 2000 s), so that
+# ``python -m georotor.paper --sweep`` shows one experiment. They shift the geometric
+# resonances visibly (midpoint -0.52 %, verlet +0.26 %, exp-strang 0: its linear flow is exact)
+# against a width ~ 2 pi / T = 0.0031 rad/s, and keep Heun's growth over the run readable on a
+# log scale (exp(omega^4 h^3 T / 8) ~ 50).
+DEFAULT_H = FIGURE_H
+DEFAULT_T = FIGURE_T
 DEFAULT_N = 201
 METHODS = ("midpoint", "verlet", "exp-strang", "heun", "extrapolation")
 _STYLE = {

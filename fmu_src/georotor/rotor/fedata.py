@@ -170,13 +170,17 @@ class FEModel:
         F[self.dof(node, 1)] = -1j * a  # sin(x) = Re(-i e^{ix})
         return F
 
+    def harmonic_matrix(self, W: float, Omega: float | None = None) -> np.ndarray:
+        """K - W^2 M + i W (C + Omega G): the steady harmonic equation's matrix at frequency W
+        and shaft speed Omega (default W, synchronous)."""
+        Om = W if Omega is None else Omega
+        return self.K - W * W * self.M + 1j * W * (self.C + Om * self.G)
+
     def harmonic_response(self, W: float, F: np.ndarray, Omega: float | None = None
                           ) -> np.ndarray:
         """X of the steady q(t) = Re(X e^{iWt}) under Re(F e^{iWt}) at shaft speed Omega
         (default W, synchronous): (K - W^2 M + i W (C + Omega G)) X = F."""
-        Om = W if Omega is None else Omega
-        Z = self.K - W * W * self.M + 1j * W * (self.C + Om * self.G)
-        return np.linalg.solve(Z, F)
+        return np.linalg.solve(self.harmonic_matrix(W, Omega), F)
 
     def modal_frequencies(self, Omega: float, num_modes: int = 8) -> dict[str, np.ndarray]:
         """Damped eigenvalues at speed Omega, selected as ROSS 2.3.0's ``run_modal`` does.

@@ -1,12 +1,14 @@
-"""What a sweep sweeps: the FMU's settable variables, the typed value lists, their product."""
+"""What a sweep sweeps: the FMU's settable variables, the typed value lists, their product
+(bounded: MAX_POINTS), and what it records (the FMU's outputs)."""
 
 from __future__ import annotations
 
 import itertools
 import math
 import os
+import zipfile
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -25,6 +27,16 @@ class Variable:
     start: Any
 
 
+# The most points a sweep runs unless told otherwise (--max-points): each point is a dask
+# task, and dask's scheduler spends 200 us to 1 ms per task (dask's best practices, "Avoid
+# very large graphs"), so 1e5 points are up to 100 s of scheduling alone, and the points'
+# dicts, futures and rows take about 1 kB each on this host before any result exists.
+MAX_POINTS = 100_000
+# The outputs recorded when none are chosen, where the FMU has them (JeffcottRotor);
+# otherwise every Real output.
+DEFAULT_OUTPUTS = ("q1", "q2", "energy")
+
+
 @dataclass(frozen=True)
 class FMUInfo:
     path: str
@@ -33,16 +45,29 @@ class FMUInfo:
     start_time: float
     stop_time: float | None
     step: float | None
+    outputs: tuple[str, ...] = ()  # the Real outputs a sweep can record
+    units: dict[str, str] = field(default_factory=dict)  # every variable's unit ('' if none)
+    calculated: tuple[str, ...] = ()  # Real calculated parameters (e.g. omega_h)
 
 
 def fmu_info(fmu: str | os.PathLike) -> FMUInfo:
-    """Read the modelDescription: settable variables with their types, DefaultExperiment."""
+    """Read the modelDescription: settable variables with their types, outputs, units,
+    DefaultExperiment; GeorotorError naming the file when it is not a co-simulation FMU."""
     from fmpy import read_model_description
 
     path = os.path.abspath(os.fspath(fmu))
     if not os.path.isfile(path):
         raise GeorotorError("fmu", f"no such file: {path}")
-    md = read_model_description(path)
+    try:
+        md = read_model_description(path)
+    except zipfile.BadZipFile:
+        raise GeorotorError("fmu", f"{path} is not an FMU (not a zip archive)") from None
+    except KeyError:
+        raise GeorotorError("fmu", f"{path} is not an FMU (no modelDescription.xml in the "
+                            "archive)") from None
+    except Exception as e:  # fmpy's and lxml's errors on a broken modelDescription.xml
+        raise GeorotorError("fmu", f"{path}: unreadable modelDescription.xml: "
+                            f"{type(e).__name__}: {e}") from None
     if md.coSimulation is None:
         raise GeorotorError("fmu", f"{path} is not a co-simulation FMU")
     variables = {}
@@ -51,11 +76,50 @@ def fmu_info(fmu: str | os.PathLike) -> FMUInfo:
             typ = "Integer" if v.type == "Enumeration" else v.type
             start = None if v.start is None else convert_value(typ, v.start, v.name)
             variables[v.name] = Variable(v.name, typ, v.causality, start)
+    outputs = tuple(v.name for v in md.modelVariables
+                    if v.causality == "output" and v.type == "Real")
+    calculated = tuple(v.name for v in md.modelVariables
+                       if v.causality == "calculatedParameter" and v.type == "Real")
+    units = {v.name: (getattr(v, "unit", None) or "") for v in md.modelVariables}
     de = md.defaultExperiment
     start = float(de.startTime) if de is not None and de.startTime is not None else 0.0
     stop = float(de.stopTime) if de is not None and de.stopTime is not None else None
     step = float(de.stepSize) if de is not None and de.stepSize is not None else None
-    return FMUInfo(path, md.modelName, variables, start, stop, step)
+    return FMUInfo(path, md.modelName, variables, start, stop, step, outputs, units,
+                   calculated)
+
+
+def choose_outputs(info: FMUInfo, names: Sequence[str] | None = None) -> tuple[str, ...]:
+    """The outputs a sweep records: ``names`` (each a Real output of the FMU, else
+    GeorotorError listing them), or by default q1, q2 and energy where the FMU has them and
+    otherwise every Real output."""
+    if names:
+        out = []
+        for name in names:
+            name = name.strip()
+            if name not in info.outputs:
+                raise GeorotorError("--output", f"{info.model_name} has no Real output "
+                                    f"{name!r}; its outputs: {', '.join(info.outputs)}")
+            if name not in out:
+                out.append(name)
+        return tuple(out)
+    default = tuple(n for n in DEFAULT_OUTPUTS if n in info.outputs)
+    if not (default or info.outputs):
+        raise GeorotorError("--output", f"{info.model_name} has no Real output to record")
+    return default or info.outputs
+
+
+def grid_size(params: Mapping[str, Sequence[Any]]) -> int:
+    """The number of points of the product of the value lists."""
+    return math.prod(len(v) for v in params.values())
+
+
+def check_size(n: int, max_points: int = MAX_POINTS) -> None:
+    """GeorotorError when a sweep of n points exceeds ``max_points`` (MAX_POINTS' reason)."""
+    if n > max_points:
+        raise GeorotorError("--max-points", f"the sweep has {n} points, more than the cap "
+                            f"of {max_points} (each point is a dask task and a row); give "
+                            f"--max-points {n} to run it anyway")
 
 
 def check_params(info: FMUInfo, params: Mapping[str, Sequence[Any]]) -> dict[str, list]:
@@ -80,8 +144,10 @@ def grid(params: Mapping[str, Sequence[Any]]) -> list[dict[str, Any]]:
     return [dict(zip(names, combo)) for combo in itertools.product(*params.values())]
 
 
-def parse_values(spec: str, typ: str, name: str = "value") -> list[Any]:
-    """``a:b:n`` (Real/Integer: n points from a to b inclusive) or ``x,y,z``, typed."""
+def parse_values(spec: str, typ: str, name: str = "value",
+                 max_points: int = MAX_POINTS) -> list[Any]:
+    """``a:b:n`` (Real/Integer: n points from a to b inclusive, n <= max_points) or
+    ``x,y,z``, typed."""
     spec = spec.strip()
     if not spec:
         raise GeorotorError(name, "empty value list")
@@ -97,15 +163,18 @@ def parse_values(spec: str, typ: str, name: str = "value") -> list[Any]:
                                 f"got {spec!r}") from None
         if n < 1 or not (math.isfinite(a) and math.isfinite(b)):
             raise GeorotorError(name, f"a range a:b:n needs finite a, b and n >= 1, got {spec!r}")
+        check_size(n, max_points)  # before the values exist
         values = np.linspace(a, b, n) if n > 1 else np.array([a])
         # linspace values, not a + i*(b - a)/(n - 1) by hand: the ends are exactly a and b
         return [convert_value(typ, float(v), name) for v in values]
     return [convert_value(typ, item.strip(), name) for item in spec.split(",")]
 
 
-def parse_params(specs: Sequence[str], variables: dict[str, Any]) -> dict[str, list[Any]]:
+def parse_params(specs: Sequence[str], variables: dict[str, Any],
+                 max_points: int = MAX_POINTS) -> dict[str, list[Any]]:
     """``NAME=SPEC`` strings to {name: typed values}, checked against the FMU's variables
-    (``variables``: name -> object with a ``type`` attribute, e.g. :class:`Variable`)."""
+    (``variables``: name -> object with a ``type`` attribute, e.g. :class:`Variable`); their
+    product at most ``max_points`` points."""
     out: dict[str, list[Any]] = {}
     for spec in specs:
         name, sep, values = spec.partition("=")
@@ -117,5 +186,6 @@ def parse_params(specs: Sequence[str], variables: dict[str, Any]) -> dict[str, l
                                 f"it has: {', '.join(variables)}")
         if name in out:
             raise GeorotorError("--param", f"{name} given twice")
-        out[name] = parse_values(values, variables[name].type, name)
+        out[name] = parse_values(values, variables[name].type, name, max_points)
+        check_size(grid_size(out), max_points)
     return out

@@ -1,54 +1,70 @@
-"""The result of a sweep: one row per point, in input order, and its CSV."""
+"""The result of a sweep: one row per point, in input order, and its CSV.
+
+For each recorded output NAME a row has ``max_abs_NAME`` (the largest |value| over every
+communication point, the start included) and per chosen statistic ``rms_NAME`` (root mean
+square over the same points) or ``amp_NAME`` (the amplitude of the harmonic at the forcing
+frequency Omega fitted over the steady window, :func:`georotor.sweeps.worker.summarize`),
+then ``wall_s`` (the point's run) and ``error`` (empty, or why the point failed).
+"""
 
 from __future__ import annotations
 
-import csv
 import math
-import os
-from collections.abc import Iterator
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-RESULT_COLUMNS = ("max_abs_q1", "max_abs_q2", "max_energy", "wall_s", "error")
-# (column, FMU variable, take |.|): the outputs recorded at every communication point
-RECORDED = (("max_abs_q1", "q1", True), ("max_abs_q2", "q2", True),
-            ("max_energy", "energy", False))
+from ..errors import GeorotorError
+from ..host.table import Table
+
+# --stat NAME -> column prefix
+STATS = {"rms": "rms", "amplitude": "amp"}
+DEFAULT_RECORDED = ("q1", "q2", "energy")
 
 
-def error_row(message: str, wall: float = math.nan) -> dict[str, Any]:
+def result_columns(outputs: Sequence[str] = DEFAULT_RECORDED,
+                   stats: Sequence[str] = ()) -> tuple[str, ...]:
+    """The result columns of a sweep recording ``outputs`` with ``stats``."""
+    cols = [f"max_abs_{n}" for n in outputs]
+    cols += [f"{STATS[s]}_{n}" for s in stats for n in outputs]
+    return (*cols, "wall_s", "error")
+
+
+# the columns of a sweep with the default outputs and no statistic (JeffcottRotor)
+RESULT_COLUMNS = result_columns()
+
+
+def error_row(message: str, wall: float = math.nan,
+              columns: Sequence[str] = RESULT_COLUMNS) -> dict[str, Any]:
     """The row of a point that failed: no results, the reason."""
-    row: dict[str, Any] = {col: math.nan for col, _, _ in RECORDED}
+    row: dict[str, Any] = {col: math.nan for col in columns[:-2]}
     row.update(wall_s=wall, error=message)
     return row
 
 
 @dataclass
-class SweepTable:
+class SweepTable(Table):
     """Rows of a sweep (dicts, in input order) with numpy columns: ``table["max_abs_q1"]``."""
 
-    params: tuple[str, ...]
-    rows: list[dict[str, Any]]
+    params: tuple[str, ...] = ()
     total: int = 0  # points planned (len(rows) < total after an interrupt)
     interrupted: bool = False
-    meta: dict[str, Any] = field(default_factory=dict)  # fmu, model, t0, t_end, step, starts
+    results: tuple[str, ...] = RESULT_COLUMNS  # meta: fmu, model, t0, t_end, step, ...
 
-    @property
-    def columns(self) -> tuple[str, ...]:
-        return self.params + RESULT_COLUMNS
-
-    def __len__(self) -> int:
-        return len(self.rows)
-
-    def __iter__(self) -> Iterator[dict[str, Any]]:
-        return iter(self.rows)
+    @classmethod
+    def of(cls, params: Sequence[str], rows: list[dict[str, Any]], total: int = 0,
+           interrupted: bool = False, meta: dict[str, Any] | None = None,
+           results: Sequence[str] = RESULT_COLUMNS) -> SweepTable:
+        return cls(tuple(params) + tuple(results), rows, meta or {}, tuple(params), total,
+                   interrupted, tuple(results))
 
     def __getitem__(self, column: str) -> np.ndarray:
         if column not in self.columns:
             raise KeyError(f"no column {column!r}; columns: {', '.join(self.columns)}")
         values = [r[column] for r in self.rows]
-        if column in RESULT_COLUMNS[:-1]:
+        if column in self.results[:-1]:
             return np.array(values, dtype=float)
         return np.array(values, dtype=object if column == "error" else None)
 
@@ -56,21 +72,23 @@ class SweepTable:
     def failed(self) -> list[dict[str, Any]]:
         return [r for r in self.rows if r["error"]]
 
-    def to_csv(self, path: str | os.PathLike) -> None:
-        """One row per point: the parameters, the results; failed results are empty cells."""
-        with open(path, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(self.columns)
-            for r in self.rows:
-                w.writerow([_cell(r[c]) for c in self.columns])
+    def empty_columns(self) -> list[str]:
+        """Result columns without a single value (NaN on every row that did not fail)."""
+        ok = [r for r in self.rows if not r["error"]]
+        if not ok:
+            return []
+        return [c for c in self.results[:-2]
+                if all(not math.isfinite(r[c]) for r in ok)]
 
-
-def _cell(v: Any) -> str:
-    if isinstance(v, (bool, np.bool_)):
-        return "true" if v else "false"
-    if isinstance(v, (float, np.floating)):
-        return "" if math.isnan(v) else repr(float(v))  # repr round-trips exactly
-    return str(v)
+    def check(self) -> None:
+        """GeorotorError when every point failed (with the first reason) or when a result
+        column is empty on every row (an output that never had a finite value)."""
+        if self.rows and len(self.failed) == len(self.rows):
+            raise GeorotorError("sweep", f"every point failed ({len(self.rows)} of "
+                                f"{len(self.rows)}); the first: {self.rows[0]['error']}")
+        empty = self.empty_columns()
+        if empty:
+            raise GeorotorError("sweep", f"no finite value on any row in {', '.join(empty)}")
 
 
 class SweepInterrupted(KeyboardInterrupt):

@@ -28,7 +28,7 @@ import numpy as np
 from ..core.grid import Grid
 from ..host import rig
 from ..host.fmu import CosimError, FMUInstance
-from .table import RECORDED, error_row
+from .table import DEFAULT_RECORDED, STATS, error_row, result_columns
 
 try:  # dask is the "sweep" extra: only the plugin base class is needed at import time
     from distributed.diagnostics.plugin import WorkerPlugin as _WorkerPlugin
@@ -52,21 +52,21 @@ class _Instance:
             shutil.rmtree(workdir, ignore_errors=True)
             raise RuntimeError(str(e)) from None
         self.md = self.fmu.md
-        self.recorded = [(col, self.fmu.variables[var].valueReference, absval)
-                         for col, var, absval in RECORDED if var in self.fmu.variables]
 
     def _log_text(self) -> str:
         messages = self.fmu.messages
         return (" FMU log: " + " | ".join(messages)) if messages else ""
 
-    def run(self, point: Mapping[str, Any], t_end: float, step: float) -> dict[str, Any]:
-        """One point: set up, set start values, initialize, step to t_end, terminate, reset."""
+    def run(self, point: Mapping[str, Any], t_end: float, step: float,
+            outputs: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """One point: set up, set start values, initialize, step to t_end, terminate, reset.
+        Returns the communication points and the outputs there (rows: points)."""
         s = self.fmu
         s.log.clear()
         de = self.md.defaultExperiment
         t0 = float(de.startTime) if de is not None and de.startTime is not None else 0.0
         g = Grid(t0, t_end, step)
-        vrs = [vr for _, vr, _ in self.recorded]
+        vrs = [s.variables[name].valueReference for name in outputs]
         rec = np.zeros((g.n + 1, len(vrs)))
         try:
             s.call("setupExperiment", startTime=t0, stopTime=t_end)
@@ -87,11 +87,7 @@ class _Instance:
                 s.call("reset")  # back to "instantiated" with every start value restored
             except Exception:  # keep the point's own error; replace the instance next time
                 self.broken = True
-        out: dict[str, Any] = {col: math.nan for col, _, _ in RECORDED}
-        for j, (col, _, absval) in enumerate(self.recorded):
-            x = np.abs(rec[:, j]) if absval else rec[:, j]
-            out[col] = float(x.max())
-        return out
+        return np.array(g.points()), rec
 
     def close(self) -> None:
         self.fmu.close()  # frees the instance and deletes the extracted files
@@ -155,30 +151,58 @@ class InstanceCachePlugin(_WorkerPlugin):
         clear_instances()
 
 
+def summarize(t: np.ndarray, rec: np.ndarray, outputs: tuple[str, ...],
+              stats: tuple[str, ...] = (), omega: float | None = None,
+              t_steady: float | None = None) -> dict[str, float]:
+    """The recorded columns of a point from its outputs ``rec`` (rows: the communication
+    points t): max |value| of each output; ``rms``: the root mean square over every point;
+    ``amplitude``: sqrt(a^2 + b^2) of the least-squares fit a cos(omega t) + b sin(omega t) + c
+    over t >= t_steady (the steady harmonic at the forcing frequency, after the transient)."""
+    out: dict[str, float] = {}
+    for j, name in enumerate(outputs):
+        out[f"max_abs_{name}"] = float(np.abs(rec[:, j]).max())
+    if "rms" in stats:
+        for j, name in enumerate(outputs):
+            out[f"rms_{name}"] = float(np.sqrt(np.mean(rec[:, j] ** 2)))
+    if "amplitude" in stats:
+        sel = t >= (t_steady if t_steady is not None else 0.5 * (t[0] + t[-1]))
+        ts = t[sel]
+        basis = np.column_stack([np.cos(omega * ts), np.sin(omega * ts), np.ones_like(ts)])
+        coef = np.linalg.lstsq(basis, rec[sel], rcond=None)[0]
+        for j, name in enumerate(outputs):
+            out[f"{STATS['amplitude']}_{name}"] = float(math.hypot(coef[0, j], coef[1, j]))
+    return out
+
+
 def run_point(point: Mapping[str, Any], fmu: str, digest: str, t_end: float, step: float,
-              data: bytes | None = None, rig_run: bool = False) -> dict[str, Any]:
+              data: bytes | None = None, rig_run: bool = False,
+              outputs: tuple[str, ...] = DEFAULT_RECORDED, stats: tuple[str, ...] = (),
+              omega: float | None = None, t_steady: float | None = None) -> dict[str, Any]:
     """Run one point in this process (the task every worker runs); never raises for a bad
     point: its row carries the error. ``data``: the FMU's bytes (else ``fmu`` is read);
-    ``rig_run``: the point through the drive-coupled rig (georotor.host.rig)."""
+    ``rig_run``: the point through the drive-coupled rig (georotor.host.rig); ``outputs``,
+    ``stats``, ``omega``, ``t_steady``: what is recorded (:func:`summarize`)."""
+    columns = result_columns(outputs, stats)
     t_start = time.perf_counter()
     try:
         if rig_run:
-            res = dict(rig.sweep_point(fmu, dict(point), t_end, step))
-            res = {col: float(res.get(col, math.nan)) for col, _, _ in RECORDED}
+            t, rec = rig.sweep_point(fmu, dict(point), t_end, step, outputs)
         else:
             with _LOCK:
                 inst = _instance(digest, fmu, data)
             t_start = time.perf_counter()  # a point's cost, not the one-time instantiation
             try:
-                res = inst.run(point, t_end, step)
+                t, rec = inst.run(point, t_end, step, outputs)
             except Exception as e:
-                return error_row(f"{e}{inst._log_text()}", time.perf_counter() - t_start)
+                return error_row(f"{e}{inst._log_text()}", time.perf_counter() - t_start,
+                                 columns)
             finally:
                 if inst.broken:  # fmi2Reset failed: a fresh instance for the next point
                     with _LOCK:
                         _INSTANCES.pop(digest, None)
                     inst.close()
+        res: dict[str, Any] = summarize(t, rec, outputs, stats, omega, t_steady)
     except Exception as e:
-        return error_row(f"{type(e).__name__}: {e}", time.perf_counter() - t_start)
+        return error_row(f"{type(e).__name__}: {e}", time.perf_counter() - t_start, columns)
     res.update(wall_s=time.perf_counter() - t_start, error="")
     return res

@@ -1,0 +1,71 @@
+"""What the frequency-domain tools share: the model (a bundled name, a path or an FEModel),
+the speeds, and the model at a speed W with its bearings' K(W), C(W)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import GeorotorError
+from ..rotor.fedata import FEModel, load
+
+
+def fe_model(model: str | Path | FEModel) -> FEModel:
+    """A bundled model name or an .npz path loaded (checked key by key), or the FEModel."""
+    return model if isinstance(model, FEModel) else load(model)
+
+
+def check_speeds(speeds: Sequence[float] | np.ndarray, name: str = "speeds") -> np.ndarray:
+    """The speeds as a float array: at least one, all finite [rad/s]."""
+    try:
+        s = np.array(speeds, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise GeorotorError(name, f"must be numbers [rad/s], got {speeds!r}") from None
+    if s.size == 0:
+        raise GeorotorError(name, "needs at least one speed")
+    if not np.all(np.isfinite(s)):
+        raise GeorotorError(name, "must be finite numbers [rad/s]")
+    return s
+
+
+def model_at(fe: FEModel, W: float) -> tuple[FEModel, bool]:
+    """(the model with K(W), C(W) as its K and C, inside): every bearing's and seal's
+    coefficients at speed W (:meth:`FEModel.matrices_at`: linear between the model's grid
+    speeds, the end values held outside, ``inside`` False then); the model itself when it has
+    no speed grid (its K and C hold at every speed)."""
+    if not fe.has_speed_grid:
+        return fe, True
+    K, C, inside = fe.matrices_at(W)
+    Kb, Cb, _ = fe.coefficients_at(W)
+    none = np.zeros((0, 0, 2, 2))
+    return dataclasses.replace(fe, K=K, C=C, speed=float(W), bearing_K=Kb, bearing_C=Cb,
+                               speed_grid=np.zeros(0), bearing_K_grid=none,
+                               bearing_C_grid=none), inside
+
+
+def outside_grid(fe: FEModel, speeds: np.ndarray) -> list[float]:
+    """The speeds outside the model's coefficient grid (where K and C are held)."""
+    if not fe.has_speed_grid:
+        return []
+    g = fe.speed_grid
+    return [float(W) for W in speeds if not g[0] <= W <= g[-1]]
+
+
+def grid_note(fe: FEModel, speeds: np.ndarray) -> str:
+    """A one-line warning for speeds outside the coefficient grid, or ''."""
+    out = outside_grid(fe, speeds)
+    if not out:
+        return ""
+    g = fe.speed_grid
+    return (f"{len(out)} of {len(speeds)} speeds lie outside the bearing coefficient grid "
+            f"{g[0]:.6g}..{g[-1]:.6g} rad/s of {fe.name!r}: there K and C are held at the "
+            f"end values")
+
+
+def finite_or_nan(x: complex | float) -> float:
+    v = float(x)
+    return v if math.isfinite(v) else math.nan
