@@ -126,7 +126,7 @@ def main(argv: list[str] | None = None) -> None:
           f"load average {os.getloadavg()[0]:.2f} before the runs", flush=True)
     res = run(fmu, args.t_end, args.step, max(1, args.repeat))
     one, two = res
-    cols = ("max_abs_q1", "max_abs_q2", "max_energy")
+    cols = ("max_abs_q1", "max_abs_q2", "max_abs_energy")
     same = all(np.array_equal(one["table"][c], two["table"][c]) for c in cols)
     print(f"\n{'workers':>7} {'start-up s':>10} {'sweep wall s':>12} {'speed-up':>8} "
           f"{'mean c s':>8} {'overhead/task ms':>16} {'no-op task ms':>13}")

@@ -41,7 +41,7 @@ def test_the_runtime_imports_no_host_tool() -> None:
         names = imported(f.read_text(encoding="utf-8"))
         assert not names & HOST_ONLY, (f, names & HOST_ONLY)
         relative = {n.lstrip(".").split(".")[0] for n in names if n.startswith(".")}
-        assert not relative & {"host", "sweeps", "paper", "cli"}, (f, relative)
+        assert not relative & {"host", "sweeps", "paper", "analysis", "cli"}, (f, relative)
         assert "georotor" not in names, f  # relative imports only: the FMU renames it
 
 

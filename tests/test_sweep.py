@@ -246,7 +246,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(fmu: str, tmp_path: Path) 
     """SIGINT to the whole process group, as a terminal's Ctrl-C does."""
     cmd = [sys.executable, "-m", "georotor.cli", "sweep", "--fmu", fmu,
            "--param", "Omega=0.9:1.1:40", "--param", "method=verlet", "--t-end", "300",
-           "--step", "0.1", "--workers", "2", "--out", str(tmp_path)]
+           "--step", "0.1", "--workers", "2", "--no-refine", "--out", str(tmp_path)]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          start_new_session=True,  # its own group, to signal like a terminal
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))

@@ -186,9 +186,9 @@ def _sweep_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int
     except SweepLost as e:
         table, status = e.table, 1
         _fail(cmd, str(e))
-    except GeorotorError as e:
+    except GeorotorError as e:  # bad input (2), or a scheduler that failed (1)
         journal.close()
-        return _fail(cmd, str(e), 2 if journal.count == 0 else 1)
+        return _fail(cmd, str(e), 1 if journal.count or e.variable == "scheduler" else 2)
     except OSError as e:  # dask's comm errors (a local cluster that cannot start, ...)
         journal.close()
         where = f"the scheduler {args.scheduler}" if args.scheduler else "the local cluster"
@@ -224,7 +224,10 @@ def _sweep_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int
 
 
 # --- campbell and unbalance ----------------------------------------------------------------
-def _model_args(p: argparse.ArgumentParser) -> None:
+def _model_parser(sub: Any, name: str, summary: str, description: str
+                  ) -> argparse.ArgumentParser:
+    """A subcommand on an FE model over speed: --model, --speeds, --max-speeds, --out."""
+    p = sub.add_parser(name, help=summary, description=description)
     p.add_argument("--model", required=True, metavar="NAME|PATH.npz",
                    help="a bundled model (rotor_example, rotor_example_with_damping, "
                    "compressor_example) or an .npz with M, K, C, G, dofs_per_node, "
@@ -234,15 +237,22 @@ def _model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-speeds", type=_positive_int, default=MAX_SPEEDS, metavar="N",
                    help=f"allow more speeds than the cap ({MAX_SPEEDS})")
     p.add_argument("--out", required=True, help="output directory")
+    return p
+
+
+# (name, help, description) of the subcommands on an FE model over speed
+CAMPBELL = ("campbell", "Campbell diagram of an FE rotor (campbell.csv and campbell.png)",
+            "Damped natural frequencies of M q'' + (C(W) + W G) q' + K(W) q = 0 over the shaft "
+            "speed W, whirl and log dec per mode, and with --method the frequency of each mode "
+            "under the method's one-step map at step h (its omega_h).")
+UNBALANCE = ("unbalance", "steady unbalance response of an FE rotor (unbalance.csv, .png)",
+             "The steady response at the probe node to an unbalance me at a node, Fx = me W^2 "
+             "cos(W t + phase), Fy = me W^2 sin(W t + phase), from the harmonic solution with "
+             "K(W), C(W): amplitude, phase and orbit semi-major axis over speed.")
 
 
 def _campbell_parser(sub: Any) -> argparse.ArgumentParser:
-    p = sub.add_parser(
-        "campbell", help="Campbell diagram of an FE rotor (campbell.csv and campbell.png)",
-        description="Damped natural frequencies of M q'' + (C(W) + W G) q' + K(W) q = 0 over "
-        "the shaft speed W, whirl and log dec per mode, and with --method the frequency of "
-        "each mode under the method's one-step map at step h (its omega_h).")
-    _model_args(p)
+    p = _model_parser(sub, *CAMPBELL)
     p.add_argument("--modes", type=_positive_int, default=6, help="modes shown (default 6)")
     p.add_argument("--method", default=None, help="a method name (e.g. midpoint, verlet)")
     p.add_argument("--h", type=_real, default=None, help="its step [s]")
@@ -250,18 +260,12 @@ def _campbell_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def _unbalance_parser(sub: Any) -> argparse.ArgumentParser:
-    p = sub.add_parser(
-        "unbalance", help="steady unbalance response of an FE rotor (unbalance.csv, .png)",
-        description="The steady response at the probe node to an unbalance me at a node, "
-        "Fx = me W^2 cos(W t + phase), Fy = me W^2 sin(W t + phase), from the harmonic "
-        "solution with K(W), C(W): amplitude, phase and orbit semi-major axis over speed.")
-    _model_args(p)
-    p.add_argument("--node", type=int, default=None,
-                   help="unbalance node (ROSS numbering; default: the model file's own)")
+    p = _model_parser(sub, *UNBALANCE)
+    for opt, what in (("node", "unbalance"), ("probe", "probe")):
+        p.add_argument(f"--{opt}", type=int, default=None,
+                       help=f"{what} node (ROSS numbering; default: the model file's own)")
     p.add_argument("--me", type=_real, required=True, help="unbalance m e [kg m]")
     p.add_argument("--phase", type=_real, default=0.0, help="unbalance phase [rad]")
-    p.add_argument("--probe", type=int, default=None,
-                   help="probe node (default: the model file's own)")
     return p
 
 
@@ -303,7 +307,7 @@ def _speeds_and_out(args: argparse.Namespace) -> tuple[list[float], Path]:
     from .host.table import writable_dir
     from .sweeps.spec import parse_values
 
-    speeds = parse_values(args.speeds, "Real", "--speeds", args.max_speeds)
+    speeds = parse_values(args.speeds, "Real", "--speeds", args.max_speeds, "--max-speeds")
     return speeds, writable_dir(args.out)
 
 

@@ -14,9 +14,9 @@ oscillation.
 A method's *numerical* frequency of the mode is read off the discrete map: one step of the
 method at step h is x_{n+1} = R x_n (:func:`georotor.core.bea.one_step_matrix`), and the mode
 appears in R as an eigenpair (mu, u) with u close to x; mu = exp((-d + i w_h) h) gives
-w_h = arg(mu) / h, the frequency at which the numerical solution oscillates (the paper's
+w_h = |arg mu| / h, the frequency at which the numerical solution oscillates (the paper's
 omega_h, mode by mode). A map cannot show a frequency above pi/h (the step's Nyquist
-frequency): arg(mu) lies in [0, pi], a mode above pi/h appears at its alias.
+frequency): |arg mu| lies in [0, pi], a mode above pi/h appears at its alias.
 
 Which modes: at every speed the ``modes`` of smallest |lambda| among the oscillating ones:
 Im(lambda) > 0 (a real eigenvalue, an overdamped motion, has no frequency), |lambda| > 0.1
@@ -188,19 +188,19 @@ def _assign(score: np.ndarray) -> np.ndarray:
 
 def numerical_frequencies(fe: FEModel, W: float, method: str, h: float,
                           Q: np.ndarray) -> tuple[np.ndarray, float]:
-    """(arg(mu) / h for each mode shape, the map's spectral radius): the one-step map of the
-    method at speed W, and for each column of Q (the q part of a continuous eigenvector) the
-    map's eigenpair whose shape matches (MAC, one-to-one; u or its conjugate, so that an
-    aliased mode is found too)."""
+    """(|arg mu| / h for each mode shape, the map's spectral radius): the one-step map of the
+    method at speed W, and for each column of Q (the q part of a continuous eigenvector with
+    Im lambda > 0) the map's eigenpair whose shape matches (MAC, one-to-one). The conjugate
+    of a forward circular shape is the backward one, so among equal matches the eigenvalue
+    with Im mu >= 0 wins (the frequency's sign); a mode above pi/h matches only a lower-half
+    eigenvalue: |arg mu| is its alias."""
     R = bea.one_step_matrix(fe.rotor(W), method, h)
     mu, U = np.linalg.eig(R)
     radius = float(np.abs(mu).max())
-    up = mu.imag >= 0
-    mu, Uq = mu[up], U[: fe.ndof, up]
-    score = np.maximum(mac(Q, Uq), mac(Q, Uq.conj()))
-    j = _assign(score)
+    # the tie-break is far below the MAC of different shapes (0 for forward against backward)
+    j = _assign(mac(Q, U[: fe.ndof]) + 1e-3 * (mu.imag >= 0)[None, :])
     out = np.full(Q.shape[1], math.nan)
-    out[j >= 0] = np.angle(mu[j[j >= 0]]) / h
+    out[j >= 0] = np.abs(np.angle(mu[j[j >= 0]])) / h
     return out, radius
 
 

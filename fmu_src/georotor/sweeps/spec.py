@@ -32,8 +32,8 @@ class Variable:
 # very large graphs"), so 1e5 points are up to 100 s of scheduling alone, and the points'
 # dicts, futures and rows take about 1 kB each on this host before any result exists.
 MAX_POINTS = 100_000
-# The outputs recorded when none are chosen, where the FMU has them (JeffcottRotor);
-# otherwise every Real output.
+# The outputs recorded when none are chosen, where the FMU has q1 and q2 (JeffcottRotor);
+# otherwise every Real output (FERotor: probe_x, ..., energy).
 DEFAULT_OUTPUTS = ("q1", "q2", "energy")
 
 
@@ -91,8 +91,8 @@ def fmu_info(fmu: str | os.PathLike) -> FMUInfo:
 
 def choose_outputs(info: FMUInfo, names: Sequence[str] | None = None) -> tuple[str, ...]:
     """The outputs a sweep records: ``names`` (each a Real output of the FMU, else
-    GeorotorError listing them), or by default q1, q2 and energy where the FMU has them and
-    otherwise every Real output."""
+    GeorotorError listing them), or by default q1, q2 (and energy) where the FMU has q1 and q2
+    and otherwise every Real output."""
     if names:
         out = []
         for name in names:
@@ -103,10 +103,11 @@ def choose_outputs(info: FMUInfo, names: Sequence[str] | None = None) -> tuple[s
             if name not in out:
                 out.append(name)
         return tuple(out)
-    default = tuple(n for n in DEFAULT_OUTPUTS if n in info.outputs)
-    if not (default or info.outputs):
+    if not info.outputs:
         raise GeorotorError("--output", f"{info.model_name} has no Real output to record")
-    return default or info.outputs
+    if set(DEFAULT_OUTPUTS[:2]) <= set(info.outputs):  # a Jeffcott-like rotor
+        return tuple(n for n in DEFAULT_OUTPUTS if n in info.outputs)
+    return info.outputs
 
 
 def grid_size(params: Mapping[str, Sequence[Any]]) -> int:
@@ -114,12 +115,13 @@ def grid_size(params: Mapping[str, Sequence[Any]]) -> int:
     return math.prod(len(v) for v in params.values())
 
 
-def check_size(n: int, max_points: int = MAX_POINTS) -> None:
-    """GeorotorError when a sweep of n points exceeds ``max_points`` (MAX_POINTS' reason)."""
+def check_size(n: int, max_points: int = MAX_POINTS, option: str = "--max-points",
+               what: str = "points (each a dask task and a row)") -> None:
+    """GeorotorError when n values exceed the cap ``max_points`` (MAX_POINTS' reason), naming
+    the ``option`` that goes past it."""
     if n > max_points:
-        raise GeorotorError("--max-points", f"the sweep has {n} points, more than the cap "
-                            f"of {max_points} (each point is a dask task and a row); give "
-                            f"--max-points {n} to run it anyway")
+        raise GeorotorError(option, f"{n} {what}, more than the cap of {max_points}; give "
+                            f"{option} {n} to run them anyway")
 
 
 def check_params(info: FMUInfo, params: Mapping[str, Sequence[Any]]) -> dict[str, list]:
@@ -144,10 +146,10 @@ def grid(params: Mapping[str, Sequence[Any]]) -> list[dict[str, Any]]:
     return [dict(zip(names, combo)) for combo in itertools.product(*params.values())]
 
 
-def parse_values(spec: str, typ: str, name: str = "value",
-                 max_points: int = MAX_POINTS) -> list[Any]:
-    """``a:b:n`` (Real/Integer: n points from a to b inclusive, n <= max_points) or
-    ``x,y,z``, typed."""
+def parse_values(spec: str, typ: str, name: str = "value", max_points: int = MAX_POINTS,
+                 option: str = "--max-points") -> list[Any]:
+    """``a:b:n`` (Real/Integer: n points from a to b inclusive, n <= max_points, else
+    GeorotorError naming ``option``) or ``x,y,z``, typed."""
     spec = spec.strip()
     if not spec:
         raise GeorotorError(name, "empty value list")
@@ -163,7 +165,8 @@ def parse_values(spec: str, typ: str, name: str = "value",
                                 f"got {spec!r}") from None
         if n < 1 or not (math.isfinite(a) and math.isfinite(b)):
             raise GeorotorError(name, f"a range a:b:n needs finite a, b and n >= 1, got {spec!r}")
-        check_size(n, max_points)  # before the values exist
+        check_size(n, max_points, option, "values" if option != "--max-points" else
+                   "points (each a dask task and a row)")  # before the values exist
         values = np.linspace(a, b, n) if n > 1 else np.array([a])
         # linspace values, not a + i*(b - a)/(n - 1) by hand: the ends are exactly a and b
         return [convert_value(typ, float(v), name) for v in values]

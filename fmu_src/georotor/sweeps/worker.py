@@ -181,7 +181,8 @@ def run_point(point: Mapping[str, Any], fmu: str, digest: str, t_end: float, ste
     """Run one point in this process (the task every worker runs); never raises for a bad
     point: its row carries the error. ``data``: the FMU's bytes (else ``fmu`` is read);
     ``rig_run``: the point through the drive-coupled rig (georotor.host.rig); ``outputs``,
-    ``stats``, ``omega``, ``t_steady``: what is recorded (:func:`summarize`)."""
+    ``stats``, ``t_steady``: what is recorded (:func:`summarize`) at the forcing frequency,
+    the point's Omega or else ``omega`` (the FMU's start value)."""
     columns = result_columns(outputs, stats)
     t_start = time.perf_counter()
     try:
@@ -201,7 +202,8 @@ def run_point(point: Mapping[str, Any], fmu: str, digest: str, t_end: float, ste
                     with _LOCK:
                         _INSTANCES.pop(digest, None)
                     inst.close()
-        res: dict[str, Any] = summarize(t, rec, outputs, stats, omega, t_steady)
+        w = None if omega is None else float(point.get("Omega", omega))  # the point's own
+        res: dict[str, Any] = summarize(t, rec, outputs, stats, w, t_steady)
     except Exception as e:
         return error_row(f"{type(e).__name__}: {e}", time.perf_counter() - t_start, columns)
     res.update(wall_s=time.perf_counter() - t_start, error="")
