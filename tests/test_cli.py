@@ -156,6 +156,57 @@ def test_a_scheduler_port_that_never_answers_or_speaks_http(jeffcott: str, tmp_p
     one_line_error(res, 1, words)
 
 
+def test_a_scheduler_that_stops_answering_mid_sweep(jeffcott: str, tmp_path: Path) -> None:
+    """A running scheduler frozen (SIGSTOP) while points run: the heartbeat ends the sweep
+    within HEARTBEAT + --scheduler-timeout, one line, exit 1, the finished rows kept."""
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+    dask = str(Path(sys.executable).with_name("dask"))
+    port = _free_port()
+    sched = subprocess.Popen([dask, "scheduler", "--port", str(port), "--no-dashboard"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    worker = subprocess.Popen([dask, "worker", f"tcp://127.0.0.1:{port}", "--nthreads", "1",
+                               "--no-dashboard"], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL, env=env)
+    p = None
+    try:
+        from distributed import Client
+
+        with Client(f"tcp://127.0.0.1:{port}", timeout="60s") as c:  # the worker is in
+            c.wait_for_workers(1, timeout=60)
+        cmd = [sys.executable, "-m", "georotor.cli", "sweep", "--fmu", jeffcott, "--param",
+               "Omega=0.9:1.1:40", "--t-end", "3000", "--step", "0.1", "--scheduler",
+               f"tcp://127.0.0.1:{port}", "--scheduler-timeout", "3", "--no-refine",
+               "--out", str(tmp_path)]
+        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             env=env)
+        lines = []
+        for line in p.stderr:
+            lines.append(line)
+            if "/40" in line and int(line.split("]")[1].split("/")[0]) >= 2:
+                break
+        sched.send_signal(signal.SIGSTOP)
+        t0 = time.monotonic()
+        out, err = p.communicate(timeout=120)
+        assert time.monotonic() - t0 < 10 + 3 + 20
+    finally:
+        sched.send_signal(signal.SIGCONT)
+        for proc in (p, worker, sched):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=30)
+    assert p.returncode == 1, err
+    assert "Traceback" not in err
+    assert "heartbeat" in err and "points finished" in err
+    rows = read_csv(tmp_path / "sweep.csv")
+    assert 2 <= len(rows) < 40 and all(r["error"] == "" for r in rows)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def test_scheduler_addresses_are_checked() -> None:
     assert check_address("10.0.0.5")[0] == "tcp://10.0.0.5:8786"
     assert check_address("tcp://[::1]:9000")[1:] == ("::1", 9000)
@@ -264,6 +315,30 @@ def test_a_ferotor_sweep_records_its_own_outputs(ferotor: str, tmp_path: Path) -
     assert (tmp_path / "sweep.png").stat().st_size > 20_000
 
 
+@pytest.mark.parametrize("model", ["rotor_example", "rotor_example_with_damping",
+                                   "compressor_example", "USER"])
+def test_output_on_every_bundled_model_and_a_users_npz(ferotor: str, tmp_path: Path,
+                                                        model: str) -> None:
+    """--output probe_x,support_Fx on FERotor running each bundled model and a user's .npz:
+    finite values in both columns, the picture written."""
+    nodes = {"rotor_example": (3, 2), "rotor_example_with_damping": (18, 12),
+             "compressor_example": (28, 29)}.get(model, (0, 0))
+    if model == "USER":
+        model = str(one_node(tmp_path / "disk.npz"))
+    res = georotor("sweep", "--fmu", ferotor, "--out", str(tmp_path), "--param",
+                   "Omega=300,400", "--param", f"model={model}", "--param",
+                   f"probe_node={nodes[0]}", "--param", f"unbalance_node={nodes[1]}", "--param",
+                   f"force_node={nodes[0]}", "--output", "probe_x,support_Fx", "--t-end",
+                   "0.01", "--step", "1e-3", "--workers", "1", "--no-progress")
+    assert res.returncode == 0, res.stderr
+    rows = read_csv(tmp_path / "sweep.csv")
+    assert len(rows) == 2
+    for r in rows:
+        assert r["error"] == "" and float(r["max_abs_probe_x"]) > 0
+        assert math.isfinite(float(r["max_abs_support_Fx"]))
+    assert (tmp_path / "sweep.png").stat().st_size > 20_000
+
+
 def test_output_and_stats_against_the_harmonic_solution(ferotor: str, tmp_path: Path) -> None:
     """--output probe_x,probe_y --stat amplitude,rms on the compressor at its export speed:
     amp_ is the steady amplitude of the harmonic solution (the transient is below 1e-6 after
@@ -363,11 +438,13 @@ def test_campbell_refuses_an_output_that_cannot_be_written(tmp_path: Path) -> No
                                 "--out", out), 2, "--out")
 
 
-def test_campbell_rows_survive_a_kill(tmp_path: Path) -> None:
-    """Each speed's rows are appended to campbell.csv as they exist: a SIGKILL keeps them."""
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT])
+def test_campbell_rows_survive_a_kill_or_ctrl_c(tmp_path: Path, sig: int) -> None:
+    """Each speed's rows are appended to campbell.csv as they exist: a SIGKILL keeps them; a
+    Ctrl-C (SIGINT) too, with exit status 130 and one line saying so."""
     cmd = [sys.executable, "-m", "georotor.cli", "campbell", "--model", "compressor_example",
            "--speeds", "420:1150:400", "--out", str(tmp_path)]
-    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                          env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})
     path = tmp_path / "campbell.csv"
     try:
@@ -376,14 +453,17 @@ def test_campbell_rows_survive_a_kill(tmp_path: Path) -> None:
             if path.exists() and len(path.read_text().splitlines()) > 13:
                 break
             time.sleep(0.2)
-        p.send_signal(signal.SIGKILL)
-        p.wait(timeout=30)
+        p.send_signal(sig)
+        _, err = p.communicate(timeout=30)
     finally:
         if p.poll() is None:
             p.kill()
     rows = read_csv(path)
     assert 12 <= len(rows) < 2400
     assert all(r["exact_rad_s"] and r["whirl"] for r in rows)
+    if sig == signal.SIGINT:
+        assert p.returncode == 130 and "Traceback" not in err
+        assert f"interrupted: {len(rows)} rows kept in" in err
 
 
 # --- python -m georotor.paper ---------------------------------------------------------------

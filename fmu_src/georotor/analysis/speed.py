@@ -4,7 +4,6 @@ the speeds, and the model at a speed W with its bearings' K(W), C(W)."""
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -65,7 +64,3 @@ def grid_note(fe: FEModel, speeds: np.ndarray) -> str:
             f"{g[0]:.6g}..{g[-1]:.6g} rad/s of {fe.name!r}: there K and C are held at the "
             f"end values")
 
-
-def finite_or_nan(x: complex | float) -> float:
-    v = float(x)
-    return v if math.isfinite(v) else math.nan

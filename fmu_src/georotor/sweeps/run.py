@@ -198,7 +198,8 @@ def sweep(
             if e.variable != "scheduler":
                 raise
             _keep_finished(cl, futures, results, collect, results_cols, timeout)
-            raise SweepLost(f"{e}; {sum(r is not None for r in results)} of {len(points)} "
+            why = str(e).removeprefix("scheduler: ")
+            raise SweepLost(f"{why}; {sum(r is not None for r in results)} of {len(points)} "
                             "points finished", table(interrupted=True)) from None
         bar.close()
         try:
