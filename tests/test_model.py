@@ -41,3 +41,18 @@ def test_exosystem_is_the_forcing_it_describes(mode: str, drive: bool, epsilon: 
         F_prev, t_prev = np.array(F), model.t
         got = model.advance(H, F, phi, phi_dot, phi_ddot)
         np.testing.assert_allclose(got, expected_x, rtol=1e-14, atol=1e-15)
+
+
+@pytest.mark.parametrize("mode, drive, epsilon", list(itertools.product(
+    (HOLD, EXTRAPOLATE), (False, True), (0.0, 0.1))))
+def test_the_hot_path_is_the_checked_path(mode: str, drive: bool, epsilon: float) -> None:
+    """advance_valid (what the FMI layer calls, with its exo_state written out per
+    configuration) gives bit for bit what advance and the generic exo_state give."""
+    a = jeffcott_model(c=0.05, epsilon=epsilon, h=0.05, drive=drive, input_mode=mode)
+    b = jeffcott_model(c=0.05, epsilon=epsilon, h=0.05, drive=drive, input_mode=mode)
+    for k in range(8):
+        F = [0.2 * math.sin(0.7 * k), -0.1 * k]
+        inputs = (0.4 + 1.1 * a.t, 1.1 + 0.01 * k, 0.01 * (k % 3))
+        assert a._exo(F, *inputs) == a.exo_state(F, *inputs)
+        np.testing.assert_array_equal(a.advance_valid(0.1, F, *inputs),
+                                      b.advance(0.1, tuple(F), *inputs))

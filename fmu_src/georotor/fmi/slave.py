@@ -460,17 +460,20 @@ class Slave:
         # The hot path of every co-simulation: kept flat (no closures, few calls).
         if self.mode != STEP_COMPLETE:  # = legal("fmi2DoStep", ...), inlined
             return self._illegal("fmi2DoStep")
-        if not (H > 0.0 and math.isfinite(H)):
-            return self._error(f"fmi2DoStep: communicationStepSize must be finite and > 0, got {H}")
         time = self.time
         if t != time:
             tol = TIME_ULPS * math.ulp(abs(time) + abs(self.start_time))
             if not abs(t - time) <= tol:  # (NaN too)
+                if not (H > 0.0 and math.isfinite(H)):
+                    return self._bad_step(H)
                 return self._error(f"fmi2DoStep: currentCommunicationPoint {t!r} differs from "
                                    f"the FMU's time {time!r} (by more than {tol:.3g} s, "
                                    f"{TIME_ULPS:g} ulps)")
         end = t + H
+        # (one comparison for the common case; NaN, inf, 0 and negative H fail it too)
         if not (H > MIN_STEP_REL * (abs(t) + abs(self.start_time)) and end < _INF):
+            if not (H > 0.0 and math.isfinite(H)):
+                return self._bad_step(H)
             return self._error(f"fmi2DoStep: communicationStepSize {H!r} at time {t!r}: the "
                                "end time t + H must be finite and the step above the time "
                                f"resolution there, {MIN_STEP_REL:.3g} (|t| + |startTime|)")
@@ -501,6 +504,9 @@ class Slave:
         # drift away from the FMU's sum by ~n eps t and be refused
         self.time = end
         return OK  # the C layer copies the step outputs into its buffer (_fmi_buffers)
+
+    def _bad_step(self, H: float) -> int:
+        return self._error(f"fmi2DoStep: communicationStepSize must be finite and > 0, got {H}")
 
     def _fmi_terminate(self) -> int:
         if not legal("fmi2Terminate", self.mode):

@@ -147,6 +147,11 @@ class RotorModel:
         self._small = system.n <= _LIST_PATH_MAX  # the hot path on Python floats
         # (H, omega, step map) of the last step (nan: none yet; never equal to anything)
         self._last_map: tuple = (math.nan, math.nan, None)
+        # exo_state for this configuration, chosen once (the hot path branches no more)
+        self._exo = self.exo_state
+        if self.input_mode == HOLD:
+            self._exo = (self._exo_held if self.epsilon == 0.0 else
+                         self._exo_held_drive if self.drive else self._exo_held_internal)
         self.reset()
 
     # --- state ------------------------------------------------------------------------
@@ -252,6 +257,20 @@ class RotorModel:
         u += drive_state(*unbalance_force(eps, Om * self.t, Om, 0.0))
         return u, Om
 
+    # exo_state's cases with held forces (what most co-simulations run), written out
+    def _exo_held(self, F: list[float], phi: float, phi_dot: float, phi_ddot: float
+                  ) -> tuple[list[float], float]:
+        return F, 0.0
+
+    def _exo_held_drive(self, F: list[float], phi: float, phi_dot: float, phi_ddot: float
+                        ) -> tuple[list[float], float]:
+        return F + drive_state(*unbalance_force(self.epsilon, phi, phi_dot, phi_ddot)), phi_dot
+
+    def _exo_held_internal(self, F: list[float], phi: float, phi_dot: float, phi_ddot: float
+                           ) -> tuple[list[float], float]:
+        Om = self.Omega
+        return F + drive_state(*unbalance_force(self.epsilon, Om * self.t, Om)), Om
+
     def forcing(self, F: tuple[float, ...] | np.ndarray | None = None, phi: float = 0.0,
                 phi_dot: float = 0.0, phi_ddot: float = 0.0) -> ExoForcing:
         """The exosystem forcing over the next step for these inputs (referenced at self.t)."""
@@ -343,7 +362,14 @@ class RotorModel:
         if self.drive and not math.isfinite(phi + phi_dot + phi_ddot):
             raise GeorotorError("phi", "phi, phi_dot and phi_ddot must be finite, got "
                                 f"{phi}, {phi_dot}, {phi_ddot}")
-        u, omega = self.exo_state(Fl, phi, phi_dot, phi_ddot)
+        return self.advance_valid(H, Fl, phi, phi_dot, phi_ddot)
+
+    def advance_valid(self, H: float, F: list[float], phi: float = 0.0, phi_dot: float = 0.0,
+                      phi_ddot: float = 0.0) -> np.ndarray:
+        """:meth:`advance` for inputs known to be valid: H finite and > 0, F a list of the nf
+        force inputs and phi, phi_dot, phi_ddot, all finite floats (what the FMI layer passes:
+        it accepts no other values). The hot path of a co-simulation."""
+        u, omega = self._exo(F, phi, phi_dot, phi_ddot)
         # the hot path of a co-simulation: the same step map as the last step (a fixed H at
         # a fixed speed), kept in front of the LRU cache
         last = self._last_map
@@ -379,7 +405,7 @@ class RotorModel:
         self._undo = (self.x, self._xl, self.t, self._F_prev, self._t_prev, self.bounded,
                       self.norm)
         self.x, self._xl, self.bounded, self.norm = x, xl, bounded, norm
-        self._F_prev, self._t_prev = Fl, self.t
+        self._F_prev, self._t_prev = F, self.t
         self.t += H
         return x
 

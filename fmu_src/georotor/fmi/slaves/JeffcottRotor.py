@@ -72,7 +72,8 @@ class JeffcottRotor(Slave):
 
     def step(self, t: float, H: float) -> None:
         v = self.values
-        self.core.advance(H, (v["F1"], v["F2"]), v["phi"], v["phi_dot"], v["phi_ddot"])
+        # the inputs are valid: the FMI layer accepts finite Reals only
+        self.core.advance_valid(H, [v["F1"], v["F2"]], v["phi"], v["phi_dot"], v["phi_ddot"])
 
     def read(self) -> None:
         vals = self.values
