@@ -57,7 +57,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-from scipy.linalg import expm  # noqa: E402
+from scipy.linalg import matrix_balance  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -78,21 +78,44 @@ def case(name: str) -> dict:
 
 
 # --- the reference --------------------------------------------------------------------------
-def exact_probe(m: fedata.FEModel, W: float, unb: int, probe: int, t: np.ndarray) -> np.ndarray:
-    """Probe (x, y) at t (uniform) from rest: Re(X e^{iWt}) plus the homogeneous solution from
-    minus its initial state, propagated by expm(A dt) in (q, v)."""
-    n = m.ndof
+class Modes:
+    """The eigen-decomposition of A = [[0, I], [-M^-1 K, -M^-1 (C + W G)]] in z = (q, v),
+    balanced (a diagonal similarity of powers of 2: q [m] next to v [m/s], K ~ 1e9 next to
+    M ~ 1): e^{A t} z0 = V e^{Lambda t} V^-1 z0 at any t directly, so nothing accumulates over
+    steps; its relative error is about cond(V) eps (refused above 1e8)."""
+
+    def __init__(self, m: fedata.FEModel, W: float) -> None:
+        n = m.ndof
+        Minv = np.linalg.inv(m.M)
+        self.A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ m.K, -Minv @ (m.C + W * m.G)]])
+        Ab, (self.d, _) = matrix_balance(self.A, permute=False, separate=True)
+        self.lam, self.V = np.linalg.eig(Ab)
+        self.cond = float(np.linalg.cond(self.V))
+        if not self.cond < 1e8:
+            raise ValueError(f"eigenvectors too ill-conditioned for a reference: {self.cond:.3g}")
+
+    def propagate(self, z0: np.ndarray, t: np.ndarray, rows: list[int]) -> np.ndarray:
+        """(e^{A t_k} z0)[rows] for every t_k: shape (len(t), len(rows))."""
+        c = np.linalg.solve(self.V, z0 / self.d)
+        Vr = self.V[rows] * self.d[rows][:, None]
+        return (np.exp(np.multiply.outer(t, self.lam)) * c[None, :]) @ Vr.T
+
+
+def exact_response(m: fedata.FEModel, W: float, unb: int, t: np.ndarray, rows: list[int],
+                   modes: Modes | None = None) -> np.ndarray:
+    """z = (q, v) at rows (indices into z) and times t from rest: the harmonic particular
+    solution Re(Z e^{iWt}), (K - W^2 M + i W (C + W G)) X = F, Z = (X, i W X), plus the
+    homogeneous solution from minus its initial state, propagated by :class:`Modes`."""
+    modes = Modes(m, W) if modes is None else modes
     X = m.harmonic_response(W, m.unbalance_phasor(unb, ME, 0.0, W))
-    Minv = np.linalg.inv(m.M)
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ m.K, -Minv @ (m.C + W * m.G)]])
-    E = expm(A * (t[1] - t[0]))
-    w = -np.concatenate([X.real, (1j * W * X).real])
-    dofs = [m.dof(probe, 0), m.dof(probe, 1)]
-    hom = np.empty((len(t), 2))
-    for k in range(len(t)):
-        hom[k] = w[dofs]
-        w = E @ w
-    return (X[dofs][None, :] * np.exp(1j * W * t)[:, None]).real + hom
+    Z = np.concatenate([X, 1j * W * X])
+    hom = modes.propagate(-Z.real, np.asarray(t, float), rows)
+    return (Z[rows][None, :] * np.exp(1j * W * np.asarray(t))[:, None]).real + hom.real
+
+
+def exact_probe(m: fedata.FEModel, W: float, unb: int, probe: int, t: np.ndarray) -> np.ndarray:
+    """Probe (x, y) at t from rest (:func:`exact_response`)."""
+    return exact_response(m, W, unb, t, [m.dof(probe, 0), m.dof(probe, 1)])
 
 
 def rel_error(y: np.ndarray, ref: np.ndarray) -> float:

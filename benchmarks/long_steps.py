@@ -1,14 +1,17 @@
 """The accuracy of a long communication step: the composed step map S^N against the closed
 form of the method's N-th power, for N up to 1e12 (what model.ROUNDING_WORK_MAX promises: a
-relative error of at most 2 W eps, W = N max(1, theta) the step's rounding work).
+relative error of at most 2 W eps, W = N max(1, theta) the step's rounding work; for the
+exact flow, one exponential over H = N h, W = EXACT_WORK max(1, H rho)).
 
 The reference: the method's extended one-step matrix written from its definition
 (exp-strang: exact flow h/2, forcing kick h, exact flow h/2 on the extended generator;
 midpoint: (I - h A/2)^-1 (I + h A/2) and its forcing at the midpoint) and raised to the N-th
-power in 50-digit arithmetic (mpmath), whose own rounding, N 1e-50, is negligible. Printed:
-the relative error (largest entry of the difference over the largest entry) and its ratio to
-W eps, for the Jeffcott rotor (exp-strang, midpoint; h = 0.01, Omega = 1.02) and the FE dense
-path (rotor.sparse.MidpointModel on a small gyroscopic, damped rotor; h = 1e-4).
+power in 50-digit arithmetic (mpmath), whose own rounding, N 1e-50, is negligible; for the
+exact flow the 50-digit exponential of the extended generator at H. Printed: the relative
+error (largest entry of the difference over the largest entry) and its ratio to W eps, for
+the Jeffcott rotor (exp-strang, midpoint, exact; h = 0.01, Omega = 1.02) and the FE dense path
+(rotor.sparse.MidpointModel on a small gyroscopic, damped rotor; h = 1e-4) and the same rotor
+with the exact flow.
 
     python benchmarks/long_steps.py
 """
@@ -19,11 +22,14 @@ import mpmath as mp
 import numpy as np
 
 from georotor.core.systems import rotor
-from georotor.rotor.model import RotorModel, jeffcott_model
+from georotor.rotor.model import EXACT_WORK, RotorModel, jeffcott_model
 from georotor.rotor.sparse import MidpointModel
 
 EPS = float(np.finfo(float).eps)
 NS = [10**k for k in range(2, 13)] + [3 * 10**11 + 7, 999_999_999_989]
+# the exact flow's steps H = N h: four lengths a decade, N from 1 to 1.2e12 (its error is not a
+# power's: it varies with the exponential's number of squarings, so finer than NS)
+NS_EXACT = sorted({round(1.234 * 10 ** (k / 4)) for k in range(49)})
 mp.mp.dps = 50
 
 
@@ -41,11 +47,14 @@ def _block(n: int, m: int, parts: dict) -> mp.matrix:
 
 
 def reference_S(model: RotorModel, method: str, h: float) -> tuple[mp.matrix, object]:
-    """The method's extended one-step matrix on Z = (x, u), from its definition, in mp."""
+    """The method's extended one-step matrix on Z = (x, u), from its definition, in mp (the
+    exact flow: its generator [[A, E], [0, S]])."""
     fo = model.exo_forcing(*model.exo_state([0.0] * model._nf, 0.0, 0.0, 0.0))
     Sg, E = fo.generator()
     n, m = model.system.n, Sg.shape[0]
     A, Sm, Em, hh = _mp(model.system.A), _mp(Sg), _mp(E), mp.mpf(h)
+    if method == "exact":
+        return _block(n, m, {(0, 0): A, (0, n): Em, (n, n): Sm}), fo
     if method == "exp-strang":  # flow(h/2) kick(h) flow(h/2); u advances with the flows
         flow = mp.expm(_block(n, m, {(0, 0): A, (n, n): Sm}) * (hh / 2))
         kick = mp.eye(n + m) + _block(n, m, {(0, n): Em * hh})
@@ -72,34 +81,52 @@ def errors(model: RotorModel, method: str, h: float) -> list[tuple[int, float, f
     S, fo = reference_S(model, method, h)
     omega = fo.blocks[-1].omega if len(fo.blocks) > 1 else 0.0
     n, out = model.system.n, []
-    for N in NS:
+    rho = max(model._rate, abs(omega))
+    for N in NS_EXACT if method == "exact" else NS:
         model.cache.clear()
-        Phi = model.step_map(N * h, omega, fo)
-        ref = mp_power(S, N)
+        H = N * h
+        Phi = model.step_map(H, omega, fo)
+        if method == "exact":  # exp(H L) at the same (rounded) H
+            ref, W = mp.expm(S * mp.mpf(H)), EXACT_WORK * max(1.0, H * rho)
+        else:
+            ref, W = mp_power(S, N), N * max(1.0, h * rho)
         R = np.array([[float(ref[i, j]) for j in range(ref.cols)] for i in range(n)])
-        theta = h * max(model._rate, abs(omega))
-        out.append((N, float(np.abs(Phi - R).max() / np.abs(R).max()),
-                    2.0 * N * max(1.0, theta) * EPS))
+        out.append((N, float(np.abs(Phi - R).max() / np.abs(R).max()), 2.0 * W * EPS))
     return out
 
 
-def fe_dense_model() -> tuple[MidpointModel, float]:
-    """A small gyroscopic, damped rotor-bearing model with an unbalance on the dense path."""
+def _fe_rotor():
+    """A small gyroscopic, damped rotor-bearing model."""
     M = np.diag([1.0, 1.0, 0.01, 0.01])
     K = np.array([[2e4, 0, -1e3, 0], [0, 2e4, 0, -1e3], [-1e3, 0, 1e3, 0], [0, -1e3, 0, 1e3]])
     G = np.zeros((4, 4))
     G[2, 3], G[3, 2] = 0.02, -0.02
+    return rotor(M, K, 1e-3 * K, G, 300.0)
+
+
+def fe_dense_model() -> tuple[MidpointModel, float]:
+    """A small gyroscopic, damped rotor-bearing model with an unbalance on the dense path."""
     h = 1e-4
-    return MidpointModel(rotor(M, K, 1e-3 * K, G, 300.0), h, force="dense", epsilon=1e-3,
-                         Omega=300.0, unbalance_dofs=(0, 1)), h
+    return MidpointModel(_fe_rotor(), h, force="dense", epsilon=1e-3, Omega=300.0,
+                         unbalance_dofs=(0, 1)), h
+
+
+def fe_exact_model() -> tuple[RotorModel, float]:
+    """The same rotor and unbalance with the exact flow."""
+    h = 1e-4
+    return RotorModel(_fe_rotor(), "exact", h, epsilon=1e-3, Omega=300.0,
+                      unbalance_dofs=(0, 1)), h
 
 
 def cases() -> dict[str, tuple[RotorModel, str, float]]:
     fe, h = fe_dense_model()
+    fe_exact, _ = fe_exact_model()
     return {"Jeffcott exp-strang": (jeffcott_model(method="exp-strang", h=0.01), "exp-strang",
                                     0.01),
             "Jeffcott midpoint": (jeffcott_model(method="midpoint", h=0.01), "midpoint", 0.01),
-            "FE dense midpoint": (fe, "midpoint", h)}
+            "Jeffcott exact": (jeffcott_model(method="exact", h=0.01), "exact", 0.01),
+            "FE dense midpoint": (fe, "midpoint", h),
+            "FE exact": (fe_exact, "exact", h)}
 
 
 def main() -> None:

@@ -20,7 +20,7 @@ from fmuhelp import InProcess, in_process_session
 from georotor.rotor.model import ROUNDING_WORK_MAX, jeffcott_model
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-from long_steps import errors, fe_dense_model  # noqa: E402  (the reference lives there)
+from long_steps import errors, fe_dense_model, fe_exact_model  # noqa: E402  (the reference)
 
 
 @pytest.fixture(scope="module")
@@ -46,8 +46,20 @@ def test_fe_dense_path_step_of_n_substeps_is_as_accurate_as_promised() -> None:
     assert set(model.paths.values()) == {"dense"}
 
 
+@pytest.mark.parametrize("model", ["jeffcott", "fe"])
+def test_an_exact_step_is_as_accurate_as_promised(model: str) -> None:
+    """The exact flow: a step of H is one exponential exp(H L); its relative error is at most
+    2 W eps with W = EXACT_WORK max(1, H rho) (model.py), for H = 0.0123 s to 1.2e10 s on the
+    paper's rotor (h = 0.01) and from 1.2e-4 s to 1.2e8 s on the small FE rotor."""
+    m, h = (jeffcott_model(method="exact", h=0.01), 0.01) if model == "jeffcott" else \
+        fe_exact_model()
+    for N, err, bound in errors(m, "exact", h):
+        assert err <= bound, (N, err, bound)
+
+
 @pytest.mark.parametrize("method,H", [("exp-strang", 1e15), ("exp-strang", 1e16),
-                                      ("midpoint", 1e14), ("midpoint", 1e17)])
+                                      ("midpoint", 1e14), ("midpoint", 1e17),
+                                      ("exact", 2e11)])
 def test_a_step_beyond_the_limit_is_refused_and_has_no_effect(rotor_fmu: InProcess,
                                                               method: str, H: float) -> None:
     """(Issue 11, item 3: exp-strang doStep(0, 1e15) gave |q2| = 1.6e4 and 1e16 1.2e38,
@@ -60,7 +72,8 @@ def test_a_step_beyond_the_limit_is_refused_and_has_no_effect(rotor_fmu: InProce
         inst.refused(inst.slave.doStep, 0.0, H, match=("communicationStepSize",
                                                        f"at most {ROUNDING_WORK_MAX:g}"))
         assert inst.slave.getRealStatus(2) == 0.0
-        H_ok = ROUNDING_WORK_MAX * 0.01 / 2  # 5e11 substeps
+        # 5e11 substeps; the exact flow: rounding work EXACT_WORK 1.02 H, its limit 1.23e11 s
+        H_ok = ROUNDING_WORK_MAX * 0.01 / 2 if method != "exact" else 1e10
         inst.slave.doStep(0.0, H_ok)
         ref.slave.doStep(0.0, H_ok)
         q = inst.get("q1", "q2")

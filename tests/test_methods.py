@@ -25,6 +25,7 @@ from georotor import (
 )
 from georotor.core.forcing import no_forcing
 from georotor.core.methods import check_stable, stability_theta
+from georotor.rotor.model import fastest_rate
 
 # --- observed order ------------------------------------------------------------------
 # A forced oscillator away from resonance: m = k = 1 (omega = 1), unbalance forcing at
@@ -32,6 +33,7 @@ from georotor.core.methods import check_stable, stability_theta
 # error accumulates, so the error stays far above round-off even for order 8).
 OM, EPS, T_ORD = 3.0, 0.1, 2.0
 X0 = np.array([1.0, 0.0, 0.0, 0.5])
+EPS_F = float(np.finfo(float).eps)
 
 # Coarse step per nominal order: the pair (h, h/2) lies in the asymptotic regime (the next
 # term of the error expansion changes the ratio by < 3 %, found by scanning h = 1/2 ... 1/256
@@ -68,7 +70,7 @@ def free_error(method: str, h: float, T: float = 8.0) -> float:
     return float(np.abs(run.x[-1] - exact).max())
 
 
-@pytest.mark.parametrize("method", list(METHODS))
+@pytest.mark.parametrize("method", [m for m in METHODS if math.isfinite(METHODS[m].order)])
 def test_observed_order_equals_nominal(method: str) -> None:
     p = METHODS[method].order
     if p == 10:
@@ -85,6 +87,23 @@ def test_observed_order_equals_nominal(method: str) -> None:
     assert abs(ratio / 2**p - 1.0) <= 0.05, f"{method}: ratio {ratio:.4g}, 2^p = {2**p}"
 
 
+@pytest.mark.parametrize("h", [2.0, 0.5, 1 / 16, 1 / 256])
+def test_exact_flow_has_no_truncation_error(h: float) -> None:
+    """``exact`` (order inf): at every h, looped and composed, the error against the closed
+    form is round-off, at most 2 W eps with W = N max(1, h rho) the rounding work of its N
+    steps (rho: the system's fastest rate and the forcing's OM; model.ROUNDING_WORK_MAX). A
+    method of finite order p would show C h^p instead (2nd order at h = 2: of order 1)."""
+    r = jeffcott()
+    f = unbalance(4, (2, 3), EPS, OM)
+    N = round(T_ORD / h)
+    W = N * max(1.0, h * max(fastest_rate(r), OM))
+    for compose in (False, True):
+        run = simulate(r, "exact", h, X0, f, T_ORD, h, compose=compose)
+        err = float(np.abs(run.x[-1] - forced_closed_form(T_ORD)).max())
+        assert err <= 2 * W * EPS_F, (compose, err, W)
+    assert METHODS["exact"].geometric and not METHODS["exact"].explicit
+
+
 # --- unforced energy ------------------------------------------------------------------
 H_E, T_E = 0.25, 2000.0  # theta = omega h = 0.25; 8000 steps
 X0_E = np.array([1.0, 0.0, 0.0, 0.5])
@@ -92,8 +111,9 @@ X0_E = np.array([1.0, 0.0, 0.0, 0.5])
 # Methods whose step for the unforced problem conserves E = |x|^2 / 2 exactly in exact
 # arithmetic, so only round-off remains: Gauss collocation conserves every quadratic
 # invariant (Hairer-Lubich-Wanner, GNI IV.2.1), and the exp-* splittings reduce, without
-# forcing, to products of exact flows e^{s A} with sum(s) = h, i.e. to e^{hA}.
-EXACT_ENERGY = {"midpoint", "gauss4"} | {m for m in METHODS if m.startswith("exp-")}
+# forcing, to products of exact flows e^{s A} with sum(s) = h, i.e. to e^{hA}, the exact
+# flow itself.
+EXACT_ENERGY = {"midpoint", "gauss4", "exact"} | {m for m in METHODS if m.startswith("exp-")}
 # Round-off bound for those: per step |det|/norm of R is off by ~ a few eps, so over
 # N = 8000 steps E drifts by <= ~ 2 N * 10 eps = 3.5e-11 (measured <= 2.7e-12).
 ROUNDOFF_E = 1e-10

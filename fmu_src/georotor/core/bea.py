@@ -19,7 +19,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm, logm, solve_sylvester
+from scipy.linalg import logm, solve_sylvester
 
 from .forcing import ExoForcing
 from .methods import Stepper
@@ -28,8 +28,6 @@ from .systems import LinearSystem, sp_defect, symplectic_J
 
 def one_step_matrix(system: LinearSystem, method: str, h: float) -> np.ndarray:
     """R with x_{n+1} = R x_n for the unforced system ("exact": e^{hA})."""
-    if method == "exact":
-        return expm(h * system.A)
     return Stepper(system, method, h).one_step_matrix()
 
 
@@ -37,12 +35,6 @@ def extended_matrix(
     system: LinearSystem, method: str, h: float, forcing: ExoForcing
 ) -> np.ndarray:
     """The step on Z = (x, u) ("exact": exp(h [[A, E], [0, S]]))."""
-    if method == "exact":
-        S, E = forcing.generator()
-        n, m = system.n, forcing.m
-        big = np.zeros((n + m, n + m))
-        big[:n, :n], big[:n, n:], big[n:, n:] = system.A, E, S
-        return expm(h * big)
     return Stepper(system, method, h).extended_matrix(forcing)
 
 

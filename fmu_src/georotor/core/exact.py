@@ -80,9 +80,5 @@ def exact_solution(
             xp += (np.exp(1j * w * taus)[:, None] * X[None, :]).real
         Et = _expm_times(A, taus)
         return xp + Et @ (x0 - xp[0])
-    S, E = fz.generator()
-    n, m = A.shape[0], S.shape[0]
-    big = np.zeros((n + m, n + m))
-    big[:n, :n], big[:n, n:], big[n:, n:] = A, E, S
     z0 = np.concatenate([x0, fz.u0()])
-    return _augmented_flow(big, z0, taus)[:, :n]
+    return _augmented_flow(fz.augmented(A), z0, taus)[:, :A.shape[0]]

@@ -142,6 +142,14 @@ class ExoForcing:
             col += b.dim * b.nf
         return S, E
 
+    def augmented(self, A: np.ndarray) -> np.ndarray:
+        """[[A, E], [0, S]]: the generator of x' = A x + E u, u' = S u on Z = (x, u)."""
+        S, E = self.generator()
+        n, m = self.n, S.shape[0]
+        big = np.zeros((n + m, n + m))
+        big[:n, :n], big[:n, n:], big[n:, n:] = A, E, S
+        return big
+
     def shape_key(self) -> tuple:
         """What the exosystem's generator depends on (not the amplitudes): a cache key."""
         return (self.n, self.dofs) + tuple(

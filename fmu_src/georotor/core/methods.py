@@ -13,6 +13,10 @@ Because every step is affine in x and in the forcing values, a forcing given as 
 exosystem (:class:`georotor.core.forcing.ExoForcing`) makes each step a matrix in the extended
 space (x, u): :meth:`Stepper.extended_matrix` finds it by stepping unit vectors through the
 same code. That matrix is the method as an element of the paper's finite-dimensional group.
+
+The third kind, the *exact flow* (``exact``), is that group element itself: the step is
+exp(h [[A, E], [0, S]]) on (x, u), so N steps are the exponential at N h
+(:meth:`Stepper.extended_power`), exact up to rounding for every exosystem forcing.
 """
 
 from __future__ import annotations
@@ -22,13 +26,13 @@ from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
-from scipy.linalg import matrix_balance
+from scipy.linalg import expm, matrix_balance
 
 from ..errors import GeorotorError, check_positive
 from . import flows as _flows
 from .forcing import ExoForcing
 from .systems import LinearSystem, Rotor, rotor
-from .tableaus import BUTCHERS, COMPOSITIONS, SPLITTINGS, Butcher
+from .tableaus import BUTCHERS, COMPOSITIONS, EXACT_FLOWS, SPLITTINGS, Butcher, ExactFlow
 
 Sequence = tuple[tuple[str, float], ...]
 
@@ -36,12 +40,13 @@ Sequence = tuple[tuple[str, float], ...]
 @dataclass(frozen=True)
 class Method:
     name: str
-    order: int
+    order: float  # an integer; inf for the exact flow
     geometric: bool
     explicit: bool
     description: str
     sequence: Sequence | None = None  # splitting/composition: (flow, coefficient of h)
     butcher: Butcher | None = None
+    exact: ExactFlow | None = None
 
     @property
     def needs_rotor(self) -> bool:
@@ -51,6 +56,8 @@ class Method:
 
     @property
     def kind(self) -> str:
+        if self.exact is not None:
+            return "exact"
         return "runge-kutta" if self.butcher is not None else "splitting"
 
 
@@ -126,6 +133,10 @@ def _build_registry() -> dict[str, Method]:
             )
     for name, tab in BUTCHERS.items():
         reg[name] = Method(name, tab.order, tab.geometric, tab.explicit, tab.source, butcher=tab)
+    # the exact flow of a Hamiltonian system is symplectic: geometric; implicit in the sense
+    # of the registry (no stability limit)
+    for name, ex in EXACT_FLOWS.items():
+        reg[name] = Method(name, ex.order, True, False, ex.source, exact=ex)
     return reg
 
 
@@ -157,7 +168,14 @@ class Stepper:
         if m.needs_rotor and not system.is_rotor:
             raise GeorotorError("method", f"{m.name!r} needs a rotor (M, K) structure; "
                                 "use exp-strang or a Runge-Kutta method for a general A")
-        if m.sequence is not None:
+        self._exact = m.exact is not None
+        if self._exact:
+            # (key, forcing, extended matrix) of the last forcing layout: the forcing is kept
+            # so that the ids in its key stay its own
+            self._last: tuple = (None, None, None)
+            self._R = None
+            self._c = None
+        elif m.sequence is not None:
             self._flows = self._prepare_sequence(m.sequence)
             self._c = None
         else:
@@ -177,7 +195,10 @@ class Stepper:
         return out
 
     def step(self, x: np.ndarray, t: float, f) -> np.ndarray:
-        """Advance x (shape (n,) or (n, batch)) from t to t + h under forcing f(t)."""
+        """Advance x (shape (n,) or (n, batch)) from t to t + h under forcing f(t) (for the
+        exact flow f must be an ExoForcing: the flow of a general f(t) has no closed form)."""
+        if self._exact:
+            return self._exact_step(x, t, f)
         if self._c is None:
             for flow in self._flows:
                 x, t = flow(x, t, f)
@@ -187,14 +208,42 @@ class Stepper:
             y = y + W @ f(t + c * self.h)
         return y
 
+    def _exact_step(self, x: np.ndarray, t: float, f) -> np.ndarray:
+        if not isinstance(f, ExoForcing):
+            raise GeorotorError("method", "'exact' needs the forcing as a linear exosystem "
+                                "(an ExoForcing): the exact flow of a general f(t) has no "
+                                "closed form")
+        n = self.system.n
+        fz = f.at(t)
+        P = self.extended_matrix(fz)[:n]
+        Fu = P[:, n:] @ fz.u0()
+        return P[:, :n] @ x + Fu.reshape(Fu.shape + (1,) * (np.ndim(x) - 1))
+
     def one_step_matrix(self) -> np.ndarray:
         """R: the step's action on x with no forcing (x_{n+1} = R x_n)."""
         n = self.system.n
+        if self._exact:
+            if self._R is None:
+                self._R = expm_balanced(self.h * self.system.A)
+            return self._R
         zero = np.zeros((n, n))
         return self.step(np.eye(n), 0.0, lambda t: zero)
 
+    def extended_power(self, forcing: ExoForcing, N: int) -> np.ndarray:
+        """N steps as one matrix on Z = (x, u): the N-th power of :meth:`extended_matrix`
+        (binary powering); for the exact flow the exponential at N h itself (no power: the
+        exponential's own scaling and squaring takes what it needs)."""
+        if self._exact:
+            return _exact_extended(self.system, forcing, N * self.h)
+        return np.linalg.matrix_power(self.extended_matrix(forcing), N)
+
     def extended_matrix(self, forcing: ExoForcing) -> np.ndarray:
         """The step as a matrix on Z = (x, u) for an exosystem forcing (independent of t)."""
+        if self._exact:
+            key = forcing.shape_key()
+            if self._last[0] != key:
+                self._last = (key, forcing, _exact_extended(self.system, forcing, self.h))
+            return self._last[2]
         n, m = self.system.n, forcing.m
         if m == 0:
             # no exosystem: the step is R alone (a blockless probe returns an unbatched
@@ -210,21 +259,50 @@ class Stepper:
         return out
 
 
+def _balance(A: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """(A_b, T): A_b = D^-1 A D balanced (LAPACK gebal: D diagonal, powers of 2, so exact) and
+    T = d_i / d_j, so that a matrix function f(A) = D f(A_b) D^-1 is f(A_b) * T (elementwise);
+    T is None when A is balanced already (e.g. the Jeffcott rotor: nothing to undo)."""
+    A, (t, _) = matrix_balance(A, permute=False, separate=True)
+    if np.all(t == 1.0):
+        return A, None
+    return A, t[:, None] / t[None, :]
+
+
+def expm_balanced(X: np.ndarray) -> np.ndarray:
+    """exp(X) of the balanced X (:func:`_balance`): a state mixing units (FE rotors: q [m]
+    next to p [kg m/s], K ~ 1e9 next to M ~ 1) has a norm far above its spectral radius, and
+    the scaling and squaring takes log2 of the norm squarings; balanced, the norm is near the
+    fastest rate (fewer squarings, each doubling the relative error of the last)."""
+    Xb, T = _balance(X)
+    E = expm(Xb)
+    return E if T is None else E * T
+
+
+def _exact_extended(system: LinearSystem, forcing: ExoForcing, tau: float) -> np.ndarray:
+    """exp(tau [[A, E], [0, S]]) on Z = (x, u); its u rows are the exosystem's own propagator
+    exp(S tau) in closed form, as in every method's extended matrix."""
+    n = system.n
+    out = expm_balanced(tau * forcing.augmented(system.A))
+    if forcing.m:
+        out[n:, :n] = 0.0
+        out[n:, n:] = forcing.u_propagator(tau)
+    return out
+
+
 def _rk_matrices(A: np.ndarray, tab: Butcher, h: float):
     """x_{n+1} = R x_n + sum_i W_i f(t_n + c_i h) for a linear RK step (exact algebra).
 
     Stages: K_i = A (x + h sum_j a_ij K_j) + f_i, i.e. (I - h a (x) A) K = (1 (x) A) x + f.
-    Solved for the balanced A_b = T^-1 A T (LAPACK gebal: T diagonal, powers of 2, so exact),
-    then R = T R_b T^-1, W_i = T W_b,i T^-1: a state mixing units (FE rotors: q [m] next to
-    p [kg m/s], K ~ 1e9) otherwise makes the solve ill-conditioned (measured: the composed
-    midpoint map of a 224-dof rotor drifts in energy 1e-10 per 300 steps unbalanced, 1e-12
-    balanced).
+    Solved for the balanced A_b = T^-1 A T (:func:`_balance`), then R = T R_b T^-1,
+    W_i = T W_b,i T^-1: a state mixing units (FE rotors: q [m] next to p [kg m/s], K ~ 1e9)
+    otherwise makes the solve ill-conditioned (measured: the composed midpoint map of a
+    224-dof rotor drifts in energy 1e-10 per 300 steps unbalanced, 1e-12 balanced).
     """
-    A, (t, _) = matrix_balance(A, permute=False, separate=True)
-    if np.all(t == 1.0):  # already balanced (e.g. the Jeffcott rotor): nothing to undo
-        return _rk_matrices_balanced(A, tab, h)
+    A, T = _balance(A)
     R, W, c = _rk_matrices_balanced(A, tab, h)
-    T = t[:, None] / t[None, :]
+    if T is None:
+        return R, W, c
     return R * T, [Wi * T for Wi in W], c
 
 

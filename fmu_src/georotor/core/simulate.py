@@ -58,7 +58,7 @@ def simulate(
     X[0] = x0
     if compose:
         fz = forcing.at(t0)
-        Phi = np.linalg.matrix_power(st.extended_matrix(fz), N)
+        Phi = st.extended_power(fz, N)
         z = np.concatenate([np.asarray(x0, float), fz.u0()])
         for i in range(1, nout + 1):
             z = Phi @ z

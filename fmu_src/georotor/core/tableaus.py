@@ -1,6 +1,6 @@
 """Methods as data: every integrator of georotor is one row of a table here.
 
-Three kinds of rows, each run by one generic engine in :mod:`georotor.core.methods`:
+Four kinds of rows, each run by one generic engine in :mod:`georotor.core.methods`:
 
 * ``Composition``: palindromic weights g of a symmetric second-order base method,
   Phi_h = Phi_{g_s h} o ... o Phi_{g_1 h}.
@@ -8,6 +8,8 @@ Three kinds of rows, each run by one generic engine in :mod:`georotor.core.metho
   (B the kick-type flow, applied first where ``first == "B"``).
 * ``Butcher``: a Runge-Kutta tableau (a, b, c), applied to x' = A x + f(t) with the
   stage forcing evaluated at t + c_i h (the extended phase space (x, t) with t' = 1).
+* ``ExactFlow``: no coefficients: the exact flow of the linear system with its forcing as a
+  linear exosystem, exp(h [[A, E], [0, S]]) on the extended space (x, u).
 
 Sources: ``../shared/reference/splitting-coefficients.md`` (primary references given per
 row); each set's order is checked numerically in ``tests/test_methods.py``.
@@ -63,6 +65,14 @@ class Butcher:
     def explicit(self) -> bool:
         a = np.asarray(self.a)
         return bool(np.all(np.triu(a) == 0.0))
+
+
+@dataclass(frozen=True)
+class ExactFlow:
+    """The exact flow of x' = A x + E u, u' = S u: Z = (x, u) -> exp(h [[A, E], [0, S]]) Z."""
+
+    source: str
+    order: float = math.inf  # no truncation error: exact up to rounding, for every h
 
 
 def _mirror(half: tuple[float, ...], middle: float | None = None) -> tuple[float, ...]:
@@ -219,5 +229,16 @@ BUTCHERS: dict[str, Butcher] = {
     "sdirk2": Butcher(
         ((_GAMMA, 0.0), (1.0 - _GAMMA, _GAMMA)), (1.0 - _GAMMA, _GAMMA), (_GAMMA, 1.0), 2, False,
         "L-stable SDIRK, gamma = 1 - sqrt(2)/2 (Alexander, SIAM J. Numer. Anal. 14 (1977) 1006)",
+    ),
+}
+
+
+# --- the exact flow ------------------------------------------------------------------------
+EXACT_FLOWS: dict[str, ExactFlow] = {
+    "exact": ExactFlow(
+        "exact flow of the linear system with the forcing as exosystem: the augmented "
+        "exponential exp(h [[A, E], [0, S]]) (Van Loan, IEEE Trans. Autom. Control 23 (1978) "
+        "395), balanced, by scaling and squaring (Al-Mohy-Higham, SIAM J. Matrix Anal. Appl. "
+        "31 (2009) 970: scipy.linalg.expm); a step of any length is one exponential"
     ),
 }

@@ -86,10 +86,19 @@ STEPPERS = 4
 # times eps. N looped substeps accumulate the same (each rounds once), so composing never
 # loses more than looping; but past W eps ~ 1 the result is noise (an eigenvalue of modulus
 # 1 + eps, raised to N = 1e17, grows by e^11).
+# The exact flow (method "exact") takes no substeps: a step of H is one exponential exp(H L).
+# Its scaling and squaring (scipy.linalg.expm, Al-Mohy-Higham 2009: a Pade approximant of
+# exp(2^-s H L), |2^-s H L|_1 <= theta_13 = 5.37, squared s times) is the same power argument
+# with 2^s < 2 |H L|_1 / theta_13 unit steps, each squaring rounding like a product of n + m
+# terms, so its rounding work is W = EXACT_WORK max(1, H rho), rho = max(rate, |omega|).
 # The accuracy promised: a relative error (largest entry) of at most 2 W eps, checked against
 # the closed forms up to N = 1e12 (tests/test_long_steps.py; README, Reliability). A step with
 # W > 1e12 is refused: its relative error could exceed 2e12 eps = 4.4e-4.
 ROUNDING_WORK_MAX = 1e12
+# The exact step's rounding work per unit of H rho: the product rounding and 2 |L|_1 / theta_13
+# above, taken from the largest error of exp(H L) against its 50-digit value over step lengths
+# 1e-2 .. 1e11 s (benchmarks/long_steps.py prints it, tests/test_long_steps.py checks 2 W eps).
+EXACT_WORK = 8.0
 # Bound of every quantity derived from the state that bounded certifies: a quarter of the
 # largest double, so that rounding (a factor 1 + n eps < 2 for any n here) and the sums of
 # the bounds below cannot overflow.
@@ -118,6 +127,7 @@ class RotorModel:
         ``unbalance_B`` (n x 2) into the state (e.g. a node force in modal coordinates)."""
         self.system = system
         self.method = get_method(method).name
+        self._exact = get_method(method).exact is not None  # no substeps: one exponential
         self.h = check_positive("h", h)
         self.epsilon = check_finite("epsilon", epsilon)
         self.Omega = check_finite("Omega", Omega)
@@ -324,11 +334,35 @@ class RotorModel:
                             "steps (or a larger h)")
 
     def substeps(self, H: float, omega: float) -> int:
-        """ceil(H / h) substeps for a step H at forcing frequency omega, within the limit."""
+        """ceil(H / h) substeps for a step H at forcing frequency omega, within the limit (the
+        exact flow: 1, one exponential over H, whose rounding work is max(1, H rho))."""
+        if self._exact:
+            self._check_exact_work(H, omega)
+            return 1
         self.check_work(H / self.h, self.h, omega)  # before ceil: H / h may be inf
         N = substeps(H, self.h)
         self.check_work(N, H / N, omega)
         return N
+
+    def _check_exact_work(self, H: float, omega: float) -> None:
+        """Refuse an exact step of H at forcing frequency omega when its rounding work
+        EXACT_WORK max(1, H max(rate, |omega|)) exceeds ROUNDING_WORK_MAX."""
+        work = EXACT_WORK * max(1.0, H * max(self._rate, abs(omega)))
+        if work <= ROUNDING_WORK_MAX:
+            return
+        if EXACT_WORK * H * self._rate <= ROUNDING_WORK_MAX:  # the forcing
+            name = "phi_dot" if self.drive else "Omega"
+            raise GeorotorError(name, f"an exact step of {H:g} s at the unbalance speed "
+                                f"{omega:.6g} rad/s has rounding work {work:.3g}; at most "
+                                f"{ROUNDING_WORK_MAX:g} keeps it accurate: |{name}| must be "
+                                f"below {ROUNDING_WORK_MAX / (EXACT_WORK * H):.3g} rad/s at "
+                                "this communication step")
+        raise GeorotorError("communicationStepSize", f"an exact step of {H:g} s (the fastest "
+                            f"rate of the system {self._rate:.3g} 1/s, a bound on its "
+                            f"eigenvalues) has rounding work {work:.3g}; at most "
+                            f"{ROUNDING_WORK_MAX:g} keeps its relative error below "
+                            f"{ROUNDING_WORK_MAX * 2.2e-16:.1g}: take shorter communication "
+                            "steps")
 
     def step_map(self, H: float, omega: float, forcing: ExoForcing) -> np.ndarray:
         """Rows of x in the matrix of one communication step on Z = (x, u) (cached per H and
@@ -337,8 +371,8 @@ class RotorModel:
         Phi = self.cache.get(key)
         if Phi is None:
             N = self.substeps(H, omega)
-            S = self.stepper(H / N).extended_matrix(forcing)
-            Phi = self.cache.put(key, np.linalg.matrix_power(S, N)[: self.system.n])
+            Phi = self.cache.put(key, self.stepper(H / N).extended_power(forcing, N)
+                                 [: self.system.n])
         return Phi
 
     def advance(
