@@ -26,7 +26,8 @@ from georotor.rotor.fedata import load, memory_need, work_matrices
 # (method, communication step, h): midpoint twice, for its dense and its sparse path
 CASES = [("midpoint", 1e-3, 1e-4), ("midpoint", 1e-4, 1e-4), ("gauss4", 1e-3, 1e-4),
          ("rk4", 1e-4, 1e-6), ("exp-strang", 1e-3, 1e-4), ("verlet", 1e-3, 1e-6),
-         ("gyro-strang", 1e-3, 1e-6), ("yoshida4", 1e-4, 1e-6), ("modal-strang", 1e-3, 1e-4)]
+         ("gyro-strang", 1e-3, 1e-6), ("yoshida4", 1e-4, 1e-6), ("modal-strang", 1e-3, 1e-4),
+         ("exact", 1e-4, 1e-4), ("exact", 1e-2, 1e-4)]
 
 
 def synthetic_model(ndof: int, path: str) -> None:

@@ -19,6 +19,7 @@ from scipy.linalg import expm
 from georotor.core.methods import Stepper, stability_theta
 from georotor.errors import GeorotorError
 from georotor.rotor import fe, fedata
+from georotor.rotor.model import EXACT_WORK, RotorModel
 from georotor.rotor.sparse import MidpointModel
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -243,6 +244,106 @@ def _stacked(m: fedata.FEModel, copies: int) -> fedata.FEModel:
                                G=bd(m.G), node_positions=np.arange(m.n_nodes * copies, dtype=float),
                                bearing_nodes=np.zeros(0, int), bearing_tags=(), bearing_types=(),
                                bearing_K=np.zeros((0, 2, 2)), bearing_C=np.zeros((0, 2, 2)))
+
+
+# --- the exact flow -----------------------------------------------------------------------
+EPS = float(np.finfo(float).eps)
+
+
+def _exact_reference():
+    import sys
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import fe_vs_ross
+
+    return fe_vs_ross
+
+
+def _round_off(model: fe.FERotorModel, H: float, steps: int, cond: float, anchors: int
+               ) -> float:
+    """What rounding allows a run of ``steps`` exact steps of H against the eigen reference:
+    2 W eps, W = steps EXACT_WORK max(1, H rho) the run's rounding work (model.py), plus
+    2 cond(V) eps per propagation of the reference (its eigenvectors' condition)."""
+    rho = max(model.core._rate, model.Omega)
+    return 2 * EPS * (steps * EXACT_WORK * max(1.0, H * rho) + anchors * cond)
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_exact_method_is_the_exact_unbalance_response(models, name: str) -> None:
+    """``exact`` on the full FE model, the unbalance response from rest at the reference speed
+    (ROSS's time_response case): every displacement q and velocity v = M^-1 p after each step
+    equals the independent exact solution (the harmonic particular solution plus the
+    homogeneous part propagated by the eigen-decomposition of A in (q, v), at every t
+    directly: benchmarks/fe_vs_ross.py) to round-off, at H = h = 1e-4 (2000 steps) and at
+    H = 1e-2 (20 steps, one exponential each whatever h). Any method of finite order is far
+    off at these steps (midpoint: about 1e-2 of the peak, gauss4 1e-6)."""
+    ref_mod = _exact_reference()
+    m, c = models[name], ref_mod.case(name)
+    modes = ref_mod.Modes(m, c["W"])
+    nd = m.ndof
+    for H, steps in ((1e-4, 2000), (1e-2, 20)):
+        mod = fe.FERotorModel(m, c["W"], "exact", 1e-4, probe_node=c["probe"],
+                              unbalance_node=c["unb"], unbalance_me=ref_mod.ME)
+        t = H * np.arange(1, steps + 1)
+        ref = ref_mod.exact_response(m, c["W"], c["unb"], t, list(range(2 * nd)), modes)
+        x = np.array([mod.advance(H) for _ in range(steps)])
+        q, v = x[:, :nd], np.linalg.solve(m.M, x[:, nd:].T).T
+        bound = _round_off(mod, H, steps, modes.cond, 1)  # the reference: each t directly
+        assert np.abs(q - ref[:, :nd]).max() <= bound * np.abs(ref[:, :nd]).max(), (name, H)
+        assert np.abs(v - ref[:, nd:]).max() <= bound * np.abs(ref[:, nd:]).max(), (name, H)
+
+
+@pytest.mark.parametrize("mode", ["hold", "extrapolate"])
+@pytest.mark.parametrize("name", MODELS)
+def test_exact_method_is_exact_for_held_and_extrapolated_forces(models, name: str,
+                                                                 mode: str) -> None:
+    """Force inputs at force_node held over each communication step (a constant exosystem
+    block) or extrapolated from the last two points (a ramp): the exact step is the exact
+    solution of that piecewise constant or linear forcing, the reference computed per step
+    from the closed-form particular solution z_p = alpha + beta tau of z' = A z + b + r tau
+    (beta = (K^-1 B s, 0), alpha = (K^-1 (B F - D K^-1 B s), K^-1 B s), s the slope) plus the
+    homogeneous part propagated by the eigen-decomposition, to round-off over 20 steps."""
+    ref_mod = _exact_reference()
+    m, c = models[name], ref_mod.case(name)
+    modes = ref_mod.Modes(m, c["W"])
+    nd, node, H, steps = m.ndof, c["probe"], 1e-3, 20
+    B = m.selector(node).T
+    D = m.C + c["W"] * m.G
+    Fs = [np.array([100 * math.sin(k + 0.3), 50 * math.cos(2 * k)]) for k in range(steps)]
+    mod = fe.FERotorModel(m, c["W"], "exact", 1e-4, force_node=node, input_mode=mode)
+    z = np.zeros(2 * nd)
+    err = np.zeros(2)
+    peak = np.zeros(2)
+    for k, F in enumerate(Fs):
+        s = (F - Fs[k - 1]) / H if mode == "extrapolate" and k else np.zeros(2)
+        cs = np.linalg.solve(m.K, B @ s)
+        alpha = np.concatenate([np.linalg.solve(m.K, B @ F - D @ cs), cs])
+        beta = np.concatenate([cs, np.zeros(nd)])
+        z = modes.propagate(z - alpha, np.array([H]), list(range(2 * nd)))[0].real
+        z += alpha + beta * H
+        x = mod.advance(H, tuple(F))
+        y = np.concatenate([x[:nd], np.linalg.solve(m.M, x[nd:])])
+        for i, sl in enumerate((slice(0, nd), slice(nd, None))):
+            err[i] = max(err[i], np.abs(y[sl] - z[sl]).max())
+            peak[i] = max(peak[i], np.abs(z[sl]).max())
+    bound = _round_off(mod, H, steps, modes.cond, steps)  # the reference: step by step
+    assert np.all(err <= bound * peak), (err / peak, bound)
+
+
+@pytest.mark.parametrize("method", ["midpoint", "exp-strang", "gauss4", "gyro-strang", "rk4"])
+def test_the_other_methods_composed_maps_are_unchanged(models, method: str) -> None:
+    """The exact flow added a path (Stepper.extended_power) that every method's composed map
+    now takes: for the others it is the N-th power of the extended one-step matrix by binary
+    powering, as before, bit for bit."""
+    m = models["rotor_example"]
+    h = 1e-6 if method in ("gyro-strang", "rk4") else 1e-4
+    mod = fe.FERotorModel(m, 500.0, method, h, unbalance_node=2, unbalance_me=1e-3)
+    core = mod.core
+    fz = core.forcing()
+    H = 7 * h
+    Phi = RotorModel.step_map(core, H, 500.0, fz)
+    S = core.stepper(H / 7).extended_matrix(fz)
+    np.testing.assert_array_equal(Phi, np.linalg.matrix_power(S, 7)[: core.system.n])
 
 
 def test_path_choice_by_operation_count(models) -> None:

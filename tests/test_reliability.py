@@ -231,11 +231,12 @@ def test_the_memory_budget_is_half_the_available_memory_and_a_parameter_raises_i
 
 @pytest.mark.parametrize("method,H,h", [("midpoint", 1e-3, 1e-4), ("midpoint", 1e-4, 1e-4),
                                         ("gauss4", 1e-3, 1e-4), ("exp-strang", 1e-3, 1e-4),
-                                        ("gyro-strang", 1e-3, 1e-6)])
+                                        ("gyro-strang", 1e-3, 1e-6), ("exact", 1e-2, 1e-4)])
 def test_the_memory_estimate_is_above_what_a_model_takes(tmp_path: Path, method: str,
                                                          H: float, h: float) -> None:
     """The estimate (arrays from the headers plus fedata.work_matrices) against tracemalloc's
-    peak over load, build and a first step (dense and sparse midpoint, RK, splittings)."""
+    peak over load, build and a first step (dense and sparse midpoint, RK, splittings, the
+    exact flow)."""
     import sys
 
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))

@@ -260,30 +260,34 @@ class Stepper:
 
 
 def _balance(A: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-    """(A_b, T): A_b = D^-1 A D balanced (LAPACK gebal: D diagonal, powers of 2, so exact) and
-    T = d_i / d_j, so that a matrix function f(A) = D f(A_b) D^-1 is f(A_b) * T (elementwise);
-    T is None when A is balanced already (e.g. the Jeffcott rotor: nothing to undo)."""
-    A, (t, _) = matrix_balance(A, permute=False, separate=True)
-    if np.all(t == 1.0):
-        return A, None
-    return A, t[:, None] / t[None, :]
+    """(A_b, d): A_b = D^-1 A D balanced (LAPACK gebal: D = diag(d), powers of 2, so exact),
+    so that a matrix function f(A) = D f(A_b) D^-1 is f(A_b) d_i / d_j; d is None when A is
+    balanced already (e.g. the Jeffcott rotor: nothing to undo)."""
+    A, (d, _) = matrix_balance(A, permute=False, separate=True)
+    return A, None if np.all(d == 1.0) else d
 
 
 def expm_balanced(X: np.ndarray) -> np.ndarray:
     """exp(X) of the balanced X (:func:`_balance`): a state mixing units (FE rotors: q [m]
     next to p [kg m/s], K ~ 1e9 next to M ~ 1) has a norm far above its spectral radius, and
     the scaling and squaring takes log2 of the norm squarings; balanced, the norm is near the
-    fastest rate (fewer squarings, each doubling the relative error of the last)."""
-    Xb, T = _balance(X)
+    fastest rate (fewer squarings, each doubling the relative error of the last). The
+    similarity is undone in place (no further matrix of the size of X)."""
+    Xb, d = _balance(X)
     E = expm(Xb)
-    return E if T is None else E * T
+    if d is not None:
+        E *= d[:, None]
+        E /= d[None, :]
+    return E
 
 
 def _exact_extended(system: LinearSystem, forcing: ExoForcing, tau: float) -> np.ndarray:
     """exp(tau [[A, E], [0, S]]) on Z = (x, u); its u rows are the exosystem's own propagator
     exp(S tau) in closed form, as in every method's extended matrix."""
     n = system.n
-    out = expm_balanced(tau * forcing.augmented(system.A))
+    L = forcing.augmented(system.A)
+    L *= tau
+    out = expm_balanced(L)
     if forcing.m:
         out[n:, :n] = 0.0
         out[n:, n:] = forcing.u_propagator(tau)
@@ -299,10 +303,11 @@ def _rk_matrices(A: np.ndarray, tab: Butcher, h: float):
     otherwise makes the solve ill-conditioned (measured: the composed midpoint map of a
     224-dof rotor drifts in energy 1e-10 per 300 steps unbalanced, 1e-12 balanced).
     """
-    A, T = _balance(A)
+    A, d = _balance(A)
     R, W, c = _rk_matrices_balanced(A, tab, h)
-    if T is None:
+    if d is None:
         return R, W, c
+    T = d[:, None] / d[None, :]
     return R * T, [Wi * T for Wi in W], c
 
 

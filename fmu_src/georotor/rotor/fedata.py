@@ -322,13 +322,18 @@ def work_matrices(method: str = "midpoint", ndof: int = 0) -> float:
     for every method (benchmarks/fe_memory.py prints both; tests/test_reliability.py checks
     the estimate against the measurement). Midpoint on a model too large for a dense
     composed map (more than sparse.DENSE_MAX_STATES states) keeps only the dense M^-1, D and
-    A and a sparse LU: 30 is above its measurement too."""
+    A and a sparse LU: 30 is above its measurement too. The exact flow's one exponential of
+    the 2 ndof + m extended state holds its argument, the balanced copy, five powers (the
+    Pade terms of scipy's expm), the factors and the result, about 12 matrices of 4 ndof^2,
+    next to the rotor's (A: 4 ndof^2, M^-1, D): 60, above its measurement too."""
     from ..core.methods import METHODS
     from .sparse import DENSE_MAX_STATES
 
     if method == "midpoint" and 2 * ndof > DENSE_MAX_STATES:
         return 30.0
     m = METHODS.get(method)
+    if m is not None and m.exact is not None:
+        return 60.0
     s = len(m.butcher.b) if m is not None and m.butcher is not None else 1
     return 20.0 * s * s + 30.0
 
