@@ -142,7 +142,8 @@ def documentation(cls: type, instance, reference_plot: bool = False) -> str:
         th = stability_theta(name)
         limit = ("none (unconditionally stable)" if th == float("inf")
                  else f"h &omega;<sub>max</sub> &lt; {th:.6g}")
-        mrows.append(f"<tr><td><code>{name}</code></td><td>{m.order}</td>"
+        order = m.order if m.order != float("inf") else "exact (no truncation error)"
+        mrows.append(f"<tr><td><code>{name}</code></td><td>{order}</td>"
                      f"<td>{'yes' if m.geometric else 'no'}</td>"
                      f"<td>{'explicit' if m.explicit else 'implicit/exact flow'}</td>"
                      f"<td>{limit}</td><td>{html.escape(m.description)}</td></tr>")

@@ -87,6 +87,9 @@ def test_fmu_validates_and_has_the_interface(fmu_dir: Path) -> None:
     ("midpoint", 1e-4, 1.5e-2),
     ("midpoint", 2.5e-6, 5e-4),  # measured 1.5e-4 (second order once omega_max h < 1)
     ("gauss4", 1e-5, 1e-6),  # any core method: the 4th-order Gauss method, measured 1.5e-7
+    # the exact flow: round-off, 2 W eps = 3.9e-10 for its 1000 steps (W = 1000 EXACT_WORK
+    # H rho, rotor.model), and the stored solution's own rounding
+    ("exact", 1e-4, 1e-9),
 ])
 def test_default_run_is_rosss_reference_case(ferotor_fmu: Unzipped, method: str, h: float,
                                              bound: float) -> None:
@@ -271,10 +274,12 @@ def test_drive_inputs_reproduce_the_internal_unbalance(ferotor: InProcess) -> No
     np.testing.assert_allclose(np.asarray(rows), ya[1:], rtol=0, atol=1e-12 * np.abs(ya).max())
 
 
-def test_state_save_restore_and_serialize_are_bit_identical(ferotor: InProcess) -> None:
+@pytest.mark.parametrize("method", ["midpoint", "exact"])
+def test_state_save_restore_and_serialize_are_bit_identical(ferotor: InProcess,
+                                                            method: str) -> None:
     with ferotor.instance() as inst:
         inst.init(model="compressor_example", Omega=1047.2, probe_node=28, unbalance_node=29,
-                  force_node=28)
+                  force_node=28, method=method)
         run(inst, 1e-4, 20)
         state = inst.slave.getFMUstate()
         blob = inst.slave.serializeFMUstate(state)
@@ -284,7 +289,7 @@ def test_state_save_restore_and_serialize_are_bit_identical(ferotor: InProcess) 
         inst.slave.freeFMUstate(state)
     assert a == b
     with ferotor.instance() as fresh:
-        fresh.init()
+        fresh.init(method=method)
         s2 = fresh.slave.deSerializeFMUstate(blob)
         fresh.slave.setFMUstate(s2)
         c = fresh.run(1e-4, 20, t0=20e-4, names=("probe_x", "probe_y", "energy"))

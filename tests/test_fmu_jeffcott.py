@@ -26,7 +26,7 @@ from georotor.core.forcing import ExoForcing, drive_block, held, ramp
 from georotor.core.methods import METHODS
 from georotor.core.systems import jeffcott
 from georotor.host import crosscheck
-from georotor.rotor.model import jeffcott_model
+from georotor.rotor.model import EXACT_WORK, jeffcott_model
 
 ROOT = Path(__file__).resolve().parent.parent
 REF_DIR = ROOT / "models" / "JeffcottRotor"
@@ -150,6 +150,23 @@ def test_exp_strang_matches_the_reference_tightly(rotor: Unzipped,
     assert np.abs(sub["energy"] - reference["energy"]).max() <= 2e-6
 
 
+def test_exact_is_the_reference_to_round_off(rotor: Unzipped,
+                                             long_reference: np.ndarray) -> None:
+    """method = exact through fmpy over the DefaultExperiment (20 000 communication steps of
+    0.1 s): the reference (the closed form, make_ref.py) to round-off: 2 W eps of the largest
+    state, W = 20 000 EXACT_WORK max(1, 0.1 rho) the run's rounding work (rotor.model), plus
+    the closed form's own 1e-11 (test_reference_is_the_exact_solution)."""
+    reference = long_reference
+    res = simulate_fmu(str(rotor.path), stop_time=2000.0, output_interval=0.1,
+                       start_values={"method": "exact"}, output=list(STATES))
+    sub = res[::5]
+    assert len(sub) == len(reference)
+    ref = states_of(reference)
+    W = 20_000 * EXACT_WORK * max(1.0, 0.1 * 1.02)
+    bound = 2 * W * np.finfo(float).eps * np.abs(ref).max() + 1e-11
+    assert np.abs(states_of(sub) - ref).max() <= bound
+
+
 @pytest.mark.parametrize("method,h", [("verlet", 0.01), ("gauss4", 0.05),
                                       ("exp-kahan-li8", 0.1), ("heun", 0.01)])
 def test_other_methods_against_the_reference(rotor: Unzipped, long_reference: np.ndarray,
@@ -215,7 +232,7 @@ def test_convergence_order_through_the_fmu(rotor: Unzipped, method: str) -> None
 
 
 GEOMETRIC = ["verlet", "gyro-strang", "exp-strang", "midpoint", "gauss4", "yoshida4",
-             "exp-kahan-li8", "blanes-moan4"]
+             "exp-kahan-li8", "blanes-moan4", "exact"]
 NON_GEOMETRIC = ["heun", "rk4", "extrapolation", "sdirk2"]
 
 
@@ -262,7 +279,8 @@ def test_omega_h_output(slave: InProcess, m: float, k: float, h: float) -> None:
     midpoint (2/h) atan(omega h / 2), exp-strang (exact linear flow) omega itself."""
     omega = math.sqrt(k / m)
     expected = {"verlet": 2.0 / h * math.asin(omega * h / 2.0),
-                "midpoint": 2.0 / h * math.atan(omega * h / 2.0), "exp-strang": omega}
+                "midpoint": 2.0 / h * math.atan(omega * h / 2.0), "exp-strang": omega,
+                "exact": omega}
     for method, value in expected.items():
         with slave.instance() as inst:
             inst.init(m=m, k=k, method=method, h=h)

@@ -54,6 +54,10 @@ NON_FINITE = {
     "JeffcottRotor q1 = 1e160": ("JeffcottRotor", {"q1": 1e160}, {}, "init",
                                  ("energy = inf", "q1 = 1e+160")),
     "FERotor Fx = 1e160": ("FERotor", {}, {"Fx": 1e160}, "step", ("energy = nan", "Fx = 1e+160")),
+    "FERotor exact Fx = 1e160": ("FERotor", {"method": "exact"}, {"Fx": 1e160}, "step",
+                                 ("energy = nan", "Fx = 1e+160")),
+    "JeffcottRotor exact q1 = 1e160": ("JeffcottRotor", {"q1": 1e160, "method": "exact"}, {},
+                                       "init", ("energy = inf", "q1 = 1e+160")),
 }
 
 
@@ -77,7 +81,7 @@ def test_non_finite_results_are_refused_naming_outputs_and_cause(fmus, case: str
             inst.refused(inst.slave.exitInitializationMode, match=match)
             return  # still in initialization mode: test_a_refused_initialization_...
         inst.slave.exitInitializationMode()
-        clean.init()
+        clean.init(**params)
         before = inst.get(*names)
         if where == "input":
             name, value = next(iter(inputs.items()))
@@ -142,12 +146,13 @@ def test_a_step_refused_by_its_outputs_has_no_effect(fmus) -> None:
         assert inst.real("phi_dot") == 1e300 * 1e-160 and inst.slave.getRealStatus(2) == 1e-160
 
 
-def test_a_rotor_step_refused_by_its_state_has_no_effect(fmus) -> None:
+@pytest.mark.parametrize("method", ["midpoint", "exact"])
+def test_a_rotor_step_refused_by_its_state_has_no_effect(fmus, method: str) -> None:
     """JeffcottRotor, a force input of 1e300 over a step of 1e10 s: the state overflows; the
     step is refused naming F1; the state and time are those before."""
     fmu = fmus["JeffcottRotor"]
     with fmu.instance() as inst:
-        inst.init(method="midpoint", h=1.0)
+        inst.init(method=method, h=1.0)
         inst.run(0.5, 4)
         before = inst.get(*outputs(fmu))
         inst.set(F1=1e300)
@@ -365,14 +370,18 @@ def test_issue_9_values_name_the_variable(fmus, case: str) -> None:
         assert "internal error" not in text
 
 
-@pytest.mark.parametrize("h,H,match", [(5e-324, 0.1, "substeps"), (0.01, 1.7e308, "substeps"),
-                                       (0.01, 1e-3, None)])
-def test_tiny_h_and_huge_steps_name_the_limit(fmus, h: float, H: float, match) -> None:
+@pytest.mark.parametrize("method,h,H,match", [
+    ("exp-strang", 5e-324, 0.1, "substeps"), ("exp-strang", 0.01, 1.7e308, "substeps"),
+    ("exp-strang", 0.01, 1e-3, None),
+    # the exact flow takes no substeps: h = 5e-324 is harmless, a huge step is one exponential
+    ("exact", 0.01, 1.7e308, "exact step"), ("exact", 0.01, 1e-3, None)])
+def test_tiny_h_and_huge_steps_name_the_limit(fmus, method: str, h: float, H: float,
+                                              match) -> None:
     with fmus["JeffcottRotor"].instance() as inst:
-        inst.init(h=h)
+        inst.init(h=h, method=method)
         if match is None:  # phi_dot = 1e200 in drive mode: names phi_dot and its limit
             inst.slave.reset()
-            inst.init(drive=True)
+            inst.init(drive=True, method=method)
             inst.set(phi_dot=1e200)
             inst.refused(inst.slave.doStep, 0.0, H, match=("phi_dot", "must be below"))
         else:
@@ -413,7 +422,7 @@ REALS = st.one_of(st.sampled_from(EXTREME_REALS), st.floats(allow_nan=True,
                                                             allow_infinity=True))
 INTS = st.one_of(st.sampled_from([0, 1, -1, 2, 7, 27, 28, 2**31 - 1, -(2**31)]),
                  st.integers(-(2**31), 2**31 - 1))
-STRINGS = st.one_of(st.sampled_from(["", "verlet", "midpoint", "modal-strang", "hold",
+STRINGS = st.one_of(st.sampled_from(["", "verlet", "midpoint", "modal-strang", "exact", "hold",
                                      "extrapolate", "0 0; 1e-300 1e10", "0 1; 1 nan",
                                      "rotor_example", "compressor_example", "/etc/passwd",
                                      "x" * 5000, "~nosuchuser/m.npz", "0 0.5; 200 1.5"]),
