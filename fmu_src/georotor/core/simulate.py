@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,3 +72,61 @@ def simulate(
                 x = st.step(x, tk + j * hs, forcing)
             X[i] = x
     return Run(t, X, st.method.name, hs)
+
+
+def simulate_outputs(
+    system: LinearSystem,
+    method: str,
+    h: float,
+    x0: np.ndarray,
+    forcing: ExoForcing,
+    t_end: float,
+    C: np.ndarray,
+    dt_out: float | None = None,
+    t0: float = 0.0,
+) -> Run:
+    """Outputs y = C x every dt_out of :func:`simulate`'s composed run, b output points at a
+    time: ``Run.x`` holds y, shape (nt, p).
+
+    The run's step map Phi (on Z = (x, u): the power of the method's extended one-step
+    matrix; for ``exact`` the exponential at dt_out) is the same; the outputs of points
+    k + 1 .. k + b are the rows C Phi^1 .. C Phi^b (built once, by doubling) applied to Z_k,
+    and Z advances by Phi^b. Per output point that is p s + s^2 / b multiply-adds instead of
+    the stepwise n s (s = n + m). b, a power of 2 near sqrt(nout / p), balances the state
+    advances, (nout / b) s^2, against building the rows, p b s^2 (the log2 b squarings of
+    s^3 change slowly with b). Every output is C Phi^k Z_0 with Phi^k a product of powers of
+    Phi (binary powering): the stepwise run's map up to rounding, within the composed path's
+    bound (georotor.rotor.model.ROUNDING_WORK_MAX).
+    """
+    h = check_positive("h", h)
+    dt_out = h if dt_out is None else check_positive("dt_out", dt_out)
+    if t_end <= t0:
+        raise GeorotorError("t_end", f"must be > t0 = {t0}, got {t_end}")
+    C = np.atleast_2d(np.asarray(C, float))
+    n = system.n
+    if C.shape[1] != n:
+        raise GeorotorError("C", f"must have {n} columns (the state), got shape {C.shape}")
+    nout = int(round((t_end - t0) / dt_out))
+    N = substeps(dt_out, h)
+    st = Stepper(system, method, dt_out / N)
+    fz = forcing.at(t0)
+    Phi = st.extended_power(fz, N)
+    p, s = C.shape[0], Phi.shape[0]
+    Cz = np.zeros((p, s))
+    Cz[:, :n] = C
+    most = max(nout, 1)
+    b = 2 ** min(max(0, round(0.5 * math.log2(most / p))), int(math.log2(most)))
+    Q, P = Cz @ Phi, Phi  # rows C Phi^1 .. C Phi^k and Phi^k, k = 1
+    while Q.shape[0] < p * b:
+        Q, P = np.vstack([Q, Q @ P]), P @ P  # k -> 2k
+    z = np.concatenate([np.asarray(x0, float), fz.u0()])
+    Y = np.empty((nout + 1, p))
+    Y[0] = C @ z[:n]
+    k = 0
+    while k < nout:
+        r = min(b, nout - k)
+        Y[k + 1:k + 1 + r] = (Q[:p * r] @ z).reshape(r, p)
+        k += r
+        if k < nout:
+            z = P @ z
+    return Run(t0 + dt_out * np.arange(nout + 1), Y, st.method.name, dt_out / N)
