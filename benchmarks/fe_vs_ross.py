@@ -51,6 +51,7 @@ import contextlib  # noqa: E402
 import dataclasses  # noqa: E402
 import io  # noqa: E402
 import json  # noqa: E402
+import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
@@ -63,6 +64,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "fmu_src"))
 
+from georotor.core.simulate import simulate_outputs  # noqa: E402
 from georotor.rotor import fe, fedata  # noqa: E402
 from georotor.rotor.sparse import MidpointModel  # noqa: E402
 
@@ -123,10 +125,14 @@ def rel_error(y: np.ndarray, ref: np.ndarray) -> float:
 
 
 # --- ours: the core in-process and the FMU through fmpy --------------------------------------
+def fe_model(m: fedata.FEModel, c: dict, method: str) -> fe.FERotorModel:
+    return fe.FERotorModel(m, c["W"], method, DT, probe_node=c["probe"], unbalance_node=c["unb"],
+                           unbalance_me=ME, force_node=c["probe"])
+
+
 def core_run(m: fedata.FEModel, c: dict, H: float, method: str = "midpoint"
              ) -> tuple[float, np.ndarray]:
-    mod = fe.FERotorModel(m, c["W"], method, DT, probe_node=c["probe"], unbalance_node=c["unb"],
-                          unbalance_me=ME, force_node=c["probe"])
+    mod = fe_model(m, c, method)
     n = int(round(T_END / H))
     out = np.empty((n + 1, 2))
     out[0] = mod.outputs()[:2]
@@ -141,11 +147,10 @@ def core_run(m: fedata.FEModel, c: dict, H: float, method: str = "midpoint"
 
 
 def core_bulk_run(m: fedata.FEModel, c: dict) -> tuple[float, np.ndarray]:
-    """The whole run in the extended space at once (constant speed: the unbalance is an
-    exosystem, so every step is the same matrix on Z = (x, u)): one product per output step,
-    no per-step Python bookkeeping. What an in-process user of the core runs."""
-    mod = fe.FERotorModel(m, c["W"], "midpoint", DT, probe_node=c["probe"],
-                          unbalance_node=c["unb"], unbalance_me=ME, force_node=c["probe"])
+    """midpoint's whole run in the extended space at once (constant speed: the unbalance is
+    an exosystem, so every step is the same matrix on Z = (x, u)): one product per output
+    step, no per-step Python bookkeeping; the matrix built before the clock starts."""
+    mod = fe_model(m, c, "midpoint")
     core = mod.core
     fz = core.forcing()
     S = core.stepper(DT).extended_matrix(fz)
@@ -159,6 +164,20 @@ def core_bulk_run(m: fedata.FEModel, c: dict) -> tuple[float, np.ndarray]:
         z = S @ z
         out[k] = rows @ z[:n]
     return time.perf_counter() - t0, out
+
+
+def exact_bulk_run(m: fedata.FEModel, c: dict) -> tuple[float, float, np.ndarray]:
+    """(set-up s, total s, probe rows): the exact flow in-process, everything on the clock:
+    the model built from the loaded matrices (FERotorModel), the step map exp(dt L) (the
+    FMU's, the same function of the same matrices) and the probe every dt by
+    core.simulate.simulate_outputs (the probe rows of its powers, b points at a time)."""
+    t0 = time.perf_counter()
+    mod = fe_model(m, c, "exact")
+    t1 = time.perf_counter()
+    run = simulate_outputs(mod.system, "exact", DT, mod.core.x, mod.core.forcing(), T_END,
+                           mod._outputs[:2])
+    t2 = time.perf_counter()
+    return t1 - t0, t2 - t0, run.x
 
 
 class FMU:
@@ -189,10 +208,11 @@ class FMU:
         return s
 
 
-def fmu_run(fmu: FMU, name: str, c: dict, H: float) -> tuple[float, float, np.ndarray]:
+def fmu_run(fmu: FMU, name: str, c: dict, H: float, method: str = "midpoint"
+            ) -> tuple[float, float, np.ndarray]:
     """(setup s, stepping s, probe rows) for one run of T_END with communication step H."""
     t0 = time.perf_counter()
-    s = fmu.instance(model=name, Omega=c["W"], method="midpoint", h=DT, probe_node=c["probe"],
+    s = fmu.instance(model=name, Omega=c["W"], method=method, h=DT, probe_node=c["probe"],
                      unbalance_node=c["unb"], force_node=c["probe"], unbalance_me=ME)
     vrs = [fmu.vr["probe_x"], fmu.vr["probe_y"]]
     n = int(round(T_END / H))
@@ -218,10 +238,12 @@ def ross_rotor(name: str):
         return convert_6dof_to_4dof(getattr(ross, name)())
 
 
-def ross_run(rotor, c: dict, F: np.ndarray, t: np.ndarray, **kw):
+def ross_run(rotor, c: dict, F: np.ndarray, t: np.ndarray, method: str = "newmark", **kw):
+    """ROSS's run_time_response: method "newmark", or "default", which at constant speed is
+    scipy.signal.lsim on the state space (time_response, what a ROSS user gets)."""
     with contextlib.redirect_stdout(io.StringIO()):
         t0 = time.perf_counter()
-        res = rotor.run_time_response(c["W"], F, t, method="newmark", **kw)
+        res = rotor.run_time_response(c["W"], F, t, method=method, **kw)
         return time.perf_counter() - t0, np.asarray(res.yout)
 
 
@@ -229,59 +251,153 @@ def ross_force(rotor, c: dict, t: np.ndarray) -> np.ndarray:
     return rotor.unbalance_force_over_time([c["unb"]], [ME], [0.0], c["W"], t).T
 
 
+# --- peak memory: each run once more in a fresh process -------------------------------------
+def _status(key: str) -> int:
+    """A field of /proc/self/status in bytes (VmRSS: resident now; VmHWM: its peak)."""
+    with open("/proc/self/status", encoding="ascii") as f:
+        for line in f:
+            if line.startswith(key + ":"):
+                return 1024 * int(line.split()[1])  # the file's unit is kB
+    raise KeyError(key)
+
+
+def memory_child(kind: str, name: str, fmu_path: str) -> None:
+    """Print the peak growth of the resident set [bytes] over one run: after the imports, the
+    model loaded, ROSS's rotor and its force array built (and numba compiled by a 5-step run),
+    the peak is reset to the resident set (Linux: 5 into /proc/self/clear_refs); after the run
+    VmHWM - VmRSS before is what the run itself added at its peak (every allocation: numpy,
+    numba, BLAS, the FMU's C layer)."""
+    m, c = fedata.load(name), case(name)
+    t = np.arange(NSTEPS + 1) * DT
+    if kind.startswith("ross"):
+        rotor = ross_rotor(name)
+        F = ross_force(rotor, c, t)
+        method = "newmark" if kind == "ross_newmark" else "default"
+        ross_run(rotor, c, F[:5], t[:5], method)
+        run = lambda: ross_run(rotor, c, F, t, method)  # noqa: E731
+    elif kind.startswith("fmu"):
+        fmu = FMU(Path(fmu_path))
+        method = kind.split("_", 1)[1]
+        run = lambda: fmu_run(fmu, name, c, DT, method)  # noqa: E731
+    elif kind == "core_exact_bulk":
+        run = lambda: exact_bulk_run(m, c)  # noqa: E731
+    else:
+        raise ValueError(kind)
+    with open("/proc/self/clear_refs", "w", encoding="ascii") as f:
+        f.write("5")  # reset the peak resident set to the current one
+    before = _status("VmRSS")
+    run()
+    print(json.dumps({"bytes": _status("VmHWM") - before}))
+
+
+MEMORY_RUNS = {"ross_newmark": "ROSS newmark", "ross_lsim": "ROSS lsim",
+               "fmu_midpoint": "FMU midpoint H=dt", "fmu_exact": "FMU exact H=dt",
+               "core_exact_bulk": "core exact bulk"}
+
+
+def peak_memory(name: str, ross_ok: bool, fmu: FMU | None, fmu_path: Path | None) -> dict:
+    out = {}
+    for kind in MEMORY_RUNS:
+        if kind.startswith("ross") and not ross_ok or kind.startswith("fmu") and fmu is None:
+            continue
+        res = subprocess.run([sys.executable, __file__, "--memory-child", kind, name,
+                              str(fmu_path)], capture_output=True, text=True, check=True)
+        out[kind] = json.loads(res.stdout.strip().splitlines()[-1])["bytes"]
+    return out
+
+
 # --- the parts --------------------------------------------------------------------------------
-def speed_and_accuracy(fmu: FMU | None, ross_ok: bool, repeats: int, names) -> list[dict]:
+RUNS = {  # key: label, what a user would otherwise pick comes first
+    "newmark": "ROSS newmark", "lsim": "ROSS lsim (default)",
+    "fmu1": "FMU midpoint H=dt", "fmu10": "FMU midpoint H=10dt",
+    "fmu_exact1": "FMU exact H=dt", "fmu_exact10": "FMU exact H=10dt",
+    "core1": "core midpoint H=dt", "core10": "core midpoint H=10dt",
+    "bulk": "core midpoint bulk", "core_exact1": "core exact H=dt",
+    "bulk_exact": "core exact bulk", "gauss4": "core gauss4 H=dt"}
+
+
+def speed_and_accuracy(fmu: FMU | None, ross_ok: bool, repeats: int, names,
+                       fmu_path: Path | None = None, memory: bool = True) -> list[dict]:
     t = np.arange(NSTEPS + 1) * DT
     rows = []
     for name in names:
         m, c = fedata.load(name), case(name)
-        ref = exact_probe(m, c["W"], c["unb"], c["probe"], t[::10])
+        ref = exact_probe(m, c["W"], c["unb"], c["probe"], t)
         r: dict = {"model": name, "ndof": m.ndof}
+
+        def err(y: np.ndarray, every: int = 1, ref: np.ndarray = ref) -> float:
+            return rel_error(y, ref[::every])
+
         if ross_ok:
             rotor = ross_rotor(name)
             F = ross_force(rotor, c, t)
-            ross_run(rotor, c, F[:5], t[:5])  # numba warm-up for this size (not timed)
-            times = []
-            for _ in range(repeats):
-                tr, y = ross_run(rotor, c, F, t)
-                times.append(tr)
             p = [m.dof(c["probe"], 0), m.dof(c["probe"], 1)]
-            r["ross_s"] = min(times)
-            r["ross_err"] = rel_error(y[::10][:, p], ref)
+            for key, method in (("newmark", "newmark"), ("lsim", "default")):
+                ross_run(rotor, c, F[:5], t[:5], method)  # numba warm-up (not timed)
+                runs = [ross_run(rotor, c, F, t, method) for _ in range(repeats)]
+                r[f"{key}_s"] = min(tt for tt, _ in runs)
+                r[f"{key}_err"] = err(runs[0][1][:, p])
         for H, key in ((DT, "1"), (10 * DT, "10")):
+            every = int(round(H / DT))
             times = [core_run(m, c, H) for _ in range(repeats)]
             r[f"core{key}_s"] = min(tt for tt, _ in times)
-            r[f"core{key}_err"] = rel_error(times[0][1][:: (10 if key == "1" else 1)], ref)
+            r[f"core{key}_err"] = err(times[0][1], every)
             if fmu is not None:
-                runs = [fmu_run(fmu, name, c, H) for _ in range(repeats)]
-                r[f"fmu{key}_setup_s"] = min(su for su, _, _ in runs)
-                r[f"fmu{key}_s"] = min(st for _, st, _ in runs)
-                r[f"fmu{key}_err"] = rel_error(runs[0][2][:: (10 if key == "1" else 1)], ref)
+                for method, k in (("midpoint", f"fmu{key}"), ("exact", f"fmu_exact{key}")):
+                    runs = [fmu_run(fmu, name, c, H, method) for _ in range(repeats)]
+                    r[f"{k}_setup_s"] = min(su for su, _, _ in runs)
+                    r[f"{k}_s"] = min(st for _, st, _ in runs)
+                    r[f"{k}_err"] = err(runs[0][2], every)
         bulk = [core_bulk_run(m, c) for _ in range(repeats)]
         r["bulk_s"] = min(tt for tt, _ in bulk)
-        r["bulk_err"] = rel_error(bulk[0][1][::10], ref)
+        r["bulk_err"] = err(bulk[0][1])
+        ce = [core_run(m, c, DT, "exact") for _ in range(repeats)]
+        r["core_exact1_s"], r["core_exact1_err"] = min(tt for tt, _ in ce), err(ce[0][1])
+        be = [exact_bulk_run(m, c) for _ in range(repeats)]
+        r["bulk_exact_setup_s"] = min(su for su, _, _ in be)
+        r["bulk_exact_s"] = min(tt for _, tt, _ in be)
+        r["bulk_exact_err"] = err(be[0][2])
         g = core_run(m, c, DT, "gauss4")
-        r["gauss4_s"], r["gauss4_err"] = g[0], rel_error(g[1][::10], ref)
+        r["gauss4_s"], r["gauss4_err"] = g[0], err(g[1])
+        if memory:
+            r["memory"] = peak_memory(name, ross_ok, fmu, fmu_path)
         rows.append(r)
-        print_row(r, ross_ok, fmu is not None)
+        print_row(r)
     return rows
 
 
-def print_row(r: dict, ross_ok: bool, with_fmu: bool) -> None:
-    def f(k):
-        return f"{r[k]:8.3f}" if k in r else "       -"
+def print_row(r: dict) -> None:
+    print(f"\n{r['model']} ({r['ndof']} dof)    time [s]  error/peak   x lsim  x newmark")
+    for key, label in RUNS.items():
+        if f"{key}_s" not in r:
+            continue
+        line = f"  {label:22s} {r[key + '_s']:8.4f}  {r[key + '_err']:10.2e}"
+        for base in ("lsim", "newmark"):
+            line += (f"  {r[base + '_s'] / r[key + '_s']:7.1f}" if base + "_s" in r
+                     else "        -")
+        print(line)
+    setup = [f"FMU exact instantiate + initialization {r['fmu_exact1_setup_s']:.4f} s"
+             if "fmu_exact1_setup_s" in r else "",
+             f"core exact bulk: the model built in {r['bulk_exact_setup_s']:.4f} s of its "
+             f"{r['bulk_exact_s']:.4f} s"]
+    print("  (" + "; ".join(x for x in setup if x) + ")")
+    if "memory" in r:
+        print("  peak memory (resident set growth over the run, fresh process) [MB]: " + ", ".join(
+            f"{MEMORY_RUNS[k]} {v / 1e6:.1f}" for k, v in r["memory"].items()))
 
-    def e(k):
-        return f"{100 * r[k]:6.2f}%" if k in r else "      -"
 
-    head = f"{r['model']:27s} {r['ndof']:4d}"
-    line = [head, f"ROSS {f('ross_s')} s ({e('ross_err')})"]
-    if with_fmu:
-        line += [f"FMU H=dt {f('fmu1_s')} s ({e('fmu1_err')})",
-                 f"FMU H=10dt {f('fmu10_s')} s ({e('fmu10_err')})"]
-    line += [f"core H=dt {f('core1_s')} s", f"core H=10dt {f('core10_s')} s",
-             f"core bulk {f('bulk_s')} s ({e('bulk_err')})"]
-    print(" | ".join(line))
+def goals(rows: list[dict]) -> None:
+    """The issue's goals, as measured here."""
+    print("\nissue 14 goals (measured in this run):")
+    for r in rows:
+        line = f"  {r['model']:27s} exact error {r['bulk_exact_err']:.1e} (FMU "
+        line += f"{r['fmu_exact1_err']:.1e})" if "fmu_exact1_err" in r else "-)"
+        line += " [goal <= 1e-6]"
+        if "lsim_s" in r:
+            if "fmu_exact1_s" in r:
+                line += f"; FMU exact H=dt {r['lsim_s'] / r['fmu_exact1_s']:.2f}x lsim [>= 2]"
+            line += f"; core exact bulk {r['lsim_s'] / r['bulk_exact_s']:.1f}x lsim [>= 10]"
+        print(line)
 
 
 def energy(fmu: FMU | None, ross_ok: bool) -> dict:
@@ -397,8 +513,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--fmu-dir", type=Path, default=None, help="built FMUs (default: build now)")
     ap.add_argument("--quick", action="store_true", help="fewer sizes in the scaling part")
+    ap.add_argument("--models", nargs="+", default=list(fedata.BUNDLED), choices=fedata.BUNDLED)
+    ap.add_argument("--no-memory", action="store_true", help="skip the peak-memory runs")
+    ap.add_argument("--only-speed", action="store_true", help="skip the energy and scaling parts")
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    ap.add_argument("--memory-child", nargs=3, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.memory_child:
+        memory_child(*args.memory_child)
+        return 0
     try:
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
             import ross  # noqa: F401
@@ -408,7 +531,7 @@ def main(argv: list[str] | None = None) -> int:
         ross_ok = False
         print(f"ROSS is not importable here ({type(e).__name__}: {e}); ours only. For the "
               "comparison run this with a Python that has ross-rotordynamics 2.3.0.")
-    fmu = None
+    fmu, fmu_path = None, None
     try:
         import fmpy  # noqa: F401
 
@@ -419,34 +542,28 @@ def main(argv: list[str] | None = None) -> int:
             fmu_dir = Path(tempfile.mkdtemp(prefix="fe_bench_"))
             with contextlib.redirect_stdout(io.StringIO()):
                 build_fmu.build_all(fmu_dir)
-        fmu = FMU(fmu_dir / "FERotor.fmu")
+        fmu_path = fmu_dir / "FERotor.fmu"
+        fmu = FMU(fmu_path)
     except ImportError as e:
         print(f"fmpy not importable ({e}): core only")
-    print(f"\nload average {os.getloadavg()[0]:.2f}; BLAS threads "
-          f"{os.environ['OPENBLAS_NUM_THREADS']}; min of {args.repeats} runs; "
-          f"{NSTEPS} steps of dt = {DT:g} s; error = max |probe - exact| / max |exact|, every 1 ms")
-    rows = speed_and_accuracy(fmu, ross_ok, args.repeats, fedata.BUNDLED)
-    if fmu is not None:
-        print("\nFMU instantiate + initialization [s]: " + ", ".join(
-            f"{r['model']} {r['fmu1_setup_s']:.4f}" for r in rows))
-    if ross_ok:
-        print("\nspeed-up over ROSS (ROSS time / ours):")
-        for r in rows:
-            parts = [f"{k} {r['ross_s'] / r[k + '_s']:6.1f}x" for k in (
-                "fmu1", "fmu10", "core1", "core10", "bulk") if k + "_s" in r]
-            print(f"  {r['model']:27s} " + ", ".join(parts))
-    print("\naccuracy at the same dt (max error / peak): " + "; ".join(
-        f"{r['model']}: midpoint {r['core1_err']:.2e}, gauss4 {r['gauss4_err']:.2e} "
-        f"({r['gauss4_s']:.3f} s in-process)"
-        + (f", ROSS newmark {r['ross_err']:.2e}" if "ross_err" in r else "")
-        for r in rows))
-    print(f"\nenergy drift of the free undamped rotor_example after the unbalance stops at "
-          f"t = {T_OFF} s, max |E/E(t_off) - 1| over the remaining {T_END - T_OFF:g} s:")
-    en = energy(fmu, ross_ok)
-    for k, v in en.items():
-        print(f"  {k:34s} {v:.2e}")
-    print("\ncost of one midpoint communication step (H = N dt) against model size:")
-    sc = scaling(args.quick)
+    load = os.getloadavg()
+    print(f"\nload average {load[0]:.2f} (5 min {load[1]:.2f}) on {os.cpu_count()} cores; BLAS "
+          f"threads {os.environ['OPENBLAS_NUM_THREADS']}; min of {args.repeats} runs; {NSTEPS} "
+          f"steps of dt = {DT:g} s; error = max |probe - exact| / max |exact| (every dt; every "
+          "10 dt for H = 10 dt)")
+    rows = speed_and_accuracy(fmu, ross_ok, args.repeats, args.models, fmu_path,
+                              not args.no_memory)
+    goals(rows)
+    print(f"\nload average at the end {os.getloadavg()[0]:.2f}")
+    en, sc = {}, []
+    if not args.only_speed:
+        print(f"\nenergy drift of the free undamped rotor_example after the unbalance stops at "
+              f"t = {T_OFF} s, max |E/E(t_off) - 1| over the remaining {T_END - T_OFF:g} s:")
+        en = energy(fmu, ross_ok)
+        for k, v in en.items():
+            print(f"  {k:34s} {v:.2e}")
+        print("\ncost of one midpoint communication step (H = N dt) against model size:")
+        sc = scaling(args.quick)
     if args.json:
         args.json.write_text(json.dumps({"runs": rows, "energy": en, "scaling": sc}, indent=1))
     return 0

@@ -112,7 +112,10 @@ class FERotorModel:
         else:
             self.core = RotorModel(system, stepped, h, **args)
         self.stepped_method = stepped
+        # the FMI layer's step, for inputs it has validated (finite): the core's own
+        self.advance_valid = self.core.advance_valid
         self._outputs = self._output_map(probe)
+        self._outputs_dot = self._outputs.dot  # (ndarray.dot: the least call overhead)
         # |x| below which outputs() is certainly finite: each partial sum of a row is at most
         # |O|_F |x| (Cauchy-Schwarz), kept below model.DERIVED_MAX
         self._y_cert = DERIVED_MAX / max(float(np.linalg.norm(self._outputs)), 1e-300)
@@ -153,7 +156,7 @@ class FERotorModel:
 
     def outputs(self) -> np.ndarray:
         """Values of OUTPUTS at the current state."""
-        return self._outputs @ self.core.x
+        return self._outputs_dot(self.core.x)
 
     def energy(self) -> float:
         """Kinetic plus potential energy (1/2) v^T M v + (1/2) q^T sym(K) q [J] (in modal

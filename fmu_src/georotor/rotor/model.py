@@ -150,6 +150,7 @@ class RotorModel:
         # Z = (x, u) is written into self._z in one call: struct.pack_into of Python floats is
         # several times cheaper than a numpy slice assignment from a list (the hot path).
         self._pack = struct.Struct(f"{self._z.size}d").pack_into
+        self._pack_u = struct.Struct(f"{self._z.size - system.n}d").pack_into  # u alone
         # how a cached step map acts on Z: a matrix product here; a subclass may cache other
         # maps (georotor.rotor.sparse: a looped sparse substep plan) and set its own _apply
         self._apply = _dot
@@ -429,7 +430,7 @@ class RotorModel:
         else:  # finite-element sizes: array copies beat list conversions of n floats
             n = self._n
             z[:n] = self.x
-            z[n:] = u
+            self._pack_u(z, 8 * n, *u)
             x = self._apply(Phi, z)
             norm = math.sqrt(_dot(x, x))  # (x.x may overflow: then inf, not bounded)
             bounded = norm <= self._x_cert

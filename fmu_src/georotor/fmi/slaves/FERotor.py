@@ -126,7 +126,8 @@ class FERotor(Slave):
 
     def step(self, t: float, H: float) -> None:
         v = self.values
-        self.core.advance(H, (v["Fx"], v["Fy"]), v["phi"], v["phi_dot"], v["phi_ddot"])
+        # the inputs are valid: the FMI layer accepts finite Reals only
+        self.core.advance_valid(H, [v["Fx"], v["Fy"]], v["phi"], v["phi_dot"], v["phi_ddot"])
 
     def read(self) -> None:
         y = self._y = self.core.outputs()  # the lazy reaction outputs read self._y
