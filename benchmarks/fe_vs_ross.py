@@ -3,26 +3,48 @@
 For each bundled model (ROSS 2.3.0's rotor_example 28 dof, rotor_example_with_damping 136 dof,
 compressor_example 224 dof; 4 dofs per node, see models/fe/README.md) at its export speed, the
 response from rest to ROSS's unbalance force (1e-3 kg m at the reference unbalance node, T = 1 s,
-dt = 1e-4 s, 10 000 steps) at the reference probe node, computed by
+dt = 1e-4 s, 10 000 steps) at the reference probe node, computed by what a user would otherwise
+pick,
 
-* **ROSS** ``rotor.run_time_response(W, F, t, method="newmark")`` on ROSS's own 4-dof rotor
-  (``convert_6dof_to_4dof``: the exported matrices), F from ``unbalance_force_over_time``;
-  optional: when ``import ross`` fails the benchmark says so and prints ours alone;
-* **FMU H = dt**: FERotor.fmu (method midpoint, h = dt) through fmpy's FMU2Slave, 10 000
-  doStep + getReal(probe_x, probe_y): one communication step per time step, like ROSS;
-* **FMU H = 10 dt**: the same FMU with communication step 10 dt (1000 doSteps, the internal step
-  still dt: the composed map of 10 midpoint steps; outputs every 1 ms, not every 0.1 ms);
-* **core H = dt / 10 dt**: georotor.fe.FERotorModel in-process, same numbers as the FMU.
-* **core bulk**: the same run as one matrix product per output step in the extended space
-  (x, u) (the unbalance at constant speed is an exosystem), without per-step bookkeeping.
+* **ROSS newmark**: ``rotor.run_time_response(W, F, t, method="newmark")`` on ROSS's own 4-dof
+  rotor (``convert_6dof_to_4dof``: the exported matrices), F from ``unbalance_force_over_time``;
+* **ROSS lsim**: the same call with ROSS's default method, which at constant speed is
+  ``time_response``'s ``scipy.signal.lsim`` on the state space (the input linearly
+  interpolated between samples); both optional: when ``import ross`` fails the benchmark says
+  so and prints ours alone;
 
-Accuracy: each run's probe (x, y) every 1 ms against the exact solution (harmonic particular
-solution plus the exactly propagated homogeneous part, computed here from the matrices), as
-max error / max |exact|. Timings: the minimum over ``--repeats`` runs of the stepping loop. The
-FMU's instantiate + initialization (loading and checking the model) is reported separately; its
-stepping time includes the one-time composition of the step map at the first doStep (about
-45 ms for the compressor), the core's does not (composed before the clock starts). ROSS is timed
-after a numba warm-up. BLAS runs single-threaded for all (2-core shared machine).
+and by ours:
+
+* **FMU H = dt**: FERotor.fmu (h = dt) through fmpy's FMU2Slave, 10 000 doStep +
+  getReal(probe_x, probe_y): one communication step per time step, like ROSS; method
+  ``midpoint`` (the default) and ``exact`` (the exact flow: one cached exponential
+  exp(dt [[A, E], [0, S]]) on (x, u));
+* **FMU H = 10 dt**: the same FMU with communication step 10 dt (1000 doSteps: midpoint's
+  composed map of 10 steps, exact's exponential at 10 dt; outputs every 1 ms);
+* **core H = dt / 10 dt**: georotor.rotor.fe.FERotorModel in-process, the FMU's numbers;
+* **core midpoint bulk**: midpoint's run as one matrix product per step in the extended space
+  (x, u) (the unbalance at constant speed is an exosystem), without per-step bookkeeping;
+* **core exact bulk**: what an in-process user of the exact flow runs: from the loaded model,
+  FERotorModel (the FMU's step map, the same function of the same matrices) and
+  ``georotor.simulate(..., outputs=C)``, which evaluates the probe rows of the map's
+  powers, b steps at a time, and forms the state every b steps only (the same map, other
+  rounding); everything on the clock, its model set-up printed apart.
+
+Accuracy: each run's probe (x, y) against the exact solution (harmonic particular solution plus
+the homogeneous part propagated by the eigen-decomposition of A, at every t directly:
+:func:`exact_response`), as max error / max |exact|, every dt (every 10 dt for H = 10 dt).
+Timings: the minimum over ``--repeats`` runs. The FMU's instantiate + initialization (loading
+and checking the model) is reported separately; its stepping time includes the one-time
+composition of the step map at the first doStep, the core's per-step runs do not (composed
+before the clock starts), the exact bulk run does (and its model set-up). ROSS is timed after a
+numba warm-up; its times include its own set-up (lsim: the exponential of its state space).
+BLAS runs single-threaded for all (2-core shared machine).
+
+Peak memory per model: each of ROSS newmark, ROSS lsim, FMU midpoint and exact (H = dt) and the
+core exact bulk run once more in a fresh process; after the imports, the model loaded and the
+inputs built, the peak resident set is reset (/proc/self/clear_refs) and the growth of the peak
+(VmHWM) over the run is printed: everything the run allocates (numpy, numba, BLAS, the FMU's
+C layer), not only what tracemalloc sees.
 
 Energy (C = 0, rotor_example): the unbalance acts for t < 0.1 s, then stops (FMU: drive mode with
 phi_dot = 0 afterwards; ROSS: F = 0 afterwards); from then on the energy of the free undamped
@@ -33,10 +55,11 @@ and on stacked copies of the compressor (block-banded, 448 to 1792 dof), dense c
 against sparse looped substeps, at N = 1 and N = 10 substeps per communication step, and which
 path the operation count chooses.
 
-    python benchmarks/fe_vs_ross.py [--repeats 3] [--fmu-dir DIR] [--quick]
+    python benchmarks/fe_vs_ross.py [--repeats 3] [--fmu-dir DIR] [--quick] [--models ...]
+        [--no-memory] [--only-speed]
 
-Run with a Python that has both georotor (+ fmpy) and ROSS for the side-by-side figures, e.g.
-``/tmp/rossenv/bin/pip install -e . fmpy==0.3.32 pythonfmu==0.7.0`` into ROSS's venv.
+Run with a Python that has ROSS for the side-by-side figures: the benchmark imports georotor
+from this tree; e.g. ROSS's venv with ``pip install fmpy==0.3.32 pythonfmu==0.7.0``.
 """
 
 from __future__ import annotations
@@ -64,7 +87,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "fmu_src"))
 
-from georotor.core.simulate import simulate_outputs  # noqa: E402
+from georotor.core.simulate import simulate  # noqa: E402
 from georotor.rotor import fe, fedata  # noqa: E402
 from georotor.rotor.sparse import MidpointModel  # noqa: E402
 
@@ -170,12 +193,12 @@ def exact_bulk_run(m: fedata.FEModel, c: dict) -> tuple[float, float, np.ndarray
     """(set-up s, total s, probe rows): the exact flow in-process, everything on the clock:
     the model built from the loaded matrices (FERotorModel), the step map exp(dt L) (the
     FMU's, the same function of the same matrices) and the probe every dt by
-    core.simulate.simulate_outputs (the probe rows of its powers, b points at a time)."""
+    georotor.simulate with outputs (the probe rows of its powers, b points at a time)."""
     t0 = time.perf_counter()
     mod = fe_model(m, c, "exact")
     t1 = time.perf_counter()
-    run = simulate_outputs(mod.system, "exact", DT, mod.core.x, mod.core.forcing(), T_END,
-                           mod._outputs[:2])
+    run = simulate(mod.system, "exact", DT, mod.core.x, mod.core.forcing(), T_END,
+                   outputs=mod._outputs[:2])
     t2 = time.perf_counter()
     return t1 - t0, t2 - t0, run.x
 

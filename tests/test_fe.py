@@ -17,7 +17,7 @@ import pytest
 from scipy.linalg import expm
 
 from georotor.core.methods import Stepper, stability_theta
-from georotor.core.simulate import simulate_outputs
+from georotor.core.simulate import simulate
 from georotor.errors import GeorotorError
 from georotor.rotor import fe, fedata
 from georotor.rotor.model import EXACT_WORK, RotorModel
@@ -296,7 +296,7 @@ def test_exact_method_is_the_exact_unbalance_response(models, name: str) -> None
 
 @pytest.mark.parametrize("name", MODELS)
 def test_exact_bulk_outputs_are_the_exact_unbalance_response(models, name: str) -> None:
-    """The in-process bulk path (core.simulate.simulate_outputs: the probe rows of the exact
+    """The in-process bulk path (core.simulate.simulate with outputs: the probe rows of the exact
     step map's powers, b points at a time) on the same case, 10 000 points of 1e-4 s: the
     exact solution to the same round-off."""
     ref_mod = _exact_reference()
@@ -304,8 +304,8 @@ def test_exact_bulk_outputs_are_the_exact_unbalance_response(models, name: str) 
     modes = ref_mod.Modes(m, c["W"])
     mod = fe.FERotorModel(m, c["W"], "exact", 1e-4, probe_node=c["probe"],
                           unbalance_node=c["unb"], unbalance_me=ref_mod.ME)
-    run = simulate_outputs(mod.system, "exact", 1e-4, mod.core.x, mod.core.forcing(), 1.0,
-                           mod._outputs[:2])
+    run = simulate(mod.system, "exact", 1e-4, mod.core.x, mod.core.forcing(), 1.0,
+                   outputs=mod._outputs[:2])
     ref = ref_mod.exact_response(m, c["W"], c["unb"], run.t,
                                  [m.dof(c["probe"], 0), m.dof(c["probe"], 1)], modes)
     bound = _round_off(mod, 1e-4, len(run.t) - 1, modes.cond, 1)

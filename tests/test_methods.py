@@ -25,7 +25,6 @@ from georotor import (
 )
 from georotor.core.forcing import no_forcing
 from georotor.core.methods import check_stable, stability_theta
-from georotor.core.simulate import simulate_outputs
 from georotor.rotor.model import fastest_rate
 
 # --- observed order ------------------------------------------------------------------
@@ -194,14 +193,14 @@ def test_compose_equals_loop(method: str) -> None:
 @pytest.mark.parametrize("method", ["exact", "exp-strang", "midpoint", "rk4"])
 @pytest.mark.parametrize("t_end", [200.0, 7.0, 1.0])
 def test_outputs_in_blocks_equal_the_composed_run(method: str, t_end: float) -> None:
-    """simulate_outputs (the outputs of b points at a time from the rows C Phi^1 .. C Phi^b)
+    """simulate with outputs (y = C x of b points at a time, from the rows C Phi^1 .. C Phi^b)
     is simulate's composed run seen through C: the same map, different rounding (2000, 70
     and 10 points: full blocks, a partial last block, one point a block)."""
     r = jeffcott(c=0.01)
     f = unbalance(4, (2, 3), PAPER["epsilon"], PAPER["Omega"])
     x0 = np.array([0.1, 0.0, 0.0, 0.2])
     C = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.5, 0.0, 2.0], [0.3, 0.0, 1.0, 0.0]])
-    a = simulate_outputs(r, method, 0.05, x0, f, t_end, C, dt_out=0.1)
+    a = simulate(r, method, 0.05, x0, f, t_end, 0.1, outputs=C)
     b = simulate(r, method, 0.05, x0, f, t_end, 0.1)
     np.testing.assert_array_equal(a.t, b.t)
     y = b.x @ C.T

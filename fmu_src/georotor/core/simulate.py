@@ -37,13 +37,18 @@ def simulate(
     dt_out: float | None = None,
     t0: float = 0.0,
     compose: bool = True,
+    outputs: np.ndarray | None = None,
 ) -> Run:
     """Run ``method`` from t0 to t_end, output every dt_out (default h).
 
     Each output interval is divided into ceil(dt_out / h) equal substeps. With
     ``compose=True`` the substeps of one interval are applied as one matrix, the power of
-    the extended one-step matrix (the same map, up to rounding); with ``compose=False``
-    every substep is run through the stepper.
+    the extended one-step matrix (the same map, up to rounding; for ``exact`` the exponential
+    at dt_out); with ``compose=False`` every substep is run through the stepper.
+
+    ``outputs``: a matrix C (p x n); ``Run.x`` then holds y = C x (nt x p) of the composed
+    run, computed b output points at a time (:func:`_outputs_in_blocks`), the fast path for
+    many output points.
     """
     h = check_positive("h", h)
     dt_out = h if dt_out is None else check_positive("dt_out", dt_out)
@@ -55,6 +60,15 @@ def simulate(
     st = Stepper(system, method, hs)
     n = system.n
     t = t0 + dt_out * np.arange(nout + 1)
+    if outputs is not None:
+        C = np.atleast_2d(np.asarray(outputs, float))
+        if C.shape[1] != n:
+            raise GeorotorError("outputs", f"must have {n} columns (the state), got shape "
+                                f"{C.shape}")
+        fz = forcing.at(t0)
+        z0 = np.concatenate([np.asarray(x0, float), fz.u0()])
+        Y = _outputs_in_blocks(st.extended_power(fz, N), C, z0, nout)
+        return Run(t, Y, st.method.name, hs)
     X = np.empty((nout + 1, n))
     X[0] = x0
     if compose:
@@ -74,44 +88,18 @@ def simulate(
     return Run(t, X, st.method.name, hs)
 
 
-def simulate_outputs(
-    system: LinearSystem,
-    method: str,
-    h: float,
-    x0: np.ndarray,
-    forcing: ExoForcing,
-    t_end: float,
-    C: np.ndarray,
-    dt_out: float | None = None,
-    t0: float = 0.0,
-) -> Run:
-    """Outputs y = C x every dt_out of :func:`simulate`'s composed run, b output points at a
-    time: ``Run.x`` holds y, shape (nt, p).
+def _outputs_in_blocks(Phi: np.ndarray, C: np.ndarray, z: np.ndarray, nout: int) -> np.ndarray:
+    """y_k = C x_k, k = 0 .. nout, for Z_{k+1} = Phi Z_k, Z_0 = z, b points at a time.
 
-    The run's step map Phi (on Z = (x, u): the power of the method's extended one-step
-    matrix; for ``exact`` the exponential at dt_out) is the same; the outputs of points
-    k + 1 .. k + b are the rows C Phi^1 .. C Phi^b (built once, by doubling) applied to Z_k,
-    and Z advances by Phi^b. Per output point that is p s + s^2 / b multiply-adds instead of
-    the stepwise n s (s = n + m). b, a power of 2 near sqrt(nout / p), balances the state
-    advances, (nout / b) s^2, against building the rows, p b s^2 (the log2 b squarings of
-    s^3 change slowly with b). Every output is C Phi^k Z_0 with Phi^k a product of powers of
-    Phi (binary powering): the stepwise run's map up to rounding, within the composed path's
-    bound (georotor.rotor.model.ROUNDING_WORK_MAX).
+    The outputs of points k + 1 .. k + b are the rows C Phi^1 .. C Phi^b (built once, by
+    doubling) applied to Z_k, and Z advances by Phi^b: per output point p s + s^2 / b
+    multiply-adds instead of the stepwise n s (s = n + m). b, a power of 2 near
+    sqrt(nout / p), balances the state advances, (nout / b) s^2, against building the rows,
+    p b s^2 (the log2 b squarings of s^3 change slowly with b). Every output is C Phi^k Z_0
+    with Phi^k a product of powers of Phi (binary powering): the stepwise run's map up to
+    rounding, within the composed path's bound (georotor.rotor.model.ROUNDING_WORK_MAX).
     """
-    h = check_positive("h", h)
-    dt_out = h if dt_out is None else check_positive("dt_out", dt_out)
-    if t_end <= t0:
-        raise GeorotorError("t_end", f"must be > t0 = {t0}, got {t_end}")
-    C = np.atleast_2d(np.asarray(C, float))
-    n = system.n
-    if C.shape[1] != n:
-        raise GeorotorError("C", f"must have {n} columns (the state), got shape {C.shape}")
-    nout = int(round((t_end - t0) / dt_out))
-    N = substeps(dt_out, h)
-    st = Stepper(system, method, dt_out / N)
-    fz = forcing.at(t0)
-    Phi = st.extended_power(fz, N)
-    p, s = C.shape[0], Phi.shape[0]
+    (p, n), s = C.shape, Phi.shape[0]
     Cz = np.zeros((p, s))
     Cz[:, :n] = C
     most = max(nout, 1)
@@ -119,7 +107,6 @@ def simulate_outputs(
     Q, P = Cz @ Phi, Phi  # rows C Phi^1 .. C Phi^k and Phi^k, k = 1
     while Q.shape[0] < p * b:
         Q, P = np.vstack([Q, Q @ P]), P @ P  # k -> 2k
-    z = np.concatenate([np.asarray(x0, float), fz.u0()])
     Y = np.empty((nout + 1, p))
     Y[0] = C @ z[:n]
     k = 0
@@ -129,4 +116,4 @@ def simulate_outputs(
         k += r
         if k < nout:
             z = P @ z
-    return Run(t0 + dt_out * np.arange(nout + 1), Y, st.method.name, dt_out / N)
+    return Y
