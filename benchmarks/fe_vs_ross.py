@@ -239,17 +239,16 @@ def fmu_run(fmu: FMU, name: str, c: dict, H: float, method: str = "midpoint"
                      unbalance_node=c["unb"], force_node=c["probe"], unbalance_me=ME)
     vrs = [fmu.vr["probe_x"], fmu.vr["probe_y"]]
     n = int(round(T_END / H))
-    out = np.empty((n + 1, 2))
-    out[0] = s.getReal(vrs)
+    out = [s.getReal(vrs)]
     t1 = time.perf_counter()
-    do, get = s.doStep, s.getReal
+    do, get, keep = s.doStep, s.getReal, out.append
     for k in range(n):
         do(k * H, H)
-        out[k + 1] = get(vrs)
+        keep(get(vrs))
     t2 = time.perf_counter()
     s.terminate()
     s.freeInstance()
-    return t1 - t0, t2 - t1, out
+    return t1 - t0, t2 - t1, np.asarray(out)
 
 
 # --- ROSS ---------------------------------------------------------------------------------

@@ -59,6 +59,7 @@ OURS: dict[str, tuple[int, ...]] = {
     "exp-blanes-moan4": (1, 2, 4, 8),
     "kahan-li8": (2, 4, 8),
     "exp-kahan-li8": (1, 2),
+    "exact": (1,),  # the exact flow: no truncation error at any h (one exponential a second)
 }
 LOOPED: dict[str, tuple[int, ...]] = {"exp-strang": (2, 4, 8), "exp-blanes-moan4": (1, 2)}
 SCIPY: dict[str, tuple[float, ...]] = {
@@ -68,7 +69,7 @@ SCIPY: dict[str, tuple[float, ...]] = {
     "Radau": (1e-3, 1e-4, 1e-5),
 }
 QUICK_OURS = {"verlet": (64, 256), "exp-strang": (1, 16), "blanes-moan4": (4, 32),
-              "exp-kahan-li8": (1, 2)}
+              "exp-kahan-li8": (1, 2), "exact": (1,)}
 QUICK_LOOPED = {"exp-blanes-moan4": (1,)}
 QUICK_SCIPY = {"RK45": (1e-6,), "DOP853": (1e-6, 1e-9), "LSODA": (1e-8,), "Radau": (1e-4,)}
 

@@ -2,8 +2,9 @@
 its stepper, advanced one communication step at a time.
 
 Method choice (midpoint: dense composed map or sparse looped substeps, :mod:`georotor.rotor.sparse`;
-modal-strang: modal truncation plus exp-strang; or any core method), the unbalance, node forces
-and the outputs (probe displacements, bearing reaction forces, energy).
+modal-strang: modal truncation plus exp-strang; or any core method, ``exact`` among them: the
+exact flow, one exponential per communication step), the unbalance, node forces and the outputs
+(probe displacements, bearing reaction forces, energy).
 """
 
 from __future__ import annotations

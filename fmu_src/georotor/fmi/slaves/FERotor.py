@@ -18,9 +18,11 @@ held over each communication step.
 
 Methods: midpoint (default; implicit, unconditionally stable; the dense composed map of a
 communication step or a sparse LU looped over the substeps, whichever costs fewer
-operations), modal-strang (the lowest ``modes`` undamped modes, exp-strang on them), gyro-strang
+operations), exact (the exact flow with the unbalance and the held inputs as exosystem: one
+exponential exp(H [[A, E], [0, S]]) per communication step, exact to round-off, h unused),
+modal-strang (the lowest ``modes`` undamped modes, exp-strang on them), gyro-strang
 (kick / exact gyroscopic+damping drift / kick; explicit: h < 2/omega_max) or any core method.
-Each communication step H takes ceil(H/h) equal substeps.
+Each communication step H takes ceil(H/h) equal substeps (exact: none).
 
 Outputs: probe_x, probe_y at probe_node; bearing reaction forces on the shaft,
 F_b = -(K_b q_b + C_b v_b), of the first two BearingElements in node order (bearing1_*,
