@@ -127,7 +127,6 @@ class RotorModel:
         ``unbalance_B`` (n x 2) into the state (e.g. a node force in modal coordinates)."""
         self.system = system
         self.method = get_method(method).name
-        self._exact = get_method(method).exact is not None  # no substeps: one exponential
         self.h = check_positive("h", h)
         self.epsilon = check_finite("epsilon", epsilon)
         self.Omega = check_finite("Omega", Omega)
@@ -148,14 +147,17 @@ class RotorModel:
         nu = self._nf * (2 if input_mode == EXTRAPOLATE else 1)
         self._z = np.empty(system.n + nu + (4 if self.epsilon != 0.0 else 0))
         # Z = (x, u) is written into self._z in one call: struct.pack_into of Python floats is
-        # several times cheaper than a numpy slice assignment from a list (the hot path).
-        self._pack = struct.Struct(f"{self._z.size}d").pack_into
-        self._pack_u = struct.Struct(f"{self._z.size - system.n}d").pack_into  # u alone
+        # several times cheaper than a numpy slice assignment from a list (the hot path); for
+        # finite-element sizes u alone (x is copied as an array). (No further instance
+        # attribute here: beyond 30, CPython's shared-key instance dicts, and with them the
+        # fast attribute access of the hot path, are lost.)
+        small = system.n <= _LIST_PATH_MAX
+        self._pack = struct.Struct(f"{self._z.size - (0 if small else system.n)}d").pack_into
         # how a cached step map acts on Z: a matrix product here; a subclass may cache other
         # maps (georotor.rotor.sparse: a looped sparse substep plan) and set its own _apply
         self._apply = _dot
         self._n = system.n
-        self._small = system.n <= _LIST_PATH_MAX  # the hot path on Python floats
+        self._small = small  # the hot path on Python floats
         # (H, omega, step map) of the last step (nan: none yet; never equal to anything)
         self._last_map: tuple = (math.nan, math.nan, None)
         # exo_state for this configuration, chosen once (the hot path branches no more)
@@ -337,7 +339,7 @@ class RotorModel:
     def substeps(self, H: float, omega: float) -> int:
         """ceil(H / h) substeps for a step H at forcing frequency omega, within the limit (the
         exact flow: 1, one exponential over H, whose rounding work is max(1, H rho))."""
-        if self._exact:
+        if get_method(self.method).exact is not None:  # (a cache miss: not the hot path)
             self._check_exact_work(H, omega)
             return 1
         self.check_work(H / self.h, self.h, omega)  # before ceil: H / h may be inf
@@ -430,7 +432,7 @@ class RotorModel:
         else:  # finite-element sizes: array copies beat list conversions of n floats
             n = self._n
             z[:n] = self.x
-            self._pack_u(z, 8 * n, *u)
+            self._pack(z, 8 * n, *u)
             x = self._apply(Phi, z)
             norm = math.sqrt(_dot(x, x))  # (x.x may overflow: then inf, not bounded)
             bounded = norm <= self._x_cert
