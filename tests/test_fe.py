@@ -276,8 +276,9 @@ def test_exact_method_is_the_exact_unbalance_response(models, name: str) -> None
     equals the independent exact solution (the harmonic particular solution plus the
     homogeneous part propagated by the eigen-decomposition of A in (q, v), at every t
     directly: benchmarks/fe_vs_ross.py) to round-off, at H = h = 1e-4 (2000 steps) and at
-    H = 1e-2 (20 steps, one exponential each whatever h). Any method of finite order is far
-    off at these steps (midpoint: about 1e-2 of the peak, gauss4 1e-6)."""
+    H = 1e-2 (20 steps, one exponential each whatever h). A method of finite order is off by
+    its truncation error at these steps, orders of magnitude more (benchmarks/fe_vs_ross.py
+    prints midpoint's and gauss4's)."""
     ref_mod = _exact_reference()
     m, c = models[name], ref_mod.case(name)
     modes = ref_mod.Modes(m, c["W"])
