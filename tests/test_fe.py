@@ -419,8 +419,8 @@ def test_nodes_modes_and_methods_out_of_range(models) -> None:
     m = models["rotor_example"]
     with pytest.raises(GeorotorError, match=r"probe_node: node 7 out of range.*0\.\.6"):
         fe.FERotorModel(m, 500.0, probe_node=7)
-    with pytest.raises(GeorotorError, match=r"unbalance_node.*-1 out of range"):
-        fe.FERotorModel(m, 500.0, unbalance_node=-1)
+    with pytest.raises(GeorotorError, match=r"unbalance_node: must be >= -1, got -2"):
+        fe.FERotorModel(m, 500.0, unbalance_node=-2)  # (-1: the model file's own node)
     with pytest.raises(GeorotorError, match=r"modes: must be in 1\.\.28"):
         fe.FERotorModel(m, 500.0, "modal-strang", modes=29)
     with pytest.raises(GeorotorError, match=r"unknown method 'nope'.*modal-strang"):

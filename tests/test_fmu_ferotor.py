@@ -174,10 +174,12 @@ STEADY = [("rotor_example_with_damping", 100.0), ("rotor_example_with_damping", 
 @pytest.mark.parametrize("name,W", STEADY)
 def test_steady_unbalance_amplitude_equals_harmonic_solution(ferotor: InProcess, models,
                                                              name: str, W: float) -> None:
-    """The FMU's probe amplitude after the transient equals |X| of (K - W^2 M + i W (C + W G))
-    X = F to 0.5 % (midpoint, h = 2.5e-5: its error (W h)^2/12-like, amplified near the
-    critical speed by 1/(2 zeta); measured amplitude 1.2e-6 .. 3.2e-4, phase <= 5.8e-4 rad)."""
-    m = models[name]
+    """The FMU's probe amplitude after the transient equals |X| of (K(W) - W^2 M + i W (C(W) +
+    W G)) X = F to 0.5 % (midpoint, h = 2.5e-5: its error (W h)^2/12-like, amplified near the
+    critical speed by 1/(2 zeta); measured amplitude 1.2e-6 .. 3.2e-4, phase <= 5.8e-4 rad).
+    K(W), C(W): the compressor's bearings and seals at W (FEModel.at), which the FMU uses at
+    its Omega."""
+    m = models[name].at(W)[0]
     u = REF[name]["unbalance_response"]
     probe, unb = u["probe_node"], u["unbalance_node"]
     X = m.harmonic_response(W, m.unbalance_phasor(unb, 1e-3, 0.0, W))
@@ -338,7 +340,7 @@ def test_bad_input_gives_fmi2error_and_a_message(ferotor: InProcess, tmp_path: P
         inst.slave.enterInitializationMode()
         inst.refused(inst.slave.setString, [ferotor.vars["method"].valueReference], ["nope"],
                      match=("unknown method 'nope'", "modal-strang"))
-        inst.refused(inst.slave.setInteger, [ferotor.vars["probe_node"].valueReference], [-1],
+        inst.refused(inst.slave.setInteger, [ferotor.vars["probe_node"].valueReference], [-2],
                      match="probe_node")
         inst.refused(inst.slave.setReal, [ferotor.vars["unbalance_me"].valueReference], [-1.0],
                      match="unbalance_me")

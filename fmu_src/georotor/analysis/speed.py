@@ -3,7 +3,6 @@ the speeds, and the model at a speed W with its bearings' K(W), C(W)."""
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -32,18 +31,8 @@ def check_speeds(speeds: Sequence[float] | np.ndarray, name: str = "speeds") -> 
 
 
 def model_at(fe: FEModel, W: float) -> tuple[FEModel, bool]:
-    """(the model with K(W), C(W) as its K and C, inside): every bearing's and seal's
-    coefficients at speed W (:meth:`FEModel.matrices_at`: linear between the model's grid
-    speeds, the end values held outside, ``inside`` False then); the model itself when it has
-    no speed grid (its K and C hold at every speed)."""
-    if not fe.has_speed_grid:
-        return fe, True
-    K, C, inside = fe.matrices_at(W)
-    Kb, Cb, _ = fe.coefficients_at(W)
-    none = np.zeros((0, 0, 2, 2))
-    return dataclasses.replace(fe, K=K, C=C, speed=float(W), bearing_K=Kb, bearing_C=Cb,
-                               speed_grid=np.zeros(0), bearing_K_grid=none,
-                               bearing_C_grid=none), inside
+    """(the model with K(W), C(W) as its K and C, inside): :meth:`FEModel.at`."""
+    return fe.at(W)
 
 
 def outside_grid(fe: FEModel, speeds: np.ndarray) -> list[float]:

@@ -34,6 +34,7 @@ What this module gives (the FMU's core object, :mod:`georotor.rotor.fe`, and in-
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import zipfile
 from dataclasses import dataclass, field
@@ -153,9 +154,41 @@ class FEModel:
         if not self.has_speed_grid:
             return self.K, self.C, True
         Kb, Cb, inside = self.coefficients_at(W)
-        K0 = self.K - self.scatter(self.bearing_K)  # shaft and disks: speed-independent
-        C0 = self.C - self.scatter(self.bearing_C)
+        K0, C0 = self.shaft_matrices()
         return K0 + self.scatter(Kb), C0 + self.scatter(Cb), inside
+
+    def shaft_matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """K and C without the bearings and seals (shaft and disks: speed-independent)."""
+        return self.K - self.scatter(self.bearing_K), self.C - self.scatter(self.bearing_C)
+
+    def grid_matrices(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(K(g_i), C(g_i)) at each speed g_i of the grid: every element's tabulated
+        coefficients there; [(K, C)] without a grid. K(W), C(W) is linear between them."""
+        if not self.has_speed_grid:
+            return [(self.K, self.C)]
+        K0, C0 = self.shaft_matrices()
+        return [(K0 + self.scatter(self.bearing_K_grid[:, i]),
+                 C0 + self.scatter(self.bearing_C_grid[:, i]))
+                for i in range(len(self.speed_grid))]
+
+    def at(self, W: float) -> tuple[FEModel, bool]:
+        """(the model with K(W), C(W) as its K and C, inside): every bearing's and seal's
+        coefficients at speed W (:meth:`matrices_at`: linear between the grid speeds, the
+        end values held outside, ``inside`` False then); the model itself when it has no
+        speed grid (its K and C hold at every speed)."""
+        if not self.has_speed_grid:
+            return self, True
+        K, C, inside = self.matrices_at(W)
+        Kb, Cb, _ = self.coefficients_at(W)
+        none = np.zeros((0, 0, 2, 2))
+        return dataclasses.replace(self, K=K, C=C, speed=float(W), bearing_K=Kb, bearing_C=Cb,
+                                   speed_grid=np.zeros(0), bearing_K_grid=none,
+                                   bearing_C_grid=none), inside
+
+    def grid_text(self) -> str:
+        """'a..b rad/s', the span of the coefficient grid (for messages)."""
+        g = self.speed_grid
+        return f"{g[0]:.6g}..{g[-1]:.6g} rad/s" if g.size else "none"
 
     def omega_max(self) -> float:
         """Highest undamped non-rotating natural frequency sqrt(max eig(sym K, M)) [rad/s]."""
@@ -310,7 +343,17 @@ KNOWN = REQUIRED + ("speed", "provenance", "speed_dependent", "bearing_tags", "b
                     "unbalance_node") + BEARING_KEYS
 
 
-def work_matrices(method: str = "midpoint", ndof: int = 0) -> float:
+# The working memory of a run-up (FERotor's drive = true, georotor.rotor.runup.RunupModel), in
+# ndof x ndof float64 matrices: the core's rotor at the start speed (M, K, C, G, M^-1, D and
+# the 2 ndof state matrix: 10), its balanced rate bound (16, transient), the model at the
+# start speed (2), the bounds of every speed's matrices (6, transient) and the first plan's
+# eigen-decomposition of the midpoint pencil (about 20, transient; 2 kept). Above what
+# tracemalloc measures over load, build and a first step (benchmarks/fe_memory.py prints both;
+# tests/test_reliability.py checks it).
+RUNUP_WORK = 50.0
+
+
+def work_matrices(method: str = "midpoint", ndof: int = 0, drive: bool = False) -> float:
     """The working memory of an FE model with ``method``, in ndof x ndof float64 matrices,
     besides the file's own arrays: load, the core's rotor (M^-1, D, A), omega_max, the stepper
     and the first step's map (the step-map cache is bounded apart: model.STEP_MAP_SHARE).
@@ -322,10 +365,12 @@ def work_matrices(method: str = "midpoint", ndof: int = 0) -> float:
     for every method (benchmarks/fe_memory.py prints both; tests/test_reliability.py checks
     the estimate against the measurement). Midpoint on a model too large for a dense
     composed map (more than sparse.DENSE_MAX_STATES states) keeps only the dense M^-1, D and
-    A and a sparse LU: 30 is above its measurement too."""
+    A and a sparse LU: 30 is above its measurement too. ``drive``: a run-up (RUNUP_WORK)."""
     from ..core.methods import METHODS
     from .sparse import DENSE_MAX_STATES
 
+    if drive:
+        return RUNUP_WORK
     if method == "midpoint" and 2 * ndof > DENSE_MAX_STATES:
         return 30.0
     m = METHODS.get(method)
@@ -379,7 +424,7 @@ def _is_npy(path: Path) -> bool:
 
 
 def memory_need(model: str | Path, data_dir: Path | None = None,
-                method: str = "midpoint") -> tuple[float, int]:
+                method: str = "midpoint", drive: bool = False) -> tuple[float, int]:
     """(bytes, ndof): the memory a model file needs with ``method`` (its arrays as declared
     in their headers plus work_matrices ndof^2 doubles), read from the headers alone."""
     _, path = resolve(model, data_dir)
@@ -392,21 +437,22 @@ def memory_need(model: str | Path, data_dir: Path | None = None,
         raise GeorotorError("model['M']", f"must be a square matrix, got shape {shape}")
     n = shape[0]
     arrays = sum(math.prod(sh) * dt.itemsize for sh, dt in heads.values())
-    return float(arrays) + work_matrices(method, n) * 8.0 * n * n, n
+    return float(arrays) + work_matrices(method, n, drive) * 8.0 * n * n, n
 
 
 def check_memory(model: str | Path, data_dir: Path | None = None, method: str = "midpoint",
-                 budget: float = 0.0) -> float:
+                 budget: float = 0.0, drive: bool = False) -> float:
     """The need of :func:`memory_need`, or GeorotorError if it exceeds the memory budget
     (``budget`` bytes if > 0, else georotor.core.cache.memory_budget())."""
-    need, n = memory_need(model, data_dir, method)
+    need, n = memory_need(model, data_dir, method, drive)
     limit = budget_bytes(budget)
     if need > limit:
         how = ("the parameter memory_budget" if budget > 0 else
                f"{MEMORY_FRACTION:g} of the available memory, /proc/meminfo MemAvailable; "
                "raise it with the parameter memory_budget")
-        work = work_matrices(method, n)
-        raise GeorotorError("model", f"a model of {n} dofs with {method!r} needs about "
+        work = work_matrices(method, n, drive)
+        what = "a run-up" if drive else repr(method)
+        raise GeorotorError("model", f"a model of {n} dofs with {what} needs about "
                             f"{need / 1e6:.4g} MB (its arrays and about {work:g} ndof x ndof "
                             "working matrices), more than the memory budget "
                             f"{limit / 1e6:.4g} MB ({how})")
@@ -414,12 +460,12 @@ def check_memory(model: str | Path, data_dir: Path | None = None, method: str = 
 
 
 def load(model: str | Path, data_dir: Path | None = None, method: str = "midpoint",
-         memory_budget: float = 0.0) -> FEModel:
+         memory_budget: float = 0.0, drive: bool = False) -> FEModel:
     """Load and validate a model: a bundled name or a path to an ``.npz``. Raises
-    GeorotorError naming the key. Its memory need with ``method`` is checked against the
-    budget (:func:`check_memory`) before any array is read."""
+    GeorotorError naming the key. Its memory need with ``method`` (or a run-up: ``drive``)
+    is checked against the budget (:func:`check_memory`) before any array is read."""
     name, path = resolve(model, data_dir)
-    check_memory(path, None, method, memory_budget)
+    check_memory(path, None, method, memory_budget, drive)
     try:
         data = np.load(path, allow_pickle=False)
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:

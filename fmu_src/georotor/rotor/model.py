@@ -298,14 +298,16 @@ class RotorModel:
             st = self._steppers.put(h, Stepper(self.system, self.method, h))
         return st
 
-    def check_work(self, N: float, hs: float, omega: float) -> None:
+    def check_work(self, N: float, hs: float, omega: float, rate: float | None = None) -> None:
         """Refuse N substeps of hs at forcing frequency omega when their rounding work
-        N max(1, theta), theta = hs max(rate, |omega|), exceeds ROUNDING_WORK_MAX."""
-        theta = hs * max(self._rate, abs(omega))
+        N max(1, theta), theta = hs max(rate, |omega|), exceeds ROUNDING_WORK_MAX (rate: a
+        bound on the system's eigenvalues, default the model's own, fastest_rate)."""
+        rate = self._rate if rate is None else rate
+        theta = hs * max(rate, abs(omega))
         work = N * max(1.0, theta)
         if work <= ROUNDING_WORK_MAX:
             return
-        if theta > ROUNDING_WORK_MAX and hs * self._rate <= ROUNDING_WORK_MAX:  # the forcing
+        if theta > ROUNDING_WORK_MAX and hs * rate <= ROUNDING_WORK_MAX:  # the forcing
             name = "phi_dot" if self.drive else "Omega"
             raise GeorotorError(name, f"the unbalance speed {omega:.6g} rad/s times the substep "
                                 f"{hs:g} s is {theta:.3g} rad; at most {ROUNDING_WORK_MAX:g} "
@@ -313,9 +315,9 @@ class RotorModel:
                                 f"{ROUNDING_WORK_MAX / hs:.3g} rad/s at this h")
         if theta > ROUNDING_WORK_MAX:
             raise GeorotorError("h", f"h = {hs:g} s times the fastest rate of the system, "
-                                f"{self._rate:.3g} 1/s (a bound on its eigenvalues), is "
+                                f"{rate:.3g} 1/s (a bound on its eigenvalues), is "
                                 f"{theta:.3g}; at most {ROUNDING_WORK_MAX:g} keeps a step "
-                                f"accurate: h must be below {ROUNDING_WORK_MAX / self._rate:.3g}"
+                                f"accurate: h must be below {ROUNDING_WORK_MAX / rate:.3g}"
                                 " s (or check m, k, c: M, K, C)")
         raise GeorotorError("communicationStepSize", f"a step of {N:.4g} substeps (of "
                             f"{hs:g} s) has rounding work N max(1, h rate) = {work:.3g}; at "

@@ -1,32 +1,36 @@
-"""FERotor.fmu: a finite-element rotor-bearing model (M, C, K, G matrices) with a
+"""FERotor.fmu: a finite-element rotor-bearing model (M, C(W), K(W), G, Ksdt matrices) with a
 structure-preserving stepper inside.
 
-    M q'' + (C + Omega G) q' + K q = F_node(t) + F_unbalance(t)
+    M q'' + (C(W) + W G) q' + (K(W) + W' Ksdt) q = F_node(t) + F_unbalance(t)
 
 q: the lateral dofs of every node, ROSS numbering (0-based), dofs_per_node 4 ([x, y, alpha,
-beta]) or 6; x of node k is dof dpn*k, y is dpn*k + 1. M, K, C, G come from ``model``: a bundled
-name (rotor_example, rotor_example_with_damping, compressor_example: ROSS 2.3.0's example rotors,
-exported by models/fe/export_ross.py) or a path to a user's .npz (loaded as data, never
-unpickled). K and C are the model's matrices at its export speed (calculated parameter
-export_speed); Omega sets the gyroscopic term.
+beta]) or 6; x of node k is dof dpn*k, y is dpn*k + 1. The matrices come from ``model``: a
+bundled name (rotor_example, rotor_example_with_damping, compressor_example: ROSS 2.3.0's
+example rotors, exported by models/fe/export_ross.py) or a path to a user's .npz (loaded as
+data, never unpickled). K(W) and C(W): the model's, its bearing and seal coefficients
+interpolated linearly over its speed grid (held at the end values outside it, warned once, or
+refused with outside_grid = "error").
 
-Unbalance (ROSS's unbalance_force_over_time at constant speed, forward whirl):
-Fx = me W^2 cos(W t + phase), Fy = me W^2 sin(W t + phase) at unbalance_node, W = Omega
-(drive = false) or the shaft angle inputs (drive = true: phi extrapolated as
-phi + phi_dot (t - t_k) over a step, W = phi_dot). External forces Fx, Fy act at force_node,
-held over each communication step.
+Constant speed (drive = false): W = Omega, W' = 0, any method. Driven (drive = true): the
+shaft's angle, speed and acceleration inputs, used over a step as W = phi_dot + phi_ddot tau,
+phi + phi_dot tau + phi_ddot tau^2 / 2 (a run-up or a coast-down; negative phi_dot: reverse
+rotation), stepped by the run-up scheme (midpoint; georotor.rotor.runup). Unbalance (ROSS's
+unbalance_force_over_time): Fx = me (W^2 cos th + W' sin th), Fy = me (W^2 sin th - W' cos th),
+th = the shaft angle + phase, at unbalance_node. External forces Fx, Fy act at force_node,
+held over each communication step. Nodes -1 (the start values): the model file's own
+probe_node and unbalance_node (force_node: the probe's).
 
-Methods: midpoint (default; implicit, unconditionally stable; the dense composed map of a
-communication step or a sparse LU looped over the substeps, whichever costs fewer
-operations), modal-strang (the lowest ``modes`` undamped modes, exp-strang on them), gyro-strang
-(kick / exact gyroscopic+damping drift / kick; explicit: h < 2/omega_max) or any core method.
-Each communication step H takes ceil(H/h) equal substeps.
+Methods at constant speed: midpoint (default; implicit, unconditionally stable; the dense
+composed map of a communication step or a sparse LU looped over the substeps, whichever costs
+fewer operations), modal-strang (the lowest ``modes`` undamped modes, exp-strang on them),
+gyro-strang (kick / exact gyroscopic+damping drift / kick; explicit: h < 2/omega_max) or any
+core method. Each communication step H takes ceil(H/h) equal substeps.
 
 Outputs: probe_x, probe_y at probe_node; bearing reaction forces on the shaft,
-F_b = -(K_b q_b + C_b v_b), of the first two BearingElements in node order (bearing1_*,
+F_b = -(K_b(W) q_b + C_b(W) v_b), of the first two BearingElements in node order (bearing1_*,
 bearing2_*: drive and non-drive end in ROSS's examples; their nodes are calculated parameters,
 -1 if absent) and the sum over every bearing and seal element (support_*); energy
-(v^T M v + q^T sym(K) q) / 2.
+(v^T M v + q^T sym(K(W)) q) / 2.
 
 This class only maps FMI variables to a :class:`georotor.rotor.fe.FERotorModel`; the numerics and
 the checks live in the core.
@@ -36,8 +40,9 @@ from __future__ import annotations
 
 import math
 
-from ...rotor.fe import FE, FE_METHODS, OUTPUTS, FERotorModel, fe_method
+from ...rotor.fe import FE, FE_METHODS, MODEL_DEFAULT, OUTPUTS, FERotorModel, fe_method
 from ...rotor.fedata import BUNDLED, MEMORY_BUDGET, load
+from ...rotor.runup import HOLD, check_outside_grid
 from ..slave import WARNING, Slave
 
 
@@ -49,27 +54,33 @@ class FERotor(Slave):
                      "exp-strang on the modal coordinates: explicit geometric stepping with the "
                      "reduced model's stability limit (see omega_max)"}
 
+    _y_of = None  # the state _y was computed from
+
     def declare(self) -> None:
         P = self.parameter
         P("model", "rotor_example", "bundled model (" + ", ".join(BUNDLED) + ") or path to a "
           ".npz with M, K, C, G, dofs_per_node, node_positions (absolute, or relative to the "
           "host's working directory)", None, None, type="String")
-        P("Omega", 500.0, "shaft speed (gyroscopic term and unbalance)", "rad/s", FE["Omega"])
+        P("Omega", 500.0, "shaft speed at drive = false (gyroscopic term, K(W), C(W) and "
+          "unbalance)", "rad/s", FE["Omega"])
         P("method", "midpoint", "integrator: " + ", ".join(FE_METHODS), None, fe_method,
           type="String")
         P("modes", 20, "number of modes kept by modal-strang", None, FE["modes"],
           type="Integer")
         P("h", 1e-4, "largest internal step; a communication step H takes ceil(H/h) substeps",
           "s", FE["h"])
-        P("probe_node", 3, "node of the probe outputs (ROSS numbering, 0-based)", None,
-          FE["probe_node"], type="Integer")
-        P("unbalance_node", 2, "node of the unbalance", None, FE["unbalance_node"],
-          type="Integer")
+        P("probe_node", MODEL_DEFAULT, "node of the probe outputs (ROSS numbering, 0-based; "
+          "-1: the model file's own probe_node)", None, FE["probe_node"], type="Integer")
+        P("unbalance_node", MODEL_DEFAULT, "node of the unbalance (-1: the model file's own "
+          "unbalance_node)", None, FE["unbalance_node"], type="Integer")
         P("unbalance_me", 1e-3, "unbalance magnitude m e (0 switches it off)", "kg.m",
           FE["unbalance_me"])
         P("unbalance_phase", 0.0, "unbalance phase", "rad", FE["unbalance_phase"])
-        P("force_node", 3, "node where the inputs Fx, Fy act", None, FE["force_node"],
-          type="Integer")
+        P("force_node", MODEL_DEFAULT, "node where the inputs Fx, Fy act (-1: the probe's "
+          "node)", None, FE["force_node"], type="Integer")
+        P("outside_grid", HOLD, "a speed outside the model's bearing coefficient grid: "
+          "'hold' (the end values, warned once) or 'error' (refused)", None,
+          check_outside_grid, type="String")
         P("release_Fx", 0.0, "start at rest in the static deflection under this force at "
           "force_node (a release test); 0 with release_Fy = 0: start at q = 0", "N",
           FE["release_Fx"])
@@ -94,7 +105,7 @@ class FERotor(Slave):
         self.lazy("energy", lambda: self.core.energy())
         self.certify("outputs_bounded", ("energy", *OUTPUTS))
         for i, name in enumerate(OUTPUTS[2:], start=2):
-            self.lazy(name, lambda i=i: float(self._y[i]))
+            self.lazy(name, lambda i=i: float(self._reactions()[i]))
         C = self.calculated_parameter
         C("ndof", "degrees of freedom of the model", type="Integer")
         C("bearing1_node", "node of the first bearing (-1: none)", type="Integer")
@@ -105,29 +116,42 @@ class FERotor(Slave):
                                   "stepped model (explicit methods need h < 2/omega_max)",
                                   "rad/s")
 
+    def _reactions(self):
+        """The outputs with the reactions, computed once per state (they are lazy)."""
+        x = self.core.core.x
+        if self._y_of is not x:
+            self._y, self._y_of = self.core.outputs(), x
+        return self._y
+
     def build(self) -> FERotorModel:
         v = self.v
         fe = load(v("model"), self.package_path("rotor", "fe_models"), fe_method(v("method")),
-                  v("memory_budget"))
+                  v("memory_budget"), drive=v("drive"))
         model = FERotorModel(
             fe, v("Omega"), v("method"), v("h"), v("modes"), v("probe_node"),
             v("unbalance_node"), v("unbalance_me"), v("unbalance_phase"), v("force_node"),
-            v("drive"), (v("release_Fx"), v("release_Fy")), t0=self.time)
+            v("drive"), (v("release_Fx"), v("release_Fy")), t0=self.time,
+            outside_grid=v("outside_grid"), W0=v("phi_dot"))
         vals = self.values
         vals["ndof"] = fe.ndof
         b = model.bearing_nodes_out + [-1, -1]
         vals["bearing1_node"], vals["bearing2_node"] = b[0], b[1]
         vals["export_speed"] = fe.speed if math.isfinite(fe.speed) else 0.0
         vals["omega_max"] = model.omega_max()
-        if fe.speed_dependent and math.isfinite(fe.speed) and v("Omega") != fe.speed:
-            self.log(f"model {fe.name!r} has speed-dependent bearings; its K and C are those at "
-                     f"{fe.speed:g} rad/s, used at Omega = {v('Omega'):g} rad/s", WARNING)
+        self._advance = model.advance_valid
+        self._notes = model.core.notes if v("drive") else []
+        for note in model.notes:
+            self.log(f"model {fe.name!r}: {note}", WARNING)
         return model
 
     def step(self, t: float, H: float) -> None:
         v = self.values
-        self.core.advance(H, (v["Fx"], v["Fy"]), v["phi"], v["phi_dot"], v["phi_ddot"])
+        # the inputs are valid: the FMI layer accepts finite Reals only
+        self._advance(H, [v["Fx"], v["Fy"]], v["phi"], v["phi_dot"], v["phi_ddot"])
+        notes = self._notes
+        if notes:  # a run-up's warning (outside the coefficient grid), once
+            while notes:
+                self.log(f"fmi2DoStep: {notes.pop(0)}", WARNING)
 
     def read(self) -> None:
-        y = self._y = self.core.outputs()  # the lazy reaction outputs read self._y
-        self.values["probe_x"], self.values["probe_y"] = float(y[0]), float(y[1])
+        self.values["probe_x"], self.values["probe_y"] = self.core.probe()
