@@ -23,10 +23,13 @@ import numpy as np
 from georotor.rotor.fe import FERotorModel
 from georotor.rotor.fedata import load, memory_need, work_matrices
 
-# (method, communication step, h): midpoint twice, for its dense and its sparse path
+# (method, communication step, h): midpoint twice, for its dense and its sparse path; "runup":
+# drive = true (the run-up scheme, georotor.rotor.runup), a step of a speed ramp
+RUNUP = "runup"
 CASES = [("midpoint", 1e-3, 1e-4), ("midpoint", 1e-4, 1e-4), ("gauss4", 1e-3, 1e-4),
          ("rk4", 1e-4, 1e-6), ("exp-strang", 1e-3, 1e-4), ("verlet", 1e-3, 1e-6),
-         ("gyro-strang", 1e-3, 1e-6), ("yoshida4", 1e-4, 1e-6), ("modal-strang", 1e-3, 1e-4)]
+         ("gyro-strang", 1e-3, 1e-6), ("yoshida4", 1e-4, 1e-6), ("modal-strang", 1e-3, 1e-4),
+         (RUNUP, 1e-4, 1e-4)]
 
 
 def synthetic_model(ndof: int, path: str) -> None:
@@ -43,18 +46,20 @@ def synthetic_model(ndof: int, path: str) -> None:
 
 def measure(path: str, method: str, H: float, h: float) -> tuple[float, str]:
     """(peak bytes over load, build and one step, path taken)."""
+    drive = method == RUNUP
     tracemalloc.start()
     try:
-        fe = load(path, method=method)
-        model = FERotorModel(fe, 100.0, method, h, modes=20, probe_node=0, unbalance_node=1,
-                             force_node=1)
+        fe = load(path, method="midpoint" if drive else method, drive=drive)
+        model = FERotorModel(fe, 100.0, "midpoint" if drive else method, h, modes=20,
+                             probe_node=0, unbalance_node=1, force_node=1, drive=drive,
+                             W0=100.0)
         model.omega_max()
-        model.advance(H)
+        model.advance(H, phi_dot=100.0, phi_ddot=0.0 if fe.Ksdt is None else 500.0)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
     paths = getattr(model.core, "paths", {})
-    return float(peak), paths.get(H, "composed")
+    return float(peak), getattr(model.core, "solver", paths.get(H, "composed"))
 
 
 def main() -> None:
@@ -76,9 +81,11 @@ def main() -> None:
                 t0 = time.perf_counter()
                 peak, way = measure(path, method, H, h)
                 wall = time.perf_counter() - t0
-                need = memory_need(path, method=method)[0]
+                drive = method == RUNUP
+                need = memory_need(path, method=method, drive=drive)[0]
                 work = (peak - arrays) / (8.0 * ndof**2)
-                print(f"  {method:14s} {way:9s} {work:9.1f} {work_matrices(method, ndof):9.1f}"
+                est = work_matrices(method, ndof, drive)
+                print(f"  {method:14s} {way:9s} {work:9.1f} {est:9.1f}"
                       f"  {'':35s} {need / 1e6:8.1f}  {wall:7.2f}")
 
 

@@ -421,12 +421,14 @@ def test_campbell_and_unbalance_commands(model: str, tmp_path: Path) -> None:
     (("campbell", "--model", "rotor_example", "--speeds", "0:1:20000"), ("--max-speeds",)),
     (("unbalance", "--model", "rotor_example", "--speeds", "1:2:2", "--me", "1e-3",
       "--node", "99", "--probe", "3"), ("--node", "0..6")),
-    (("unbalance", "--model", "rotor_example", "--speeds", "1:2:2", "--me", "1e-3"),
-     ("--node", "is needed")),
+    (("unbalance", "--model", "USER", "--speeds", "1:2:2", "--me", "1e-3"),
+     ("--node", "is needed")),  # a user's file: no default nodes
     (("unbalance", "--model", "rotor_example", "--speeds", "1:2:2", "--me", "0",
       "--node", "2", "--probe", "3"), ("--me",)),
 ])
 def test_campbell_and_unbalance_refuse_bad_input(tmp_path: Path, args, words) -> None:
+    if "USER" in args:  # a user's file without default nodes
+        args = tuple(str(one_node(tmp_path / "disk.npz")) if a == "USER" else a for a in args)
     one_line_error(georotor(*args, "--out", str(tmp_path)), 2, *words)
 
 

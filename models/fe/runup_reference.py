@@ -1,0 +1,166 @@
+"""Tight references of FE run-ups and coast-downs: scipy's DOP853 on the run-up equation, read
+straight from a model's .npz (not through georotor's loader or stepper).
+
+    M q'' + (C(W) + W G) q' + (K(W) + W' Ksdt) q = F_unb(t),   W = W(t), W' = dW/dt
+
+as the first-order system x = (q, v), x' = A(t) x + b(t), with W, W' and phi = int W in closed
+form for a speed ramp through given points (piecewise-linear W: constant W' on each segment,
+what SpeedProfile.fmu's tables give). K(W), C(W): the .npz's K, C for constant-coefficient
+models; with a speed grid, ``K_shaft`` plus every bearing's ``bearing_K_grid`` coefficients
+interpolated linearly in W (held outside the grid), the same model as the FMU's (not ROSS's
+spline of its tables). The unbalance is ROSS's: me (W^2 cos(phi + phase) + W' sin(phi +
+phase), W^2 sin(phi + phase) - W' cos(phi + phase)) at the unbalance node.
+
+Used by the tests (tests/test_runup.py), the stored references (models/fe/export_ross.py
+--runup-only, models/FERunup/make_ref.py) and benchmarks/fe_runup.py.
+
+    python models/fe/runup_reference.py MODEL.npz --ramp 0:0,0.6:300 --unbalance 12 --probe 18
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+
+@dataclass(frozen=True)
+class Ramp:
+    """Shaft speed through (t_i, W_i), linear in between, held outside; phi(0) = phi0."""
+
+    times: tuple[float, ...]
+    speeds: tuple[float, ...]
+    phi0: float = 0.0
+
+    def _seg(self, t: float) -> tuple[float, float, float, float]:
+        """(t_i, W_i, slope, phi(t_i)) of the segment holding t."""
+        T, V = self.times, self.speeds
+        phi = self.phi0
+        if t < T[0]:
+            return T[0], V[0], 0.0, phi
+        for i in range(len(T) - 1):
+            a = (V[i + 1] - V[i]) / (T[i + 1] - T[i])
+            if t < T[i + 1]:
+                return T[i], V[i], a, phi
+            dt = T[i + 1] - T[i]
+            phi += V[i] * dt + 0.5 * a * dt * dt
+        return T[-1], V[-1], 0.0, phi
+
+    def state(self, t: float) -> tuple[float, float, float]:
+        """(phi, W, W') at t (t >= times[0])."""
+        t0, W0, a, phi0 = self._seg(t)
+        s = t - t0
+        return phi0 + W0 * s + 0.5 * a * s * s, W0 + a * s, a
+
+    @classmethod
+    def parse(cls, text: str) -> Ramp:
+        """'t0:W0,t1:W1,...'"""
+        pts = [tuple(float(v) for v in p.split(":")) for p in text.split(",")]
+        return cls(tuple(p[0] for p in pts), tuple(p[1] for p in pts))
+
+
+def load_npz(path: str | Path) -> dict:
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+def speed_matrices(d: dict):
+    """K(W), C(W) of the .npz as a function (module doc)."""
+    if "coef_speed_grid" not in d:
+        K, C = d["K"], d["C"]
+        return lambda W: (K, C)
+    g = d["coef_speed_grid"]
+    nodes = d["bearing_nodes"]
+    dpn = int(d["dofs_per_node"])
+
+    def at(W: float):
+        w = min(max(W, g[0]), g[-1])
+        i = min(int(np.searchsorted(g, w, side="right")) - 1, len(g) - 2)
+        f = (w - g[i]) / (g[i + 1] - g[i])
+        K, C = d["K_shaft"].copy(), d["C_shaft"].copy()
+        for b, nd in enumerate(nodes):
+            k = slice(dpn * nd, dpn * nd + 2)
+            K[k, k] += (1 - f) * d["bearing_K_grid"][b, i] + f * d["bearing_K_grid"][b, i + 1]
+            C[k, k] += (1 - f) * d["bearing_C_grid"][b, i] + f * d["bearing_C_grid"][b, i + 1]
+        return K, C
+
+    return at
+
+
+def reference(path: str | Path, ramp: Ramp, t: np.ndarray, unbalance: int, me: float = 1e-3,
+              phase: float = 0.0, rtol: float = 1e-10, atol_q: float | None = None,
+              ksdt: bool = True) -> dict:
+    """q and v at the times ``t`` (from rest at t[0]) by DOP853 at ``rtol``; also the number of
+    right-hand-side evaluations and the wall time."""
+    d = load_npz(path)
+    n = d["M"].shape[0]
+    dpn = int(d["dofs_per_node"])
+    Minv = np.linalg.inv(d["M"])
+    MG = Minv @ d["G"]
+    MKs = Minv @ d["Ksdt"] if ksdt else np.zeros((n, n))
+    bx, by = Minv[:, dpn * unbalance], Minv[:, dpn * unbalance + 1]
+    KC = speed_matrices(d)
+    const = "coef_speed_grid" not in d
+    if const:
+        MK, MC = Minv @ d["K"], Minv @ d["C"]
+
+    def rhs(tt: float, x: np.ndarray) -> np.ndarray:
+        q, v = x[:n], x[n:]
+        phi, W, a = ramp.state(tt)
+        if const:
+            acc = -(MK @ q) - MC @ v
+        else:
+            K, C = KC(W)
+            acc = -(Minv @ (K @ q + C @ v))
+        acc -= W * (MG @ v) + a * (MKs @ q)
+        th = phi + phase
+        c, s = np.cos(th), np.sin(th)
+        acc += me * (W * W * c + a * s) * bx + me * (W * W * s - a * c) * by
+        return np.concatenate([v, acc])
+
+    # absolute tolerances: displacements of these runs are below 1e-2 m, velocities 10 m/s
+    aq = rtol * 1e-6 if atol_q is None else atol_q
+    atol = np.concatenate([np.full(n, aq), np.full(n, aq * 1e3)])
+    # the segments' ends are kinks of W(t): integrate segment by segment
+    cuts = sorted({float(c) for c in ramp.times if t[0] < c < t[-1]} | {float(t[0]),
+                                                                        float(t[-1])})
+    x = np.zeros(2 * n)
+    out = np.zeros((len(t), 2 * n))
+    nfev = 0
+    t0 = time.perf_counter()
+    out[0] = x
+    for a, b in zip(cuts, cuts[1:]):
+        sel = (t > a) & (t <= b)
+        te = np.union1d(t[sel], [b])
+        sol = solve_ivp(rhs, (a, b), x, method="DOP853", t_eval=te, rtol=rtol, atol=atol)
+        if not sol.success:
+            raise RuntimeError(sol.message)
+        out[sel] = sol.y.T[np.isin(te, t[sel])]
+        x = sol.y[:, -1]
+        nfev += sol.nfev
+    return {"q": out[:, :n], "v": out[:, n:], "t": t, "nfev": nfev,
+            "wall": time.perf_counter() - t0, "rtol": rtol}
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("npz")
+    ap.add_argument("--ramp", required=True, help="t0:W0,t1:W1,... [s:rad/s]")
+    ap.add_argument("--unbalance", type=int, required=True)
+    ap.add_argument("--probe", type=int, required=True)
+    ap.add_argument("--dt", type=float, default=1e-4)
+    ap.add_argument("--rtol", type=float, default=1e-10)
+    args = ap.parse_args(argv)
+    ramp = Ramp.parse(args.ramp)
+    t = np.arange(int(round((ramp.times[-1] - ramp.times[0]) / args.dt)) + 1) * args.dt
+    r = reference(args.npz, ramp, t + ramp.times[0], args.unbalance, rtol=args.rtol)
+    q = r["q"][:, 4 * args.probe: 4 * args.probe + 2]
+    print(f"nfev {r['nfev']}, wall {r['wall']:.1f} s, max |probe| {np.abs(q).max():.6e} m")
+
+
+if __name__ == "__main__":
+    main()
