@@ -137,6 +137,20 @@ FREQUENCY_DOMAIN = {
                                        unbalance=np.linspace(20.0, 1200.0, 12)),
     "compressor_example": dict(campbell="grid", unbalance="grid+mid"),
 }
+# Run-ups and coast-downs (the references of FERotor.fmu's drive mode, tests/test_runup.py and
+# benchmarks/fe_runup.py): per model, (name, speed ramp as (t, W) points, T) from rest, the
+# unbalance and probe of MODELS, dt = DT; ROSS's own run-up and a tight DOP853 reference
+# (models/fe/runup_reference.py) at every RUNUP_DECIMATE-th step. rotor_example passes its
+# first critical speeds (91.8 / 96.3 rad/s), rotor_example_with_damping its (181.8 / 187.6).
+RUNUPS = {
+    "rotor_example": [("runup", ((0.0, 0.0), (0.6, 150.0)))],
+    "rotor_example_with_damping": [("runup", ((0.0, 0.0), (0.6, 300.0))),
+                                   ("coastdown", ((0.0, 300.0), (0.6, 0.0)))],
+}
+RUNUP_DECIMATE = 10
+# DOP853's tolerance: the prototype's check against 1e-11 differed by 1e-12 of the peak, far
+# below the schemes' errors (1e-4 .. 1e-3) it measures.
+RUNUP_RTOL = 1e-10
 UNBALANCE_ME = 1e-3  # kg m
 UNBALANCE_PHASE = 0.0  # rad
 T_END = 1.0  # s
@@ -570,6 +584,76 @@ def frequency_domain_refs(rs, name: str, cfg: dict) -> dict:
     return dict(campbell=campbell, unbalance_bode=bode)
 
 
+def runup_refs(rs, name: str, cfg: dict, repeats: int) -> dict:
+    """ROSS's run-up (run_time_response with a speed array: its Newmark with K(W), C(W) + W G,
+    K + W' Ksdt) on ROSS's 4-DOF rotor, and DOP853 on the run-up equation from the .npz."""
+    from ross.utils import convert_6dof_to_4dof
+
+    sys.path.insert(0, str(HERE))
+    from runup_reference import Ramp, reference
+
+    with warnings.catch_warnings(), quiet():
+        warnings.simplefilter("ignore")
+        rotor4 = convert_6dof_to_4dof(getattr(rs, name)())
+    unb, probe = int(cfg["unbalance_node"]), int(cfg["probe_node"])
+    out = {}
+    for label, pts in RUNUPS[name]:
+        ramp = Ramp(tuple(p[0] for p in pts), tuple(p[1] for p in pts))
+        n = int(round((pts[-1][0] - pts[0][0]) / DT))
+        t = np.arange(n + 1) * DT
+        speed = np.array([ramp.state(tk)[1] for tk in t])
+        with warnings.catch_warnings(), quiet():
+            warnings.simplefilter("ignore")
+            F = rotor4.unbalance_force_over_time([unb], [UNBALANCE_ME], [UNBALANCE_PHASE],
+                                                 speed, t).T
+            rotor4.run_time_response(speed[:5], F[:5], t[:5])  # numba warm-up
+            times = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                res = rotor4.run_time_response(speed, F, t)
+                times.append(time.perf_counter() - t0)
+        y = np.asarray(res.yout)
+        print(f"  {label}: ROSS {min(times):.3f} s; DOP853 ...")
+        ref = reference(HERE.parent.parent / "fmu_src" / "georotor" / "rotor" / "fe_models"
+                        / f"{name}.npz", ramp, t, unb, UNBALANCE_ME, UNBALANCE_PHASE,
+                        rtol=RUNUP_RTOL)
+        print(f"    {ref['nfev']} evaluations, {ref['wall']:.0f} s")
+        sl = slice(0, n + 1, RUNUP_DECIMATE)
+        px, py = 4 * probe, 4 * probe + 1
+        rx, ry = ref["q"][sl, px], ref["q"][sl, py]
+        scale = float(max(np.abs(rx).max(), np.abs(ry).max()))
+        err = float(max(np.abs(y[sl, px] - rx).max(), np.abs(y[sl, py] - ry).max()) / scale)
+        out[label] = dict(
+            note=(
+                "from rest at t = 0, the shaft speed linear through 'speed_points' (t [s], W "
+                "[rad/s]); ROSS: rotor4 = convert_6dof_to_4dof(ross.<name>()), F = rotor4."
+                "unbalance_force_over_time([unbalance_node], [me], [phase], speed, t).T (ROSS's "
+                "own phi and W'), rotor4.run_time_response(speed, F, t) (a speed array: its "
+                "Newmark on M q'' + (C(W) + W G) q' + (K(W) + W' Ksdt) q = F), probe x, y every "
+                "'decimation'-th step, wall time min over repeats after a numba warm-up; "
+                "reference: scipy DOP853 at rtol on the same equation from the .npz "
+                "(models/fe/runup_reference.py), not ROSS; ross_rel_error: max |ROSS - "
+                "reference| / max |reference| over the samples (x and y)"
+            ),
+            speed_points=[list(p) for p in pts],
+            unbalance_node=unb,
+            unbalance_magnitude=UNBALANCE_ME,
+            unbalance_phase=UNBALANCE_PHASE,
+            probe_node=probe,
+            dt=DT,
+            n_steps=n,
+            decimation=RUNUP_DECIMATE,
+            ross=dict(x=[float(v) for v in y[sl, px]], y=[float(v) for v in y[sl, py]],
+                      wall_time_s=times, wall_time_s_min=min(times)),
+            reference=dict(x=[float(v) for v in rx], y=[float(v) for v in ry],
+                           method="DOP853", rtol=RUNUP_RTOL, nfev=int(ref["nfev"]),
+                           wall_time_s=float(ref["wall"])),
+            ross_rel_error=err,
+        )
+        print(f"    ROSS's error against it: {err:.3e}")
+    return out
+
+
 def check_npz(path: Path, arrays: dict) -> None:
     with np.load(path, allow_pickle=False) as z:
         assert set(z.files) == set(arrays)
@@ -683,6 +767,9 @@ def main(argv=None) -> int:
     p.add_argument("--frequency-domain-only", action="store_true",
                    help="only (re)write the campbell and unbalance_bode references of the json; "
                    "the .npz files and the other references stay as they are")
+    p.add_argument("--runup-only", action="store_true",
+                   help="only (re)write the runup references of the json (ROSS's run-ups and "
+                   "their DOP853 references, about 40 minutes); the rest stays as it is")
     args = p.parse_args(argv)
 
     try:
@@ -739,12 +826,28 @@ def main(argv=None) -> int:
     )
     if args.frequency_domain_only:  # the rest of the file stays as its own run wrote it
         doc["frequency_domain"] = {k: header[k] for k in ("versions", "machine", "generated")}
+    elif args.runup_only:
+        doc["runup"] = {k: header[k] for k in ("versions", "machine", "generated")}
     else:
         doc.update(header)
     doc.setdefault("models", {})
     for name in args.models:
         print(f"{name}:")
         old = doc["models"].get(name, {})
+        if args.runup_only:
+            if not old:
+                print(f"  {name} has no entry in {ref_path} yet: run a full export first",
+                      file=sys.stderr)
+                return 2
+            if name in RUNUPS:
+                doc["models"][name] = dict(old, runup=runup_refs(rs, name, MODELS[name],
+                                                                 args.repeats))
+                ref_path.write_text(json.dumps(doc, indent=1) + "\n")
+            continue
+        if name in RUNUPS and "runup" in old:
+            keep_runup = old["runup"]  # a full export keeps the (slow) run-up references
+        else:
+            keep_runup = None
         if args.frequency_domain_only:
             if not old:
                 print(f"  {name} has no entry in {ref_path} yet: run a full export first",
@@ -756,6 +859,8 @@ def main(argv=None) -> int:
             if args.no_time_response and "time_response" in old:
                 entry["time_response"] = old["time_response"]  # keep the earlier (slow) ones
         entry.update(frequency_domain_refs(rs, name, MODELS[name]))
+        if keep_runup is not None:
+            entry["runup"] = keep_runup
         doc["models"][name] = entry
         ref_path.write_text(json.dumps(doc, indent=1) + "\n")
     print(f"wrote {ref_path} ({ref_path.stat().st_size / 1e6:.2f} MB)")

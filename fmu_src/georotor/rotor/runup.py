@@ -221,6 +221,8 @@ class Pencil:
         self.yc = self.y[: 2 * nc].view(complex)
         self.yr = self.y[2 * nc: 2 * nc + nr]
         self.tc, self.tr = np.zeros(nc, complex), np.zeros(nr)
+        self.kernel = (self.Y.dot, self.hT.dot, self.inv_c, self.inv_r, self.y, self.yc,
+                       self.yr, self.tc, self.tr, nr)
 
     @property
     def nbytes(self) -> int:
@@ -292,6 +294,7 @@ class Banded:
     """The same solve as :class:`Pencil` by a banded LU of S(W) every substep."""
 
     cond = 1.0  # a backward-stable solve: no extra rounding work
+    kernel = None  # (the pencil's fast path)
 
     def __init__(self, S0: np.ndarray, B: np.ndarray, kl: int) -> None:
         self.kl = kl
@@ -422,6 +425,13 @@ class RunupModel(RotorModel):
         self._held = np.zeros(n)
         self._steps: dict[float, tuple[int, float]] = {}
         self._last: tuple = (math.nan,) * 7  # _prepare's, for the next step
+        self._synced: np.ndarray | None = None  # the state the step buffers hold
+        self._sign = True
+        # what a step uses, in one tuple (a step reads it with one attribute access)
+        self._ctx = (n, self._qf, self._wf, self._b, self._wf[:n], self._qf[:n], self._held,
+                     self._Kd, _sparsetools.csr_matvec, self._ip, self._ix, self._ncol,
+                     self._Md, self._nMd, np.copyto, np.negative, np.add, np.divide, math.cos,
+                     math.sin)
         self._cond_max = 1.0
 
     # --- bounds: the rounding-work rate and the certificate, for every speed ---------------
@@ -626,31 +636,26 @@ class RunupModel(RotorModel):
         Wmax = abs(phi_dot) if abs(phi_dot) >= abs(W1) else abs(W1)
         if Wmax > W_ok:
             self.check_work(N, hs, Wmax, self.rate(Wmax, a), self._cond_max)
-        n = self._n // 2
-        qf, wf, b = self._qf, self._wf, self._b
-        w = wf[:n]
-        Kd = self._Kd
-        q = qf[:n]
-        q[:] = self.x[:n]
-        held = self._held  # +-p: the sign flips every substep (p1 = Md w - p, no negation)
-        held[:] = self.x[n:]
-        sign = True
-        csr, ip, ix, ncol = _sparsetools.csr_matvec, self._ip, self._ix, self._ncol
+        (n, qf, wf, b, w, q, held, Kd, csr, ip, ix, ncol, Md, nMd, copyto, negative, add,
+         divide, cos, sin) = self._ctx
+        x0 = self.x
+        if x0 is self._synced:  # q and held (+-p) are still this step's start
+            sign = self._sign
+        else:
+            q[:] = x0[:n]
+            held[:] = x0[n:]  # +-p: the sign flips every substep (p1 = Md w - p, no negation)
+            sign = True
+        self._synced = None  # the buffers change now (an error below leaves them stale)
         half = 0.5 * hs
         qf[n + 2] = half * F[0]
         qf[n + 3] = half * F[1]
         hme = half * self.me
         ph0 = phi + self.phase
-        Md, nMd = self._Md, self._nMd
-        dot, add, divide, copyto, negative = np.dot, np.add, np.divide, np.copyto, np.negative
-        cos, sin = math.cos, math.sin
         j = ja
         Kb, Ksl = self._Kdj[j]
-        pencil = isinstance(pl, Pencil)
-        if pencil:
-            Y, hT, inv_c, inv_r, y, yc, yr, tc, tr = (pl.Y, pl.hT, pl.inv_c, pl.inv_r, pl.y,
-                                                      pl.yc, pl.yr, pl.tc, pl.tr)
-            nr = pl.nr
+        pencil = pl.kernel
+        if pencil is not None:
+            Ydot, hTdot, inv_c, inv_r, y, yc, yr, tc, tr, nr = pencil
         for k in range(N):
             tm = (k + 0.5) * hs
             W = phi_dot + a * tm
@@ -665,11 +670,9 @@ class RunupModel(RotorModel):
                     j = jk
                     Kb, Ksl = self._Kdj[j]
                     pl = self.plan(hs, j)
-                    pencil = isinstance(pl, Pencil)
-                    if pencil:
-                        Y, hT, inv_c, inv_r, y, yc, yr, tc, tr = (
-                            pl.Y, pl.hT, pl.inv_c, pl.inv_r, pl.y, pl.yc, pl.yr, pl.tc, pl.tr)
-                        nr = pl.nr
+                    pencil = pl.kernel
+                    if pencil is not None:
+                        Ydot, hTdot, inv_c, inv_r, y, yc, yr, tc, tr, nr = pencil
             if Ksl is None:
                 Kdj = Kb
             else:
@@ -681,12 +684,12 @@ class RunupModel(RotorModel):
             else:
                 negative(held, out=b)
             csr(n, ncol, ip, ix, Kdj, qf, b)  # b = p - (hs/2 K(W) + sigma Ksdt) q + hs/2 u
-            if pencil:  # w = hs v_m = hs T (I + W Lambda)^-1 T^-1 S0^-1 b
-                dot(Y, b, out=y)
+            if pencil is not None:  # w = hs v_m = hs T (I + W Lambda)^-1 T^-1 S0^-1 b
+                Ydot(b, out=y)
                 divide(yc, add(inv_c, W, out=tc), out=yc)
                 if nr:
                     divide(yr, add(inv_r, W, out=tr), out=yr)
-                dot(hT, y, out=w)
+                hTdot(y, out=w)
             else:
                 np.multiply(pl.solve(W, b), hs, out=w)
             q += w
@@ -699,7 +702,7 @@ class RunupModel(RotorModel):
         else:
             negative(held, out=x[n:])
         x[:n] = q
-        norm = math.sqrt(float(np.dot(x, x)))
+        norm = math.sqrt(float(x.dot(x)))  # (inf on overflow: not bounded)
         bounded = norm <= self._x_cert
         if not bounded and not np.all(np.isfinite(x)):
             raise NonFiniteError("state", "q, p would not be finite after this step")
@@ -709,4 +712,5 @@ class RunupModel(RotorModel):
         self._F_prev, self._t_prev = F, self.t
         self.t += H
         self.W = W1
+        self._synced, self._sign = x, sign
         return x

@@ -1,0 +1,317 @@
+"""Run-ups and coast-downs of FE rotors: FERotor.fmu against ROSS's run-up, side by side in one run.
+
+The run-ups of models/fe/ross_reference.json ("runup" per model: rotor_example 0 -> 150 rad/s
+and rotor_example_with_damping 0 -> 300 rad/s and back in 0.6 s from rest, through their first
+critical speeds; 6000 steps of dt = 1e-4 s; 1e-3 kg m at the reference unbalance node, the
+reference probe), computed by
+
+* **ROSS** 2.3.0 ``rotor4.run_time_response(speed, F, t)`` with a speed array (its Newmark on
+  M q'' + (C(W) + W G) q' + (K(W) + W' Ksdt) q = F, one step per dt) on ROSS's own 4-dof rotor
+  (``convert_6dof_to_4dof``: the exported matrices), F = ``unbalance_force_over_time`` with the
+  speed array; optional: without ``import ross`` the benchmark says so and prints ours alone;
+* **FMU**: FERotor.fmu (drive = true, h = dt) through fmpy's FMU2Slave: per step setReal(phi,
+  phi_dot, phi_ddot) + doStep + getReal(probe_x, probe_y), a communication point every step
+  (what SpeedProfile.fmu -> FERotor.fmu costs a master, less SpeedProfile's own step);
+* **core**: georotor.rotor.fe.FERotorModel in-process, the same step and reads.
+
+Accuracy: each run's probe (x, y) at every 10th step against the stored DOP853 reference (rtol
+1e-10, not ROSS, not georotor), max error / max |reference|. Timings: minimum over ``--repeats``
+runs; ROSS after a numba warm-up; the FMU's first step (its pencil's eigen-decomposition) is
+inside its time, the core's outside. BLAS single-threaded for all (2-core shared machine).
+
+Cost per step against model size: the core's run-up step (drive, one substep a step, a speed
+ramp) on the three models and on stacked copies of the compressor (block-banded, 448 to 1792
+dofs), by the pencil (two dense products) and by the banded LU, the set-up of one pencil, and
+which the operation count chooses.
+
+    python benchmarks/fe_runup.py [--repeats 3] [--fmu-dir DIR] [--quick]
+
+Run with a Python that has georotor, fmpy and ROSS for the side-by-side figures (ROSS's venv
+with fmpy==0.3.32 installed and this repository's fmu_src on the path, as fe_vs_ross.py).
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")  # before numpy is imported
+
+import argparse  # noqa: E402
+import contextlib  # noqa: E402
+import io  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+import warnings  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "fmu_src"))
+sys.path.insert(0, str(ROOT / "models" / "fe"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from runup_reference import Ramp  # noqa: E402
+
+from georotor.rotor import fedata  # noqa: E402
+from georotor.rotor.fe import FERotorModel  # noqa: E402
+from georotor.rotor.runup import RunupModel, SpeedPieces, choose_solver  # noqa: E402
+
+REF = json.loads((ROOT / "models" / "fe" / "ross_reference.json").read_text())["models"]
+
+
+def cases() -> list[tuple[str, str, dict]]:
+    return [(name, label, r) for name, m in REF.items() for label, r in m.get("runup", {}).items()]
+
+
+def ramp_of(r: dict) -> Ramp:
+    pts = r["speed_points"]
+    return Ramp(tuple(p[0] for p in pts), tuple(p[1] for p in pts))
+
+
+def inputs(r: dict) -> list[tuple[float, float, float]]:
+    ramp = ramp_of(r)
+    return [ramp.state(k * r["dt"]) for k in range(r["n_steps"])]
+
+
+def rel_error(y: np.ndarray, r: dict) -> float:
+    """max |y - reference| / max |reference| at the stored samples (y: every step's probe)."""
+    ref = np.column_stack([r["reference"]["x"], r["reference"]["y"]])
+    d = r["decimation"]
+    return float(np.abs(y[::d] - ref).max() / np.abs(ref).max())
+
+
+# --- ours --------------------------------------------------------------------------------------
+def core_run(name: str, r: dict) -> tuple[float, np.ndarray]:
+    fe = fedata.load(name)
+    ins = inputs(r)
+    mod = FERotorModel(fe, 0.0, "midpoint", r["dt"], probe_node=r["probe_node"],
+                       unbalance_node=r["unbalance_node"], unbalance_me=r["unbalance_magnitude"],
+                       drive=True, W0=ins[0][1])
+    mod.advance(r["dt"], None, *ins[0])  # the pencil's decomposition, outside the clock
+    mod.reset()
+    y = np.empty((len(ins) + 1, 2))
+    y[0] = mod.probe()
+    adv, probe, F, H = mod.advance_valid, mod.probe, [0.0, 0.0], r["dt"]
+    t0 = time.perf_counter()
+    for k, (phi, W, a) in enumerate(ins, start=1):
+        adv(H, F, phi, W, a)
+        y[k] = probe()
+    return time.perf_counter() - t0, y
+
+
+class FMU:
+    """FERotor.fmu extracted once; runs through fmpy's FMU2Slave."""
+
+    def __init__(self, path: Path) -> None:
+        from fmpy import extract, read_model_description
+
+        self.md = read_model_description(str(path))
+        self.dir = extract(str(path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.types = {v.name: v.type for v in self.md.modelVariables}
+
+    def instance(self, **values):
+        from fmpy.fmi2 import FMU2Slave
+
+        s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                      modelIdentifier=self.md.coSimulation.modelIdentifier,
+                      instanceName="bench")
+        s.instantiate()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        for k, v in values.items():
+            fn = {"Real": s.setReal, "Integer": s.setInteger, "Boolean": s.setBoolean,
+                  "String": s.setString}[self.types[k]]
+            fn([self.vr[k]], [v])
+        s.exitInitializationMode()
+        return s
+
+
+def fmu_run(fmu: FMU, name: str, r: dict) -> tuple[float, np.ndarray]:
+    ins = inputs(r)
+    s = fmu.instance(model=name, drive=True, h=r["dt"], probe_node=r["probe_node"],
+                     unbalance_node=r["unbalance_node"], unbalance_me=r["unbalance_magnitude"],
+                     phi_dot=ins[0][1])
+    vin = [fmu.vr["phi"], fmu.vr["phi_dot"], fmu.vr["phi_ddot"]]
+    vout = [fmu.vr["probe_x"], fmu.vr["probe_y"]]
+    y = np.empty((len(ins) + 1, 2))
+    y[0] = s.getReal(vout)
+    do, get, setr, H = s.doStep, s.getReal, s.setReal, r["dt"]
+    t0 = time.perf_counter()
+    for k, inp in enumerate(ins):
+        setr(vin, inp)
+        do(k * H, H)
+        y[k + 1] = get(vout)
+    wall = time.perf_counter() - t0
+    s.terminate()
+    s.freeInstance()
+    return wall, y
+
+
+# --- ROSS ------------------------------------------------------------------------------------
+@contextlib.contextmanager
+def quiet():
+    with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()), \
+            contextlib.redirect_stderr(io.StringIO()):
+        warnings.simplefilter("ignore")
+        yield
+
+
+def ross_run(name: str, r: dict, repeats: int) -> tuple[float, np.ndarray]:
+    with quiet():
+        import ross
+        from ross.utils import convert_6dof_to_4dof
+
+        rotor = convert_6dof_to_4dof(getattr(ross, name)())
+    ramp = ramp_of(r)
+    t = np.arange(r["n_steps"] + 1) * r["dt"]
+    speed = np.array([ramp.state(tk)[1] for tk in t])
+    with quiet():
+        F = rotor.unbalance_force_over_time([r["unbalance_node"]], [r["unbalance_magnitude"]],
+                                            [r["unbalance_phase"]], speed, t).T
+        rotor.run_time_response(speed[:5], F[:5], t[:5])  # numba warm-up (not timed)
+    best, y = np.inf, None
+    for _ in range(repeats):
+        with quiet():
+            t0 = time.perf_counter()
+            res = rotor.run_time_response(speed, F, t)
+            best = min(best, time.perf_counter() - t0)
+        y = np.asarray(res.yout)
+    p = 4 * r["probe_node"]
+    return best, y[:, p:p + 2]
+
+
+# --- the parts -------------------------------------------------------------------------------
+def side_by_side(fmu: FMU | None, ross_ok: bool, repeats: int) -> list[dict]:
+    rows = []
+    for name, label, r in cases():
+        row: dict = {"model": name, "case": label, "ndof": fedata.load(name).ndof,
+                     "steps": r["n_steps"]}
+        row["ross_stored_err"] = r["ross_rel_error"]
+        if ross_ok:
+            row["ross_s"], y = ross_run(name, r, repeats)
+            row["ross_err"] = rel_error(y, r)
+        runs = [core_run(name, r) for _ in range(repeats)]
+        row["core_s"], row["core_err"] = min(w for w, _ in runs), rel_error(runs[0][1], r)
+        if fmu is not None:
+            runs = [fmu_run(fmu, name, r) for _ in range(repeats)]
+            row["fmu_s"], row["fmu_err"] = min(w for w, _ in runs), rel_error(runs[0][1], r)
+        rows.append(row)
+        print(f"{name:27s} {label:9s} {row['ndof']:4d} dof | " + " | ".join(
+            [_cell(row, "ross", "ROSS"), _cell(row, "fmu", "FMU"), _cell(row, "core", "core")]))
+    return rows
+
+
+def _cell(row: dict, key: str, what: str) -> str:
+    if f"{key}_s" not in row:
+        return f"{what} -"
+    return (f"{what} {row[key + '_s']:7.3f} s {1e6 * row[key + '_s'] / row['steps']:6.1f} "
+            f"us/step err {row[key + '_err']:.3e}")
+
+
+def stacked(m: fedata.FEModel, copies: int) -> fedata.FEModel:
+    from fe_vs_ross import stacked as stack
+
+    return stack(m, copies)
+
+
+def scaling(quick: bool, repeats: int) -> list[dict]:
+    """The core's run-up step against model size, pencil and banded."""
+    base = fedata.load("compressor_example")
+    sizes = [(n, fedata.load(n)) for n in fedata.BUNDLED]
+    for k in (2, 4) if quick else (2, 4, 8):
+        sizes.append((f"compressor x{k} (stacked)", stacked(base, k)))
+    rows = []
+    ramp = Ramp((0.0, 0.01), (900.0, 1000.0))  # inside the compressor's grid, one interval
+    for label, m in sizes:
+        row: dict = {"model": label, "ndof": m.ndof}
+        pc = SpeedPieces(m)
+        sysm = FERotorModel(m, 950.0, probe_node=0, unbalance_node=1).system
+        for solver in ("pencil", "banded"):
+            if solver == "pencil" and m.ndof > 1000:
+                continue  # its eigen-decomposition: O(n^3) and 2 n^2 doubles a plan
+            Ks = m.Ksdt if m.Ksdt is not None else np.zeros_like(m.M)
+            mod = RunupModel(sysm, pc, Ks, 1e-4, (0, 1), (4, 5), 1e-3, 0.0, W0=900.0,
+                             solver=solver)
+            t0 = time.perf_counter()
+            mod.advance(1e-4, None, *ramp.state(0.0))  # the plan
+            row[f"{solver}_setup_s"] = time.perf_counter() - t0
+            best = np.inf
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                for k in range(1, 101):
+                    mod.advance_valid(1e-4, [0.0, 0.0], *ramp.state(k * 1e-4))
+                best = min(best, (time.perf_counter() - t0) / 100)
+            row[f"{solver}_us"] = 1e6 * best
+        row["chosen"] = choose_solver(m.ndof, mod.kl)
+        rows.append(row)
+        pen = f"{row['pencil_us']:7.1f} us (set-up {row['pencil_setup_s']:.3f} s)" \
+            if "pencil_us" in row else "      - (not built)       "
+        print(f"  {label:28s} {m.ndof:5d} dof: pencil {pen}, banded {row['banded_us']:7.1f} us;"
+              f" the operation count chooses {row['chosen']}")
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--fmu-dir", type=Path, default=None, help="built FMUs (default: build now)")
+    ap.add_argument("--quick", action="store_true", help="fewer sizes in the scaling part")
+    ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    args = ap.parse_args(argv)
+    if not cases():
+        print("models/fe/ross_reference.json has no run-up references: run "
+              "models/fe/export_ross.py --runup-only (with ROSS)", file=sys.stderr)
+        return 2
+    try:
+        with quiet():
+            import ross
+        ross_ok = True
+        print(f"ROSS {ross.__version__} found: measured side by side")
+    except Exception as e:  # ROSS is optional
+        ross_ok = False
+        print(f"ROSS is not importable here ({type(e).__name__}: {e}); ours only (ROSS's "
+              "stored errors are printed). For the comparison run this with a Python that has "
+              "ross-rotordynamics 2.3.0.")
+    fmu = None
+    try:
+        import fmpy  # noqa: F401
+
+        fmu_dir = args.fmu_dir
+        if fmu_dir is None:
+            import build_fmu
+
+            fmu_dir = Path(tempfile.mkdtemp(prefix="fe_runup_"))
+            with contextlib.redirect_stdout(io.StringIO()):
+                build_fmu.build_all(fmu_dir)
+        fmu = FMU(fmu_dir / "FERotor.fmu")
+    except ImportError as e:
+        print(f"fmpy not importable ({e}): core only")
+    print(f"\nload average {os.getloadavg()[0]:.2f}; BLAS threads "
+          f"{os.environ['OPENBLAS_NUM_THREADS']}; min of {args.repeats} runs; a communication "
+          "point every step; error = max |probe - DOP853| / max |DOP853| (every 10th step)")
+    rows = side_by_side(fmu, ross_ok, args.repeats)
+    print("\nROSS's error against the reference (stored): " + ", ".join(
+        f"{r['model']} {r['case']} {r['ross_stored_err']:.3e}" for r in rows))
+    if ross_ok:
+        print("\nspeed-up over ROSS (ROSS time / ours), and accuracy (ours / ROSS's error):")
+        for r in rows:
+            parts = [f"{k} {r['ross_s'] / r[k + '_s']:6.1f}x (error ratio "
+                     f"{r[k + '_err'] / r['ross_err']:.3f})" for k in ("fmu", "core")
+                     if k + "_s" in r]
+            print(f"  {r['model']:27s} {r['case']:9s} " + ", ".join(parts))
+    print(f"\ncost of a run-up step against model size (load average "
+          f"{os.getloadavg()[0]:.2f}):")
+    scale = scaling(args.quick, args.repeats)
+    if args.json:
+        args.json.write_text(json.dumps({"runs": rows, "scaling": scale}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
