@@ -13,6 +13,9 @@
 --speeds a:b:n --out DIR``: ``DIR/unbalance.csv`` and ``DIR/unbalance.png``
 (:func:`georotor.analysis.unbalance_response`).
 
+``georotor export-ross MODULE:OBJECT [--speeds a:b:n] [--speed W] [--probe N] [--unbalance N]
+--out FILE.npz``: a ROSS rotor as a model file (:func:`georotor.host.ross.from_ross`).
+
 A value spec is a range ``a:b:n`` (n points from a to b inclusive) or a list ``x,y,z``.
 
 What every command guarantees: bad input is one line on stderr and exit status 2 (a usage
@@ -384,6 +387,118 @@ def _unbalance_command(ap: argparse.ArgumentParser, args: argparse.Namespace) ->
                      lambda t, png: plot_unbalance(t, png, grid), describe)
 
 
+# --- export-ross ---------------------------------------------------------------------------
+def _export_ross_parser(sub: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "export-ross", help="write a ROSS rotor's matrices as a model file (.npz)",
+        description="Write the .npz of any ROSS Rotor (georotor.host.ross.from_ross): M, K(W) "
+        "and C(W) on a speed grid, G, Ksdt, node positions, bearing nodes, default nodes and "
+        "provenance, reduced to 4 lateral dofs per node. Needs ROSS (pip install "
+        "'georotor[ross]').")
+    p.add_argument("rotor", metavar="MODULE:OBJECT",
+                   help="where the rotor is: a module (importable, or a path to a .py file) "
+                   "and a Rotor in it, or a function returning one (e.g. ross:compressor_example)")
+    p.add_argument("--speeds", default=None, metavar="a:b:n",
+                   help="the coefficient grid [rad/s] of a rotor with speed-dependent bearings "
+                   "or seals (default: 15 speeds inside every element's table)")
+    p.add_argument("--speed", type=_real, default=None,
+                   help="where K and C are evaluated [rad/s] (default: the grid's middle speed; 0 "
+                   "without speed dependence)")
+    p.add_argument("--probe", type=int, default=None, help="the file's default probe node "
+                   "(default: midway between the first two bearings)")
+    p.add_argument("--unbalance", type=int, default=None, help="the file's default unbalance "
+                   "node (default: the heaviest disk's)")
+    p.add_argument("--out", required=True, metavar="FILE.npz", help="the model file to write")
+    return p
+
+
+def _load_object(spec: str) -> Any:
+    """MODULE:OBJECT: the object (a function is called without arguments)."""
+    import importlib
+    import importlib.util
+
+    module, sep, name = spec.rpartition(":")
+    if not sep or not module or not name:
+        raise GeorotorError("MODULE:OBJECT", f"expected MODULE:OBJECT (e.g. "
+                            f"ross:rotor_example), got {spec!r}")
+    try:
+        if module.endswith(".py") or "/" in module:
+            path = Path(module)
+            if not path.is_file():
+                raise GeorotorError("MODULE:OBJECT", f"no file {module!r}")
+            mspec = importlib.util.spec_from_file_location(path.stem, path)
+            mod = importlib.util.module_from_spec(mspec)
+            sys.modules[path.stem] = mod
+            mspec.loader.exec_module(mod)
+        else:
+            if "" not in sys.path and os.getcwd() not in sys.path:
+                sys.path.insert(0, os.getcwd())  # a module of the working directory, as python -m
+            mod = importlib.import_module(module)
+    except GeorotorError:
+        raise
+    except ImportError as e:
+        raise GeorotorError("MODULE:OBJECT", f"cannot import {module!r}: {e}") from None
+    except Exception as e:  # the user's module failed while it ran
+        raise GeorotorError("MODULE:OBJECT", f"{module!r} failed while importing: "
+                            f"{type(e).__name__}: {e}") from None
+    obj: Any = mod
+    for part in name.split("."):
+        if not hasattr(obj, part):
+            raise GeorotorError("MODULE:OBJECT", f"{module!r} has no {name!r}")
+        obj = getattr(obj, part)
+    return obj
+
+
+def _export_ross_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    import contextlib
+    import io
+    import warnings
+
+    cmd = "export-ross"
+    try:
+        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()), \
+                contextlib.redirect_stderr(io.StringIO()):
+            warnings.simplefilter("ignore")
+            import ross
+    except Exception as e:  # ROSS is optional
+        return _fail(cmd, f"ROSS is not importable here ({type(e).__name__}: {e}); install it "
+                     "with pip install 'georotor[ross]' (ross-rotordynamics 2.3.0)", 2)
+    from .host.ross import from_ross
+    from .host.table import writable_dir
+    from .sweeps.spec import parse_values
+
+    try:
+        out = Path(args.out)
+        if out.suffix != ".npz":
+            raise GeorotorError("--out", f"must be a .npz file, got {args.out!r}")
+        writable_dir(out.parent if str(out.parent) else ".")
+        speeds = None if args.speeds is None else parse_values(
+            args.speeds, "Real", "--speeds", MAX_SPEEDS, "--speeds")
+        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+            warnings.simplefilter("ignore")
+            obj = _load_object(args.rotor)
+            if not isinstance(obj, ross.Rotor) and callable(obj):
+                obj = obj()
+        if not isinstance(obj, ross.Rotor):
+            raise GeorotorError("MODULE:OBJECT", f"{args.rotor!r} is a {type(obj).__name__}, "
+                                "not a ross.Rotor (or a function returning one)")
+        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+            warnings.simplefilter("ignore")
+            notes = from_ross(obj, out, speeds, args.speed, args.probe, args.unbalance,
+                              source=args.rotor)
+    except GeorotorError as e:
+        return _fail(cmd, str(e), 2)
+    for n in notes:
+        _warn(cmd, n)
+    from .rotor.fedata import load
+
+    fe = load(out)
+    grid = f", coefficient grid {fe.grid_text()}" if fe.has_speed_grid else ""
+    print(f"wrote {out}: {fe.ndof} dofs ({fe.n_nodes} nodes){grid}, default probe node "
+          f"{fe.defaults['probe_node']}, unbalance node {fe.defaults['unbalance_node']}")
+    return 0
+
+
 # --- the command table ---------------------------------------------------------------------
 Command = tuple[str, Callable[[Any], argparse.ArgumentParser],
                 Callable[[argparse.ArgumentParser, argparse.Namespace], int]]
@@ -391,6 +506,7 @@ COMMANDS: tuple[Command, ...] = (
     ("sweep", _sweep_parser, _sweep_command),
     ("campbell", _campbell_parser, _campbell_command),
     ("unbalance", _unbalance_parser, _unbalance_command),
+    ("export-ross", _export_ross_parser, _export_ross_command),
 )
 
 

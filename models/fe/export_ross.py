@@ -39,6 +39,11 @@ What is written
                        speed grid inside every element's table (no extrapolation), shape
                        (n_bearings, n_speeds, 2, 2), for a user who wants K(W), C(W) over speed.
 ``omega_max``          highest undamped natural frequency sqrt(max eig(sym(K), M)) [rad/s].
+``probe_node, unbalance_node``
+                       the model's own default nodes (FERotor.fmu's -1), MODELS below.
+
+The .npz is written by ``georotor.host.ross.export_arrays`` (what ``georotor export-ross``
+writes for any ROSS rotor): this script adds the models' settings and the references.
 
 ``ross_reference.json``: ROSS ``run_modal`` natural frequencies, critical speeds, unbalance
 responses at a probe node and ``run_time_response`` references (with wall times), per model;
@@ -99,6 +104,10 @@ import scipy
 import scipy.linalg as sla
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent.parent / "fmu_src"))
+
+from georotor.host.ross import export_arrays, lateral_dofs, omega_max  # noqa: E402
+
 ROSS_VERSION_PINNED = "2.3.0"
 
 # Per model: export speed [rad/s], unbalance and probe nodes (ROSS node numbers, 0-based), and the
@@ -157,24 +166,6 @@ T_END = 1.0  # s
 DT = 1e-4  # s
 DECIMATE = 10
 NUM_MODES = 16  # ROSS run_modal num_modes -> num_modes // 2 = 8 natural frequencies
-
-LATERAL = (0, 1, 3, 4)  # x, y, alpha, beta in ROSS's 6-DOF node ordering
-AXIAL_TORSIONAL = (2, 5)  # z, theta
-
-
-def lateral_dofs(ndof6: int) -> np.ndarray:
-    return np.array([i for i in range(ndof6) if i % 6 in LATERAL])
-
-
-def to4(a: np.ndarray) -> np.ndarray:
-    idx = lateral_dofs(a.shape[0])
-    return np.ascontiguousarray(a[np.ix_(idx, idx)], dtype=np.float64)
-
-
-def omega_max(K: np.ndarray, M: np.ndarray) -> float:
-    w2 = sla.eigh((K + K.T) / 2, M, eigvals_only=True)
-    return float(np.sqrt(w2.max()))
-
 
 def modal_dict(modal, ndof6: int | None = None) -> dict:
     """Plain-data view of a ROSS ModalResults (first num_modes // 2 modes)."""
@@ -275,94 +266,21 @@ def export_model(rs, name: str, cfg: dict, args) -> dict:
     n_nodes = len(nodes_pos)
     assert ndof6 == 6 * n_nodes
 
-    # --- matrices as ROSS uses them for a run at speed W -------------------------------------
+    # --- the .npz: georotor.host.ross.export_arrays (what `georotor export-ross` writes) -------
+    brgs = list(rotor.bearing_elements)
+    speed_dependent = any(b.frequency is not None for b in brgs)
+    arrays, _ = export_arrays(rotor, coefficient_grid(rotor) if speed_dependent else None, W,
+                              cfg["probe_node"], cfg["unbalance_node"], f"ross.{name}()")
+    M, K, C, G = (arrays[k] for k in ("M", "K", "C", "G"))
+    # the full 6-DOF matrices (--also-6dof and omega_max_6dof)
     M6 = np.asarray(rotor.M(frequency=W), dtype=np.float64)
     K6 = np.asarray(rotor.K(W), dtype=np.float64)
     C6 = np.asarray(rotor.C(W), dtype=np.float64)
     G6 = np.asarray(rotor.G(), dtype=np.float64)
     Ks6 = np.asarray(rotor.Ksdt(), dtype=np.float64)
-    # uncoupled axial/torsional block (the reason the lateral-only export is exact)
-    lat = lateral_dofs(ndof6)
-    ax = np.array([i for i in range(ndof6) if i % 6 in AXIAL_TORSIONAL])
-    coupling = max(
-        float(np.abs(A[np.ix_(lat, ax)]).max()) + float(np.abs(A[np.ix_(ax, lat)]).max())
-        for A in (M6, K6, C6, G6, Ks6)
-    )
-    if coupling != 0.0:
-        raise RuntimeError(f"{name}: lateral and axial/torsional DOFs are coupled ({coupling})")
-    if not np.array_equal(np.asarray(rotor.M(), dtype=np.float64), M6):
-        raise RuntimeError(f"{name}: M depends on speed (bearing mass coefficients)")
-
-    M, K, C, G, Ks = (to4(A) for A in (M6, K6, C6, G6, Ks6))
-    K_shaft = to4(np.asarray(rotor.K0, dtype=np.float64))
-    C_shaft = to4(np.asarray(rotor.C0, dtype=np.float64))
-
-    # --- bearings / seals ---------------------------------------------------------------------
-    brgs = list(rotor.bearing_elements)
-    speed_dependent = any(b.frequency is not None for b in brgs)
-    for b in brgs:
-        if b.n_link is not None:
-            raise RuntimeError(f"{name}: linked bearing {b.tag} not supported by this export")
-    bearing_nodes = np.array([b.n for b in brgs], dtype=np.int64)
-    bearing_tags = np.array([str(b.tag) for b in brgs], dtype=str)
-    bearing_types = np.array([type(b).__name__ for b in brgs], dtype=str)
-    bK = np.array([np.asarray(b.K(W), dtype=float)[:2, :2] for b in brgs])
-    bC = np.array([np.asarray(b.C(W), dtype=float)[:2, :2] for b in brgs])
-    Ka, Ca = K_shaft.copy(), C_shaft.copy()
-    for n, k2, c2 in zip(bearing_nodes, bK, bC):
-        d = [4 * n, 4 * n + 1]
-        Ka[np.ix_(d, d)] += k2
-        Ca[np.ix_(d, d)] += c2
-    assert np.allclose(Ka, K, rtol=0, atol=1e-9 * np.abs(K).max())
-    assert np.allclose(Ca, C, rtol=0, atol=1e-9 * max(np.abs(C).max(), 1.0))
-
-    extra = {}
-    if speed_dependent:
-        lo = max(min(b.frequency) for b in brgs if b.frequency is not None)
-        hi = min(max(b.frequency) for b in brgs if b.frequency is not None)
-        grid = np.linspace(lo, hi, 15)
-        extra["coef_speed_grid"] = grid
-        extra["bearing_K_grid"] = np.array(
-            [[np.asarray(b.K(w), dtype=float)[:2, :2] for w in grid] for b in brgs]
-        )
-        extra["bearing_C_grid"] = np.array(
-            [[np.asarray(b.C(w), dtype=float)[:2, :2] for w in grid] for b in brgs]
-        )
-
-    wmax4 = omega_max(K, M)
+    wmax4 = float(arrays["omega_max"])
     wmax6 = omega_max(K6, M6)
-    provenance = (
-        f"ross-rotordynamics {rs.__version__} (numpy {np.__version__}, scipy {scipy.__version__},"
-        f" Python {platform.python_version()}): rotor = ross.{name}(); "
-        f"M = rotor.M(frequency={W!r}), K = rotor.K({W!r}), C = rotor.C({W!r}), G = rotor.G(), "
-        f"Ksdt = rotor.Ksdt(); K_shaft = rotor.K0, C_shaft = rotor.C0; reduced from 6 to 4 DOF "
-        f"per node by deleting the uncoupled z and theta DOFs (as ross.utils.remove_dofs / "
-        f"convert_6dof_to_4dof), order [x, y, alpha, beta], index 4*node+local; bearing/seal "
-        f"coefficients evaluated at speed {W!r} rad/s"
-        + (" (speed-dependent tables)" if speed_dependent else " (constant coefficients)")
-        + f"; written by models/fe/export_ross.py on {datetime.date.today().isoformat()}"
-    )
-    arrays = dict(
-        M=M,
-        K=K,
-        C=C,
-        G=G,
-        Ksdt=Ks,
-        dofs_per_node=np.array(4, dtype=np.int64),
-        node_positions=nodes_pos,
-        speed=np.array(W, dtype=np.float64),
-        speed_dependent=np.array(speed_dependent),
-        provenance=np.array(provenance),
-        bearing_nodes=bearing_nodes,
-        bearing_tags=bearing_tags,
-        bearing_types=bearing_types,
-        bearing_K=bK,
-        bearing_C=bC,
-        K_shaft=K_shaft,
-        C_shaft=C_shaft,
-        omega_max=np.array(wmax4, dtype=np.float64),
-        **extra,
-    )
+    provenance = str(arrays["provenance"])
     out = Path(args.out_dir) / f"{name}.npz"
     np.savez_compressed(out, **arrays)
     check_npz(out, arrays)
