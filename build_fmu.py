@@ -394,9 +394,11 @@ def build_all(out: Path) -> list[Path]:
                   f"({fmu.stat().st_size // 1024} KiB, validate_fmu: ok)")
             built.append(fmu)
     # The system structure of the paper's rig (forcing -> rotor) for SSP-reading simulators
-    make_ssp = runpy.run_path(str(ROOT / "models" / "RotorRig" / "make_ssp.py"))
-    ssp = make_ssp["build"](out)
-    print(f"built {ssp.relative_to(ROOT) if ssp.is_relative_to(ROOT) else ssp} (SSP 1.0)")
+    # and a run-up and coast-down of an FE rotor (SpeedProfile -> FERotor)
+    for system in ("RotorRig", "FERunup"):
+        make_ssp = runpy.run_path(str(ROOT / "models" / system / "make_ssp.py"))
+        ssp = make_ssp["build"](out)
+        print(f"built {ssp.relative_to(ROOT) if ssp.is_relative_to(ROOT) else ssp} (SSP 1.0)")
     return built
 
 

@@ -93,9 +93,11 @@ def speed_matrices(d: dict):
 
 def reference(path: str | Path, ramp: Ramp, t: np.ndarray, unbalance: int, me: float = 1e-3,
               phase: float = 0.0, rtol: float = 1e-10, atol_q: float | None = None,
-              ksdt: bool = True) -> dict:
-    """q and v at the times ``t`` (from rest at t[0]) by DOP853 at ``rtol``; also the number of
-    right-hand-side evaluations and the wall time."""
+              ksdt: bool = True, method: str = "DOP853") -> dict:
+    """q and v at the times ``t`` (from rest at t[0]) by DOP853 (or ``method`` "Radau", with
+    the exact Jacobian A(t): for the stiff damped models, whose overdamped modes hold an
+    explicit method to tiny steps) at ``rtol``; also the number of right-hand-side
+    evaluations and the wall time."""
     d = load_npz(path)
     n = d["M"].shape[0]
     dpn = int(d["dofs_per_node"])
@@ -122,6 +124,18 @@ def reference(path: str | Path, ramp: Ramp, t: np.ndarray, unbalance: int, me: f
         acc += me * (W * W * c + a * s) * bx + me * (W * W * s - a * c) * by
         return np.concatenate([v, acc])
 
+    Z, eye = np.zeros((n, n)), np.eye(n)
+
+    def jac(tt: float, x: np.ndarray) -> np.ndarray:
+        _, W, a = ramp.state(tt)
+        if const:
+            Kq, Cv = MK, MC
+        else:
+            K, C = KC(W)
+            Kq, Cv = Minv @ K, Minv @ C
+        return np.block([[Z, eye], [-(Kq + a * MKs), -(Cv + W * MG)]])
+
+    extra = {"jac": jac} if method == "Radau" else {}
     # absolute tolerances: displacements of these runs are below 1e-2 m, velocities 10 m/s
     aq = rtol * 1e-6 if atol_q is None else atol_q
     atol = np.concatenate([np.full(n, aq), np.full(n, aq * 1e3)])
@@ -136,14 +150,14 @@ def reference(path: str | Path, ramp: Ramp, t: np.ndarray, unbalance: int, me: f
     for a, b in zip(cuts, cuts[1:]):
         sel = (t > a) & (t <= b)
         te = np.union1d(t[sel], [b])
-        sol = solve_ivp(rhs, (a, b), x, method="DOP853", t_eval=te, rtol=rtol, atol=atol)
+        sol = solve_ivp(rhs, (a, b), x, method=method, t_eval=te, rtol=rtol, atol=atol, **extra)
         if not sol.success:
             raise RuntimeError(sol.message)
         out[sel] = sol.y.T[np.isin(te, t[sel])]
         x = sol.y[:, -1]
         nfev += sol.nfev
     return {"q": out[:, :n], "v": out[:, n:], "t": t, "nfev": nfev,
-            "wall": time.perf_counter() - t0, "rtol": rtol}
+            "wall": time.perf_counter() - t0, "rtol": rtol, "method": method}
 
 
 def main(argv: list[str] | None = None) -> None:
