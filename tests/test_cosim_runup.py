@@ -30,9 +30,10 @@ def _module(path: Path, name: str):
 MK = _module(HERE / "make_ssp.py", "ferunup_make_ssp")
 REF = read_csv(str(HERE / "FERunup_ref.csv"))
 OUTS = ("rotor.probe_x", "rotor.probe_y")
-# The run-up scheme's error on this run at h = 1e-4 s, of the peak: ROSS's own run-up case
-# (the first half) measures 9.9e-4 (benchmarks/fe_runup.py); the coast-down the same order.
-BOUND = 2e-3
+# The run-up scheme's error on this run at h = 1e-4 s, of the peak: measured 8.9e-4 over the
+# run-up half (ROSS's Newmark: 1.0e-3 on it) and 2.3e-3 over the coast-down, which passes the
+# critical speeds with the run-up's free vibration on top; second order (5.8e-4 at h / 2).
+BOUND = 3e-3
 
 
 @pytest.fixture(scope="module")

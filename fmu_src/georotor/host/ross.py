@@ -29,6 +29,7 @@ from __future__ import annotations
 import datetime
 import math
 import platform
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -103,8 +104,8 @@ def export_arrays(rotor: Any, speeds: Sequence[float] | np.ndarray | None = None
     ``speed``: where K and C are evaluated (default: the grid's middle speed, 0 for a
     constant-coefficient rotor); nodes default to :func:`default_nodes`; ``source``: how the
     rotor was made, for the provenance."""
-    import ross  # the rotor's own package (optional for georotor): its version is recorded
-
+    pkg = sys.modules.get(type(rotor).__module__.split(".")[0])  # ross: its version recorded
+    version = getattr(pkg, "__version__", "unknown")
     notes: list[str] = []
     dpn = int(getattr(rotor, "number_dof", 6))
     if dpn not in (4, 6):
@@ -189,7 +190,7 @@ def export_arrays(rotor: Any, speeds: Sequence[float] | np.ndarray | None = None
         extra["bearing_C_grid"] = np.array(
             [[_f64(b.C(float(w)))[:2, :2] for w in grid] for b in brgs])
     provenance = (
-        f"ross-rotordynamics {ross.__version__} (numpy {np.__version__}, scipy "
+        f"ross-rotordynamics {version} (numpy {np.__version__}, scipy "
         f"{scipy.__version__}, Python {platform.python_version()}): rotor = {source}; "
         f"M = rotor.M(frequency={W!r}), K = rotor.K({W!r}), C = rotor.C({W!r}), G = rotor.G(), "
         "Ksdt = rotor.Ksdt(); K_shaft = rotor.K0, C_shaft = rotor.C0; "
