@@ -215,9 +215,14 @@ def _cell(row: dict, key: str, what: str) -> str:
 
 
 def stacked(m: fedata.FEModel, copies: int) -> fedata.FEModel:
-    from fe_vs_ross import stacked as stack
+    """fe_vs_ross.py's stacked copies, with their Ksdt stacked too."""
+    import dataclasses
 
-    return stack(m, copies)
+    from fe_vs_ross import stacked as stack
+    from scipy.sparse import block_diag
+
+    return dataclasses.replace(stack(m, copies),
+                               Ksdt=block_diag([m.Ksdt] * copies).toarray())
 
 
 def scaling(quick: bool, repeats: int) -> list[dict]:
@@ -235,7 +240,7 @@ def scaling(quick: bool, repeats: int) -> list[dict]:
         for solver in ("pencil", "banded"):
             if solver == "pencil" and m.ndof > 1000:
                 continue  # its eigen-decomposition: O(n^3) and 2 n^2 doubles a plan
-            Ks = m.Ksdt if m.Ksdt is not None else np.zeros_like(m.M)
+            Ks = m.Ksdt
             mod = RunupModel(sysm, pc, Ks, 1e-4, (0, 1), (4, 5), 1e-3, 0.0, W0=900.0,
                              solver=solver)
             t0 = time.perf_counter()

@@ -138,7 +138,7 @@ class FERotor(Slave):
         vals["bearing1_node"], vals["bearing2_node"] = b[0], b[1]
         vals["export_speed"] = fe.speed if math.isfinite(fe.speed) else 0.0
         vals["omega_max"] = model.omega_max()
-        self._advance = model.advance_valid
+        self._advance = model.core.advance_valid  # (FERotorModel.advance_valid: one call less)
         self._notes = model.core.notes if v("drive") else []
         for note in model.notes:
             self.log(f"model {fe.name!r}: {note}", WARNING)
