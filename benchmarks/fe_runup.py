@@ -24,7 +24,7 @@ ramp) on the three models and on stacked copies of the compressor (block-banded,
 dofs), by the pencil (two dense products) and by the banded LU, the set-up of one pencil, and
 which the operation count chooses.
 
-    python benchmarks/fe_runup.py [--repeats 3] [--fmu-dir DIR] [--quick]
+    python benchmarks/fe_runup.py [--repeats 5] [--fmu-dir DIR] [--quick] [--json FILE]
 
 Run with a Python that has georotor, fmpy and ROSS for the side-by-side figures (ROSS's venv
 with fmpy==0.3.32 installed and this repository's fmu_src on the path, as fe_vs_ross.py).
@@ -38,13 +38,10 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_
     os.environ.setdefault(_v, "1")  # before numpy is imported
 
 import argparse  # noqa: E402
-import contextlib  # noqa: E402
-import io  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
-import warnings  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -55,8 +52,10 @@ sys.path.insert(0, str(ROOT / "fmu_src"))
 sys.path.insert(0, str(ROOT / "models" / "fe"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from fe_vs_ross import FMU  # noqa: E402  (FERotor.fmu through fmpy's FMU2Slave)
 from runup_reference import Ramp  # noqa: E402
 
+from georotor.host.ross import quiet  # noqa: E402
 from georotor.rotor import fedata  # noqa: E402
 from georotor.rotor.fe import FERotorModel  # noqa: E402
 from georotor.rotor.runup import RunupModel, SpeedPieces, choose_solver  # noqa: E402
@@ -104,34 +103,6 @@ def core_run(name: str, r: dict) -> tuple[float, np.ndarray]:
     return time.perf_counter() - t0, y
 
 
-class FMU:
-    """FERotor.fmu extracted once; runs through fmpy's FMU2Slave."""
-
-    def __init__(self, path: Path) -> None:
-        from fmpy import extract, read_model_description
-
-        self.md = read_model_description(str(path))
-        self.dir = extract(str(path))
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.types = {v.name: v.type for v in self.md.modelVariables}
-
-    def instance(self, **values):
-        from fmpy.fmi2 import FMU2Slave
-
-        s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
-                      modelIdentifier=self.md.coSimulation.modelIdentifier,
-                      instanceName="bench")
-        s.instantiate()
-        s.setupExperiment(startTime=0.0)
-        s.enterInitializationMode()
-        for k, v in values.items():
-            fn = {"Real": s.setReal, "Integer": s.setInteger, "Boolean": s.setBoolean,
-                  "String": s.setString}[self.types[k]]
-            fn([self.vr[k]], [v])
-        s.exitInitializationMode()
-        return s
-
-
 def fmu_run(fmu: FMU, name: str, r: dict) -> tuple[float, np.ndarray]:
     ins = inputs(r)
     s = fmu.instance(model=name, drive=True, h=r["dt"], probe_node=r["probe_node"],
@@ -154,14 +125,6 @@ def fmu_run(fmu: FMU, name: str, r: dict) -> tuple[float, np.ndarray]:
 
 
 # --- ROSS ------------------------------------------------------------------------------------
-@contextlib.contextmanager
-def quiet():
-    with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()), \
-            contextlib.redirect_stderr(io.StringIO()):
-        warnings.simplefilter("ignore")
-        yield
-
-
 def ross_run(name: str, r: dict, repeats: int) -> tuple[float, np.ndarray]:
     with quiet():
         import ross
@@ -262,41 +225,49 @@ def scaling(quick: bool, repeats: int) -> list[dict]:
     return rows
 
 
+def ross_version() -> str | None:
+    with quiet():
+        try:
+            import ross
+        except ImportError:  # ROSS is optional
+            return None
+    return ross.__version__
+
+
+def ferotor_fmu(fmu_dir: Path | None) -> FMU | None:
+    """FERotor.fmu through fmpy (built now into a temporary folder without --fmu-dir)."""
+    import importlib.util
+
+    if importlib.util.find_spec("fmpy") is None:
+        print("fmpy not importable: the core only")
+        return None
+    if fmu_dir is None:
+        import build_fmu
+
+        fmu_dir = Path(tempfile.mkdtemp(prefix="fe_runup_"))
+        with quiet():
+            build_fmu.build_all(fmu_dir)
+    return FMU(fmu_dir / "FERotor.fmu")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--fmu-dir", type=Path, default=None, help="built FMUs (default: build now)")
-    ap.add_argument("--quick", action="store_true", help="fewer sizes in the scaling part")
-    ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    ap.add_argument("--repeats", type=int, default=5, help="runs of each (the minimum counts)")
+    ap.add_argument("--fmu-dir", type=Path, default=None,
+                    help="where FERotor.fmu is (default: built now into a temporary folder)")
+    ap.add_argument("--quick", action="store_true", help="no 1792-dof model in the cost part")
+    ap.add_argument("--json", type=Path, default=None, help="the figures also as JSON")
     args = ap.parse_args(argv)
     if not cases():
         print("models/fe/ross_reference.json has no run-up references: run "
               "models/fe/export_ross.py --runup-only (with ROSS)", file=sys.stderr)
         return 2
-    try:
-        with quiet():
-            import ross
-        ross_ok = True
-        print(f"ROSS {ross.__version__} found: measured side by side")
-    except Exception as e:  # ROSS is optional
-        ross_ok = False
-        print(f"ROSS is not importable here ({type(e).__name__}: {e}); ours only (ROSS's "
-              "stored errors are printed). For the comparison run this with a Python that has "
-              "ross-rotordynamics 2.3.0.")
-    fmu = None
-    try:
-        import fmpy  # noqa: F401
-
-        fmu_dir = args.fmu_dir
-        if fmu_dir is None:
-            import build_fmu
-
-            fmu_dir = Path(tempfile.mkdtemp(prefix="fe_runup_"))
-            with contextlib.redirect_stdout(io.StringIO()):
-                build_fmu.build_all(fmu_dir)
-        fmu = FMU(fmu_dir / "FERotor.fmu")
-    except ImportError as e:
-        print(f"fmpy not importable ({e}): core only")
+    ross = ross_version()
+    print(f"ROSS {ross} found: measured side by side" if ross else
+          "ROSS is not importable here: ours only (ROSS's stored errors are printed); for the "
+          "comparison run this with a Python that has ross-rotordynamics 2.3.0")
+    ross_ok = ross is not None
+    fmu = ferotor_fmu(args.fmu_dir)
     print(f"\nload average {os.getloadavg()[0]:.2f}; BLAS threads "
           f"{os.environ['OPENBLAS_NUM_THREADS']}; min of {args.repeats} runs; a communication "
           "point every step; error = max |probe - DOP853| / max |DOP853| (every 10th step)")

@@ -21,7 +21,6 @@ import contextlib
 import io
 import sys
 import tempfile
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -46,19 +45,13 @@ def rotor():
         return rs.Rotor(shaft, [disk], bearings)
 
 
-@contextlib.contextmanager
-def quiet():
-    with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()), \
-            contextlib.redirect_stderr(io.StringIO()):
-        warnings.simplefilter("ignore")
-        yield
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fmu-dir", type=Path, default=None, help="built FMUs (default: build now)")
     ap.add_argument("--out", type=Path, default=None, help="where the .npz goes (default: tmp)")
     args = ap.parse_args(argv)
+    from georotor.host.ross import quiet
+
     try:
         with quiet():
             import ross  # noqa: F401

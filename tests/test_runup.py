@@ -92,7 +92,7 @@ def test_runup_against_dop853_and_second_order(ferotor: InProcess, short_referen
 def test_the_pencil_solve_is_exact_for_every_speed(name: str) -> None:
     """S(W)^-1 b from one decomposition per grid interval equals a dense LU solve of
     S(W) = M + h/2 (C(W) + W G) + h^2/4 K(W) at speeds across and beyond each interval
-    (relative 1e-11; measured 1e-15 .. 4e-14), and so does the banded LU path."""
+    (relative 1e-11; the banded LU path: test_pencil_and_banded_paths_are_the_same_map)."""
     fe = fedata.load(name)
     pc = SpeedPieces(fe)
     h = 1e-4
@@ -150,7 +150,7 @@ def test_at_constant_speed_the_runup_is_todays_midpoint(name: str, W: float, H: 
     """drive = true with phi_dot = W, phi_ddot = 0 is the implicit midpoint of drive = false at
     Omega = W (K(W), C(W) too; MidpointModel's dense composed map or sparse substeps): the
     same map, so the same states to rounding over 300 steps (relative 1e-9: two computations
-    of one map, each rounding about cond(S) eps a substep; measured 1e-12 .. 2e-10). H = 3 h
+    of one map, each rounding about cond(S) eps a substep; measured 1e-13 .. 1.1e-11). H = 3 h
     takes three substeps a step."""
     fe = fedata.load(name)
     kw = dict(unbalance_me=1e-3, h=1e-4)
@@ -218,8 +218,8 @@ def _balance(fe: fedata.FEModel, states: list[np.ndarray], ramp, h: float, unb: 
 def test_the_discrete_energy_balance_holds_term_by_term(name: str, ramp, n: int) -> None:
     """E(x_n+1; W_n+1) - E(x_n; W_n) equals the work of the unbalance, minus the dissipated
     and the circulatory work, plus the W' Ksdt kicks' work and the dK/dW term, every step:
-    residual below 1e-11 of the largest energy a step and over the run (measured 1e-14 ..
-    4e-12: rounding of E). The gyroscopic term does no work. The W' Ksdt term is not zero
+    residual below 1e-11 of the largest energy a step and over the run (measured 8.6e-15 ..
+    3.1e-13 a step: rounding of E). The gyroscopic term does no work. The W' Ksdt term is not zero
     during a run-up: "change of energy = work minus damping" alone would be off by it."""
     fe = fedata.load(name)
     h = 1e-4

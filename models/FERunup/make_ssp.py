@@ -21,9 +21,7 @@ model). The committed copy is models/FERunup/SystemStructure.ssd.
 
 from __future__ import annotations
 
-import argparse
 import importlib.util
-import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -74,22 +72,7 @@ def build(fmu_dir: Path, out: Path | None = None, rig: dict = RIG) -> Path:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--fmu-dir", type=Path, default=ROOT / "models",
-                    help="where the built FMUs are (python build_fmu.py)")
-    ap.add_argument("--out", type=Path, default=None, help="default: FMU-DIR/FERunup.ssp")
-    ap.add_argument("--write-ssd", action="store_true",
-                    help=f"also refresh the committed copy {SSD_COPY.relative_to(ROOT)}")
-    args = ap.parse_args(argv)
-    missing = [m for m, _ in RIG["components"].values()
-               if not (args.fmu_dir / f"{m}.fmu").is_file()]
-    if missing:
-        sys.exit(f"make_ssp.py: build the FMUs first (python build_fmu.py): missing "
-                 f"{', '.join(missing)} in {args.fmu_dir}")
-    print(f"wrote {build(args.fmu_dir, args.out)}")
-    if args.write_ssd:
-        SSD_COPY.write_text(ssd_text(args.fmu_dir), encoding="utf-8")
-        print(f"wrote {SSD_COPY}")
+    RR.main(argv, RIG, SSD_COPY)
 
 
 if __name__ == "__main__":

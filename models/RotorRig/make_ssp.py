@@ -226,24 +226,26 @@ def build(fmu_dir: Path, out: Path | None = None, rig: dict = RIG) -> Path:
     return out
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None, rig: dict = RIG, ssd_copy: Path = SSD_COPY) -> None:
+    """The command line (another system's make_ssp.py passes its own rig and SSD copy)."""
+    name = rig.get("name", SET_NAME)
+    ap = argparse.ArgumentParser(description=f"Assemble models/{name}.ssp")
     ap.add_argument("--fmu-dir", type=Path, default=ROOT / "models",
                     help="where the built FMUs are (python build_fmu.py)")
-    ap.add_argument("--out", type=Path, default=None, help="default: FMU-DIR/RotorRig.ssp")
+    ap.add_argument("--out", type=Path, default=None, help=f"default: FMU-DIR/{name}.ssp")
     ap.add_argument("--write-ssd", action="store_true",
-                    help=f"also refresh the committed copy {SSD_COPY.relative_to(ROOT)}")
+                    help=f"also refresh the committed copy {ssd_copy.relative_to(ROOT)}")
     args = ap.parse_args(argv)
-    missing = [m for m, _ in RIG["components"].values()
+    missing = [m for m, _ in rig["components"].values()
                if not (args.fmu_dir / f"{m}.fmu").is_file()]
     if missing:
         sys.exit(f"make_ssp.py: build the FMUs first (python build_fmu.py): missing "
                  f"{', '.join(missing)} in {args.fmu_dir}")
-    out = build(args.fmu_dir, args.out)
+    out = build(args.fmu_dir, args.out, rig)
     print(f"wrote {out}")
     if args.write_ssd:
-        SSD_COPY.write_text(ssd_text(args.fmu_dir), encoding="utf-8")
-        print(f"wrote {SSD_COPY}")
+        ssd_copy.write_text(ssd_text(args.fmu_dir, rig), encoding="utf-8")
+        print(f"wrote {ssd_copy}")
 
 
 if __name__ == "__main__":

@@ -26,11 +26,14 @@ mass coefficients that depend on speed (M(W)).
 
 from __future__ import annotations
 
+import contextlib
 import datetime
+import io
 import math
 import platform
 import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +49,16 @@ AXIAL_TORSIONAL = (2, 5)  # z, theta
 # largest lowest and the smallest highest speed of the elements' tables (inside every table,
 # where ROSS interpolates and does not extrapolate). The bundled compressor was exported so.
 GRID_POINTS = 15
+
+
+@contextlib.contextmanager
+def quiet() -> Iterator[None]:
+    """ROSS talks: its import and its runs print and warn (REFPROP, "Running direct method");
+    silenced around them."""
+    with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()), \
+            contextlib.redirect_stderr(io.StringIO()):
+        warnings.simplefilter("ignore")
+        yield
 
 
 def lateral_dofs(ndof6: int) -> np.ndarray:
