@@ -231,11 +231,12 @@ def test_the_memory_budget_is_half_the_available_memory_and_a_parameter_raises_i
 
 @pytest.mark.parametrize("method,H,h", [("midpoint", 1e-3, 1e-4), ("midpoint", 1e-4, 1e-4),
                                         ("gauss4", 1e-3, 1e-4), ("exp-strang", 1e-3, 1e-4),
-                                        ("gyro-strang", 1e-3, 1e-6)])
+                                        ("gyro-strang", 1e-3, 1e-6), ("runup", 1e-4, 1e-4)])
 def test_the_memory_estimate_is_above_what_a_model_takes(tmp_path: Path, method: str,
                                                          H: float, h: float) -> None:
     """The estimate (arrays from the headers plus fedata.work_matrices) against tracemalloc's
-    peak over load, build and a first step (dense and sparse midpoint, RK, splittings)."""
+    peak over load, build and a first step (dense and sparse midpoint, RK, splittings, a
+    run-up's first step: drive = true)."""
     import sys
 
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
@@ -244,7 +245,7 @@ def test_the_memory_estimate_is_above_what_a_model_takes(tmp_path: Path, method:
     path = tmp_path / "m.npz"
     synthetic_model(160, str(path))
     peak, _ = measure(str(path), method, H, h)
-    need = fedata.memory_need(path, method=method)[0]
+    need = fedata.memory_need(path, method=method, drive=method == "runup")[0]
     assert peak <= need
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmuhelp import InProcess, in_process_session
+from fmuhelp import InProcess, in_process_session, unzip_session
 
 from georotor.errors import GeorotorError
 from georotor.rotor import fedata
@@ -70,6 +70,17 @@ def short_reference() -> np.ndarray:
     t = np.arange(N_SHORT + 1) * H_SHORT
     r = RR.reference(FE_DIR / "rotor_example.npz", SHORT, t, unbalance=2, rtol=1e-11)
     return r["q"][1:, 12:14]  # probe node 3: dofs 12, 13
+
+
+def test_the_built_fmu_against_dop853(fmu_dir: Path, short_reference) -> None:
+    """The same run-up through the built FERotor.fmu (fmpy, the C layer): the FMU's probe
+    response equals DOP853's to the scheme's error (as in-process: 2.0e-4, measured 1.2e-4)."""
+    for fmu in unzip_session(fmu_dir, "FERotor"):
+        with fmu.instance() as inst:
+            inst.init(model="rotor_example", drive=True, h=1e-4, unbalance_me=1e-3)
+            y = drive_run(inst, SHORT, H_SHORT, N_SHORT)
+    err = float(np.abs(y - short_reference).max() / np.abs(short_reference).max())
+    assert err < 2e-4, err
 
 
 def test_runup_against_dop853_and_second_order(ferotor: InProcess, short_reference) -> None:

@@ -98,6 +98,9 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sps
 from scipy.linalg import lapack
+
+# csr_matvec (y += A x on CSR arrays) is what scipy.sparse's own products call; called directly
+# it saves their Python-level checks, several microseconds a product (a run-up step has two)
 from scipy.sparse import _sparsetools
 
 from ..core.cache import LRU, memory_budget
