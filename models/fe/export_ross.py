@@ -12,7 +12,9 @@ it imports only with ``plotly<6``.) Options: ``--models NAME ...``, ``--out-dir 
 ``--repeats N`` (ROSS Newmark timing runs), ``--also-6dof`` (also write ``<name>_6dof.npz``),
 ``--no-time-response`` (skip the slow time-response references, keeping those already in the
 json), ``--frequency-domain-only`` (write only the Campbell and unbalance-response references
-below into the json, leaving the .npz files and every other reference as they are).
+below into the json, leaving the .npz files and every other reference as they are),
+``--runup-only`` (write only the run-up references, ROSS's run-ups and their DOP853 solutions,
+about 15 minutes).
 
 What is written
 ---------------

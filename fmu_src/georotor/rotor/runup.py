@@ -561,7 +561,18 @@ class RunupModel(RotorModel):
                    cond: float = 1.0) -> None:
         """RotorModel's limit on the rounding work N max(1, theta) (theta = hs max(rate,
         |omega|)), with the rate of the run-up system at its speed and acceleration, and
-        cond(T) of the pencil: a substep through T rounds up to cond(T) times more."""
+        cond(T) of the pencil: a substep through T rounds up to cond(T) times more. A step
+        within the limit at rest but not at its speed and acceleration names those."""
+        r0 = self._rates[0] if hasattr(self, "_rates") else self._rate  # (in RotorModel's init)
+        if rate is not None and rate > r0:
+            at_rest = N * cond * max(1.0, hs * r0)
+            if at_rest <= ROUNDING_WORK_MAX < N * cond * max(1.0, hs * max(rate, abs(omega))):
+                raise GeorotorError("phi_dot", f"the shaft speed {omega:.6g} rad/s with the "
+                                    f"acceleration of this step makes its rate bound {rate:.3g} "
+                                    f"1/s; a step of {N:g} substeps of {hs:g} s keeps its "
+                                    f"rounding work within {ROUNDING_WORK_MAX:g} only below "
+                                    f"{ROUNDING_WORK_MAX / (N * cond * hs):.3g} 1/s: take smaller "
+                                    "steps or smaller |phi_dot| and |phi_ddot|")
         super().check_work(N * cond, hs, omega, rate)
 
     # --- one communication step -------------------------------------------------------------
