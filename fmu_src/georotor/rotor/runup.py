@@ -359,6 +359,24 @@ class _Pattern:
         return out
 
 
+class _Intervals(dict):
+    """Per interval j, made when first asked (a speed profile whose acceleration changes every
+    step must not rebuild every interval's): (Kd_j, -hs/2 Ks_j or None) with Kd_j =
+    -(hs/2 Kb_j + sigma Ksdt) + [0 | Bin] on the pattern's data."""
+
+    def __init__(self, K: list, Bin: np.ndarray, Ks: np.ndarray, half: float,
+                 sig: float) -> None:
+        super().__init__()
+        self._K, self._Bin, self._Ks, self._half, self._sig = K, Bin, Ks, half, sig
+
+    def __missing__(self, j: int) -> tuple[np.ndarray, np.ndarray | None]:
+        Kb, Ksl = self._K[j]
+        v = (self._Bin - self._half * Kb - self._sig * self._Ks,
+             None if Ksl is None else -self._half * Ksl)
+        self[j] = v
+        return v
+
+
 class RunupModel(RotorModel):
     """The run-up equation of an FE model, stepped by Kick o Midpoint o Kick (module doc).
 
@@ -551,7 +569,13 @@ class RunupModel(RotorModel):
         if got is None:
             self.check_work(H / self.h, self.h, 0.0)  # before ceil: H / h may be inf
             N = substeps(H, self.h)
-            got = (N, H / N)
+            hs = H / N
+            # a master's clock gives steps that differ from N h in the last bits (fmpy's
+            # simulate_fmu: t_k+1 - t_k); one substep for them all (within 64 ulps of h),
+            # else each would make its own pencil (an O(n^3) set-up)
+            if abs(hs - self.h) <= 64 * np.finfo(float).eps * self.h:
+                hs = self.h
+            got = (N, hs)
             if len(self._steps) >= CACHE_SIZE:
                 self._steps.clear()
             self._steps[H] = got
@@ -604,8 +628,7 @@ class RunupModel(RotorModel):
         np.multiply(self._Ks, -sig, out=self._Md)
         self._Md += (2.0 / hs) * self._M0
         np.negative(self._Md, out=self._nMd)
-        self._Kdj = [(self._Bin - half * Kb - sig * self._Ks,
-                      None if Ksl is None else -half * Ksl) for Kb, Ksl in self._K]
+        self._Kdj = _Intervals(self._K, self._Bin, self._Ks, half, sig)
         self._setup_key = (hs, a)
 
     def _check_speeds(self, W0: float, W1: float) -> tuple[int, int]:
