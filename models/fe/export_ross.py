@@ -12,7 +12,9 @@ it imports only with ``plotly<6``.) Options: ``--models NAME ...``, ``--out-dir 
 ``--repeats N`` (ROSS Newmark timing runs), ``--also-6dof`` (also write ``<name>_6dof.npz``),
 ``--no-time-response`` (skip the slow time-response references, keeping those already in the
 json), ``--frequency-domain-only`` (write only the Campbell and unbalance-response references
-below into the json, leaving the .npz files and every other reference as they are).
+below into the json, leaving the .npz files and every other reference as they are),
+``--runup-only`` (write only the run-up references, ROSS's run-ups and their DOP853 solutions,
+about 15 minutes).
 
 What is written
 ---------------
@@ -39,6 +41,11 @@ What is written
                        speed grid inside every element's table (no extrapolation), shape
                        (n_bearings, n_speeds, 2, 2), for a user who wants K(W), C(W) over speed.
 ``omega_max``          highest undamped natural frequency sqrt(max eig(sym(K), M)) [rad/s].
+``probe_node, unbalance_node``
+                       the model's own default nodes (FERotor.fmu's -1), MODELS below.
+
+The .npz is written by ``georotor.host.ross.export_arrays`` (what ``georotor export-ross``
+writes for any ROSS rotor): this script adds the models' settings and the references.
 
 ``ross_reference.json``: ROSS ``run_modal`` natural frequencies, critical speeds, unbalance
 responses at a probe node and ``run_time_response`` references (with wall times), per model;
@@ -99,6 +106,10 @@ import scipy
 import scipy.linalg as sla
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent.parent / "fmu_src"))
+
+from georotor.host.ross import export_arrays, lateral_dofs, omega_max  # noqa: E402
+
 ROSS_VERSION_PINNED = "2.3.0"
 
 # Per model: export speed [rad/s], unbalance and probe nodes (ROSS node numbers, 0-based), and the
@@ -137,30 +148,26 @@ FREQUENCY_DOMAIN = {
                                        unbalance=np.linspace(20.0, 1200.0, 12)),
     "compressor_example": dict(campbell="grid", unbalance="grid+mid"),
 }
+# Run-ups and coast-downs (the references of FERotor.fmu's drive mode, tests/test_runup.py and
+# benchmarks/fe_runup.py): per model, (name, speed ramp as (t, W) points, T) from rest, the
+# unbalance and probe of MODELS, dt = DT; ROSS's own run-up and a tight DOP853 reference
+# (models/fe/runup_reference.py) at every RUNUP_DECIMATE-th step. rotor_example passes its
+# first critical speeds (91.8 / 96.3 rad/s), rotor_example_with_damping its (181.8 / 187.6).
+RUNUPS = {
+    "rotor_example": [("runup", ((0.0, 0.0), (0.6, 150.0)))],
+    "rotor_example_with_damping": [("runup", ((0.0, 0.0), (0.6, 300.0))),
+                                   ("coastdown", ((0.0, 300.0), (0.6, 0.0)))],
+}
+RUNUP_DECIMATE = 10
+# DOP853's tolerance: the prototype's check against 1e-11 differed by 1e-12 of the peak, far
+# below the schemes' errors (1e-4 .. 1e-3) it measures.
+RUNUP_RTOL = 1e-10
 UNBALANCE_ME = 1e-3  # kg m
 UNBALANCE_PHASE = 0.0  # rad
 T_END = 1.0  # s
 DT = 1e-4  # s
 DECIMATE = 10
 NUM_MODES = 16  # ROSS run_modal num_modes -> num_modes // 2 = 8 natural frequencies
-
-LATERAL = (0, 1, 3, 4)  # x, y, alpha, beta in ROSS's 6-DOF node ordering
-AXIAL_TORSIONAL = (2, 5)  # z, theta
-
-
-def lateral_dofs(ndof6: int) -> np.ndarray:
-    return np.array([i for i in range(ndof6) if i % 6 in LATERAL])
-
-
-def to4(a: np.ndarray) -> np.ndarray:
-    idx = lateral_dofs(a.shape[0])
-    return np.ascontiguousarray(a[np.ix_(idx, idx)], dtype=np.float64)
-
-
-def omega_max(K: np.ndarray, M: np.ndarray) -> float:
-    w2 = sla.eigh((K + K.T) / 2, M, eigvals_only=True)
-    return float(np.sqrt(w2.max()))
-
 
 def modal_dict(modal, ndof6: int | None = None) -> dict:
     """Plain-data view of a ROSS ModalResults (first num_modes // 2 modes)."""
@@ -261,94 +268,21 @@ def export_model(rs, name: str, cfg: dict, args) -> dict:
     n_nodes = len(nodes_pos)
     assert ndof6 == 6 * n_nodes
 
-    # --- matrices as ROSS uses them for a run at speed W -------------------------------------
+    # --- the .npz: georotor.host.ross.export_arrays (what `georotor export-ross` writes) -------
+    brgs = list(rotor.bearing_elements)
+    speed_dependent = any(b.frequency is not None for b in brgs)
+    arrays, _ = export_arrays(rotor, coefficient_grid(rotor) if speed_dependent else None, W,
+                              cfg["probe_node"], cfg["unbalance_node"], f"ross.{name}()")
+    M, K, C, G = (arrays[k] for k in ("M", "K", "C", "G"))
+    # the full 6-DOF matrices (--also-6dof and omega_max_6dof)
     M6 = np.asarray(rotor.M(frequency=W), dtype=np.float64)
     K6 = np.asarray(rotor.K(W), dtype=np.float64)
     C6 = np.asarray(rotor.C(W), dtype=np.float64)
     G6 = np.asarray(rotor.G(), dtype=np.float64)
     Ks6 = np.asarray(rotor.Ksdt(), dtype=np.float64)
-    # uncoupled axial/torsional block (the reason the lateral-only export is exact)
-    lat = lateral_dofs(ndof6)
-    ax = np.array([i for i in range(ndof6) if i % 6 in AXIAL_TORSIONAL])
-    coupling = max(
-        float(np.abs(A[np.ix_(lat, ax)]).max()) + float(np.abs(A[np.ix_(ax, lat)]).max())
-        for A in (M6, K6, C6, G6, Ks6)
-    )
-    if coupling != 0.0:
-        raise RuntimeError(f"{name}: lateral and axial/torsional DOFs are coupled ({coupling})")
-    if not np.array_equal(np.asarray(rotor.M(), dtype=np.float64), M6):
-        raise RuntimeError(f"{name}: M depends on speed (bearing mass coefficients)")
-
-    M, K, C, G, Ks = (to4(A) for A in (M6, K6, C6, G6, Ks6))
-    K_shaft = to4(np.asarray(rotor.K0, dtype=np.float64))
-    C_shaft = to4(np.asarray(rotor.C0, dtype=np.float64))
-
-    # --- bearings / seals ---------------------------------------------------------------------
-    brgs = list(rotor.bearing_elements)
-    speed_dependent = any(b.frequency is not None for b in brgs)
-    for b in brgs:
-        if b.n_link is not None:
-            raise RuntimeError(f"{name}: linked bearing {b.tag} not supported by this export")
-    bearing_nodes = np.array([b.n for b in brgs], dtype=np.int64)
-    bearing_tags = np.array([str(b.tag) for b in brgs], dtype=str)
-    bearing_types = np.array([type(b).__name__ for b in brgs], dtype=str)
-    bK = np.array([np.asarray(b.K(W), dtype=float)[:2, :2] for b in brgs])
-    bC = np.array([np.asarray(b.C(W), dtype=float)[:2, :2] for b in brgs])
-    Ka, Ca = K_shaft.copy(), C_shaft.copy()
-    for n, k2, c2 in zip(bearing_nodes, bK, bC):
-        d = [4 * n, 4 * n + 1]
-        Ka[np.ix_(d, d)] += k2
-        Ca[np.ix_(d, d)] += c2
-    assert np.allclose(Ka, K, rtol=0, atol=1e-9 * np.abs(K).max())
-    assert np.allclose(Ca, C, rtol=0, atol=1e-9 * max(np.abs(C).max(), 1.0))
-
-    extra = {}
-    if speed_dependent:
-        lo = max(min(b.frequency) for b in brgs if b.frequency is not None)
-        hi = min(max(b.frequency) for b in brgs if b.frequency is not None)
-        grid = np.linspace(lo, hi, 15)
-        extra["coef_speed_grid"] = grid
-        extra["bearing_K_grid"] = np.array(
-            [[np.asarray(b.K(w), dtype=float)[:2, :2] for w in grid] for b in brgs]
-        )
-        extra["bearing_C_grid"] = np.array(
-            [[np.asarray(b.C(w), dtype=float)[:2, :2] for w in grid] for b in brgs]
-        )
-
-    wmax4 = omega_max(K, M)
+    wmax4 = float(arrays["omega_max"])
     wmax6 = omega_max(K6, M6)
-    provenance = (
-        f"ross-rotordynamics {rs.__version__} (numpy {np.__version__}, scipy {scipy.__version__},"
-        f" Python {platform.python_version()}): rotor = ross.{name}(); "
-        f"M = rotor.M(frequency={W!r}), K = rotor.K({W!r}), C = rotor.C({W!r}), G = rotor.G(), "
-        f"Ksdt = rotor.Ksdt(); K_shaft = rotor.K0, C_shaft = rotor.C0; reduced from 6 to 4 DOF "
-        f"per node by deleting the uncoupled z and theta DOFs (as ross.utils.remove_dofs / "
-        f"convert_6dof_to_4dof), order [x, y, alpha, beta], index 4*node+local; bearing/seal "
-        f"coefficients evaluated at speed {W!r} rad/s"
-        + (" (speed-dependent tables)" if speed_dependent else " (constant coefficients)")
-        + f"; written by models/fe/export_ross.py on {datetime.date.today().isoformat()}"
-    )
-    arrays = dict(
-        M=M,
-        K=K,
-        C=C,
-        G=G,
-        Ksdt=Ks,
-        dofs_per_node=np.array(4, dtype=np.int64),
-        node_positions=nodes_pos,
-        speed=np.array(W, dtype=np.float64),
-        speed_dependent=np.array(speed_dependent),
-        provenance=np.array(provenance),
-        bearing_nodes=bearing_nodes,
-        bearing_tags=bearing_tags,
-        bearing_types=bearing_types,
-        bearing_K=bK,
-        bearing_C=bC,
-        K_shaft=K_shaft,
-        C_shaft=C_shaft,
-        omega_max=np.array(wmax4, dtype=np.float64),
-        **extra,
-    )
+    provenance = str(arrays["provenance"])
     out = Path(args.out_dir) / f"{name}.npz"
     np.savez_compressed(out, **arrays)
     check_npz(out, arrays)
@@ -570,6 +504,76 @@ def frequency_domain_refs(rs, name: str, cfg: dict) -> dict:
     return dict(campbell=campbell, unbalance_bode=bode)
 
 
+def runup_refs(rs, name: str, cfg: dict, repeats: int) -> dict:
+    """ROSS's run-up (run_time_response with a speed array: its Newmark with K(W), C(W) + W G,
+    K + W' Ksdt) on ROSS's 4-DOF rotor, and DOP853 on the run-up equation from the .npz."""
+    from ross.utils import convert_6dof_to_4dof
+
+    sys.path.insert(0, str(HERE))
+    from runup_reference import Ramp, reference
+
+    with warnings.catch_warnings(), quiet():
+        warnings.simplefilter("ignore")
+        rotor4 = convert_6dof_to_4dof(getattr(rs, name)())
+    unb, probe = int(cfg["unbalance_node"]), int(cfg["probe_node"])
+    out = {}
+    for label, pts in RUNUPS[name]:
+        ramp = Ramp(tuple(p[0] for p in pts), tuple(p[1] for p in pts))
+        n = int(round((pts[-1][0] - pts[0][0]) / DT))
+        t = np.arange(n + 1) * DT
+        speed = np.array([ramp.state(tk)[1] for tk in t])
+        with warnings.catch_warnings(), quiet():
+            warnings.simplefilter("ignore")
+            F = rotor4.unbalance_force_over_time([unb], [UNBALANCE_ME], [UNBALANCE_PHASE],
+                                                 speed, t).T
+            rotor4.run_time_response(speed[:5], F[:5], t[:5])  # numba warm-up
+            times = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                res = rotor4.run_time_response(speed, F, t)
+                times.append(time.perf_counter() - t0)
+        y = np.asarray(res.yout)
+        print(f"  {label}: ROSS {min(times):.3f} s; DOP853 ...")
+        ref = reference(HERE.parent.parent / "fmu_src" / "georotor" / "rotor" / "fe_models"
+                        / f"{name}.npz", ramp, t, unb, UNBALANCE_ME, UNBALANCE_PHASE,
+                        rtol=RUNUP_RTOL)
+        print(f"    {ref['nfev']} evaluations, {ref['wall']:.0f} s")
+        sl = slice(0, n + 1, RUNUP_DECIMATE)
+        px, py = 4 * probe, 4 * probe + 1
+        rx, ry = ref["q"][sl, px], ref["q"][sl, py]
+        scale = float(max(np.abs(rx).max(), np.abs(ry).max()))
+        err = float(max(np.abs(y[sl, px] - rx).max(), np.abs(y[sl, py] - ry).max()) / scale)
+        out[label] = dict(
+            note=(
+                "from rest at t = 0, the shaft speed linear through 'speed_points' (t [s], W "
+                "[rad/s]); ROSS: rotor4 = convert_6dof_to_4dof(ross.<name>()), F = rotor4."
+                "unbalance_force_over_time([unbalance_node], [me], [phase], speed, t).T (ROSS's "
+                "own phi and W'), rotor4.run_time_response(speed, F, t) (a speed array: its "
+                "Newmark on M q'' + (C(W) + W G) q' + (K(W) + W' Ksdt) q = F), probe x, y every "
+                "'decimation'-th step, wall time min over repeats after a numba warm-up; "
+                "reference: scipy DOP853 at rtol on the same equation from the .npz "
+                "(models/fe/runup_reference.py), not ROSS; ross_rel_error: max |ROSS - "
+                "reference| / max |reference| over the samples (x and y)"
+            ),
+            speed_points=[list(p) for p in pts],
+            unbalance_node=unb,
+            unbalance_magnitude=UNBALANCE_ME,
+            unbalance_phase=UNBALANCE_PHASE,
+            probe_node=probe,
+            dt=DT,
+            n_steps=n,
+            decimation=RUNUP_DECIMATE,
+            ross=dict(x=[float(v) for v in y[sl, px]], y=[float(v) for v in y[sl, py]],
+                      wall_time_s=times, wall_time_s_min=min(times)),
+            reference=dict(x=[float(v) for v in rx], y=[float(v) for v in ry],
+                           method="DOP853", rtol=RUNUP_RTOL, nfev=int(ref["nfev"]),
+                           wall_time_s=float(ref["wall"])),
+            ross_rel_error=err,
+        )
+        print(f"    ROSS's error against it: {err:.3e}")
+    return out
+
+
 def check_npz(path: Path, arrays: dict) -> None:
     with np.load(path, allow_pickle=False) as z:
         assert set(z.files) == set(arrays)
@@ -683,6 +687,9 @@ def main(argv=None) -> int:
     p.add_argument("--frequency-domain-only", action="store_true",
                    help="only (re)write the campbell and unbalance_bode references of the json; "
                    "the .npz files and the other references stay as they are")
+    p.add_argument("--runup-only", action="store_true",
+                   help="only (re)write the runup references of the json (ROSS's run-ups and "
+                   "their DOP853 references, about 40 minutes); the rest stays as it is")
     args = p.parse_args(argv)
 
     try:
@@ -739,12 +746,28 @@ def main(argv=None) -> int:
     )
     if args.frequency_domain_only:  # the rest of the file stays as its own run wrote it
         doc["frequency_domain"] = {k: header[k] for k in ("versions", "machine", "generated")}
+    elif args.runup_only:
+        doc["runup"] = {k: header[k] for k in ("versions", "machine", "generated")}
     else:
         doc.update(header)
     doc.setdefault("models", {})
     for name in args.models:
         print(f"{name}:")
         old = doc["models"].get(name, {})
+        if args.runup_only:
+            if not old:
+                print(f"  {name} has no entry in {ref_path} yet: run a full export first",
+                      file=sys.stderr)
+                return 2
+            if name in RUNUPS:
+                doc["models"][name] = dict(old, runup=runup_refs(rs, name, MODELS[name],
+                                                                 args.repeats))
+                ref_path.write_text(json.dumps(doc, indent=1) + "\n")
+            continue
+        if name in RUNUPS and "runup" in old:
+            keep_runup = old["runup"]  # a full export keeps the (slow) run-up references
+        else:
+            keep_runup = None
         if args.frequency_domain_only:
             if not old:
                 print(f"  {name} has no entry in {ref_path} yet: run a full export first",
@@ -756,6 +779,8 @@ def main(argv=None) -> int:
             if args.no_time_response and "time_response" in old:
                 entry["time_response"] = old["time_response"]  # keep the earlier (slow) ones
         entry.update(frequency_domain_refs(rs, name, MODELS[name]))
+        if keep_runup is not None:
+            entry["runup"] = keep_runup
         doc["models"][name] = entry
         ref_path.write_text(json.dumps(doc, indent=1) + "\n")
     print(f"wrote {ref_path} ({ref_path.stat().st_size / 1e6:.2f} MB)")
