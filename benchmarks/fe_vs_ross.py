@@ -46,9 +46,10 @@ inputs built, the peak resident set is reset (/proc/self/clear_refs) and the gro
 (VmHWM) over the run is printed: everything the run allocates (numpy, numba, BLAS, the FMU's
 C layer), not only what tracemalloc sees.
 
-Energy (C = 0, rotor_example): the unbalance acts for t < 0.1 s, then stops (FMU: drive mode with
-phi_dot = 0 afterwards; ROSS: F = 0 afterwards); from then on the energy of the free undamped
-rotor must stay constant. ROSS's velocities are read through its ``add_to_RHS`` hook.
+Energy (C = 0, rotor_example): the unbalance acts for t < 0.1 s, then stops (FMU: ROSS's
+unbalance force as the inputs Fx, Fy at its node, held over each step, 0 afterwards; ROSS: F = 0
+afterwards); from then on the energy of the free undamped rotor must stay constant. ROSS's
+velocities are read through its ``add_to_RHS`` hook.
 
 Cost per step against model size: the core's midpoint communication step on the three models
 and on stacked copies of the compressor (block-banded, 448 to 1792 dof), dense composed map
@@ -74,6 +75,7 @@ import contextlib  # noqa: E402
 import dataclasses  # noqa: E402
 import io  # noqa: E402
 import json  # noqa: E402
+import math  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
@@ -437,16 +439,19 @@ def energy(fmu: FMU | None, ross_ok: bool) -> dict:
         return float(np.abs(E / E[0] - 1).max())
 
     if fmu is not None:
-        for method, h in (("midpoint", DT), ("gyro-strang", DT / 4), ("modal-strang", DT)):
+        # the unbalance as force inputs at its node (drive = true is the run-up scheme, for
+        # midpoint only): ROSS's force at the start of each step, held over it, 0 from T_OFF
+        a = ME * W * W
+        for method, h in (("midpoint", DT), ("gyro-strang", DT / 4), ("modal-strang", DT),
+                          ("exact", DT)):
             s = fmu.instance(model=name, Omega=W, method=method, h=h, modes=12,
-                             probe_node=c["probe"], unbalance_node=c["unb"], unbalance_me=ME,
-                             drive=True)
-            vr = [fmu.vr["energy"]]
+                             probe_node=c["probe"], unbalance_me=0.0, force_node=c["unb"])
+            vr, vf = [fmu.vr["energy"]], [fmu.vr["Fx"], fmu.vr["Fy"]]
             Es = [s.getReal(vr)[0]]
             for k in range(NSTEPS):
                 tk = k * DT
-                s.setReal([fmu.vr["phi"], fmu.vr["phi_dot"]],
-                          [W * tk, W if tk < T_OFF - 1e-12 else 0.0])
+                on = tk < T_OFF - 1e-12
+                s.setReal(vf, [a * math.cos(W * tk), a * math.sin(W * tk)] if on else [0.0, 0.0])
                 s.doStep(tk, DT)
                 Es.append(s.getReal(vr)[0])
             s.terminate()
