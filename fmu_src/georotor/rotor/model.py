@@ -340,7 +340,7 @@ class RotorModel:
 
     def substeps(self, H: float, omega: float) -> int:
         """ceil(H / h) substeps for a step H at forcing frequency omega, within the limit (the
-        exact flow: 1, one exponential over H, whose rounding work is max(1, H rho))."""
+        exact flow: 1, one exponential over H, of rounding work EXACT_WORK max(1, H rho))."""
         if get_method(self.method).exact is not None:  # (a cache miss: not the hot path)
             self._check_exact_work(H, omega)
             return 1
