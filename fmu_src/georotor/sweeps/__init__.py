@@ -7,6 +7,7 @@ scheduler, every interaction bounded in time), :mod:`.table` (the rows and their
 :mod:`.plot` (the picture) and :mod:`.run` (:func:`sweep`, which puts them together).
 """
 
+from .cluster import dask_client
 from .plot import plot_sweep
 from .run import SweepLost, sweep
 from .spec import (
@@ -25,5 +26,5 @@ from .worker import clear_instances, run_point, summarize
 
 __all__ = ["MAX_POINTS", "RESULT_COLUMNS", "FMUInfo", "SweepInterrupted", "SweepLost",
            "SweepTable", "Variable", "check_params", "choose_outputs", "clear_instances",
-           "fmu_info", "grid", "parse_params", "parse_values", "plot_sweep", "result_columns",
-           "run_point", "summarize", "sweep"]
+           "dask_client", "fmu_info", "grid", "parse_params", "parse_values", "plot_sweep",
+           "result_columns", "run_point", "summarize", "sweep"]
