@@ -18,6 +18,8 @@ with the exact flow.
 
 from __future__ import annotations
 
+import argparse
+
 import mpmath as mp
 import numpy as np
 
@@ -129,7 +131,8 @@ def cases() -> dict[str, tuple[RotorModel, str, float]]:
             "FE exact": (fe_exact, "exact", h)}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args(argv)
     for label, (model, method, h) in cases().items():
         print(label)
         worst = 0.0

@@ -49,3 +49,19 @@ def test_georotor_names_exist(path: Path):
         except ImportError:
             missing.append(f"line {line}: {module} has no {name!r}")
     assert not missing, f"{path.relative_to(ROOT)}: " + "; ".join(missing)
+
+
+RUNNABLE = sorted([*ROOT.glob("benchmarks/*.py"), *ROOT.glob("examples/*.py")])
+
+
+@pytest.mark.parametrize("path", RUNNABLE, ids=lambda p: str(p.relative_to(ROOT)))
+def test_help_runs_nothing_and_exits_0(path: Path):
+    """``--help`` of every benchmark and example prints its usage and exits 0 (long_steps.py
+    ran its whole benchmark): module-level imports and the argument parser work."""
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, str(path), "--help"], capture_output=True, text=True,
+                       timeout=120, cwd=ROOT)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.lstrip().startswith("usage:"), r.stdout[:300]
