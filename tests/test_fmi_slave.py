@@ -87,9 +87,7 @@ def test_serialized_state_continues_in_a_fresh_instance(rotor: InProcess) -> Non
     with rotor.instance() as a:
         a.init(**SETTINGS)
         drive(a, 0, 40)
-        state = a.slave.getFMUstate()
-        blob = a.slave.serializeFMUstate(state)
-        a.slave.freeFMUstate(state)
+        blob = serialized(a)
         expected = drive(a, 40, 100)
     data = json.loads(blob)  # plain JSON, no pickle: a blob from elsewhere runs no code
     assert data["format"].startswith("georotor-fmu-state/") and data["model"] == "JeffcottRotor"
@@ -101,14 +99,19 @@ def test_serialized_state_continues_in_a_fresh_instance(rotor: InProcess) -> Non
         assert drive(b, 40, 100) == expected
 
 
+def serialized(inst) -> bytes:
+    """The instance's current FMU state as a blob (the state taken, serialized and freed)."""
+    state = inst.slave.getFMUstate()
+    blob = inst.slave.serializeFMUstate(state)
+    inst.slave.freeFMUstate(state)
+    return blob
+
+
 def good_blob(rotor: InProcess) -> bytes:
     with rotor.instance() as inst:
         inst.init(**SETTINGS)
         drive(inst, 0, 10)
-        state = inst.slave.getFMUstate()
-        blob = inst.slave.serializeFMUstate(state)
-        inst.slave.freeFMUstate(state)
-    return blob
+        return serialized(inst)
 
 
 def mutate(blob: bytes, fn: Callable[[dict], None]) -> bytes:
