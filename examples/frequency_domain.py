@@ -31,7 +31,6 @@ sys.path.insert(0, str(ROOT / "fmu_src"))
 from georotor.analysis import campbell, unbalance_response  # noqa: E402
 from georotor.analysis.campbell import ZETA_MAX  # noqa: E402
 from georotor.analysis.plot import plot_campbell, plot_unbalance  # noqa: E402
-from georotor.analysis.speed import model_at  # noqa: E402
 from georotor.rotor import fedata  # noqa: E402
 
 REF = json.loads((ROOT / "models" / "fe" / "ross_reference.json").read_text())["models"]
@@ -106,7 +105,7 @@ def fmu_figures(fmu_dir: Path) -> None:
         u = REF[name]["unbalance_response"]
         node, probe = u["unbalance_node"], u["probe_node"]
         row = unbalance_response(fe, node, 1e-3, [W], probe).rows[0]
-        f = model_at(fe, W)[0]
+        f = fe.at(W)[0]
         Q = f.harmonic_response(W, fe.unbalance_phasor(node, 1e-3, 0.0, W))
         lam, V = np.linalg.eig(f.rotor(W).A)
         c = np.linalg.solve(V, -np.concatenate([Q.real, (1j * W * (f.M @ Q)).real]))

@@ -28,7 +28,6 @@ from fmuhelp import unzip_session
 
 from georotor.analysis import campbell, unbalance_response
 from georotor.analysis.campbell import STILL, ZETA_MAX, circular_parts, oscillating_modes
-from georotor.analysis.speed import model_at
 from georotor.core.methods import stability_limit
 from georotor.errors import GeorotorError
 from georotor.rotor import fedata
@@ -99,7 +98,7 @@ def test_rosss_run_campbell_modes_are_ours(diagrams, name) -> None:
             if wh in ("forward", "backward"):
                 assert ours in (wh, "planar"), (speed, wd, wh, ours)
             elif ours != "mixed":
-                lam_all, X, _ = oscillating_modes(model_at(fe, speed)[0], speed)
+                lam_all, X, _ = oscillating_modes(fe.at(speed)[0], speed)
                 q = X[: fe.ndof, int(np.argmin(np.abs(lam_all - lam[k])))]
                 f, b = circular_parts(fe, q)
                 size = f + b
@@ -152,7 +151,7 @@ def test_numerical_frequency_is_the_stability_function_on_each_mode(models, name
     of their stability limit."""
     fe = models[name]
     speeds = [fe.speed_grid[0], fe.speed] if fe.has_speed_grid else [0.0, fe.speed]
-    limit = min(stability_limit(method, model_at(fe, W)[0].rotor(W)) for W in speeds)
+    limit = min(stability_limit(method, fe.at(W)[0].rotor(W)) for W in speeds)
     steps = (2e-4, 2e-3) if math.isinf(limit) else (0.5 * limit, 0.95 * limit)
     for h in steps:
         t = campbell(fe, speeds, modes=6, method=method, h=h)
@@ -321,7 +320,7 @@ def settle_time(fe: fedata.FEModel, W: float, node: int, probe: int, me: float,
     the free motion starts at minus the steady state, x_h(0) = -(Re Q, Re(i W M Q)), its modal
     parts c = V^-1 x_h(0) decay as e^{Re(lambda) t}; the bound is the sum of their moduli at
     the probe (lightly damped high modes that the unbalance hardly excites do not count)."""
-    f = model_at(fe, W)[0]
+    f = fe.at(W)[0]
     Q = f.harmonic_response(W, fe.unbalance_phasor(node, me, 0.0, W))
     lam, V = np.linalg.eig(f.rotor(W).A)
     c = np.linalg.solve(V, -np.concatenate([Q.real, (1j * W * (f.M @ Q)).real]))

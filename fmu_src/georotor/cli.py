@@ -140,7 +140,7 @@ def _sweep_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int
         sweep,
     )
     from .sweeps.cluster import SCHEDULER_TIMEOUT, check_address
-    from .sweeps.table import STATS
+    from .sweeps.run import check_stat_names
 
     cmd = "sweep"
     max_points = args.max_points or MAX_POINTS
@@ -162,11 +162,7 @@ def _sweep_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int
         if args.scheduler is not None:
             check_address(args.scheduler)
         outputs = choose_outputs(info, _names(args.output))
-        stats = tuple(dict.fromkeys(_names(args.stat)))
-        unknown = [s for s in stats if s not in STATS]
-        if unknown:
-            raise GeorotorError("--stat", f"unknown statistic {unknown[0]!r}; known: "
-                                + ", ".join(STATS))
+        stats = check_stat_names(dict.fromkeys(_names(args.stat)))
         columns = tuple(params) + result_columns(outputs, stats)
         out = writable_dir(args.out)
     except GeorotorError as e:
@@ -450,15 +446,11 @@ def _load_object(spec: str) -> Any:
 
 
 def _export_ross_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    import contextlib
-    import io
-    import warnings
+    from .host.ross import quiet
 
     cmd = "export-ross"
     try:
-        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()), \
-                contextlib.redirect_stderr(io.StringIO()):
-            warnings.simplefilter("ignore")
+        with quiet():
             import ross
     except Exception as e:  # ROSS is optional
         return _fail(cmd, f"ROSS is not importable here ({type(e).__name__}: {e}); install it "
@@ -474,16 +466,14 @@ def _export_ross_command(ap: argparse.ArgumentParser, args: argparse.Namespace) 
         writable_dir(out.parent if str(out.parent) else ".")
         speeds = None if args.speeds is None else parse_values(
             args.speeds, "Real", "--speeds", MAX_SPEEDS, "--speeds")
-        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
-            warnings.simplefilter("ignore")
+        with quiet():
             obj = _load_object(args.rotor)
             if not isinstance(obj, ross.Rotor) and callable(obj):
                 obj = obj()
         if not isinstance(obj, ross.Rotor):
             raise GeorotorError("MODULE:OBJECT", f"{args.rotor!r} is a {type(obj).__name__}, "
                                 "not a ross.Rotor (or a function returning one)")
-        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
-            warnings.simplefilter("ignore")
+        with quiet():
             notes = from_ross(obj, out, speeds, args.speed, args.probe, args.unbalance,
                               source=args.rotor)
     except GeorotorError as e:

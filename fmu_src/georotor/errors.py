@@ -100,7 +100,6 @@ class Range:
 FINITE = Range()
 POSITIVE = Range(0.0, low_open=True)
 NONNEGATIVE = Range(0.0)
-NODE = Range(0, integer=True)  # a node number (ROSS numbering, 0-based)
 
 
 def check_finite(name: str, value: float) -> float:

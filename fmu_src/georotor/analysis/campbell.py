@@ -56,7 +56,7 @@ from ..core.methods import check_stable, get_method
 from ..errors import GeorotorError, check_positive
 from ..host.table import Table
 from ..rotor.fedata import FEModel
-from .speed import check_speeds, fe_model, grid_note, model_at
+from .speed import check_speeds, fe_model, grid_note
 
 COLUMNS = ("speed_rad_s", "mode", "whirl", "exact_rad_s", "log_dec", "numerical_rad_s")
 # ROSS 2.3.0's run_modal drops |lambda| <= 0.1 (rigid-body modes); so do we.
@@ -245,7 +245,7 @@ def campbell(model: str | Path | FEModel, speeds: Sequence[float] | np.ndarray,
     last: dict[int, np.ndarray] = {}  # mode number -> its shape (q part) where last shown
     unstable = ""
     for W in speeds:
-        fe_W, _ = model_at(fe, float(W))
+        fe_W, _ = fe.at(float(W))
         lam, X, _ = oscillating_modes(fe_W, float(W))
         if len(lam) == 0:
             raise GeorotorError("model", f"{fe.name!r} has no oscillating mode at "

@@ -30,17 +30,9 @@ def check_speeds(speeds: Sequence[float] | np.ndarray, name: str = "speeds") -> 
     return s
 
 
-def model_at(fe: FEModel, W: float) -> tuple[FEModel, bool]:
-    """(the model with K(W), C(W) as its K and C, inside): :meth:`FEModel.at`."""
-    return fe.at(W)
-
-
 def outside_grid(fe: FEModel, speeds: np.ndarray) -> list[float]:
     """The speeds outside the model's coefficient grid (where K and C are held)."""
-    if not fe.has_speed_grid:
-        return []
-    g = fe.speed_grid
-    return [float(W) for W in speeds if not g[0] <= W <= g[-1]]
+    return [float(W) for W in speeds if not fe.inside(W)]
 
 
 def grid_note(fe: FEModel, speeds: np.ndarray) -> str:
@@ -48,8 +40,6 @@ def grid_note(fe: FEModel, speeds: np.ndarray) -> str:
     out = outside_grid(fe, speeds)
     if not out:
         return ""
-    g = fe.speed_grid
     return (f"{len(out)} of {len(speeds)} speeds lie outside the bearing coefficient grid "
-            f"{g[0]:.6g}..{g[-1]:.6g} rad/s of {fe.name!r}: there K and C are held at the "
-            f"end values")
+            f"{fe.grid_text()} of {fe.name!r}: there K and C are held at the end values")
 

@@ -32,7 +32,7 @@ from scipy.linalg import lapack
 from ..errors import GeorotorError, Range
 from ..host.table import Table
 from ..rotor.fedata import FEModel
-from .speed import check_speeds, fe_model, grid_note, model_at
+from .speed import check_speeds, fe_model, grid_note
 
 COLUMNS = ("speed_rad_s", "amplitude_x_m", "phase_x_rad", "amplitude_y_m", "phase_y_rad",
            "major_axis_m")
@@ -82,7 +82,7 @@ def unbalance_response(model: str | Path | FEModel, node: int, me: float,
     ix, iy = fe.dof(probe, 0), fe.dof(probe, 1)
     rows, singular = [], []
     for W in speeds:
-        fe_W, _ = model_at(fe, float(W))
+        fe_W, _ = fe.at(float(W))
         F = fe.unbalance_phasor(node, me, phase, float(W))
         Q = solve_harmonic(fe_W.harmonic_matrix(float(W)), F)
         X, Y = (math.nan, math.nan) if Q is None else (complex(Q[ix]), complex(Q[iy]))

@@ -29,8 +29,8 @@ def _expm_times(A: np.ndarray, taus: np.ndarray) -> np.ndarray:
 
 def _augmented_flow(big: np.ndarray, z0: np.ndarray, taus: np.ndarray) -> np.ndarray:
     """exp(big tau) z0 for every tau. On a uniform grid: steps of exp(big dt), re-anchored by
-    a fresh exp(big tau) every 256 points so rounding cannot pile up (one expm per point took
-    10 s for 20 001 points; this takes milliseconds)."""
+    a fresh exp(big tau) every 256 points so rounding cannot pile up (one expm per point is
+    orders of magnitude slower on long grids)."""
     d = np.diff(taus)
     if len(taus) < 3 or not np.allclose(d, d[0], rtol=1e-12, atol=0.0):
         return np.stack([expm(big * tau) @ z0 for tau in taus])

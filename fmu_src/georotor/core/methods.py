@@ -300,8 +300,8 @@ def _rk_matrices(A: np.ndarray, tab: Butcher, h: float):
     Stages: K_i = A (x + h sum_j a_ij K_j) + f_i, i.e. (I - h a (x) A) K = (1 (x) A) x + f.
     Solved for the balanced A_b = T^-1 A T (:func:`_balance`), then R = T R_b T^-1,
     W_i = T W_b,i T^-1: a state mixing units (FE rotors: q [m] next to p [kg m/s], K ~ 1e9)
-    otherwise makes the solve ill-conditioned (measured: the composed midpoint map of a
-    224-dof rotor drifts in energy 1e-10 per 300 steps unbalanced, 1e-12 balanced).
+    otherwise makes the solve ill-conditioned (unbalanced, the composed midpoint map of the
+    compressor model drifts in energy a hundred times more).
     """
     A, d = _balance(A)
     R, W, c = _rk_matrices_balanced(A, tab, h)

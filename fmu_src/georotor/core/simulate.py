@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import GeorotorError, check_positive
 from .forcing import ExoForcing
-from .grid import count_steps
+from .grid import count_steps, sample_times
 from .methods import Stepper
 from .systems import LinearSystem
 
@@ -54,12 +54,12 @@ def simulate(
     dt_out = h if dt_out is None else check_positive("dt_out", dt_out)
     if t_end <= t0:
         raise GeorotorError("t_end", f"must be > t0 = {t0}, got {t_end}")
-    nout = int(round((t_end - t0) / dt_out))
+    t = sample_times(t0, t_end, dt_out)
+    nout = len(t) - 1
     N = substeps(dt_out, h)
     hs = dt_out / N
     st = Stepper(system, method, hs)
     n = system.n
-    t = t0 + dt_out * np.arange(nout + 1)
     if outputs is not None:
         C = np.atleast_2d(np.asarray(outputs, float))
         if C.shape[1] != n:

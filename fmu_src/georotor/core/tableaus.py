@@ -40,7 +40,6 @@ class Splitting:
 
     ``b`` and ``a`` are the full (already mirrored) coefficient sequences; with
     ``first == "B"`` the map is B_{b1} A_{a1} B_{b2} ... A_{a_m} B_{b_{m+1}}.
-    ``lie_trotter`` marks a composition of a first-order Lie-Trotter map with its adjoint.
     """
 
     a: tuple[float, ...]

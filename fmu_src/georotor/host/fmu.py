@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import GeorotorError
+from ..fmi.sequence import INSTANTIATED, settable_in
 from . import fmulog
 
 # fmi2Get/Set function suffix per modelDescription type (FMI 2.0: Enumeration is an Integer)
@@ -28,9 +29,9 @@ _TRUE, _FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")
 
 def settable(var: Any) -> bool:
     """Whether a master may set this (fmpy ModelDescription) variable's start value before
-    initialization (FMI 2.0): parameters, inputs and outputs with initial = "exact"."""
-    return var.causality in ("parameter", "input") or (
-        var.causality == "output" and getattr(var, "initial", None) == "exact")
+    initialization (FMI 2.0: the FMI layer's own rule, sequence.settable_in)."""
+    return INSTANTIATED in settable_in(var.causality, var.variability,
+                                       getattr(var, "initial", None))
 
 
 class CosimError(RuntimeError):

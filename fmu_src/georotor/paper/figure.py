@@ -54,6 +54,7 @@ import numpy as np
 from ..core import bea
 from ..core.exact import exact_solution
 from ..core.forcing import ExoForcing, no_forcing, unbalance
+from ..core.grid import sample_times
 from ..core.methods import get_method, stability_theta
 from ..core.simulate import simulate
 from ..core.systems import PAPER, Rotor, jeffcott
@@ -199,7 +200,7 @@ def run_method(method: str, h: float = DEFAULT_H, T: float = DEFAULT_T) -> Paper
     """q1(t) on [0, T], sampled every h, for a method or ``"exact"``."""
     r, f, x0 = paper_problem()
     if method == "exact":
-        t = EXACT_DT * np.arange(int(round(T / EXACT_DT)) + 1)
+        t = sample_times(0.0, T, EXACT_DT)
         return PaperRun("exact", EXACT_DT, t, exact_solution(r, f, x0, t)[:, 0])
     run = simulate(r, method, h, x0, f, T, h)
     return PaperRun(method, run.h, run.t, run.x[:, 0])
@@ -211,7 +212,7 @@ def energy_drift(method: str, h: float = DEFAULT_H, T: float = DEFAULT_T) -> flo
     x0 = np.array([1.0, 0.0, 0.0, 1.0])  # circular whirl, E = 1 J
     nf = no_forcing(4)
     if method == "exact":
-        t = h * np.arange(int(round(T / h)) + 1)
+        t = sample_times(0.0, T, h)
         x = exact_solution(r, nf, x0, t)
     else:
         x = simulate(r, method, h, x0, nf, T, h).x
@@ -318,11 +319,9 @@ def make_paper_outputs(out: str, h: float = DEFAULT_H, T: float = DEFAULT_T) -> 
     os.makedirs(out, exist_ok=True)
     with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below
         runs = {m: run_method(m, h, T) for m in dict.fromkeys(FIGURE_PANELS + TABLE_METHODS)}
-        rows = [table_row(m, h, T, runs[m]) for m in TABLE_METHODS]
+        by_name = {m: table_row(m, h, T, run) for m, run in runs.items()}
+    rows = [by_name[m] for m in TABLE_METHODS]
     check_rows(rows)
-    by_name = {row["method"]: row for row in rows}
-    for m in FIGURE_PANELS:  # the figure's methods are table rows too, but be safe
-        by_name.setdefault(m, table_row(m, h, T, runs[m]))
     write_table(rows, os.path.join(out, "paper_table.csv"))
     plot_figure(runs, by_name, os.path.join(out, "paper_figure.png"))
     return rows

@@ -54,6 +54,7 @@ import numpy as np
 from ..core import bea
 from ..core.exact import exact_solution
 from ..core.forcing import unbalance
+from ..core.grid import sample_times
 from ..core.methods import get_method
 from ..core.simulate import simulate
 from ..core.systems import jeffcott
@@ -129,7 +130,7 @@ def peak_abs_q1(method: str, h: float, T: float, Omega: float, m: float = 1.0,
                 k: float = 1.0, epsilon: float = 0.1) -> float:
     """max |q1| on the grid 0, h, ..., T of one in-process run ("exact": exact_solution)."""
     if method == "exact":
-        return exact_peak(h * np.arange(int(round(T / h)) + 1), m, k, 0.0, Omega, epsilon)
+        return exact_peak(sample_times(0.0, T, h), m, k, 0.0, Omega, epsilon)
     f = unbalance(4, (2, 3), epsilon, Omega)
     return float(np.abs(simulate(jeffcott(m, k, 0.0), method, h, np.zeros(4), f, T, h).x[:, 0])
                  .max())

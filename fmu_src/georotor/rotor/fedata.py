@@ -51,7 +51,6 @@ from ..core.systems import Rotor, rotor
 from ..errors import GeorotorError, Range, check_finite, shown
 
 REQUIRED = ("M", "K", "C", "G", "dofs_per_node", "node_positions")
-MATRICES = ("M", "K", "C", "G")
 BEARING_KEYS = ("bearing_nodes", "bearing_K", "bearing_C")
 # The bundled models: package data of georotor.rotor.fe_models, found from any install (and
 # from an FMU's own copy of the package).
@@ -126,6 +125,11 @@ class FEModel:
     def has_speed_grid(self) -> bool:
         return self.speed_grid.size > 0
 
+    def inside(self, W: float) -> bool:
+        """W within the coefficient grid (always, without a grid)."""
+        g = self.speed_grid
+        return not self.has_speed_grid or bool(g[0] <= W <= g[-1])
+
     def coefficients_at(self, W: float) -> tuple[np.ndarray, np.ndarray, bool]:
         """(K_b, C_b, inside): every element's (n_b, 2, 2) coefficients at speed W, linear
         between the grid points, the end values held outside; ``inside``: W within the grid.
@@ -138,7 +142,7 @@ class FEModel:
         a = (w - g[i]) / (g[i + 1] - g[i])
         Kb = (1 - a) * self.bearing_K_grid[:, i] + a * self.bearing_K_grid[:, i + 1]
         Cb = (1 - a) * self.bearing_C_grid[:, i] + a * self.bearing_C_grid[:, i + 1]
-        return Kb, Cb, bool(g[0] <= W <= g[-1])
+        return Kb, Cb, self.inside(W)
 
     def scatter(self, coef: np.ndarray) -> np.ndarray:
         """The ndof x ndof matrix of element coefficients (n_b, 2, 2) on their nodes' x, y."""
@@ -161,15 +165,14 @@ class FEModel:
         """K and C without the bearings and seals (shaft and disks: speed-independent)."""
         return self.K - self.scatter(self.bearing_K), self.C - self.scatter(self.bearing_C)
 
-    def grid_matrices(self) -> list[tuple[np.ndarray, np.ndarray]]:
-        """(K(g_i), C(g_i)) at each speed g_i of the grid: every element's tabulated
-        coefficients there; [(K, C)] without a grid. K(W), C(W) is linear between them."""
+    def grid_matrix(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """(K(g_i), C(g_i)) at speed g_i of the grid: every element's tabulated coefficients
+        there; (K, C) without a grid. K(W), C(W) is linear between them."""
         if not self.has_speed_grid:
-            return [(self.K, self.C)]
+            return self.K, self.C
         K0, C0 = self.shaft_matrices()
-        return [(K0 + self.scatter(self.bearing_K_grid[:, i]),
-                 C0 + self.scatter(self.bearing_C_grid[:, i]))
-                for i in range(len(self.speed_grid))]
+        return (K0 + self.scatter(self.bearing_K_grid[:, i]),
+                C0 + self.scatter(self.bearing_C_grid[:, i]))
 
     def at(self, W: float) -> tuple[FEModel, bool]:
         """(the model with K(W), C(W) as its K and C, inside): every bearing's and seal's

@@ -56,7 +56,8 @@ def check_input_mode(mode: str) -> str:
     return mode
 
 # Up to this state size the hot path works on Python floats (struct.pack_into, tolist: the
-# 4-state Jeffcott rotor); above it on arrays (measured at 272 states: 13.8 -> 8.7 us a step).
+# 4-state Jeffcott rotor); above it on arrays (list conversions of n floats cost more than
+# array copies there: benchmarks/fe_vs_ross.py's FE step).
 _LIST_PATH_MAX = 32
 _dot = np.ndarray.dot  # for small arrays the least call overhead (np.dot, @ cost more)
 _hypot = math.hypot

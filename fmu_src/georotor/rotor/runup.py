@@ -153,12 +153,7 @@ class SpeedPieces:
 
     def node(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """(K, C) at grid speed i (the model's K, C without a grid)."""
-        fe = self.fe
-        if self.grid.size == 0:
-            return fe.K, fe.C
-        K0, C0 = fe.shaft_matrices()
-        return (K0 + fe.scatter(fe.bearing_K_grid[:, i]),
-                C0 + fe.scatter(fe.bearing_C_grid[:, i]))
+        return self.fe.grid_matrix(i)
 
     def nodes(self):
         """(K, C) at each grid speed, one after the other."""
@@ -188,9 +183,6 @@ class SpeedPieces:
     def C(self, W: float) -> np.ndarray:
         _, _, Cb, Cs = self.piece(self.locate(W))
         return Cb + W * Cs
-
-    def inside(self, W: float) -> bool:
-        return self.count == 1 or bool(self.grid[0] <= W <= self.grid[-1])
 
 
 # --- the pencil S(W) = S0 + W B, inverted for every W from one decomposition -----------------

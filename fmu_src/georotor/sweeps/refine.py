@@ -7,11 +7,11 @@ t0) at a distance d = |Omega - omega_h| is
     peak_T(d) = (2 epsilon Omega^2 / (m (omega_h + Omega))) sin(min(d T / 2, pi / 2)) / d,
 
 flat within d < pi / T: 1 at d = 0, 0.90 at pi / (2T), 0.64 at pi / T of its top, and 1 / d
-beyond. A grid coarser than that misses the top (the README's 41-point sweep of Omega in
-0.9..1.1 at T = 1500 s has points 2.4e-3 and 2.6e-3 from midpoint's omega_h, beyond
-pi / T = 2.1e-3). So for every combination of the other swept values an FMU that declares
-omega_h (a calculated parameter; JeffcottRotor) gets the points omega_h + OFFSETS pi / T
-inside the swept range, unless the grid already has a point within pi / (4T) of one.
+beyond. A grid coarser than that misses the top (a grid spacing of 5e-3 in Omega at
+T = 1500 s can leave omega_h farther than pi / T from every point). So for every
+combination of the other swept values an FMU that declares omega_h (a calculated
+parameter; JeffcottRotor) gets the points omega_h + OFFSETS pi / T inside the swept range,
+unless the grid already has a point within pi / (4T) of one.
 """
 
 from __future__ import annotations

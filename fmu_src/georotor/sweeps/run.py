@@ -49,14 +49,20 @@ class SweepLost(GeorotorError):
         self.table = table
 
 
+def check_stat_names(stats: Sequence[str]) -> tuple[str, ...]:
+    """The statistics as a tuple, each a known one (else GeorotorError naming --stat)."""
+    bad = [s for s in stats if s not in STATS]
+    if bad:
+        raise GeorotorError("--stat", f"unknown statistic {bad[0]!r}; known: {', '.join(STATS)}")
+    return tuple(stats)
+
+
 def check_stats(stats: Sequence[str], info: Any, points: list[dict[str, Any]], t0: float,
                 t_end: float, step: float, t_steady: float | None) -> float | None:
     """Validate the statistics; for ``amplitude`` return the default forcing frequency (the
     FMU's Omega start value) after checking every point's Omega against the step (below
     Nyquist, pi/step) and the steady window (at least one period)."""
-    bad = [s for s in stats if s not in STATS]
-    if bad:
-        raise GeorotorError("--stat", f"unknown statistic {bad[0]!r}; known: {', '.join(STATS)}")
+    check_stat_names(stats)
     if "amplitude" not in stats:
         return None
     var = info.variables.get("Omega")

@@ -18,13 +18,13 @@ import numpy as np
 
 from ..errors import GeorotorError
 from ..host.table import Table
+from .spec import DEFAULT_OUTPUTS
 
 # --stat NAME -> column prefix
 STATS = {"rms": "rms", "amplitude": "amp"}
-DEFAULT_RECORDED = ("q1", "q2", "energy")
 
 
-def result_columns(outputs: Sequence[str] = DEFAULT_RECORDED,
+def result_columns(outputs: Sequence[str] = DEFAULT_OUTPUTS,
                    stats: Sequence[str] = ()) -> tuple[str, ...]:
     """The result columns of a sweep recording ``outputs`` with ``stats``."""
     cols = [f"max_abs_{n}" for n in outputs]

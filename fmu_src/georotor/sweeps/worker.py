@@ -28,7 +28,8 @@ import numpy as np
 from ..core.grid import Grid
 from ..host import rig
 from ..host.fmu import CosimError, FMUInstance
-from .table import DEFAULT_RECORDED, STATS, error_row, result_columns
+from .spec import DEFAULT_OUTPUTS
+from .table import STATS, error_row, result_columns
 
 try:  # dask is the "sweep" extra: only the plugin base class is needed at import time
     from distributed.diagnostics.plugin import WorkerPlugin as _WorkerPlugin
@@ -176,7 +177,7 @@ def summarize(t: np.ndarray, rec: np.ndarray, outputs: tuple[str, ...],
 
 def run_point(point: Mapping[str, Any], fmu: str, digest: str, t_end: float, step: float,
               data: bytes | None = None, rig_run: bool = False,
-              outputs: tuple[str, ...] = DEFAULT_RECORDED, stats: tuple[str, ...] = (),
+              outputs: tuple[str, ...] = DEFAULT_OUTPUTS, stats: tuple[str, ...] = (),
               omega: float | None = None, t_steady: float | None = None) -> dict[str, Any]:
     """Run one point in this process (the task every worker runs); never raises for a bad
     point: its row carries the error. ``data``: the FMU's bytes (else ``fmu`` is read);
