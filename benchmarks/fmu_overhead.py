@@ -14,6 +14,10 @@ for
 * **C FMU**: the same Stormer-Verlet as a plain C co-simulation FMU in the Reference-FMUs'
   style (source embedded below, compiled here with gcc): the floor of the per-call cost.
 
+and two instruments that bound what the Python step could still give (see
+``layer_free_step``): the same FMU with an empty Python step (the C layer's own cost) and with
+a layer-free step of the same numerics (checked bit-identical to the real one).
+
 All configurations are measured side by side in one run, in interleaved repetitions (the
 machine is shared and noisy); each repetition times a batch of calls and the minimum over the
 repetitions of the per-call mean is reported (the least disturbed estimate of the cost), for
@@ -27,13 +31,16 @@ times the minimal slave and at most 2 times the C FMU.
 from __future__ import annotations
 
 import argparse
+import math
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -231,6 +238,92 @@ def build_minimal(out: Path) -> Path:
     return Path(FmuBuilder.build_FMU(src, dest=out, needsExecutionTool="false"))
 
 
+# Two instruments bound what could be gained in the Python step (issue 14's part 2), measured in
+# the same FMU binary: its slave class patched in this process (the FMU's package is imported
+# in the host's interpreter, fmpy's own), after the real instances are made (their doStep is
+# bound when they are instantiated, so they keep the real step):
+#
+# * "georotor, empty step": doStep returns fmi2OK at once: the C layer's own cost (the GIL,
+#   the call into Python, the refresh of the buffers);
+# * "georotor, layer-free": the same numerics as RotorModel.advance_valid on the held-force,
+#   internal-unbalance path (the same exosystem state, pack, numpy product, certificate, undo
+#   record and outputs) written out as one function on the core's attributes: no slave or core
+#   layers, no checks beyond the time and the certificate. Not a design to ship (it knows every
+#   private of the core); a bound on what removing every layer could give. Its outputs are
+#   checked bit-identical to the real FMU's before it is timed.
+
+
+def layer_free_step(real: Callable, step_complete: str, ok: int) -> Callable:
+    """The flat doStep described above; anything off the hot path goes to ``real``."""
+    cos, sin, hypot = math.cos, math.sin, math.hypot
+
+    def do_step(self, t: float, H: float, nsp: int) -> int:
+        core = self.core
+        last = core._last_map
+        Om = core.Omega
+        if (self.mode != step_complete or t != self.time or not H > 0.0
+                or H != last[0] or Om != last[1]):
+            return real(self, t, H, nsp)
+        v = self.values
+        F = [v["F1"], v["F2"]]
+        eps, ph, w2 = core.epsilon, Om * core.t, Om * Om
+        f1, f2 = -eps * (w2 * cos(ph)), eps * (w2 * sin(ph))  # unbalance_force, phi'' = 0
+        z = core._z
+        core._pack(z, 0, *core._xl, *F, f1, f2, f2, -f1)  # drive_state(f1, f2)
+        x = core._apply(last[2], z)
+        xl = x.tolist()
+        norm = hypot(*xl)
+        if not norm <= core._x_cert:
+            return real(self, t, H, nsp)
+        core._undo = (core.x, core._xl, core.t, core._F_prev, core._t_prev, core.bounded,
+                      core.norm)
+        core.x, core._xl, core.bounded, core.norm = x, xl, True, norm
+        core._F_prev, core._t_prev = F, core.t
+        core.t += H
+        v["q1"], v["q2"], v["p1"], v["p2"] = xl
+        self._stale = self._all_lazy
+        self.time = t + H
+        return ok
+
+    return do_step
+
+
+def patched_slaves(runner: Runner) -> tuple[Any, Any]:
+    """(the Slave base class, the fmi.slave module) of the package a georotor runner loaded."""
+    unzip = Path(runner.unzip)
+    module = (unzip / "resources" / "slavemodule.txt").read_text().split()[0]
+    slave_mod = sys.modules[module.split(".")[0] + ".fmi.slave"]
+    return slave_mod.Slave, slave_mod
+
+
+def instrument_runners(ours: Path, real: Runner, steps: int = 200) -> dict[str, Runner]:
+    """Runners of the two instruments (patching the class, then restoring it), the layer-free
+    one checked bit-identical to ``real`` over ``steps`` steps of two fresh instances."""
+    Slave, mod = patched_slaves(real)
+    start = {"method": "verlet", "h": H}
+    saved = Slave._fmi_do_step
+    try:
+        Slave._fmi_do_step = lambda self, t, h, nsp: mod.OK
+        empty = Runner(ours, start, "bench_empty")
+        Slave._fmi_do_step = layer_free_step(saved, mod.STEP_COMPLETE, mod.OK)
+        flat = Runner(ours, start, "bench_flat")
+        check = Runner(ours, start, "bench_flat_check")
+    finally:
+        Slave._fmi_do_step = saved
+    ref = Runner(ours, start, "bench_ref")
+    try:
+        outs = [ref.vr[n] for n in ("q1", "q2", "p1", "p2")]
+        for r in (ref, check):
+            r.batch(steps, "step")
+        a, b = ref.fmu.getReal(outs), check.fmu.getReal(outs)
+        if a != b:
+            sys.exit(f"fmu_overhead.py: the layer-free step is not the FMU's: {a} != {b}")
+    finally:
+        ref.close()
+        check.close()
+    return {"georotor, empty step": empty, "georotor, layer-free": flat}
+
+
 class Runner:
     """One instance stepping with H; ``batch(n, what)`` times n calls of doStep + getReal([q1])
     ("both"), doStep alone ("step") or getReal([q1]) alone ("get")."""
@@ -241,7 +334,7 @@ class Runner:
 
         md = read_model_description(str(fmu))
         self.unzip = extract(str(fmu))
-        vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.vr = vr = {v.name: v.valueReference for v in md.modelVariables}
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzip,
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=tag)
         self.fmu.instantiate()
@@ -305,6 +398,10 @@ def measure(fmu_dir: Path, reps: int, baseline: Path | None = None
                                               2000)
     runners = {name: Runner(f, start, f"bench{i}")
                for i, (name, (f, start, _)) in enumerate(configs.items())}
+    # the instruments, after the real instances (see layer_free_step)
+    for name, r in instrument_runners(ours, runners["georotor, 1 substep"]).items():
+        runners[name] = r
+        configs[name] = (ours, {}, 2000)
     best = {(name, w): float("inf") for name in configs for w in WHAT}
     try:
         for r in runners.values():  # warm-up: caches, first-call costs
@@ -357,7 +454,18 @@ def in_process(reps: int, n: int = 20000) -> dict[str, float]:
         core._pack(z, 0, *xl, *u)
         return core._apply(Phi, z).tolist()
 
+    ns_min: dict = {}
+    exec(MINIMAL_SOURCE, ns_min)  # noqa: S102 (the benchmark's own source, above)
+    minimal = ns_min["MinimalRotor"](instance_name="bench", resources=tempfile.gettempdir())
+    mclock = [0.0]
+
+    def minimal_step() -> None:
+        t = mclock[0]
+        minimal.do_step(t, H)
+        mclock[0] = t + H
+
     calls = {"Slave._fmi_do_step": do_step,
+             "minimal slave's do_step": minimal_step,
              "RotorModel.advance": lambda: core.advance(H, (0.0, 0.0), 0.0, 0.0, 0.0),
              "RotorModel.exo_state": lambda: core.exo_state([0.0, 0.0], 0.0, 0.0, 0.0),
              "product, numpy (pack, dot, tolist)": numpy_product,
@@ -406,6 +514,9 @@ def main(argv: list[str] | None = None) -> None:
           f"{'met' if r1000 <= GOAL_1000 else 'NOT met'})")
     print(f"per substep at 1000:    georotor {per_sub:.1f} ns, minimal {per_sub_min:.1f} ns "
           f"(goal about 75 ns or less)")
+    floor, flat = (best[n, "both"] for n in ("georotor, empty step", "georotor, layer-free"))
+    print(f"bounds: the C layer with an empty Python step / C FMU: {floor / c:6.3f}; "
+          f"layer-free step / minimal: {flat / minimal:6.3f}, / C FMU: {flat / c:6.3f}")
     if args.baseline is not None:
         for n in ("1 substep", "1000 substeps"):
             ratio = best[f"georotor, {n}", "both"] / best[f"baseline, {n}", "both"]

@@ -174,3 +174,29 @@ def test_a_logger_calling_back_gets_each_message_once(rotor: Unzipped) -> None:
     assert [d for d, _ in seen] == [1] * 5  # 1 outer message, then one per nested bad set
     assert "cannot be set in state 'stepComplete'" in seen[0][1]
     assert len({msg for _, msg in seen}) == 1  # the same text: each call's own message
+
+
+def test_the_benchmarks_layer_free_step_is_the_fmus(fmu_dir: Path) -> None:
+    """benchmarks/fmu_overhead.py times a layer-free step written on the core's privates as a
+    bound on what the Python step could still give; it must stay the FMU's step, bit for bit
+    (it checks that itself before timing; here a change of the core that breaks it fails)."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "fmu_overhead.py"
+    spec = importlib.util.spec_from_file_location("fmu_overhead_bench", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    fmu = fmu_dir / "JeffcottRotor.fmu"
+    real = bench.Runner(fmu, {"method": "verlet", "h": bench.H}, "percall_real")
+    made = {}
+    try:
+        made = bench.instrument_runners(fmu, real, steps=300)  # exits if not bit-identical
+        flat = made["georotor, layer-free"]
+        outs = [real.vr[n] for n in ("q1", "q2", "p1", "p2")]
+        for r in (real, flat):
+            r.batch(300, "both")
+        assert real.fmu.getReal(outs) == flat.fmu.getReal(outs)
+        assert max(map(abs, real.fmu.getReal(outs))) > 0.0  # it moved
+    finally:
+        for r in (real, *made.values()):
+            r.close()
