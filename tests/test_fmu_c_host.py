@@ -5,8 +5,11 @@ configuration, so the environment cannot steer it; GEOROTOR_PYTHON overrides it 
 install; when no Python can be used, fmi2Instantiate returns NULL and logs what it tried.
 Misused pointers (double free, calls after free, foreign or garbage FMU states), a logger that
 calls back into the FMU, exiting with instances open, two threads and five FMUs in one process
-are all answered without a crash. Values are compared bit for bit with the core in-process
-and with this project's master through fmpy."""
+are all answered without a crash. Values are compared with the core in-process and with this
+project's master through fmpy: bit for bit where the host sees the test process's BLAS
+selection (OPENBLAS_* passed on: the same kernels), within the run's rounding work where it
+does not (``env -i`` alone: OpenBLAS detects its kernel itself, and a user's
+OPENBLAS_CORETYPE may have chosen another, whose sums round differently)."""
 
 from __future__ import annotations
 
@@ -23,7 +26,7 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv
 
-from georotor.rotor.model import jeffcott_model
+from georotor.rotor.model import fastest_rate, jeffcott_model
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -32,6 +35,36 @@ LIBPYTHON = Path(sysconfig.get_config_var("LIBDIR") or "") / (
     sysconfig.get_config_var("LDLIBRARY") or "")
 # a shared machine: generous, the runs take well under a second each
 TIMEOUT = 120
+EPS = float(np.finfo(float).eps)
+
+
+def blas_env() -> dict[str, str]:
+    """This process's OpenBLAS selection (kernel, threads): passed on, the host computes with
+    the same kernels, so its results can be compared bit for bit."""
+    return {k: v for k, v in os.environ.items()
+            if k.startswith(("OPENBLAS_", "GOTO_")) or k == "OMP_NUM_THREADS"}
+
+
+def same_kernel_without(env: dict[str, str]) -> bool:
+    """Whether a host with ``env`` picks this process's kernel: it does when neither sets
+    OPENBLAS_CORETYPE (one machine, one detection) or both set the same."""
+    return env.get("OPENBLAS_CORETYPE") == os.environ.get("OPENBLAS_CORETYPE")
+
+
+def rounding_bound(steps: int, substeps: int, theta: float, scale: float) -> float:
+    """How far two runs of the same steps may differ when their sums round differently: each
+    is within 2 W eps (relative, largest entry) of the exact maps (README, Reliability), W =
+    steps substeps max(1, theta) the run's rounding work, so they differ by at most twice
+    that."""
+    return 4.0 * steps * substeps * max(1.0, theta) * EPS * scale
+
+
+def agree(a: np.ndarray, b: np.ndarray, env: dict[str, str], bound: float) -> None:
+    """Bit for bit under the same kernels, else within ``bound``."""
+    if same_kernel_without(env):
+        assert np.array_equal(a, b)
+    else:
+        assert float(np.max(np.abs(a - b))) <= bound
 
 
 @pytest.fixture(scope="module")
@@ -62,9 +95,14 @@ def run(host: Path, *args: str, env: dict[str, str] | None = None, cwd: Path | N
     return r.returncode, r.stdout.splitlines(), r.stderr
 
 
-def test_an_empty_environment_runs_the_fmu_as_the_core(host: Path, x: Path) -> None:
+@pytest.mark.parametrize("blas", ["same BLAS", "empty"])
+def test_an_empty_environment_runs_the_fmu_as_the_core(host: Path, x: Path, blas: str) -> None:
+    """Issue 23: with OPENBLAS_CORETYPE set here, ``env -i`` alone gives the host other
+    kernels; bit for bit with this process's selection passed on, within the rounding work
+    of the run without it."""
     n, H = 50, 0.1
-    rc, lines, err = run(host, "basic", str(x / "JeffcottRotor"), str(n), str(H))
+    env = blas_env() if blas == "same BLAS" else {}
+    rc, lines, err = run(host, "basic", str(x / "JeffcottRotor"), str(n), str(H), env=env)
     assert rc == 0, "\n".join(lines) + err
     assert "setReal m=-1 -> 3" in lines and "doStep H=0 -> 3" in lines
     assert any(line.startswith("LOG 3") and "m: must be > 0" in line for line in lines)
@@ -76,7 +114,10 @@ def test_an_empty_environment_runs_the_fmu_as_the_core(host: Path, x: Path) -> N
         core.t = k * H  # the FMU follows the host's clock, k H (its own sum differs by ulps)
         expected.append(core.advance(H, (0.0, 0.0))[0])
     expected = np.array(expected)
-    assert len(out) == n and np.array_equal(out, expected)
+    assert len(out) == n
+    h = core.h
+    agree(out, expected, env, rounding_bound(n, round(H / h), h * fastest_rate(core.system),
+                                             float(np.abs(core.x).max())))
     assert "terminate -> 0" in lines and lines[-1] == "DONE"
 
 
@@ -176,22 +217,28 @@ def test_two_threads_instantiate_at_once_in_a_fresh_process(host: Path, x: Path,
         assert f"parallel: {pair[0]} rc 0, {pair[1]} rc 0" in lines
 
 
-def test_the_rig_in_the_c_host_equals_our_master(host: Path, x: Path, fmu_dir: Path) -> None:
+@pytest.mark.parametrize("blas", ["same BLAS", "empty"])
+def test_the_rig_in_the_c_host_equals_our_master(host: Path, x: Path, fmu_dir: Path,
+                                                 blas: str) -> None:
     """The drive-coupled rig (Jacobi, H = 0.2 s, 100 s) in the C host: bit-identical to
-    georotor.host.cosim through fmpy, and on the reference (exact solution) to 1e-8."""
+    georotor.host.cosim through fmpy under the same BLAS kernels (within the run's rounding
+    work under others), and on the reference (exact solution) to 1e-8."""
     from georotor.host.cosim import simulate
     from georotor.host.rig import rig_system
 
-    T, H = 100.0, 0.2
+    T, H, h = 100.0, 0.2, 1e-3
+    env = blas_env() if blas == "same BLAS" else {}
     rc, lines, err = run(host, "rig", str(x / "UnbalanceForcing"), str(x / "JeffcottRotor"),
-                         str(T), "5")  # H = 1/5
+                         str(T), "5", env=env)  # H = 1/5
     assert rc == 0, "\n".join(lines) + err
     rows = np.array([[float(v) for v in line.split()[1:]] for line in lines
                      if line.startswith("ROW ")])
-    res = simulate(rig_system(fmu_dir / "JeffcottRotor.fmu", {"h": 1e-3}), stop_time=T, step=H)
+    res = simulate(rig_system(fmu_dir / "JeffcottRotor.fmu", {"h": h}), stop_time=T, step=H)
     assert len(rows) == len(res) == 501 and np.array_equal(rows[:, 0], res["time"])
-    assert np.array_equal(rows[:, 1], res["rotor.q1"]) and np.array_equal(rows[:, 2],
-                                                                          res["rotor.q2"])
+    ours = np.column_stack([res["rotor.q1"], res["rotor.q2"]])
+    rate = fastest_rate(jeffcott_model(h=h).system)
+    agree(rows[:, 1:3], ours, env, rounding_bound(len(res) - 1, round(H / h), h * rate,
+                                                  float(np.abs(ours).max())))
     ref = read_csv(str(ROOT / "models" / "RotorRig" / "RotorRig_ref.csv"))
     k = int(np.searchsorted(ref["time"], T))
     assert abs(rows[-1, 1] - ref["rotor.q1"][k]) < 1e-8
