@@ -1,388 +1,30 @@
-"""Build every georotor FMU: ``python build_fmu.py [--out DIR] [--demo]``.
+"""Build every georotor FMU and SSP from this source tree: ``python build_fmu.py [--out DIR]
+[--demo]``.
 
-For each slave module ``fmu_src/georotor/fmi/slaves/<Model>.py`` (class ``<Model>``, a
-:class:`georotor.fmi.Slave`):
-
-1. the FMU's runtime is staged: what runs inside the FMU and nothing else (the package's
-   ``__init__``, ``errors``, ``core``, ``rotor`` with its FE models, ``fmi`` and the model's own
-   slave module; never the host tools: ``host``, ``sweeps``, ``paper``, ``cli``);
-2. it is named after its content, ``georotor_<hash>`` (the hash of every staged file and of
-   the C layer's source), so two different FMUs, or two builds of one FMU that differ in
-   anything, never share Python modules in one process; the GUID is derived from the same hash
-   (the same sources give the same GUID);
-3. georotor's FMI C code (``fmu_src/georotor/fmi/c/``) is compiled against this Python's
-   headers (linux64): the loader ``fmi2_loader.c`` (binaries/linux64/<Model>.so, no Python
-   symbol: checked) and the FMI layer ``fmi2_python.c`` (resources/georotor_layer.so, CPython
-   limited API); the build Python is recorded in resources/georotor_python.cfg (what
-   ``python -I c/python_facts.py`` prints), so a host without Python starts that one;
-   modelDescription.xml comes from the slave's declarations;
-4. the FMU is zipped: modelDescription.xml, model.png, binaries/linux64/<Model>.so, resources/
-   (the runtime, georotor_layer.so, georotor_python.cfg, georotor_python_facts.py,
-   slavemodule.txt, slaveclass.txt, requirements.txt), sources/ (the C code and
-   buildDescription.xml), documentation/ (index.html, the reference plot, the license) and,
-   where ``models/<Model>/`` has cross-check reference results, a copy of them under extra/;
-5. ``fmpy.validation.validate_fmu`` must return [] for the result.
-
-``--demo`` then runs the main demo (examples/demo.py).
+The same as ``georotor build-fmu --out DIR`` (:mod:`georotor.build.fmu`: what an FMU carries,
+how it is named, compiled, documented and validated); built here, the FMUs also carry the
+cross-check references of models/<Model>/ under extra/. ``--demo`` then runs the main demo
+(examples/demo.py).
 """
 
 from __future__ import annotations
 
 import argparse
-import datetime
-import hashlib
-import html
-import importlib
-import inspect
 import runpy
-import shutil
-import subprocess
 import sys
-import sysconfig
-import tempfile
-import uuid
-import zipfile
 from pathlib import Path
-from xml.etree.ElementTree import ElementTree, indent
 
 ROOT = Path(__file__).resolve().parent
-SRC = ROOT / "fmu_src"
-PKG = SRC / "georotor"
-SLAVES = PKG / "fmi" / "slaves"
-C_DIR = PKG / "fmi" / "c"
-LOADER, LAYER, HEADER = C_DIR / "fmi2_loader.c", C_DIR / "fmi2_python.c", C_DIR / "georotor_fmi2.h"
-FACTS = C_DIR / "python_facts.py"
-C_SOURCES = (LOADER, LAYER, HEADER)
-REQUIREMENTS = "numpy>=1.24\nscipy>=1.10\n"
-# What an FMU carries, relative to the package (the model's slave module is added per FMU).
-# (globs: a folder's files recursively; fmi/*.py: the shared FMI layer without the other
-# slaves and without the C sources, which are compiled, not carried)
-RUNTIME = ("__init__.py", "errors.py", "core", "rotor", "fmi/*.py", "fmi/slaves/__init__.py")
-_KEEP = ("*.py", "*.npz")  # source and package data; no caches, no C sources
+sys.path.insert(0, str(ROOT / "fmu_src"))
 
-sys.path.insert(0, str(SRC))
-
-
-def _gcc(cmd: list[str]) -> None:
-    try:
-        r = subprocess.run(cmd, capture_output=True, text=True)
-    except FileNotFoundError:
-        sys.exit("build_fmu.py: gcc not found; it is needed to compile the FMI C layer")
-    if r.returncode != 0:
-        sys.exit(f"build_fmu.py: {' '.join(cmd)} failed:\n{r.stderr}")
-
-
-def compile_c(out_dir: Path) -> tuple[Path, Path]:
-    """Compile the loader (no Python symbol may remain: any host can dlopen it) and the FMI
-    layer (limited API; its Python symbols bind to the interpreter the loader found)."""
-    import fmpy
-
-    fmi_headers = Path(fmpy.__file__).parent / "c-code"  # the standard's fmi2Functions.h
-    inc = [f"-I{sysconfig.get_paths()['include']}", f"-I{fmi_headers}", f"-I{C_DIR}"]
-    flags = ["gcc", "-shared", "-fPIC", "-O2", "-Wall", "-Wno-unused-parameter"]
-    loader, layer = out_dir / "loader.so", out_dir / "georotor_layer.so"
-    _gcc(flags + inc + [str(LOADER), "-o", str(loader), "-ldl", "-lpthread"])
-    _gcc(flags + ["-fvisibility=hidden"] + inc + [str(LAYER), "-o", str(layer), "-ldl",
-                                                    "-lpthread", "-lm"])
-    if shutil.which("nm") and shutil.which("readelf"):  # binutils: beside gcc as a rule
-        undefined = subprocess.run(["nm", "-D", "--undefined-only", str(loader)],
-                                   capture_output=True, text=True).stdout
-        needed = subprocess.run(["readelf", "-d", str(loader)], capture_output=True,
-                                text=True).stdout
-        bad = [line for line in undefined.splitlines() if " Py" in line or " _Py" in line]
-        if bad or "libpython" in needed:
-            sys.exit("build_fmu.py: the loader must not need Python symbols:\n"
-                     + "\n".join(bad))
-    return loader, layer
-
-
-def python_facts() -> str:
-    """The build interpreter as the FMU will start it: ``python -I`` in an empty environment
-    (no PYTHON* variables, no user site), so the recorded sys.path is the install's own."""
-    r = subprocess.run([sys.executable, "-I", str(FACTS)], capture_output=True, text=True,
-                       env={})
-    if r.returncode != 0:
-        sys.exit(f"build_fmu.py: {FACTS.name} failed:\n{r.stderr}")
-    lines = r.stdout.splitlines()
-    # the loader's limits (c/georotor_fmi2.h: GEOROTOR_MAX_PATHS, GEOROTOR_MAX_VALUE)
-    if sum(line.startswith("path=") for line in lines) > 256 or any(
-            len(line.partition("=")[2]) >= 1024 for line in lines):
-        sys.exit("build_fmu.py: this Python's sys.path has more than 256 entries or a path of "
-                 "1024 characters or more, beyond what the FMU's loader records")
-    if "\nlibpython=/" not in r.stdout:
-        print("build_fmu.py: warning: this Python has no shared libpython; the FMUs run in "
-              "Python hosts only (a host without Python cannot start a static Python)")
-    return r.stdout
-
-
-def models() -> list[str]:
-    """The model names: the slave modules whose name is CamelCase."""
-    return sorted(p.stem for p in SLAVES.glob("*.py") if p.stem[0].isupper())
-
-
-def slave_class(model: str) -> type:
-    mod = importlib.import_module(f"georotor.fmi.slaves.{model}")
-    return getattr(mod, model)
-
-
-def documentation(cls: type, instance, reference_plot: bool = False) -> str:
-    """documentation/index.html: equations, variables, methods, limits, host requirements,
-    the reference plot (documentation/reference.png) and the license."""
-    from georotor.core.methods import METHODS, stability_theta
-
-    rows = []
-    for v in instance.fmi_vars:
-        start = "" if v.initial == "calculated" else html.escape(str(v.start))
-        accepted = html.escape(v.range.text()) if v.range is not None else ""
-        rows.append(f"<tr><td><code>{html.escape(v.name)}</code></td><td>{v.causality}</td>"
-                    f"<td>{v.type}</td><td>{html.escape(v.unit or '')}</td><td>{start}</td>"
-                    f"<td>{accepted}</td><td>{html.escape(v.description)}</td></tr>")
-    mrows = []
-    for name, m in sorted(METHODS.items()):
-        th = stability_theta(name)
-        limit = ("none (unconditionally stable)" if th == float("inf")
-                 else f"h &omega;<sub>max</sub> &lt; {th:.6g}")
-        order = m.order if m.order != float("inf") else "exact (no truncation error)"
-        mrows.append(f"<tr><td><code>{name}</code></td><td>{order}</td>"
-                     f"<td>{'yes' if m.geometric else 'no'}</td>"
-                     f"<td>{'explicit' if m.explicit else 'implicit/exact flow'}</td>"
-                     f"<td>{limit}</td><td>{html.escape(m.description)}</td></tr>")
-    # methods a slave offers beyond the registry (FERotor: modal-strang = reduction + method)
-    for name, text in getattr(cls, "extra_methods", {}).items():
-        mrows.append(f"<tr><td><code>{name}</code></td><td colspan=\"5\">"
-                     f"{html.escape(text)}</td></tr>")
-    methods = "" if "method" not in instance.by_name else f"""<h2>Methods (parameter
-<code>method</code>)</h2>
-<p>Geometric methods keep the modified (backward-error) vector field in the paper's Lie
-sub-algebra: the numerical solution is the exact solution of a nearby rotor, so resonance and
-energy behave right. Explicit methods refuse an <code>h</code> at or beyond their stability
-limit (fmi2Error naming the largest stable h).</p>
-<table><tr><th>name</th><th>order</th><th>geometric</th><th>kind</th><th>stability limit</th>
-<th>source</th></tr>
-{''.join(mrows)}</table>"""
-    doc = html.escape(inspect.cleandoc(sys.modules[cls.__module__].__doc__ or ""))
-    model = cls.__name__
-    plot = "" if not reference_plot else f"""<h2>Reference results</h2>
-<p>The cross-check reference (<code>extra/{model}_ref.csv</code>, computed independently of the
-FMU: see <code>models/{model}/make_ref.py</code> in georotor's source tree):</p>
-<p><img src="reference.png" alt="reference results of {model}"></p>"""
-    return f"""<!DOCTYPE html>
-<html><head><meta charset="utf-8"><title>{cls.__name__}</title>
-<style>body{{font-family:sans-serif;max-width:60em;margin:2em auto}}
-td,th{{border:1px solid #ccc;padding:2px 6px;vertical-align:top}}
-table{{border-collapse:collapse}}</style>
-</head><body>
-<h1>{cls.__name__}</h1>
-<p>{html.escape(cls.description_text)}</p>
-<h2>Model</h2><pre>{doc}</pre>
-<h2>Variables</h2>
-<table><tr><th>name</th><th>causality</th><th>type</th><th>unit</th><th>start</th>
-<th>accepted</th><th>description</th></tr>
-{''.join(rows)}</table>
-{methods}
-<h2>Host requirements</h2>
-<ul><li>FMI 2.0 co-simulation, linux64 binary only (no Model Exchange, no FMI 3).</li>
-<li>The model runs in the host's Python (CPython 3.10 or newer) and needs the packages in
-<code>resources/requirements.txt</code> (numpy, scipy). Instantiation fails with a log message
-naming what is missing.</li>
-<li>A Python host (fmpy, libcosimpy) needs nothing more: the FMU runs in its interpreter. A host
-without Python (a C or C++ master) needs no setting either: the FMU starts the Python that built
-it (recorded in <code>resources/georotor_python.cfg</code>), isolated from the environment
-(PATH and PYTHON* are not read). For a moved install set
-<code>GEOROTOR_PYTHON=/path/to/bin/python</code> (CPython with the packages in
-<code>resources/requirements.txt</code>); when no Python can be used, fmi2Instantiate returns
-NULL and logs what it tried and how to fix it. One interpreter per process: a host that already
-has another libpython loaded is refused with a message.</li>
-<li>Instances in one process are independent but share the interpreter lock: run parallel
-simulations in separate processes.</li>
-<li>FMU states (fmi2GetFMUstate, fmi2SerializeFMUstate) are plain JSON; a foreign or corrupt
-blob is refused with fmi2Error.</li></ul>
-{plot}
-<h2>License</h2>
-<p>MIT (<a href="LICENSE.txt">LICENSE.txt</a>).</p>
-</body></html>
-"""
-
-
-def stage_runtime(model: str, stage: Path, pkg: Path = PKG) -> tuple[str, Path]:
-    """Copy the FMU's runtime from ``pkg`` into stage/<alias>/ (alias = georotor_<hash of its
-    content and of the C code>); returns (alias, that folder)."""
-    tmp = stage / "georotor"
-    for rel in RUNTIME + (f"fmi/slaves/{model}.py",):
-        files = []
-        for src in sorted(pkg.glob(rel)):
-            files += [src] if src.is_file() else [
-                f for f in sorted(src.rglob("*")) if f.is_file() and "__pycache__" not in f.parts
-                and any(f.match(k) for k in _KEEP)]
-        for f in files:
-            dst = tmp / f.relative_to(pkg)
-            dst.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(f, dst)
-    digest = hashlib.sha256()
-    for f in sorted(p for p in tmp.rglob("*") if p.is_file()):
-        digest.update(f.relative_to(tmp).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
-    for f in C_SOURCES + (FACTS,):
-        digest.update(f.read_bytes() + b"\0")
-    digest.update(REQUIREMENTS.encode())
-    alias = f"georotor_{digest.hexdigest()[:12]}"
-    final = stage / alias
-    tmp.rename(final)
-    return alias, final
-
-
-def guid_of(alias: str, model: str) -> str:
-    """A GUID from the runtime's content hash (the same sources give the same GUID)."""
-    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"georotor:{model}:{alias}"))
-
-
-def python_cfg(guid: str, model: str, facts: str) -> str:
-    """resources/georotor_python.cfg: what the loader checks (the GUID, before any Python) and
-    the Python it starts in a host without one (fmi2_loader.c, georotor_fmi2.h)."""
-    return ("# written by build_fmu.py: this FMU and the Python that built it\n"
-            f"guid={guid}\nmodel={model}\nlayer=georotor_layer.so\n" + facts)
-
-
-def build_description(model: str) -> str:
-    """sources/buildDescription.xml (the FMI 3.0 format, which FMPy and the Reference-FMUs
-    read for FMI 2.0 sources too): the loader is the FMU's binary; the layer beside it."""
-    return f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiBuildDescription fmiVersion="3.0">
-  <BuildConfiguration modelIdentifier="{model}" platform="x86_64-linux" description="The \
-binary binaries/linux64/{model}.so is the loader; the FMI layer fmi2_python.c is built the same \
-way (-fvisibility=hidden, CPython limited API) into resources/georotor_layer.so. Both need the \
-FMI 2.0 headers and CPython's headers (3.10 or newer; the loader uses them for types only).">
-    <SourceFileSet name="loader" language="C99">
-      <SourceFile name="fmi2_loader.c"/>
-      <IncludeDirectory name="."/>
-    </SourceFileSet>
-    <Library name="dl"/>
-    <Library name="pthread"/>
-  </BuildConfiguration>
-</fmiBuildDescription>
-"""
-
-
-LICENSE = (ROOT / "LICENSE").read_text(encoding="utf-8")  # the project's, in every FMU
-
-
-def icon_png(path: Path) -> None:
-    """model.png: a disc on a shaft whirling about its bearing line (the FMUs' common icon)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig = plt.figure(figsize=(1.28, 1.28), dpi=100)
-    ax = fig.add_axes((0, 0, 1, 1))
-    ax.set_xlim(-1, 1)
-    ax.set_ylim(-1, 1)
-    ax.set_aspect("equal")
-    ax.axis("off")
-    ax.add_patch(plt.Circle((0, 0), 0.8, fill=False, lw=2, ls=":", color="0.5"))
-    ax.add_patch(plt.Circle((0.25, 0.15), 0.55, color="#3b6ea5"))
-    ax.add_patch(plt.Circle((0.25, 0.15), 0.12, color="white"))
-    ax.plot([0.25, 0.6], [0.15, 0.5], color="#d95f02", lw=3)
-    fig.savefig(path, metadata={"Software": None})
-    plt.close(fig)
-
-
-def reference_plot(model: str, path: Path) -> bool:
-    """documentation/reference.png: the model's cross-check reference (models/<Model>/), every
-    column against time; False if the model has none."""
-    ref = ROOT / "models" / model / f"{model}_ref.csv"
-    if not ref.is_file():
-        return False
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from fmpy.util import read_csv
-
-    data = read_csv(str(ref))
-    names = [n for n in data.dtype.names if n != "time"]
-    fig, axes = plt.subplots(len(names), 1, sharex=True, figsize=(7, 1.3 * len(names) + 0.6),
-                             squeeze=False)
-    for ax, name in zip(axes[:, 0], names):
-        ax.plot(data["time"], data[name], lw=0.8)
-        ax.set_ylabel(name, rotation=0, ha="right")
-        ax.grid(alpha=0.3)
-    axes[-1, 0].set_xlabel("time [s]")
-    fig.suptitle(f"{model}: cross-check reference ({ref.name})")
-    fig.tight_layout()
-    fig.savefig(path, dpi=80, metadata={"Software": None})
-    plt.close(fig)
-    return True
-
-
-def build_one(model: str, out: Path, binaries: tuple[Path, Path], facts: str, tmp: Path,
-              pkg: Path = PKG) -> Path:
-    """One FMU from the runtime in ``pkg`` (default: this checkout's package)."""
-    loader, layer = binaries
-    cls = slave_class(model)
-    instance = cls(instance_name="build")
-    stage = tmp / f"{model}_stage"
-    stage.mkdir()
-    alias, runtime = stage_runtime(model, stage, pkg)
-    guid = guid_of(alias, model)
-    now = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
-    xml = instance.to_xml(guid, now.replace("+00:00", "Z"))
-    indent(xml)
-    md = tmp / f"{model}_modelDescription.xml"
-    ElementTree(xml).write(md, encoding="UTF-8", xml_declaration=True)
-    icon, plot = tmp / f"{model}_model.png", tmp / f"{model}_reference.png"
-    icon_png(icon)
-    has_plot = reference_plot(model, plot)
-    target = out / f"{model}.fmu"
-    ref_dir = ROOT / "models" / model
-    extras = sorted(p for p in ref_dir.glob(f"{model}_*") if p.is_file())
-    with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as z:
-        z.write(md, "modelDescription.xml")
-        z.write(icon, "model.png")
-        z.write(loader, f"binaries/linux64/{model}.so")
-        z.write(layer, "resources/georotor_layer.so")
-        z.writestr("resources/georotor_python.cfg", python_cfg(f"{{{guid}}}", model, facts))
-        z.write(FACTS, "resources/georotor_python_facts.py")
-        for f in sorted(p for p in runtime.rglob("*") if p.is_file()):
-            z.write(f, f"resources/{alias}/{f.relative_to(runtime).as_posix()}")
-        z.writestr("resources/slavemodule.txt", f"{alias}.fmi.slaves.{model}\n")
-        z.writestr("resources/slaveclass.txt", model + "\n")
-        z.writestr("resources/requirements.txt", REQUIREMENTS)
-        for f in C_SOURCES:
-            z.write(f, f"sources/{f.name}")
-        z.writestr("sources/buildDescription.xml", build_description(model))
-        z.writestr("documentation/index.html", documentation(cls, instance, has_plot))
-        z.writestr("documentation/LICENSE.txt", LICENSE)
-        if has_plot:
-            z.write(plot, "documentation/reference.png")
-        for p in extras:
-            z.write(p, f"extra/{p.name}")
-    return target
-
-
-def build_all(out: Path) -> list[Path]:
-    from fmpy.validation import validate_fmu
-
-    out.mkdir(parents=True, exist_ok=True)
-    built = []
-    with tempfile.TemporaryDirectory(prefix="georotor_build_") as td:
-        tmp = Path(td)
-        binaries = compile_c(tmp)
-        facts = python_facts()
-        for model in models():
-            fmu = build_one(model, out, binaries, facts, tmp)
-            problems = validate_fmu(str(fmu))
-            if problems:
-                sys.exit(f"build_fmu.py: {fmu.name} does not validate:\n" + "\n".join(problems))
-            print(f"built {fmu.relative_to(ROOT) if fmu.is_relative_to(ROOT) else fmu} "
-                  f"({fmu.stat().st_size // 1024} KiB, validate_fmu: ok)")
-            built.append(fmu)
-    # The system structure of the paper's rig (forcing -> rotor) for SSP-reading simulators
-    # and a run-up and coast-down of an FE rotor (SpeedProfile -> FERotor)
-    for system in ("RotorRig", "FERunup"):
-        make_ssp = runpy.run_path(str(ROOT / "models" / system / "make_ssp.py"))
-        ssp = make_ssp["build"](out)
-        print(f"built {ssp.relative_to(ROOT) if ssp.is_relative_to(ROOT) else ssp} (SSP 1.0)")
-    return built
+from georotor.build.fmu import (  # noqa: E402, F401  (the tests and benchmarks use these)
+    PKG,
+    BuildError,
+    build_all,
+    build_one,
+    compile_c,
+    python_facts,
+)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -390,7 +32,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "models", help="where the FMUs go")
     ap.add_argument("--demo", action="store_true", help="then run the main demo")
     args = ap.parse_args(argv)
-    build_all(args.out.resolve())
+    try:
+        build_all(args.out.resolve())
+    except BuildError as e:
+        sys.exit(f"build_fmu.py: {e}")
     if args.demo:
         sys.argv = ["examples/demo.py", "--fmu-dir", str(args.out.resolve())]
         runpy.run_path(str(ROOT / "examples" / "demo.py"), run_name="__main__")

@@ -5,6 +5,7 @@ package data and runs from any folder."""
 from __future__ import annotations
 
 import ast
+import os
 import shutil
 import subprocess
 import sys
@@ -80,23 +81,66 @@ main(["--out", sys.argv[2], "--T", "300"])
 """
 
 
-def test_a_regular_install_runs_from_another_folder(tmp_path: Path) -> None:
-    """pip install (not -e) into a folder of its own; from another folder the bundled FE
-    models load by name (package data) and the paper's figure is written."""
-    src = tmp_path / "src"  # a copy: the build writes build/ and egg-info next to the sources
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory) -> Path:
+    """pip install (not -e) of a copy of the sources into a folder of its own (--target: the
+    package, its data, its dist-info and bin/georotor)."""
+    tmp = tmp_path_factory.mktemp("installed")
+    src = tmp / "src"  # a copy: the build writes build/ and egg-info next to the sources
     shutil.copytree(ROOT / "fmu_src", src / "fmu_src",
                     ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
-    for name in ("pyproject.toml", "README.md"):
+    for name in ("pyproject.toml", "README.md", "LICENSE"):
         shutil.copy2(ROOT / name, src / name)
-    site = tmp_path / "site"
+    site = tmp / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
                     "--no-build-isolation", "--target", str(site), str(src)],
                    check=True, capture_output=True, timeout=300)
+    shutil.rmtree(src)  # nothing of the sources is left to find
+    return site
+
+
+def test_a_regular_install_runs_from_another_folder(installed: Path, tmp_path: Path) -> None:
+    """From another folder the bundled FE models load by name (package data) and the paper's
+    figure is written."""
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    res = subprocess.run([sys.executable, "-c", INSTALLED, str(site), str(tmp_path / "out")],
+    res = subprocess.run([sys.executable, "-c", INSTALLED, str(installed), str(tmp_path / "out")],
                          cwd=elsewhere, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     assert res.stdout.splitlines()[:3] == ["rotor_example 28", "rotor_example_with_damping 136",
                                            "compressor_example 224"]
     assert (tmp_path / "out" / "paper_figure.png").stat().st_size > 20_000
+
+
+def test_an_installed_package_builds_its_fmus_from_another_folder(installed: Path,
+                                                                  tmp_path: Path) -> None:
+    """Issue 19: ``georotor build-fmu`` of a regular install, run from another folder, builds
+    every standard FMU and SSP, and a model's FERotor with ports; each validates (no source
+    tree: no cross-check extras)."""
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    env = {**os.environ, "PYTHONPATH": str(installed)}
+    script = installed / "bin" / "georotor"
+    for args in (["--out", "fmus"], ["--model", "rotor_example_with_damping", "--ports",
+                                      "bearings", "--out", "fmus"]):
+        res = subprocess.run([sys.executable, str(script), "build-fmu", *args], cwd=elsewhere,
+                             env=env, capture_output=True, text=True, timeout=600)
+        assert res.returncode == 0, res.stderr
+    out = elsewhere / "fmus"
+    fmus = sorted(p.name for p in out.glob("*.fmu"))
+    assert {f"{m}.fmu" for m in ("JeffcottRotor", "FERotor", "UnbalanceForcing", "SpeedProfile",
+                                 "LinearBearing", "FERotor_rotor_example_with_damping")} <= set(
+        fmus), fmus
+    assert {"RotorRig.ssp", "FERunup.ssp"} <= {p.name for p in out.glob("*.ssp")}
+    for name in fmus:
+        assert validate_fmu(str(out / name)) == [], name
+        with zipfile.ZipFile(out / name) as z:
+            assert not [n for n in z.namelist() if n.startswith("extra/")], name
+            assert z.read("documentation/LICENSE.txt") == (ROOT / "LICENSE").read_bytes()
+    md = read_model_description(str(out / "FERotor_rotor_example_with_damping.fmu"))
+    names = {v.name for v in md.modelVariables}
+    assert {"port1_x", "port2_vy", "port1_Fx", "port2_kxy", "port2_cyy", "port1_node"} <= names
+    assert "model" not in names

@@ -16,6 +16,10 @@
 ``georotor export-ross MODULE:OBJECT [--speeds a:b:n] [--speed W] [--probe N] [--unbalance N]
 --out FILE.npz``: a ROSS rotor as a model file (:func:`georotor.host.ross.from_ross`).
 
+``georotor build-fmu --out DIR [--no-ssp]``: every FMU and the systems' SSPs
+(:mod:`georotor.build`); ``georotor build-fmu --model NAME|PATH.npz --ports bearings|N[,N...]
+[--name NAME] --out DIR``: one model's FERotor with ports (:mod:`georotor.build.variants`).
+
 A value spec is a range ``a:b:n`` (n points from a to b inclusive) or a list ``x,y,z``.
 
 What every command guarantees: bad input is one line on stderr and exit status 2 (a usage
@@ -489,6 +493,58 @@ def _export_ross_command(ap: argparse.ArgumentParser, args: argparse.Namespace) 
     return 0
 
 
+# --- build-fmu -----------------------------------------------------------------------------
+def _build_fmu_parser(sub: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "build-fmu", help="build the FMUs and SSPs, or an FERotor with ports for one model",
+        description="Build georotor's FMUs (FMI 2.0 co-simulation, linux64; each validated "
+        "with fmpy.validation.validate_fmu) and the systems' SSP files into --out "
+        "(georotor.build). With --model and --ports: one FERotor FMU for that model with a "
+        "port (displacement and velocity out; force and its linearization in) at each of "
+        "the nodes. Needs gcc and this Python's headers.")
+    p.add_argument("--out", required=True, metavar="DIR", help="where the FMUs go")
+    p.add_argument("--model", default=None, metavar="NAME|PATH.npz",
+                   help="a bundled model (rotor_example, rotor_example_with_damping, "
+                   "compressor_example) or a model file: build its FERotor with ports")
+    p.add_argument("--ports", default=None, metavar="bearings|N[,N...]",
+                   help="'bearings': a port at each of the model's bearings, whose bearing "
+                   "and seal coefficients are taken out of K and C (the port's component "
+                   "supplies them); or node numbers: ports that add to K and C")
+    p.add_argument("--name", default=None, help="the FMU's name (default FERotor_<model>)")
+    p.add_argument("--no-ssp", action="store_true", help="the FMUs only, no SSP files")
+    return p
+
+
+def _build_fmu_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from .build import fmu
+    from .build.systems import variants
+    from .build.variants import variant
+    from .host.table import writable_dir
+
+    cmd = "build-fmu"
+    if (args.model is None) != (args.ports is None):
+        return _fail(cmd, "--model and --ports go together (a model's FERotor with ports); "
+                     "without both every standard FMU is built", 2)
+    if args.name is not None and args.model is None:
+        return _fail(cmd, "--name names a --model's FMU", 2)
+    try:
+        out = writable_dir(args.out).resolve()
+        if args.model is not None:
+            v = variant(args.model, args.ports, args.name, tuple(fmu.all_models()))
+    except GeorotorError as e:
+        return _fail(cmd, str(e), 2)
+    try:
+        if args.model is not None:
+            fmu.build(out, models=[], variants=(v,))
+        elif args.no_ssp:
+            fmu.build(out, variants=tuple(variants()))
+        else:
+            fmu.build_all(out)
+    except fmu.BuildError as e:
+        return _fail(cmd, str(e))
+    return 0
+
+
 # --- the command table ---------------------------------------------------------------------
 Command = tuple[str, Callable[[Any], argparse.ArgumentParser],
                 Callable[[argparse.ArgumentParser, argparse.Namespace], int]]
@@ -497,6 +553,7 @@ COMMANDS: tuple[Command, ...] = (
     ("campbell", _campbell_parser, _campbell_command),
     ("unbalance", _unbalance_parser, _unbalance_command),
     ("export-ross", _export_ross_parser, _export_ross_command),
+    ("build-fmu", _build_fmu_parser, _build_fmu_command),
 )
 
 

@@ -1,251 +1,41 @@
 """Assemble models/RotorRig.ssp: the paper's rig (UnbalanceForcing -> JeffcottRotor) as SSP 1.0.
 
-    python models/RotorRig/make_ssp.py [--fmu-dir models] [--out models/RotorRig.ssp]
+    python models/RotorRig/make_ssp.py [--fmu-dir models] [--out models/RotorRig.ssp] [--write-ssd]
 
-The rig is described once, in RIG below; from it and the built FMUs' model descriptions
-(connector types, units) this script writes SystemStructure.ssd and zips it with the FMUs as
-resources/<Model>.fmu into the .ssp. The .ssp embeds built FMUs, so it is a build artifact
-like them (not committed); the .ssd is committed as models/RotorRig/SystemStructure.ssd, so
-the system structure is reviewable and a test checks that it matches what this script writes.
-
-The rig is drive-coupled (our recommended coupling, see UnbalanceForcing.fmu):
-forcing.phi, phi_dot, phi_ddot -> rotor.phi, phi_dot, phi_ddot (rotor drive = true, its own
-epsilon; phi_ddot gives the tangential force in a run-up and is zero at constant speed).
-For a force-coupled variant set rotor.epsilon = 0 and wire forcing.F1, F2 to the rotor instead.
-Parameters: the paper's Table 1 (m = k = 1, c = 0, Omega = 1.02 rad/s, epsilon = 0.1 kg.m),
-exp-strang with h = 1e-3 s, communication step 0.2 s over [0, 2000] s (DefaultExperiment, with
-the Open Simulation Platform annotation libcosim reads for its fixed-step algorithm).
-
-One SSD for every master (README, "Hosts"): libcosim, fmpy.ssp, ecos and OMSimulator.
-
-* Every component's inline ParameterSet carries the same name, the system's (``RotorRig``):
-  ecos applies parameter sets by name, one name per run (``--parameterSet RotorRig``).
-* The system carries OMSimulator's annotation (its fixed-step master and step): without it
-  OMSimulator's SSP importer refuses the system ("[NewSystem] internal error").
-* A String parameter equal to the FMU's start value gets no binding (the rig's method and
-  input_mode): OMSimulator's importer does not know String bindings (its command line logs an
-  error per binding and goes on, its Python API fails), and fmpy.ssp does not apply them. A
-  String that differs from the start value is bound (libcosim and ecos apply it).
+The system is described once, in georotor.build.systems (ROTOR_RIG); georotor.build.ssp writes
+its SystemStructure.ssd from it and the built FMUs and zips them with this folder's reference
+(`RotorRig_ref.*`, as extra/) into the .ssp; `python build_fmu.py` and `georotor build-fmu`
+build it with the FMUs. `--write-ssd` refreshes the committed copy SystemStructure.ssd (a test
+checks it equals what is written).
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
-import zipfile
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
+sys.path.insert(0, str(ROOT / "fmu_src"))
+
+from georotor.build import ssp  # noqa: E402
+from georotor.build.ssp import SET_NAME, _literal  # noqa: E402, F401  (the tests read them)
+from georotor.build.systems import ROTOR_RIG as RIG  # noqa: E402
+
 SSD_COPY = HERE / "SystemStructure.ssd"
-
-# component name -> (model, parameters); parameters are FMU start values
-RIG: dict = {
-    "components": {
-        "forcing": ("UnbalanceForcing", {"epsilon": 0.1, "Omega": 1.02, "alpha": 0.0,
-                                         "phi0": 0.0}),
-        "rotor": ("JeffcottRotor", {"m": 1.0, "k": 1.0, "c": 0.0, "epsilon": 0.1,
-                                    "drive": True, "method": "exp-strang", "h": 0.001,
-                                    "input_mode": "hold"}),
-    },
-    "connections": [
-        ("forcing.phi", "rotor.phi"),
-        ("forcing.phi_dot", "rotor.phi_dot"),
-        ("forcing.phi_ddot", "rotor.phi_ddot"),
-    ],
-    "start": 0.0, "stop": 2000.0, "step": 0.2,
-    # optional: {"component": step} for libcosim (osp:StepSizeHint), none in the rig
-    "step_size_hints": {},
-    # optional for another system written by this script's functions (models/FERunup): its
-    # name (also its parameter sets'), description (no quotes, < or &), the script that writes
-    # it and the folder of its cross-check reference
-    "name": "RotorRig",
-    "description": "Modin's unbalanced Jeffcott rotor driven by a shaft: UnbalanceForcing (phi, "
-                   "phi_dot, phi_ddot) -> JeffcottRotor (drive = true)",
-}
-
-NS = {
-    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
-    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
-    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
-    "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd",
-}
-# OMSimulator's fixed-step master: its tolerances are those of its own solvers (unused by a
-# fixed-step co-simulation of FMUs with internal integrators); 1e-4 is its default.
-OMS_TOLERANCE = 1e-4
-# SI base-unit exponents of the units the FMUs use (SSP 1.0 ssc:BaseUnit)
-UNITS = {
-    "m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "kg.m/s": {"kg": 1, "m": 1, "s": -1},
-    "N": {"kg": 1, "m": 1, "s": -2}, "J": {"kg": 1, "m": 2, "s": -2},
-    "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2},
-}
-
-
-def _literal(value: object) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
-
-
-def _ssv_type(value: object) -> str:
-    return {bool: "Boolean", int: "Integer", float: "Real", str: "String"}[type(value)]
-
-
-SET_NAME = "RotorRig"  # every component's parameter set: one name applies them all (ecos)
-
-
-def bound(params: dict, starts: dict[str, str | None]) -> dict:
-    """The parameters that get a binding: all but Strings equal to the FMU's start value."""
-    return {p: v for p, v in params.items() if not (isinstance(v, str) and v == starts.get(p))}
-
-
-def _hint(rig: dict, name: str) -> str:
-    """libcosim's per-component step (a multiple of the base step: its decimation factor)."""
-    hint = rig.get("step_size_hints", {}).get(name)
-    if hint is None:
-        return ""
-    return f"""
-        <ssd:Annotations>
-          <ssc:Annotation type="com.opensimulationplatform">
-            <osp:StepSizeHint value="{hint!r}"/>
-          </ssc:Annotation>
-        </ssd:Annotations>"""
 
 
 def ssd_text(fmu_dir: Path, rig: dict = RIG) -> str:
-    """SystemStructure.ssd for the rig; connectors from the FMUs' model descriptions."""
-    from fmpy import read_model_description
-
-    a = quoteattr
-    used_units: set[str] = set()
-    comps = []
-    wired = {dst for _, dst in rig["connections"]}
-    for name, (model, params) in rig["components"].items():
-        md = read_model_description(str(fmu_dir / f"{model}.fmu"))
-        params = bound(params, {v.name: v.start for v in md.modelVariables})
-        conns = []
-        for v in md.modelVariables:
-            # every output (masters record them all) and the inputs that are connected:
-            # fmpy.ssp fails on a listed input without a connection (fmpy 0.3.32, ssd.py)
-            if v.causality == "output" or (v.causality == "input"
-                                           and f"{name}.{v.name}" in wired):
-                pass
-            else:
-                continue
-            unit = f" unit={a(v.unit)}" if v.unit else ""
-            if v.unit:
-                used_units.add(v.unit)
-            conns.append(f'          <ssd:Connector name={a(v.name)} kind="{v.causality}">'
-                         f"<ssc:{v.type}{unit}/></ssd:Connector>")
-        pars = "\n".join(
-            f'                  <ssv:Parameter name={a(p)}><ssv:{_ssv_type(val)} '
-            f"value={a(_literal(val))}/></ssv:Parameter>" for p, val in params.items())
-        kind = "application/x-fmu-sharedlibrary"
-        comps.append(f"""      <ssd:Component name={a(name)} type="{kind}" \
-source="resources/{model}.fmu">
-        <ssd:Connectors>
-{chr(10).join(conns)}
-        </ssd:Connectors>
-        <ssd:ParameterBindings>
-          <ssd:ParameterBinding>
-            <ssd:ParameterValues>
-              <ssv:ParameterSet version="1.0" name={a(rig.get("name", SET_NAME))}>
-                <ssv:Parameters>
-{pars}
-                </ssv:Parameters>
-              </ssv:ParameterSet>
-            </ssd:ParameterValues>
-          </ssd:ParameterBinding>
-        </ssd:ParameterBindings>{_hint(rig, name)}
-      </ssd:Component>""")
-    links = []
-    for src, dst in rig["connections"]:
-        (se, sc), (de, dc) = src.split(".", 1), dst.split(".", 1)
-        links.append(f"      <ssd:Connection startElement={a(se)} startConnector={a(sc)} "
-                     f"endElement={a(de)} endConnector={a(dc)}/>")
-    units = []
-    for u in sorted(used_units):
-        exps = " ".join(f'{k}="{e}"' for k, e in UNITS[u].items())
-        units.append(f"    <ssc:Unit name={a(u)}><ssc:BaseUnit {exps}/></ssc:Unit>")
-    ns = " ".join(f'xmlns:{p}="{uri}"' for p, uri in NS.items())
-    name = rig.get("name", SET_NAME)
-    tool = rig.get("tool", "models/RotorRig/make_ssp.py")
-    return f"""<?xml version="1.0" encoding="UTF-8"?>
-<!-- Generated by {tool} from the built FMUs; do not edit. -->
-<ssd:SystemStructureDescription {ns} version="1.0" name={a(name)} \
-generationTool="georotor {tool}">
-  <ssd:System name={a(name)} description="{rig['description']}">
-    <ssd:Elements>
-{chr(10).join(comps)}
-    </ssd:Elements>
-    <ssd:Connections>
-{chr(10).join(links)}
-    </ssd:Connections>
-    <ssd:Annotations>
-      <ssc:Annotation type="org.openmodelica">
-        <oms:Annotations>
-          <oms:SimulationInformation>
-            <oms:FixedStepMaster description="oms-ma" stepSize="{rig['step']!r}" \
-absoluteTolerance="{OMS_TOLERANCE!r}" relativeTolerance="{OMS_TOLERANCE!r}"/>
-          </oms:SimulationInformation>
-        </oms:Annotations>
-      </ssc:Annotation>
-    </ssd:Annotations>
-  </ssd:System>
-  <ssd:Units>
-{chr(10).join(units)}
-  </ssd:Units>
-  <ssd:DefaultExperiment startTime="{rig['start']!r}" stopTime="{rig['stop']!r}">
-    <ssd:Annotations>
-      <ssc:Annotation type="com.opensimulationplatform">
-        <osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="{rig['step']!r}"/></osp:Algorithm>
-      </ssc:Annotation>
-    </ssd:Annotations>
-  </ssd:DefaultExperiment>
-</ssd:SystemStructureDescription>
-"""
+    return ssp.ssd_text(Path(fmu_dir), rig)
 
 
 def build(fmu_dir: Path, out: Path | None = None, rig: dict = RIG) -> Path:
-    """Write the .ssp (default: <name>.ssp next to the FMUs); returns its path."""
-    fmu_dir = Path(fmu_dir)
-    name = rig.get("name", SET_NAME)
-    out = fmu_dir / f"{name}.ssp" if out is None else Path(out)
-    text = ssd_text(fmu_dir, rig)
-    models = sorted({model for model, _ in rig["components"].values()})
-    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr("SystemStructure.ssd", text)
-        for model in models:
-            z.write(fmu_dir / f"{model}.fmu", f"resources/{model}.fmu")
-        for ref in sorted(Path(rig.get("ref_dir", HERE)).glob(f"{name}_ref.*")):
-            z.write(ref, f"extra/{ref.name}")  # the cross-check reference, as in an FMU
-    return out
+    """Write the .ssp (default: RotorRig.ssp next to the FMUs); returns its path."""
+    return ssp.build(Path(fmu_dir), out, rig)
 
 
-def main(argv: list[str] | None = None, rig: dict = RIG, ssd_copy: Path = SSD_COPY) -> None:
-    """The command line (another system's make_ssp.py passes its own rig and SSD copy)."""
-    name = rig.get("name", SET_NAME)
-    ap = argparse.ArgumentParser(description=f"Assemble models/{name}.ssp")
-    ap.add_argument("--fmu-dir", type=Path, default=ROOT / "models",
-                    help="where the built FMUs are (python build_fmu.py)")
-    ap.add_argument("--out", type=Path, default=None, help=f"default: FMU-DIR/{name}.ssp")
-    ap.add_argument("--write-ssd", action="store_true",
-                    help=f"also refresh the committed copy {ssd_copy.relative_to(ROOT)}")
-    args = ap.parse_args(argv)
-    missing = [m for m, _ in rig["components"].values()
-               if not (args.fmu_dir / f"{m}.fmu").is_file()]
-    if missing:
-        sys.exit(f"make_ssp.py: build the FMUs first (python build_fmu.py): missing "
-                 f"{', '.join(missing)} in {args.fmu_dir}")
-    out = build(args.fmu_dir, args.out, rig)
-    print(f"wrote {out}")
-    if args.write_ssd:
-        ssd_copy.write_text(ssd_text(args.fmu_dir, rig), encoding="utf-8")
-        print(f"wrote {ssd_copy}")
+def main(argv: list[str] | None = None) -> None:
+    ssp.script_main(argv, RIG, SSD_COPY, ROOT)
 
 
 if __name__ == "__main__":

@@ -10,6 +10,27 @@ Driven (``drive`` true: the shaft angle, speed and acceleration inputs), the spe
 run-up equation with G scaled by W, Ksdt by W' and K(W), C(W), stepped by the run-up scheme
 of :mod:`georotor.rotor.runup` (the midpoint rule's). The unbalance, node forces and the
 outputs (probe displacements, bearing reaction forces, energy) are the same in both.
+
+Ports (``ports``: nodes where a component outside the model acts, a bearing, a seal, a rub;
+``detach``: the model's own bearings and seals at those nodes taken out of K and C). Over a
+communication step [t_k, t_k + H] port j applies
+
+    F_j(t) = F_jk - Kp_j (x_j(t) - x_jk) - Cp_j (v_j(t) - v_jk)
+
+(F_jk the component's force, Kp_j = -dF/dx and Cp_j = -dF/dv its Jacobians, all inputs at
+t_k; x_jk, v_jk the node's displacement and velocity at the state the component computed F
+from: this step's start, or with ``port_delay`` 1 the communication point before it, where a
+Jacobi master hands the rotor the force of its previous outputs). The part in Kp and Cp is
+integrated implicitly, inside the rotor's own step: the step is the rotor's method applied to
+the model with Kp_j and Cp_j added at node j (:meth:`FEModel.with_coefficients`) under the held
+force F_jk + Kp_j x_jk + Cp_j v_jk. This is linear-implicit (interface-Jacobian) coupling
+(Kuebler and Schiehlen 2000, Modular simulation in multibody system dynamics; Arnold,
+Stability of sequential modular time integration methods for coupled multibody system models,
+2010): for a linear component (F = -K x - C v, Kp = K, Cp = C) the held part vanishes and the
+step is the monolithic one, exact coupling at any H; for a nonlinear one the error is of second
+order in the change of the state over a step. A new (Kp, Cp) makes a new core (the step map,
+pencil or factorization of the augmented model); the last PORT_CORES are kept. The energy
+output stays the rotor's own (the port's stiffness belongs to the component).
 """
 
 from __future__ import annotations
@@ -19,8 +40,9 @@ import math
 import numpy as np
 import scipy.linalg as sla
 
+from ..core.cache import LRU
 from ..core.methods import METHODS, get_method, stability_theta
-from ..errors import FINITE, NONNEGATIVE, POSITIVE, GeorotorError, Range, checked
+from ..errors import FINITE, NONNEGATIVE, POSITIVE, GeorotorError, NonFiniteError, Range, checked
 from .fedata import FEModel
 from .model import DERIVED_MAX, HOLD, RotorModel
 from .runup import ERROR, RunupModel, SpeedPieces, check_outside_grid
@@ -40,6 +62,18 @@ FE = {"Omega": FINITE, "h": POSITIVE, "modes": Range(1, integer=True),
       "release_Fx": FINITE, "release_Fy": FINITE}
 # The method that steps a run-up (drive = true): the run-up scheme is the midpoint rule's.
 RUNUP_METHOD = "midpoint"
+# Each port's inputs, in this order (FERotorModel.advance's ``port``: ten floats a port) and
+# outputs. K = [[kxx, kxy], [kyx, kyy]] = -dF/dx, C alike = -dF/dv: ROSS's bearing convention.
+PORT_INPUTS = ("Fx", "Fy", "kxx", "kxy", "kyx", "kyy", "cxx", "cxy", "cyx", "cyy")
+PORT_OUTPUTS = ("x", "y", "vx", "vy")
+# Communication steps between the port outputs a component reads and the force it returns:
+# 0 when the force is of this step's start (a Gauss-Seidel master, or one that resolves direct
+# feedthrough), 1 for a Jacobi master that steps the component beside the rotor (libcosim,
+# fmpy.ssp, ecos: the component's outputs after its step are of its inputs before it).
+PORT_DELAY = Range(0, 1, integer=True)
+# Cores kept for distinct port linearizations (each holds its step maps or pencils): a linear
+# component needs one; one that changes its Jacobians every step gains nothing from more.
+PORT_CORES = 2
 
 
 def fe_method(name: str) -> str:
@@ -72,6 +106,25 @@ def resolve_nodes(fe: FEModel, probe_node: int, unbalance_node: int, force_node:
     return out["probe_node"], out["unbalance_node"], force
 
 
+def check_ports(fe: FEModel, ports: tuple[int, ...], detach: bool) -> tuple[int, ...]:
+    """The port nodes as ints, each a node of the model, none repeated; with ``detach`` each
+    must carry a bearing or seal to take out."""
+    out = tuple(fe.check_node("ports", node) for node in ports)
+    repeated = sorted({n for n in out if out.count(n) > 1})
+    if repeated:
+        raise GeorotorError("ports", f"node(s) {', '.join(map(str, repeated))} repeated: one "
+                            "port per node")
+    if detach:
+        bare = [n for n in out if not fe.elements_at((n,))]
+        if bare:
+            at = ", ".join(str(int(n)) for n in sorted(set(fe.bearing_nodes))) or "none"
+            raise GeorotorError("ports", f"node(s) {', '.join(map(str, bare))} of model "
+                                f"{fe.name!r} carry no bearing or seal to take out (its "
+                                f"bearings and seals are at nodes: {at}); a port that adds "
+                                "to K and C does not detach")
+    return out
+
+
 # --- the FMU's core object -------------------------------------------------------------------
 OUTPUTS = ("probe_x", "probe_y", "bearing1_Fx", "bearing1_Fy", "bearing2_Fx", "bearing2_Fy",
            "support_Fx", "support_Fy")
@@ -93,6 +146,11 @@ class FERotorModel:
     deflection K q0 = F under this force at force_node (a release test), instead of q0 = 0.
     ``outside_grid``: a speed outside the model's coefficient grid holds the end values with
     a note (``notes``, warned once) or is refused (``"error"``).
+
+    ``ports``: nodes where components act (module doc), with ``detach`` the model's bearings
+    and seals there taken out; ``port_K``, ``port_C``: the ports' coupling linearizations at
+    the start ((p, 2, 2) each, default 0); ``port_delay``: PORT_DELAY. modal-strang with ports
+    keeps the modes of the model with the start's linearizations for every later one.
     """
 
     def __init__(
@@ -113,15 +171,25 @@ class FERotorModel:
         t0: float = 0.0,
         outside_grid: str = "hold",
         W0: float = 0.0,
+        ports: tuple[int, ...] = (),
+        detach: bool = False,
+        port_K: np.ndarray | None = None,
+        port_C: np.ndarray | None = None,
+        port_delay: int = 0,
     ) -> None:
-        self.fe = fe
         p = checked(FE, Omega=Omega, h=h, modes=modes, unbalance_me=unbalance_me,
                     unbalance_phase=unbalance_phase, release_Fx=release[0],
                     release_Fy=release[1])
-        self.Omega, h, me, phase = p["Omega"], p["h"], p["unbalance_me"], p["unbalance_phase"]
+        self.Omega, self.h, me, phase = p["Omega"], p["h"], p["unbalance_me"], p["unbalance_phase"]
+        self.modes = int(p["modes"])
         self.method = fe_method(method)
         self.drive = bool(drive)
         self.outside_grid = check_outside_grid(outside_grid)
+        self.ports = check_ports(fe, tuple(ports), detach)
+        self.port_delay = int(PORT_DELAY.check("port_delay", port_delay))
+        if detach and self.ports:
+            fe = fe.without_elements(fe.elements_at(self.ports))
+        self.fe = fe
         self.notes: list[str] = []
         probe, unb, fnode = resolve_nodes(fe, probe_node, unbalance_node, force_node)
         self.nodes = {"probe_node": probe, "unbalance_node": unb, "force_node": fnode}
@@ -136,8 +204,7 @@ class FERotorModel:
             raise GeorotorError("input_mode", f"drive = true holds the force inputs over a "
                                 f"step ({HOLD!r}), got {input_mode!r}")
         W = FINITE.check("phi_dot", W0) if self.drive else self.Omega
-        at, inside = fe.at(W)  # K(W), C(W): at Omega, or at the start of a run-up
-        if not inside:
+        if not fe.inside(W):
             what = ("phi_dot" if self.drive else "Omega", f"the speed {W:g} rad/s is outside "
                     f"the model's bearing coefficient grid {fe.grid_text()}")
             if not self.drive and self.outside_grid == ERROR:
@@ -145,21 +212,52 @@ class FERotorModel:
                                     "holds the end values)")
             if not self.drive:  # (a run-up says so at its first step outside)
                 self.notes.append(f"{what[0]}: {what[1]}: K and C are held at the end values")
-        self.model_at = at
-        Bq_force = fe.selector(fnode).T  # (ndof, 2): Fx, Fy at force_node
+        self._W0, self._input_mode, self._me, self._phase = W, input_mode, me, phase
+        # the force inputs: Fx, Fy at force_node, then x, y of each port
+        self._force_nodes = (fnode,) + self.ports
         # The core's unbalance block is (F1, F2) = (-a cos th, a sin th), th = Omega t or phi
         # (the paper's form); ROSS's is Fx = a cos(th + phase), Fy = a sin(th + phase), so
         # Fx = -cos(phase) F1 - sin(phase) F2, Fy = -sin(phase) F1 + cos(phase) F2.
         c, s = math.cos(phase), math.sin(phase)
-        Bq_unb = fe.selector(unb).T @ np.array([[-c, -s], [-s, c]])
+        self._Bq_unb = fe.selector(unb).T @ np.array([[-c, -s], [-s, c]])
+        npt = len(self.ports)
+        K0 = np.zeros((npt, 2, 2)) if port_K is None else np.asarray(port_K, float)
+        C0 = np.zeros((npt, 2, 2)) if port_C is None else np.asarray(port_C, float)
         self.Phi: np.ndarray | None = None
         if self.method == MODAL and not self.drive:
-            system, Phi = at.reduce(modes, self.Omega)
-            self.Phi = Phi
-            stepped, Tq = "exp-strang", Phi.T  # forces enter as Phi^T F
+            start = fe.with_coefficients(self.ports, K0, C0) if self.ports else fe
+            _, self.Phi = start.at(W)[0].reduce(modes, self.Omega)
+        self._cores: LRU[tuple] = LRU(PORT_CORES)
+        self.core: RotorModel | None = None
+        self._switch(K0, C0)
+        self._probe = (fe.dof(probe, 0), fe.dof(probe, 1))
+        self._reaction_rows()
+        self._outputs, self._outputs_W = self._output_map(self.model_at.bearing_K[:len(
+            fe.bearing_nodes)], self.model_at.bearing_C[:len(fe.bearing_nodes)]), W
+        # |x| below which outputs() is certainly finite: each partial sum of a row is at most
+        # |O|_F |x| (Cauchy-Schwarz), kept below model.DERIVED_MAX; a run-up's map changes with
+        # W through the coefficients, linear between the grid speeds: its norm (convex in W)
+        # is largest at a grid speed
+        maps = [self._outputs, self._port_rows]
+        if self.drive and fe.has_speed_grid:
+            maps += [self._output_map(fe.bearing_K_grid[:, i], fe.bearing_C_grid[:, i])
+                     for i in range(len(fe.speed_grid))]
+        onorm = max(float(np.linalg.norm(O)) for O in maps)
+        self._y_cert = DERIVED_MAX / max(onorm, 1e-300)
+        self._cert = self._port_cert()
+        self.reset(t0, release)
+
+    # --- the cores: one per port linearization ------------------------------------------
+    def _make_core(self, Kp: np.ndarray, Cp: np.ndarray) -> tuple:
+        """(core, system, model_at, stepped method) of the model with the ports' Kp, Cp."""
+        fe = self.fe.with_coefficients(self.ports, Kp, Cp) if self.ports else self.fe
+        W = self._W0
+        at, _ = fe.at(W)  # K(W), C(W): at Omega, or at the start of a run-up
+        if self.Phi is not None:
+            system, _ = at.reduce(self.modes, self.Omega, self.Phi)
+            stepped, Tq = "exp-strang", self.Phi.T  # forces enter as Phi^T F
         else:
             system, stepped, Tq = at.rotor(W), self.method, None
-        self.system = system
         n, r = system.n, system.ndof
 
         def into_state(Bq: np.ndarray) -> np.ndarray:
@@ -167,38 +265,68 @@ class FERotorModel:
             B[r:] = Bq if Tq is None else Tq @ Bq
             return B
 
-        args = dict(epsilon=me, Omega=self.Omega, drive=drive, input_mode=input_mode,
-                    force_B=into_state(Bq_force), unbalance_B=into_state(Bq_unb))
+        Bq_force = np.hstack([fe.selector(node).T for node in self._force_nodes])
         if self.drive:
-            self.core: RotorModel = RunupModel(
-                system, SpeedPieces(fe), fe.Ksdt, h, (fe.dof(unb, 0), fe.dof(unb, 1)),
-                (fe.dof(fnode, 0), fe.dof(fnode, 1)), me, phase, self.outside_grid, W,
-                fe.grid_text())
+            unb = self.nodes["unbalance_node"]
+            dofs = tuple(fe.dof(node, d) for node in self._force_nodes for d in (0, 1))
+            core: RotorModel = RunupModel(
+                system, SpeedPieces(fe), fe.Ksdt, self.h, (fe.dof(unb, 0), fe.dof(unb, 1)),
+                dofs, self._me, self._phase, self.outside_grid, W, fe.grid_text())
             stepped = "run-up (midpoint)"
-        elif stepped == "midpoint":
-            self.core = MidpointModel(system, h, **args)
         else:
-            self.core = RotorModel(system, stepped, h, **args)
-        self.stepped_method = stepped
-        self._probe = (fe.dof(probe, 0), fe.dof(probe, 1))
-        self._reaction_rows()
-        self._outputs, self._outputs_W = self._output_map(at.bearing_K, at.bearing_C), W
-        # |x| below which outputs() is certainly finite: each partial sum of a row is at most
-        # |O|_F |x| (Cauchy-Schwarz), kept below model.DERIVED_MAX; a run-up's map changes with
-        # W through the coefficients, linear between the grid speeds: its norm (convex in W)
-        # is largest at a grid speed
-        maps = [self._outputs]
-        if self.drive and fe.has_speed_grid:
-            maps += [self._output_map(fe.bearing_K_grid[:, i], fe.bearing_C_grid[:, i])
-                     for i in range(len(fe.speed_grid))]
-        onorm = max(float(np.linalg.norm(O)) for O in maps)
-        self._y_cert = DERIVED_MAX / max(onorm, 1e-300)
-        self.reset(t0, release)
+            args = dict(epsilon=self._me, Omega=self.Omega, drive=False,
+                        input_mode=self._input_mode, force_B=into_state(Bq_force),
+                        unbalance_B=into_state(self._Bq_unb))
+            if stepped == "midpoint":
+                core = MidpointModel(system, self.h, **args)
+            else:
+                core = RotorModel(system, stepped, self.h, **args)
+        return core, system, at, stepped
+
+    def _switch(self, Kp: np.ndarray, Cp: np.ndarray, key: tuple | None = None) -> None:
+        """Make the core of these port linearizations current (made, or kept from before),
+        with the state of the current one. Atomic: a core that cannot be made changes
+        nothing."""
+        if key is None:  # (as advance_valid makes it: each port's K, then its C)
+            key = tuple(np.concatenate([Kp.reshape(-1, 4), Cp.reshape(-1, 4)], axis=1)
+                        .ravel().tolist())
+        got = self._cores.get(key)
+        if got is None:
+            try:
+                got = self._make_core(Kp, Cp)
+            except GeorotorError as e:
+                if not self.ports:
+                    raise
+                k = int(np.argmax(np.abs(key)))  # the largest coefficient: the likely cause
+                name = f"port{k // 8 + 1}_{PORT_INPUTS[2 + k % 8]}"
+                raise GeorotorError(name, f"the model with the ports' linearizations "
+                                    f"(largest: {name} = {key[k]:g}) cannot be stepped: {e}"
+                                    ) from None
+            if self.core is not None:
+                got[0].set_state(self.core.get_state())
+            self._cores.put(key, got)
+        elif got[0] is not self.core:
+            got[0].set_state(self.core.get_state())
+        self.core, self.system, self.model_at, self.stepped_method = got
+        self._Kp, self._Cp, self._key = Kp, Cp, key
+        if self.ports and hasattr(self, "_y_cert"):
+            self._cert = self._port_cert()
+
+    def _port_cert(self) -> float:
+        """|x| below which the outputs and the rotor's own energy (the core's minus the ports'
+        stiffness energy, each term at most |Kp|_F |P x|^2 / 2) are certainly finite."""
+        if not self.ports:
+            return self._y_cert
+        kp = float(np.linalg.norm(self._Kp))
+        rows = float(np.linalg.norm(self._port_rows))
+        quad = 0.5 * kp * rows * rows
+        return min(self._y_cert, math.sqrt(DERIVED_MAX / quad) if quad > 0 else math.inf)
 
     # --- outputs --------------------------------------------------------------------------
     def _reaction_rows(self) -> None:
-        """The rows (on the stepped state) of q and v at each bearing's node, and of the probe:
-        q = Tq x[:r], v = Tv x[r:] (full model v = M^-1 p; modal q = Phi eta, v = Phi eta')."""
+        """The rows (on the stepped state) of q and v at each bearing's node, of the probe and
+        of the ports: q = Tq x[:r], v = Tv x[r:] (full model v = M^-1 p; modal q = Phi eta,
+        v = Phi eta')."""
         fe, sys = self.fe, self.system
         r = sys.ndof
         if self.Phi is None:
@@ -219,6 +347,10 @@ class FERotorModel:
         self._probe_rows = qrows(fe.selector(self.nodes["probe_node"]))
         self._rows = [(qrows(fe.selector(int(nd))), vrows(fe.selector(int(nd))))
                       for nd in fe.bearing_nodes]
+        # x, y, vx, vy of each port, port after port
+        self._port_rows = np.vstack(
+            [np.vstack([qrows(fe.selector(nd)), vrows(fe.selector(nd))]) for nd in self.ports]
+        ) if self.ports else np.zeros((0, sys.n))
         main = fe.bearing_elements()
         self.bearing_nodes_out = [int(fe.bearing_nodes[i]) for i in main[:2]]
         self._main = main
@@ -244,6 +376,10 @@ class FERotorModel:
             self._outputs, self._outputs_W = self._output_map(Kb, Cb), W
         return self._outputs @ self.core.x
 
+    def port_values(self) -> list[float]:
+        """x, y, vx, vy of each port at the current state, port after port."""
+        return (self._port_rows @ self.core.x).tolist()
+
     def probe(self) -> tuple[float, float]:
         """(probe_x, probe_y) at the current state (the hot path of a step)."""
         x = self.core.x
@@ -254,12 +390,18 @@ class FERotorModel:
         return float(y[0]), float(y[1])
 
     def energy(self) -> float:
-        """Kinetic plus potential energy (1/2) v^T M v + (1/2) q^T sym(K) q [J] (in modal
-        coordinates the same value: Phi^T M Phi = I)."""
-        return self.core.energy()
+        """Kinetic plus potential energy (1/2) v^T M v + (1/2) q^T sym(K) q [J] of the rotor
+        (in modal coordinates the same value: Phi^T M Phi = I); with ports without their
+        coupling stiffness, which is the component's."""
+        e = self.core.energy()
+        if self.ports:
+            y = (self._port_rows @ self.core.x).reshape(-1, 4)[:, :2]
+            e -= 0.5 * float(np.einsum("pi,pij,pj->", y, self._Kp, y))
+        return e
 
     def omega_max(self) -> float:
-        """Highest undamped natural frequency of the stepped model (reduced for modal-strang)."""
+        """Highest undamped natural frequency of the stepped model (reduced for modal-strang;
+        with the ports' current linearization)."""
         if self.Phi is None:
             return self.model_at.omega_max()
         w2 = np.linalg.eigvalsh(0.5 * (self.system.K + self.system.K.T))  # M_r = I
@@ -276,7 +418,7 @@ class FERotorModel:
         x0 = None
         if any(release):
             F = np.asarray(release, float)
-            Fq = self.core.force_B[self.system.ndof:] @ F  # the force in stepped coordinates
+            Fq = self.core.force_B[self.system.ndof:, :2] @ F  # in stepped coordinates
             sysm = self.system
             # a free rigid-body mode (e.g. axial/torsional dofs of a 6-dof file) makes K singular;
             # LAPACK may not see it exactly, so ask for the lowest natural frequency: below 1e-6
@@ -284,24 +426,58 @@ class FERotorModel:
             w2 = sla.eigh(0.5 * (sysm.K + sysm.K.T), sysm.M, eigvals_only=True,
                           subset_by_index=[0, 0])[0]
             if w2 <= 1e-12 * self.omega_max() ** 2:
+                ports = (" (detached ports: give their kxx ... start values, the bearing that "
+                         "holds the rotor)" if self.ports else "")
                 raise GeorotorError("release_Fx", "K is singular (an unrestrained rigid-body "
-                                    "mode): no static deflection to release from")
+                                    f"mode): no static deflection to release from{ports}")
             q0 = np.linalg.solve(sysm.K, Fq)
             x0 = np.concatenate([q0, np.zeros(self.system.ndof)])
         self.core.reset(t0, x0)
+        self._x_lin = self._x_lin_undo = self.core.x
 
     def advance(self, H: float, F: tuple[float, float] | None = None, phi: float = 0.0,
-                phi_dot: float = 0.0, phi_ddot: float = 0.0) -> np.ndarray:
-        """One communication step H with the force inputs (Fx, Fy) at force_node held."""
-        return self.core.advance(H, F, phi, phi_dot, phi_ddot)
+                phi_dot: float = 0.0, phi_ddot: float = 0.0,
+                port: list[float] | None = None) -> np.ndarray:
+        """One communication step H with the force inputs (Fx, Fy) at force_node held and, with
+        ports, their inputs ``port`` (PORT_INPUTS, port after port; default 0)."""
+        if not self.ports:
+            return self.core.advance(H, F, phi, phi_dot, phi_ddot)
+        Fl = [0.0, 0.0] if F is None else [float(f) for f in F]
+        pin = [0.0] * (10 * len(self.ports)) if port is None else [float(v) for v in port]
+        if len(pin) != 10 * len(self.ports) or not all(map(math.isfinite, pin + Fl)):
+            raise GeorotorError("port", f"need {10 * len(self.ports)} finite port inputs "
+                                f"({', '.join(PORT_INPUTS)} for each port) and 2 forces")
+        if not (H > 0.0 and math.isfinite(H)):
+            raise GeorotorError("communicationStepSize", f"must be finite and > 0, got {H}")
+        return self.advance_valid(H, Fl, phi, phi_dot, phi_ddot, pin)
 
     def advance_valid(self, H: float, F: list[float], phi: float = 0.0, phi_dot: float = 0.0,
-                      phi_ddot: float = 0.0) -> np.ndarray:
-        """:meth:`advance` for inputs the caller has checked (RotorModel.advance_valid)."""
-        return self.core.advance_valid(H, F, phi, phi_dot, phi_ddot)
+                      phi_ddot: float = 0.0, port: list[float] | None = None) -> np.ndarray:
+        """:meth:`advance` for inputs the caller has checked (RotorModel.advance_valid).
+        Atomic: nothing changes on an error."""
+        if not self.ports:
+            return self.core.advance_valid(H, F, phi, phi_dot, phi_ddot)
+        a = np.asarray(port, float).reshape(-1, 10)
+        key = tuple(a[:, 2:].ravel().tolist())
+        if key != self._key:
+            self._switch(a[:, 2:6].reshape(-1, 2, 2), a[:, 6:].reshape(-1, 2, 2), key)
+        x0 = self.core.x
+        y = (self._port_rows @ (x0 if self.port_delay == 0 else self._x_lin)).reshape(-1, 4)
+        # the held part of F_j(t): F_jk + Kp_j x_jk + Cp_j v_jk
+        with np.errstate(over="ignore", invalid="ignore"):
+            u = (a[:, :2] + np.einsum("pij,pj->pi", self._Kp, y[:, :2])
+                 + np.einsum("pij,pj->pi", self._Cp, y[:, 2:])).ravel().tolist()
+        if not all(map(math.isfinite, u)):
+            k = next(i for i, v in enumerate(u) if not math.isfinite(v)) // 2 + 1
+            raise NonFiniteError(f"port{k}_Fx", "the port force over the step, F + Kp x + "
+                                 "Cp v at the linearization point, is not a finite number")
+        x = self.core.advance_valid(H, F + u, phi, phi_dot, phi_ddot)
+        self._x_lin_undo, self._x_lin = self._x_lin, x0
+        return x
 
     def undo(self) -> None:
         self.core.undo()
+        self._x_lin = self._x_lin_undo
 
     @property
     def t(self) -> float:
@@ -319,12 +495,25 @@ class FERotorModel:
 
     @property
     def outputs_bounded(self) -> bool:
-        """outputs() and energy() certainly finite at the current state."""
-        return self.core.bounded and self.core.norm <= self._y_cert
+        """outputs(), port_values() and energy() certainly finite at the current state."""
+        return self.core.bounded and self.core.norm <= self._cert
 
     def get_state(self) -> dict:
-        return self.core.get_state()
+        s = self.core.get_state()
+        if self.ports:
+            s["x_lin"] = self._x_lin.tolist()  # the last communication point's state
+        return s
 
     def set_state(self, state: dict) -> None:
+        if not self.ports:
+            self.core.set_state(state)
+            return
+        state = dict(state)
+        try:
+            x_lin = np.array(state.pop("x_lin"), dtype=float)
+        except (KeyError, TypeError, ValueError) as e:
+            raise GeorotorError("state", f"malformed state: {e}") from None
+        if x_lin.shape != (self.system.n,) or not np.all(np.isfinite(x_lin)):
+            raise GeorotorError("state", f"x_lin must be {self.system.n} finite numbers")
         self.core.set_state(state)
-
+        self._x_lin = self._x_lin_undo = x_lin

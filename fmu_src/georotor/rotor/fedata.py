@@ -8,7 +8,9 @@ can never run code. Required keys: ``M, K, C, G`` (ndof x ndof float64), ``dofs_
 Optional: ``speed`` (the speed K and C were evaluated at), ``provenance``, ``bearing_nodes``,
 ``bearing_tags``, ``bearing_types``, ``bearing_K``, ``bearing_C`` ((n_b, 2, 2) lateral
 coefficients of each bearing/seal on the x, y dofs of its node, at ``speed``), ``Ksdt`` (the
-stiffness that multiplies the shaft's angular acceleration in a run-up), a speed grid
+stiffness that multiplies the shaft's angular acceleration in a run-up), ``Ip`` (the polar
+moment of inertia of the rotating assembly [kg.m2]: a torque-driven shaft's default J), a
+speed grid
 ``coef_speed_grid`` (n_s increasing speeds [rad/s]) with ``bearing_K_grid``, ``bearing_C_grid``
 ((n_b, n_s, 2, 2): each element's coefficients there), and ``probe_node``,
 ``unbalance_node`` (the model's own default nodes).
@@ -29,7 +31,10 @@ What this module gives (the FMU's core object, :mod:`georotor.rotor.fe`, and in-
   (K - W^2 M + i W (C + W G)) X = F (the reference of the unbalance tests);
 * :meth:`FEModel.modal_frequencies`: damped natural frequencies at a speed, selected as ROSS's
   ``run_modal`` selects them;
-* :meth:`FEModel.reduce`: modal truncation to the lowest r undamped non-rotating modes.
+* :meth:`FEModel.reduce`: modal truncation to the lowest r undamped non-rotating modes;
+* :meth:`FEModel.without_elements` and :meth:`FEModel.with_coefficients`: a model with some
+  bearings and seals taken out of K and C (a port's component supplies them instead), or with
+  constant 2 x 2 coefficients added at nodes (a port's coupling linearization).
 """
 
 from __future__ import annotations
@@ -59,6 +64,9 @@ BUNDLED = ("rotor_example", "rotor_example_with_damping", "compressor_example")
 # skew to the last bit (max |M - M^T| = 0 in the bundled files), so 1e-10 only absorbs a
 # user's rounding (e.g. matrices written with 12 significant digits).
 SYM_TOL = 1e-10
+# bearing_types of the coefficients a port's coupling adds (FEModel.with_coefficients): never
+# a bearing or seal of the model, so never in its reaction outputs.
+PORT = "Port"
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,6 +93,7 @@ class FEModel:
     bearing_K_grid: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2, 2)))
     bearing_C_grid: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2, 2)))
     defaults: dict[str, int] = field(default_factory=dict)  # probe_node, unbalance_node
+    Ip: float = math.nan  # polar moment of the rotating assembly [kg.m2] (nan: not given)
 
     @property
     def ndof(self) -> int:
@@ -144,13 +153,64 @@ class FEModel:
         Cb = (1 - a) * self.bearing_C_grid[:, i] + a * self.bearing_C_grid[:, i + 1]
         return Kb, Cb, self.inside(W)
 
-    def scatter(self, coef: np.ndarray) -> np.ndarray:
-        """The ndof x ndof matrix of element coefficients (n_b, 2, 2) on their nodes' x, y."""
+    def scatter(self, coef: np.ndarray, nodes: np.ndarray | None = None) -> np.ndarray:
+        """The ndof x ndof matrix of element coefficients (n_b, 2, 2) on their nodes' x, y
+        (``nodes``: default the elements' own)."""
         out = np.zeros((self.ndof, self.ndof))
-        for b, node in enumerate(self.bearing_nodes):
+        for b, node in enumerate(self.bearing_nodes if nodes is None else nodes):
             i = self.dof(int(node), 0)
             out[i:i + 2, i:i + 2] += coef[b]
         return out
+
+    def elements_at(self, nodes: tuple[int, ...]) -> list[int]:
+        """Indices of the bearing and seal elements at these nodes."""
+        at = {int(n) for n in nodes}
+        return [b for b, node in enumerate(self.bearing_nodes) if int(node) in at]
+
+    def without_elements(self, indices: list[int]) -> FEModel:
+        """The model without these bearing and seal elements: their coefficients taken out of
+        K and C (on the speed grid too: K(W) keeps only the others), the elements dropped."""
+        out = sorted(set(indices))
+        keep = [b for b in range(len(self.bearing_nodes)) if b not in out]
+        nodes = self.bearing_nodes[out]
+        grids = {}
+        if self.has_speed_grid:
+            grids = {"bearing_K_grid": self.bearing_K_grid[keep],
+                     "bearing_C_grid": self.bearing_C_grid[keep]}
+
+        def pick(labels: tuple[str, ...]) -> tuple[str, ...]:
+            return tuple(labels[b] for b in keep) if labels else labels
+
+        return dataclasses.replace(
+            self, K=self.K - self.scatter(self.bearing_K[out], nodes),
+            C=self.C - self.scatter(self.bearing_C[out], nodes),
+            bearing_nodes=self.bearing_nodes[keep], bearing_tags=pick(self.bearing_tags),
+            bearing_types=pick(self.bearing_types), bearing_K=self.bearing_K[keep],
+            bearing_C=self.bearing_C[keep], **grids)
+
+    def with_coefficients(self, nodes: tuple[int, ...], K: np.ndarray, C: np.ndarray
+                          ) -> FEModel:
+        """The model with constant coefficients K[k], C[k] ((p, 2, 2)) added at nodes[k]'s x
+        and y: elements of type PORT, the same at every speed of the grid."""
+        p = len(nodes)
+        K, C = np.asarray(K, float).reshape(p, 2, 2), np.asarray(C, float).reshape(p, 2, 2)
+        nodes_a = np.asarray(nodes, int)
+        grids = {}
+        if self.has_speed_grid:
+            ns = len(self.speed_grid)
+            grids = {"bearing_K_grid": np.concatenate(
+                         [self.bearing_K_grid, np.repeat(K[:, None], ns, axis=1)]),
+                     "bearing_C_grid": np.concatenate(
+                         [self.bearing_C_grid, np.repeat(C[:, None], ns, axis=1)])}
+        types = self.bearing_types or ("",) * len(self.bearing_nodes)
+        tags = self.bearing_tags or ("",) * len(self.bearing_nodes)
+        return dataclasses.replace(
+            self, K=self.K + self.scatter(K, nodes_a), C=self.C + self.scatter(C, nodes_a),
+            bearing_nodes=np.concatenate([self.bearing_nodes, nodes_a]),
+            bearing_tags=tags + tuple(f"port {k + 1}" for k in range(p)),
+            bearing_types=types + (PORT,) * p,
+            bearing_K=np.concatenate([self.bearing_K, K]),
+            bearing_C=np.concatenate([self.bearing_C, C]), **grids)
 
     def matrices_at(self, W: float) -> tuple[np.ndarray, np.ndarray, bool]:
         """(K(W), C(W), inside): the matrices with every element's coefficients at speed W
@@ -247,10 +307,13 @@ class FEModel:
         w2, Phi = sla.eigh(self.K_sym, self.M, subset_by_index=[0, r - 1])
         return np.sqrt(np.clip(w2, 0.0, None)), Phi
 
-    def reduce(self, r: int, Omega: float) -> tuple[Rotor, np.ndarray]:
+    def reduce(self, r: int, Omega: float, Phi: np.ndarray | None = None
+               ) -> tuple[Rotor, np.ndarray]:
         """(reduced Rotor, Phi): q = Phi eta, M_r = I, K_r = Phi^T K Phi, C_r = Phi^T C Phi,
-        G_r = Phi^T G Phi (K's and C's non-symmetric parts kept); forces enter as Phi^T F."""
-        _, Phi = self.modes(r)
+        G_r = Phi^T G Phi (K's and C's non-symmetric parts kept); forces enter as Phi^T F.
+        ``Phi``: the basis (M-orthonormal, ndof x r), default this model's lowest r modes."""
+        if Phi is None:
+            _, Phi = self.modes(r)
         K = Phi.T @ self.K @ Phi
         C = Phi.T @ self.C @ Phi
         G = Phi.T @ self.G @ Phi
@@ -343,7 +406,7 @@ MEMORY_BUDGET = Range(0.0)
 # Keys a model file may hold that load() reads (others are never read).
 KNOWN = REQUIRED + ("speed", "provenance", "speed_dependent", "bearing_tags", "bearing_types",
                     "Ksdt", "coef_speed_grid", "bearing_K_grid", "bearing_C_grid", "probe_node",
-                    "unbalance_node") + BEARING_KEYS
+                    "unbalance_node", "Ip") + BEARING_KEYS
 
 
 # The working memory of a run-up (FERotor's drive = true, georotor.rotor.runup.RunupModel), in
@@ -538,8 +601,13 @@ def load(model: str | Path, data_dir: Path | None = None, method: str = "midpoin
                     raise GeorotorError(f"model[{key!r}]", f"must be a node number in "
                                         f"0..{n // dpn - 1}, got {node!r}")
                 defaults[key] = int(node)
+        Ip = _scalar(data, "Ip", files, math.nan)
+        if "Ip" in files and (isinstance(Ip, bool) or not isinstance(Ip, (int, float))
+                              or not (math.isfinite(Ip) and Ip > 0)):
+            raise GeorotorError("model['Ip']", "must be a finite number > 0 (the polar moment "
+                                f"of the rotating assembly, kg.m2), got {Ip!r}")
     return FEModel(name, M, K, C, G, dpn, pos, float(speed), dep, str(prov), *bearings, Ksdt,
-                   *grid, defaults)
+                   *grid, defaults, float(Ip))
 
 
 def _speed_grid(data, files, nb: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

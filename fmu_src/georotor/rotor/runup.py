@@ -374,21 +374,24 @@ class RunupModel(RotorModel):
 
     ``system``: the core's Rotor at the speed of the start (K, C there: the start's energy and
     a release); ``pieces``: K(W), C(W); ``Ksdt``: the W' stiffness (None: the model has none,
-    and a step with phi_ddot != 0 is refused); ``unbalance``, ``force``: the dofs (x, y) of the
-    unbalance node and of the force node; ``me``, ``phase``: the unbalance; ``outside_grid``:
+    and a step with phi_ddot != 0 is refused); ``unbalance``: the dofs (x, y) of the
+    unbalance node; ``force``: the dof of each force input (x, y of the force node, then those
+    of any port); ``me``, ``phase``: the unbalance; ``outside_grid``:
     HOLD or ERROR; ``W0``: the speed at the start; ``solver``: "pencil", "banded" or None
     (:func:`choose_solver`). ``advance(H, F, phi, phi_dot, phi_ddot)`` as RotorModel's, with
     the drive of the module doc."""
 
     def __init__(self, system, pieces: SpeedPieces, Ksdt: np.ndarray | None, h: float,
-                 unbalance: tuple[int, int], force: tuple[int, int], me: float = 0.0,
+                 unbalance: tuple[int, int], force: tuple[int, ...], me: float = 0.0,
                  phase: float = 0.0, outside_grid: str = HOLD, W0: float = 0.0,
                  grid_text: str = "", solver: str | None = None) -> None:
         n = system.ndof
-        Bq = np.zeros((n, 4))
+        nu = 2 + len(force)  # the inputs: the unbalance's two, then the forces
+        Bq = np.zeros((n, nu))
         Bq[unbalance[0], 0] = Bq[unbalance[1], 1] = 1.0
-        Bq[force[0], 2] = Bq[force[1], 3] = 1.0
-        B = np.zeros((2 * n, 4))
+        for j, dof in enumerate(force):
+            Bq[dof, 2 + j] = 1.0
+        B = np.zeros((2 * n, nu))
         B[n:] = Bq
         self.W = float(W0)  # the speed at self.t (the energy's K(W)); kept by undo and state
         super().__init__(system, "midpoint", h, epsilon=0.0, Omega=0.0, drive=True,
@@ -411,16 +414,16 @@ class RunupModel(RotorModel):
         self.solver = choose_solver(n, kl) if solver is None else solver
         if self.solver not in ("pencil", "banded"):
             raise ValueError(f"solver must be 'pencil' or 'banded', got {solver!r}")
-        # the sparse products act on [q, u] (u: the 4 inputs, times hs/2) and [w, 0]
+        # the sparse products act on [q, u] (u: the nu inputs, times hs/2) and [w, 0]
         Ks = np.zeros((n, n)) if Ksdt is None else Ksdt
-        pat = _Pattern((n, n + 4))
+        pat = _Pattern((n, n + nu))
         pat.add(system.M)
         pat.add(Ks)
         pat.add(Bq, n)
         for K, _ in pieces.nodes():
             pat.add(K)
         pat.freeze()
-        self._ip, self._ix, self._ncol = pat.indptr, pat.indices, n + 4
+        self._ip, self._ix, self._ncol = pat.indptr, pat.indices, n + nu
         self._M0 = pat.data(system.M)
         self._Ks = pat.data(Ks)
         self._Bin = pat.data(Bq, n)
@@ -430,8 +433,9 @@ class RunupModel(RotorModel):
             self._K.append((pat.data(Kb), pat.data(Ksl) if np.any(Ksl) else None))
         self._plans: LRU = LRU(CACHE_SIZE, STEP_MAP_SHARE * memory_budget())
         self._setup_key: tuple = (math.nan, math.nan)
-        self._qf = np.zeros(n + 4)
-        self._wf = np.zeros(n + 4)
+        self._qf = np.zeros(n + nu)
+        self._wf = np.zeros(n + nu)
+        self._nforce = len(force)
         self._b, self._y = np.zeros(n), np.zeros(n)
         nnz = len(self._ix)
         self._Kd, self._Md, self._nMd = np.zeros(nnz), np.zeros(nnz), np.zeros(nnz)
@@ -520,15 +524,15 @@ class RunupModel(RotorModel):
 
     def stiffness_product(self, q: np.ndarray, W: float) -> np.ndarray:
         """K(W) q from the sparse data."""
-        n = q.size
-        qf = np.zeros(n + 4)
+        n, ncol = q.size, self._ncol
+        qf = np.zeros(ncol)
         qf[:n] = q
         out = np.zeros(n)
         Kb, Ksl = self._K[self.pieces.locate(W)]
-        _sparsetools.csr_matvec(n, n + 4, self._ip, self._ix, Kb, qf, out)
+        _sparsetools.csr_matvec(n, ncol, self._ip, self._ix, Kb, qf, out)
         if Ksl is not None:
             s = np.zeros(n)
-            _sparsetools.csr_matvec(n, n + 4, self._ip, self._ix, Ksl, qf, s)
+            _sparsetools.csr_matvec(n, ncol, self._ip, self._ix, Ksl, qf, s)
             out += W * s
         return out
 
@@ -676,8 +680,8 @@ class RunupModel(RotorModel):
             sign = True
         self._synced = None  # the buffers change now (an error below leaves them stale)
         half = 0.5 * hs
-        qf[n + 2] = half * F[0]
-        qf[n + 3] = half * F[1]
+        for j in range(self._nforce):
+            qf[n + 2 + j] = half * F[j]
         hme = half * self.me
         ph0 = phi + self.phase
         j = ja

@@ -34,6 +34,14 @@ bearing2_*: drive and non-drive end in ROSS's examples; their nodes are calculat
 -1 if absent) and the sum over every bearing and seal element (support_*); energy
 (v^T M v + q^T sym(K(W)) q) / 2.
 
+Variants with ports (``georotor build-fmu --model M --ports bearings|N,...``: a subclass made by
+:func:`with_ports`, one model file and its port nodes fixed): port k has the outputs
+port<k>_x, _y, _vx, _vy (the node's displacement and velocity), the inputs port<k>_Fx, _Fy (the
+component's force on the shaft) and its linearization port<k>_kxx, _kxy, _kyx, _kyy (-dF/dx)
+and port<k>_cxx, ... (-dF/dv), integrated implicitly inside the step
+(:mod:`georotor.rotor.fe`, "Ports"), and the calculated parameter port<k>_node; the parameter
+port_delay says which state the master's forces are of.
+
 This class only maps FMI variables to a :class:`georotor.rotor.fe.FERotorModel`; the numerics and
 the checks live in the core.
 """
@@ -41,11 +49,38 @@ the checks live in the core.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
-from ...rotor.fe import FE, FE_METHODS, MODEL_DEFAULT, OUTPUTS, FERotorModel, fe_method
+import numpy as np
+
+from ...rotor.fe import (
+    FE,
+    FE_METHODS,
+    MODEL_DEFAULT,
+    OUTPUTS,
+    PORT_DELAY,
+    PORT_INPUTS,
+    PORT_OUTPUTS,
+    FERotorModel,
+    fe_method,
+)
 from ...rotor.fedata import BUNDLED, MEMORY_BUDGET, load
 from ...rotor.runup import HOLD, check_outside_grid
 from ..slave import WARNING, Slave
+
+# What each port variable is (PORT_INPUTS, PORT_OUTPUTS): description and unit.
+PORT_VARIABLES = {
+    "x": ("displacement x of the port's node", "m"),
+    "y": ("displacement y of the port's node", "m"),
+    "vx": ("velocity x of the port's node", "m/s"),
+    "vy": ("velocity y of the port's node", "m/s"),
+    "Fx": ("force x of the connected component on the shaft at the port's node", "N"),
+    "Fy": ("force y of the connected component on the shaft at the port's node", "N"),
+    **{f"k{ij}": (f"the component's stiffness linearization -dF{ij[0]}/d{ij[1]} (0: the force "
+                  "is held over a step)", "N/m") for ij in ("xx", "xy", "yx", "yy")},
+    **{f"c{ij}": (f"the component's damping linearization -dF{ij[0]}/dv{ij[1]} (0: the force "
+                  "is held over a step)", "N.s/m") for ij in ("xx", "xy", "yx", "yy")},
+}
 
 
 class FERotor(Slave):
@@ -57,12 +92,19 @@ class FERotor(Slave):
                      "reduced model's stability limit (see omega_max)"}
 
     _y_of = None  # the state _y was computed from
+    # A variant with ports (with_ports): its model file (a name in its own package's
+    # rotor/fe_models/, or a path in-process), its port nodes and whether the model's bearings
+    # and seals there are taken out of K and C.
+    model_file: str = ""
+    port_nodes: tuple[int, ...] = ()
+    detach: bool = False
 
     def declare(self) -> None:
         P = self.parameter
-        P("model", "rotor_example", "bundled model (" + ", ".join(BUNDLED) + ") or path to a "
-          ".npz with M, K, C, G, dofs_per_node, node_positions (absolute, or relative to the "
-          "host's working directory)", None, None, type="String")
+        if not self.model_file:
+            P("model", "rotor_example", "bundled model (" + ", ".join(BUNDLED) + ") or path to "
+              "a .npz with M, K, C, G, dofs_per_node, node_positions (absolute, or relative to "
+              "the host's working directory)", None, None, type="String")
         P("Omega", 500.0, "shaft speed at drive = false (gyroscopic term, K(W), C(W) and "
           "unbalance)", "rad/s", FE["Omega"])
         P("method", "midpoint", "integrator: " + ", ".join(FE_METHODS), None, fe_method,
@@ -93,6 +135,17 @@ class FERotor(Slave):
         self.input("Fx", "external force in x at force_node", "N")
         self.input("Fy", "external force in y at force_node", "N")
         self.drive_inputs()
+        self._port_in = [f"port{k}_{n}" for k in range(1, len(self.port_nodes) + 1)
+                         for n in PORT_INPUTS]
+        self._port_out = [f"port{k}_{n}" for k in range(1, len(self.port_nodes) + 1)
+                          for n in PORT_OUTPUTS]
+        if self.port_nodes:
+            P("port_delay", 0, "communication steps between the port outputs a component "
+              "reads and the force it returns: 0 if the master gives the force of this step's "
+              "start (Gauss-Seidel, or direct feedthrough resolved), 1 for a Jacobi master "
+              "(libcosim, fmpy.ssp, ecos)", None, PORT_DELAY, type="Integer")
+        for name in self._port_in:
+            self.input(name, *PORT_VARIABLES[name.split("_", 1)[1]])
         what = {"probe_x": ("displacement x at probe_node", "m"),
                 "probe_y": ("displacement y at probe_node", "m"),
                 "bearing1_Fx": ("reaction force x of the first bearing on the shaft", "N"),
@@ -103,9 +156,11 @@ class FERotor(Slave):
                 "support_Fy": ("sum of the y reaction forces of all bearings and seals", "N")}
         for name in OUTPUTS:
             self.output(name, *what[name])
+        for name in self._port_out:
+            self.output(name, *PORT_VARIABLES[name.split("_", 1)[1]])
         self.output("energy", "kinetic plus potential energy", "J")
         self.lazy("energy", lambda: self.core.energy())
-        self.certify("outputs_bounded", ("energy", *OUTPUTS))
+        self.certify("outputs_bounded", ("energy", *OUTPUTS, *self._port_out))
         for i, name in enumerate(OUTPUTS[2:], start=2):
             self.lazy(name, lambda i=i: float(self._reactions()[i]))
         C = self.calculated_parameter
@@ -117,6 +172,8 @@ class FERotor(Slave):
         self.calculated_parameter("omega_max", "highest undamped natural frequency of the "
                                   "stepped model (explicit methods need h < 2/omega_max)",
                                   "rad/s")
+        for k in range(1, len(self.port_nodes) + 1):
+            C(f"port{k}_node", f"node of port {k}", type="Integer")
 
     def _reactions(self):
         """The outputs with the reactions, computed once per state (they are lazy)."""
@@ -125,23 +182,37 @@ class FERotor(Slave):
             self._y, self._y_of = self.core.outputs(), x
         return self._y
 
+    def _model(self) -> str:
+        """The model file: the parameter, or a variant's own."""
+        if not self.model_file:
+            return self.v("model")
+        where = self.package_path("rotor", "fe_models")
+        return str(where / self.model_file) if where is not None else self.model_file
+
     def build(self) -> FERotorModel:
         v = self.v
-        fe = load(v("model"), self.package_path("rotor", "fe_models"), fe_method(v("method")),
-                  v("memory_budget"), drive=v("drive"))
+        fe = load(self._model(), self.package_path("rotor", "fe_models"),
+                  fe_method(v("method")), v("memory_budget"), drive=v("drive"))
+        ports = {}
+        if self.port_nodes:
+            a = np.array([v(n) for n in self._port_in]).reshape(-1, 10)
+            ports = dict(ports=self.port_nodes, detach=self.detach, port_delay=v("port_delay"),
+                         port_K=a[:, 2:6].reshape(-1, 2, 2), port_C=a[:, 6:].reshape(-1, 2, 2))
         model = FERotorModel(
             fe, v("Omega"), v("method"), v("h"), v("modes"), v("probe_node"),
             v("unbalance_node"), v("unbalance_me"), v("unbalance_phase"), v("force_node"),
             v("drive"), (v("release_Fx"), v("release_Fy")), t0=self.time,
-            outside_grid=v("outside_grid"), W0=v("phi_dot"))
+            outside_grid=v("outside_grid"), W0=v("phi_dot"), **ports)
         vals = self.values
         vals["ndof"] = fe.ndof
         b = model.bearing_nodes_out + [-1, -1]
         vals["bearing1_node"], vals["bearing2_node"] = b[0], b[1]
         vals["export_speed"] = fe.speed if math.isfinite(fe.speed) else 0.0
         vals["omega_max"] = model.omega_max()
-        self._advance = model.core.advance_valid  # (FERotorModel.advance_valid: one call less)
-        self._notes = model.core.notes if v("drive") else []
+        for k, node in enumerate(model.ports, start=1):
+            vals[f"port{k}_node"] = node
+        # (without ports FERotorModel.advance_valid is the core's: one call less)
+        self._advance = model.advance_valid if self.port_nodes else model.core.advance_valid
         for note in model.notes:
             self.log(f"model {fe.name!r}: {note}", WARNING)
         return model
@@ -149,11 +220,32 @@ class FERotor(Slave):
     def step(self, t: float, H: float) -> None:
         v = self.values
         # the inputs are valid: the FMI layer accepts finite Reals only
-        self._advance(H, [v["Fx"], v["Fy"]], v["phi"], v["phi_dot"], v["phi_ddot"])
-        notes = self._notes
-        if notes:  # a run-up's warning (outside the coefficient grid), once
-            while notes:
+        if self.port_nodes:
+            self._advance(H, [v["Fx"], v["Fy"]], v["phi"], v["phi_dot"], v["phi_ddot"],
+                          [v[n] for n in self._port_in])
+        else:
+            self._advance(H, [v["Fx"], v["Fy"]], v["phi"], v["phi_dot"], v["phi_ddot"])
+        if v["drive"]:
+            notes = self.core.core.notes
+            while notes:  # a run-up's warning (outside the coefficient grid), once
                 self.log(f"fmi2DoStep: {notes.pop(0)}", WARNING)
 
     def read(self) -> None:
-        self.values["probe_x"], self.values["probe_y"] = self.core.probe()
+        vals = self.values
+        vals["probe_x"], vals["probe_y"] = self.core.probe()
+        if self.port_nodes:
+            vals.update(zip(self._port_out, self.core.port_values()))
+
+
+def with_ports(name: str, model_file: str | Path, ports: tuple[int, ...], detach: bool,
+               module: str | None = None) -> type[FERotor]:
+    """The FERotor variant ``name`` for one model file with ports at these nodes (``detach``:
+    the model's bearings and seals there taken out of K and C, the component supplies them);
+    ``module``: where the class is defined (a variant FMU's generated slave module)."""
+    doc = (f"{name}: FERotor of the model {Path(model_file).stem} with ports at nodes "
+           f"{', '.join(map(str, ports))}" + (" (its bearings and seals there taken out of K "
+                                               "and C)" if detach else ""))
+    return type(name, (FERotor,), {"model_file": str(model_file), "port_nodes": tuple(ports),
+                                   "detach": bool(detach), "__doc__": doc,
+                                   "__module__": module or FERotor.__module__,
+                                   "description_text": doc})
