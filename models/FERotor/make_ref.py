@@ -20,7 +20,8 @@ most 1000; at most 1000 substeps of E's rounding accumulate, relative 1e-12 or s
 * probe_x, probe_y: q at node 3 (dofs 4 * 3 + 0, 1);
 * bearing<k>_Fx/Fy = -(K_b q_b + C_b q'_b) at the k-th BearingElement in node order
   (rotor_example: nodes 0 and 6), support_Fx/Fy their sum over every bearing and seal;
-* energy = (q'^T M q' + q^T sym(K) q) / 2.
+* energy = (q'^T M q' + q^T sym(K) q) / 2;
+* shaft_angle = W t, shaft_speed = W (the prescribed shaft).
 
 Files: ``FERotor_ref.csv``, ``FERotor_ref.opt`` (StartTime 0, StopTime 1, StepSize 1e-3: the
 DefaultExperiment), ``FERotor_in.csv`` (the inputs Fx, Fy, phi, phi_dot, phi_ddot: zero).
@@ -54,9 +55,9 @@ REL_TOL = 1e-6  # the cross-check layout's solver tolerance; unused by an exact 
 # agree to ~1e-12 of the largest value; far below every tolerance the tests use
 CHECK_TOL = 1e-9
 OUTPUTS = ("probe_x", "probe_y", "bearing1_Fx", "bearing1_Fy", "bearing2_Fx", "bearing2_Fy",
-           "support_Fx", "support_Fy", "energy")
+           "support_Fx", "support_Fy", "energy", "shaft_angle", "shaft_speed")
 COLUMNS = ("time", *OUTPUTS)
-INPUTS = ("Fx", "Fy", "phi", "phi_dot", "phi_ddot")
+INPUTS = ("Fx", "Fy", "phi", "phi_dot", "phi_ddot", "torque", "torque_inertia")
 
 
 def reference() -> np.ndarray:
@@ -94,7 +95,7 @@ def reference() -> np.ndarray:
     energy = 0.5 * (np.einsum("ti,ij,tj->t", v, M, v)
                     + np.einsum("ti,ij,tj->t", q, 0.5 * (K + K.T), q))
     cols = [t, *q[:, xy(PROBE_NODE)].T, *reaction[main[0]].T, *reaction[main[1]].T,
-            *sum(reaction).T, energy]
+            *sum(reaction).T, energy, W * t, np.full_like(t, W)]
     return crosscheck.table(COLUMNS, np.column_stack(cols))
 
 

@@ -30,6 +30,7 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from ..fmi.variables import UNITS  # SI base-unit exponents (SSP 1.0 ssc:BaseUnit)
 from .fmu import reference_dir
 
 NS = {
@@ -42,14 +43,6 @@ NS = {
 # OMSimulator's fixed-step master: its tolerances are those of its own solvers (unused by a
 # fixed-step co-simulation of FMUs with internal integrators); 1e-4 is its default.
 OMS_TOLERANCE = 1e-4
-# SI base-unit exponents of the units the FMUs use (SSP 1.0 ssc:BaseUnit)
-UNITS = {
-    "m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "kg.m/s": {"kg": 1, "m": 1, "s": -1},
-    "N": {"kg": 1, "m": 1, "s": -2}, "J": {"kg": 1, "m": 2, "s": -2},
-    "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2},
-    "N/m": {"kg": 1, "s": -2}, "N.s/m": {"kg": 1, "s": -1}, "N.m": {"kg": 1, "m": 2, "s": -2},
-    "kg.m2": {"kg": 1, "m": 2}, "A": {"A": 1}, "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
-}
 
 
 def _literal(value: object) -> str:

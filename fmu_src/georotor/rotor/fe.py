@@ -47,6 +47,7 @@ from .fedata import FEModel
 from .model import DERIVED_MAX, HOLD, RotorModel
 from .runup import ERROR, RunupModel, SpeedPieces, check_outside_grid
 from .sparse import MidpointModel
+from .torque import TorqueModel
 
 MODAL = "modal-strang"
 FE_METHODS = tuple(sorted(METHODS)) + (MODAL,)
@@ -71,6 +72,31 @@ PORT_OUTPUTS = ("x", "y", "vx", "vy")
 # feedthrough), 1 for a Jacobi master that steps the component beside the rotor (libcosim,
 # fmpy.ssp, ecos: the component's outputs after its step are of its inputs before it).
 PORT_DELAY = Range(0, 1, integer=True)
+# The shaft: its speed prescribed (Omega, or the drive inputs) or a state driven by a torque
+# (georotor.rotor.torque).
+PRESCRIBED, TORQUE_SHAFT = "prescribed", "torque"
+SHAFTS = (PRESCRIBED, TORQUE_SHAFT)
+# J of this value takes the model file's own polar moment Ip.
+J_FROM_MODEL = -1.0
+
+
+def check_shaft(mode: str) -> str:
+    if mode not in SHAFTS:
+        raise GeorotorError("shaft", f"must be {PRESCRIBED!r} (the speed is Omega, or the "
+                            f"drive inputs with drive = true) or {TORQUE_SHAFT!r} (the speed "
+                            f"is a state driven by the input torque), got {mode!r}")
+    return mode
+
+
+def check_J(J: float) -> float:
+    """J [kg.m2]: > 0, or J_FROM_MODEL."""
+    J = FINITE.check("J", J)
+    if not (J > 0 or J == J_FROM_MODEL):
+        raise GeorotorError("J", f"must be > 0 (the polar moment of the rotating assembly, "
+                            f"kg.m2) or {J_FROM_MODEL:g} (the model file's Ip), got {J:g}")
+    return J
+
+
 # Cores kept for distinct port linearizations (each holds its step maps or pencils): a linear
 # component needs one; one that changes its Jacobians every step gains nothing from more.
 PORT_CORES = 2
@@ -151,6 +177,11 @@ class FERotorModel:
     and seals there taken out; ``port_K``, ``port_C``: the ports' coupling linearizations at
     the start ((p, 2, 2) each, default 0); ``port_delay``: PORT_DELAY. modal-strang with ports
     keeps the modes of the model with the start's linearizations for every later one.
+
+    ``shaft``: PRESCRIBED, or TORQUE_SHAFT: the speed and angle are states
+    (:mod:`georotor.rotor.torque`, midpoint only), starting at Omega and angle 0, ``J`` the
+    polar moment (J_FROM_MODEL: the model file's Ip); the inputs ``torque`` and
+    ``torque_inertia`` of :meth:`advance`.
     """
 
     def __init__(
@@ -176,6 +207,8 @@ class FERotorModel:
         port_K: np.ndarray | None = None,
         port_C: np.ndarray | None = None,
         port_delay: int = 0,
+        shaft: str = PRESCRIBED,
+        J: float = J_FROM_MODEL,
     ) -> None:
         p = checked(FE, Omega=Omega, h=h, modes=modes, unbalance_me=unbalance_me,
                     unbalance_phase=unbalance_phase, release_Fx=release[0],
@@ -203,6 +236,30 @@ class FERotorModel:
         if self.drive and input_mode != HOLD:
             raise GeorotorError("input_mode", f"drive = true holds the force inputs over a "
                                 f"step ({HOLD!r}), got {input_mode!r}")
+        self.shaft = check_shaft(shaft)
+        self.torque = self.shaft == TORQUE_SHAFT
+        if self.torque:
+            if self.drive:
+                raise GeorotorError("drive", "shaft = 'torque' makes the speed a state driven "
+                                    "by the input torque; drive = true would prescribe it: "
+                                    "use one of them")
+            if self.method != RUNUP_METHOD:
+                raise GeorotorError("method", f"shaft = 'torque' steps the coupled rotation "
+                                    f"and lateral motion with its energy-keeping scheme, the "
+                                    f"{RUNUP_METHOD!r} rule's (no exact flow exists: the "
+                                    f"coupling is nonlinear); got {self.method!r}")
+            if input_mode != HOLD:
+                raise GeorotorError("input_mode", f"shaft = 'torque' holds the force inputs "
+                                    f"over a step ({HOLD!r}), got {input_mode!r}")
+            J = check_J(J)
+            if J == J_FROM_MODEL:
+                if not math.isfinite(fe.Ip):
+                    raise GeorotorError("J", f"J = {J_FROM_MODEL:g} takes the model file's "
+                                        f"polar moment Ip, and {fe.name!r} has none: set J "
+                                        "(kg.m2)")
+                J = fe.Ip
+            self.J = J
+        self._varying = self.drive or self.torque  # the speed changes along the run
         W = FINITE.check("phi_dot", W0) if self.drive else self.Omega
         if not fe.inside(W):
             what = ("phi_dot" if self.drive else "Omega", f"the speed {W:g} rad/s is outside "
@@ -239,7 +296,7 @@ class FERotorModel:
         # W through the coefficients, linear between the grid speeds: its norm (convex in W)
         # is largest at a grid speed
         maps = [self._outputs, self._port_rows]
-        if self.drive and fe.has_speed_grid:
+        if self._varying and fe.has_speed_grid:
             maps += [self._output_map(fe.bearing_K_grid[:, i], fe.bearing_C_grid[:, i])
                      for i in range(len(fe.speed_grid))]
         onorm = max(float(np.linalg.norm(O)) for O in maps)
@@ -266,10 +323,15 @@ class FERotorModel:
             return B
 
         Bq_force = np.hstack([fe.selector(node).T for node in self._force_nodes])
-        if self.drive:
-            unb = self.nodes["unbalance_node"]
-            dofs = tuple(fe.dof(node, d) for node in self._force_nodes for d in (0, 1))
-            core: RotorModel = RunupModel(
+        unb = self.nodes["unbalance_node"]
+        dofs = tuple(fe.dof(node, d) for node in self._force_nodes for d in (0, 1))
+        if self.torque:
+            core: RotorModel = TorqueModel(
+                system, SpeedPieces(fe), self.h, (fe.dof(unb, 0), fe.dof(unb, 1)), dofs,
+                self._me, self._phase, self.J, self.outside_grid, W, fe.grid_text())
+            stepped = "torque shaft (midpoint)"
+        elif self.drive:
+            core = RunupModel(
                 system, SpeedPieces(fe), fe.Ksdt, self.h, (fe.dof(unb, 0), fe.dof(unb, 1)),
                 dofs, self._me, self._phase, self.outside_grid, W, fe.grid_text())
             stepped = "run-up (midpoint)"
@@ -370,11 +432,21 @@ class FERotorModel:
     def outputs(self) -> np.ndarray:
         """Values of OUTPUTS at the current state (a run-up's reactions with the bearings'
         coefficients at the state's speed)."""
-        if self.drive and self.fe.has_speed_grid and self.core.W != self._outputs_W:
+        if self._varying and self.fe.has_speed_grid and self.core.W != self._outputs_W:
             W = self.core.W
             Kb, Cb, _ = self.fe.coefficients_at(W)
             self._outputs, self._outputs_W = self._output_map(Kb, Cb), W
         return self._outputs @ self.core.x
+
+    def shaft_state(self) -> tuple[float, float]:
+        """(angle, speed) of the shaft at the current state: the torque shaft's states, the
+        drive's angle at the end of the last step (extrapolated as the step used it) and
+        speed, or Omega t and Omega."""
+        if self.torque:
+            return self.core.phi, self.core.W
+        if self.drive:
+            return self._angle, self.core.W
+        return self.Omega * self.core.t, self.Omega
 
     def port_values(self) -> list[float]:
         """x, y, vx, vy of each port at the current state, port after port."""
@@ -434,29 +506,46 @@ class FERotorModel:
             x0 = np.concatenate([q0, np.zeros(self.system.ndof)])
         self.core.reset(t0, x0)
         self._x_lin = self._x_lin_undo = self.core.x
+        self._angle = self._angle_undo = 0.0
 
     def advance(self, H: float, F: tuple[float, float] | None = None, phi: float = 0.0,
                 phi_dot: float = 0.0, phi_ddot: float = 0.0,
-                port: list[float] | None = None) -> np.ndarray:
-        """One communication step H with the force inputs (Fx, Fy) at force_node held and, with
-        ports, their inputs ``port`` (PORT_INPUTS, port after port; default 0)."""
-        if not self.ports:
+                port: list[float] | None = None, torque: float = 0.0,
+                torque_inertia: float = 0.0) -> np.ndarray:
+        """One communication step H with the force inputs (Fx, Fy) at force_node held, the
+        drive inputs (drive = true), with ports their inputs ``port`` (PORT_INPUTS, port after
+        port; default 0), with the torque shaft its ``torque`` and ``torque_inertia``."""
+        if not (self.ports or self.torque):
             return self.core.advance(H, F, phi, phi_dot, phi_ddot)
         Fl = [0.0, 0.0] if F is None else [float(f) for f in F]
         pin = [0.0] * (10 * len(self.ports)) if port is None else [float(v) for v in port]
         if len(pin) != 10 * len(self.ports) or not all(map(math.isfinite, pin + Fl)):
             raise GeorotorError("port", f"need {10 * len(self.ports)} finite port inputs "
                                 f"({', '.join(PORT_INPUTS)} for each port) and 2 forces")
+        if not math.isfinite(torque + torque_inertia):
+            raise GeorotorError("torque", f"torque and torque_inertia must be finite, got "
+                                f"{torque}, {torque_inertia}")
         if not (H > 0.0 and math.isfinite(H)):
             raise GeorotorError("communicationStepSize", f"must be finite and > 0, got {H}")
-        return self.advance_valid(H, Fl, phi, phi_dot, phi_ddot, pin)
+        return self.advance_valid(H, Fl, phi, phi_dot, phi_ddot, pin, torque, torque_inertia)
 
     def advance_valid(self, H: float, F: list[float], phi: float = 0.0, phi_dot: float = 0.0,
-                      phi_ddot: float = 0.0, port: list[float] | None = None) -> np.ndarray:
+                      phi_ddot: float = 0.0, port: list[float] | None = None,
+                      torque: float = 0.0, torque_inertia: float = 0.0) -> np.ndarray:
         """:meth:`advance` for inputs the caller has checked (RotorModel.advance_valid).
         Atomic: nothing changes on an error."""
+        if self.drive:  # the angle at the step's end, as the step extrapolates it
+            angle = phi + (phi_dot + 0.5 * phi_ddot * H) * H
+            if not math.isfinite(angle):
+                raise NonFiniteError("phi", "the shaft angle at the step's end, phi + (phi_dot "
+                                     "+ phi_ddot H / 2) H, is not a finite number")
         if not self.ports:
-            return self.core.advance_valid(H, F, phi, phi_dot, phi_ddot)
+            if self.torque:
+                return self.core.advance_torque(H, F, torque, torque_inertia)
+            x = self.core.advance_valid(H, F, phi, phi_dot, phi_ddot)
+            if self.drive:
+                self._angle_undo, self._angle = self._angle, angle
+            return x
         a = np.asarray(port, float).reshape(-1, 10)
         key = tuple(a[:, 2:].ravel().tolist())
         if key != self._key:
@@ -471,13 +560,19 @@ class FERotorModel:
             k = next(i for i, v in enumerate(u) if not math.isfinite(v)) // 2 + 1
             raise NonFiniteError(f"port{k}_Fx", "the port force over the step, F + Kp x + "
                                  "Cp v at the linearization point, is not a finite number")
-        x = self.core.advance_valid(H, F + u, phi, phi_dot, phi_ddot)
+        if self.torque:
+            x = self.core.advance_torque(H, F + u, torque, torque_inertia)
+        else:
+            x = self.core.advance_valid(H, F + u, phi, phi_dot, phi_ddot)
+            if self.drive:
+                self._angle_undo, self._angle = self._angle, angle
         self._x_lin_undo, self._x_lin = self._x_lin, x0
         return x
 
     def undo(self) -> None:
         self.core.undo()
         self._x_lin = self._x_lin_undo
+        self._angle = self._angle_undo
 
     @property
     def t(self) -> float:
@@ -502,18 +597,27 @@ class FERotorModel:
         s = self.core.get_state()
         if self.ports:
             s["x_lin"] = self._x_lin.tolist()  # the last communication point's state
+        if self.drive:
+            s["angle"] = self._angle
         return s
 
     def set_state(self, state: dict) -> None:
-        if not self.ports:
+        if not (self.ports or self.drive):
             self.core.set_state(state)
             return
         state = dict(state)
+        x_lin, angle = self._x_lin, self._angle
         try:
-            x_lin = np.array(state.pop("x_lin"), dtype=float)
+            if self.ports:
+                x_lin = np.array(state.pop("x_lin"), dtype=float)
+            if self.drive:
+                angle = float(state.pop("angle"))
         except (KeyError, TypeError, ValueError) as e:
             raise GeorotorError("state", f"malformed state: {e}") from None
         if x_lin.shape != (self.system.n,) or not np.all(np.isfinite(x_lin)):
             raise GeorotorError("state", f"x_lin must be {self.system.n} finite numbers")
+        if not math.isfinite(angle):
+            raise GeorotorError("state", "angle must be finite")
         self.core.set_state(state)
         self._x_lin = self._x_lin_undo = x_lin
+        self._angle = self._angle_undo = angle

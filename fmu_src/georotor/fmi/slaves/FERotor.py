@@ -34,6 +34,13 @@ bearing2_*: drive and non-drive end in ROSS's examples; their nodes are calculat
 -1 if absent) and the sum over every bearing and seal element (support_*); energy
 (v^T M v + q^T sym(K(W)) q) / 2.
 
+A torque-driven shaft (shaft = "torque"): the speed and angle are states (the outputs
+shaft_speed, shaft_angle), starting at Omega, driven by the input torque (drive minus load)
+with the inertia J (-1: the model file's Ip) plus torque_inertia (a motor's rotor); the
+lateral motion and the rotation are coupled through the unbalance and the gyroscopic terms
+and stepped by an energy-keeping midpoint scheme (georotor.rotor.torque, whose docstring has
+the equations and their derivation).
+
 Variants with ports (``georotor build-fmu --model M --ports bearings|N,...``: a subclass made by
 :func:`with_ports`, one model file and its port nodes fixed): port k has the outputs
 port<k>_x, _y, _vx, _vy (the node's displacement and velocity), the inputs port<k>_Fx, _Fy (the
@@ -56,12 +63,16 @@ import numpy as np
 from ...rotor.fe import (
     FE,
     FE_METHODS,
+    J_FROM_MODEL,
     MODEL_DEFAULT,
     OUTPUTS,
     PORT_DELAY,
     PORT_INPUTS,
     PORT_OUTPUTS,
+    PRESCRIBED,
     FERotorModel,
+    check_J,
+    check_shaft,
     fe_method,
 )
 from ...rotor.fedata import BUNDLED, MEMORY_BUDGET, load
@@ -132,9 +143,19 @@ class FERotor(Slave):
         P("memory_budget", 0.0, "bytes the model may take (0: half the memory available at "
           "initialization, /proc/meminfo MemAvailable); a model needing more is refused before "
           "it is read", None, MEMORY_BUDGET)
+        P("shaft", PRESCRIBED, "'prescribed': the speed is Omega (or the drive inputs, drive "
+          "= true); 'torque': the speed and angle are states driven by the input torque, "
+          "starting at Omega and 0", None, check_shaft, type="String")
+        P("J", J_FROM_MODEL, "polar moment of inertia of the rotating assembly, for shaft = "
+          "'torque' (-1: the model file's Ip)", "kg.m2", check_J)
         self.input("Fx", "external force in x at force_node", "N")
         self.input("Fy", "external force in y at force_node", "N")
         self.drive_inputs()
+        self.input("torque", "drive torque minus load torque on the shaft (shaft = 'torque'), "
+                   "held over a step", "N.m")
+        self.input("torque_inertia", "inertia of the drive turning with the shaft (a motor's "
+                   "rotor: the torque's -dT/dW'), added to J over a step (shaft = 'torque')",
+                   "kg.m2")
         self._port_in = [f"port{k}_{n}" for k in range(1, len(self.port_nodes) + 1)
                          for n in PORT_INPUTS]
         self._port_out = [f"port{k}_{n}" for k in range(1, len(self.port_nodes) + 1)
@@ -158,6 +179,10 @@ class FERotor(Slave):
             self.output(name, *what[name])
         for name in self._port_out:
             self.output(name, *PORT_VARIABLES[name.split("_", 1)[1]])
+        self.output("shaft_angle", "shaft angle: the state (shaft = 'torque'), the drive's at "
+                    "the step's end (drive = true) or Omega t", "rad")
+        self.output("shaft_speed", "shaft speed: the state (shaft = 'torque'), phi_dot "
+                    "(drive = true) or Omega", "rad/s")
         self.output("energy", "kinetic plus potential energy", "J")
         self.lazy("energy", lambda: self.core.energy())
         self.certify("outputs_bounded", ("energy", *OUTPUTS, *self._port_out))
@@ -202,7 +227,8 @@ class FERotor(Slave):
             fe, v("Omega"), v("method"), v("h"), v("modes"), v("probe_node"),
             v("unbalance_node"), v("unbalance_me"), v("unbalance_phase"), v("force_node"),
             v("drive"), (v("release_Fx"), v("release_Fy")), t0=self.time,
-            outside_grid=v("outside_grid"), W0=v("phi_dot"), **ports)
+            outside_grid=v("outside_grid"), W0=v("phi_dot"), shaft=v("shaft"), J=v("J"),
+            **ports)
         vals = self.values
         vals["ndof"] = fe.ndof
         b = model.bearing_nodes_out + [-1, -1]
@@ -211,8 +237,11 @@ class FERotor(Slave):
         vals["omega_max"] = model.omega_max()
         for k, node in enumerate(model.ports, start=1):
             vals[f"port{k}_node"] = node
-        # (without ports FERotorModel.advance_valid is the core's: one call less)
-        self._advance = model.advance_valid if self.port_nodes else model.core.advance_valid
+        # (without ports at a prescribed speed FERotorModel.advance_valid is the core's: one
+        # call less)
+        self._advance = (model.advance_valid if self.port_nodes or model.torque else
+                         model.core.advance_valid)
+        self._torque = model.torque
         for note in model.notes:
             self.log(f"model {fe.name!r}: {note}", WARNING)
         return model
@@ -220,9 +249,9 @@ class FERotor(Slave):
     def step(self, t: float, H: float) -> None:
         v = self.values
         # the inputs are valid: the FMI layer accepts finite Reals only
-        if self.port_nodes:
+        if self.port_nodes or self._torque:
             self._advance(H, [v["Fx"], v["Fy"]], v["phi"], v["phi_dot"], v["phi_ddot"],
-                          [v[n] for n in self._port_in])
+                          [v[n] for n in self._port_in], v["torque"], v["torque_inertia"])
         else:
             self._advance(H, [v["Fx"], v["Fy"]], v["phi"], v["phi_dot"], v["phi_ddot"])
         if v["drive"]:
@@ -233,6 +262,7 @@ class FERotor(Slave):
     def read(self) -> None:
         vals = self.values
         vals["probe_x"], vals["probe_y"] = self.core.probe()
+        vals["shaft_angle"], vals["shaft_speed"] = self.core.shaft_state()
         if self.port_nodes:
             vals.update(zip(self._port_out, self.core.port_values()))
 

@@ -1,0 +1,268 @@
+"""A torque-driven shaft: the rotation of an FE rotor as a state, coupled to its lateral motion,
+stepped by a midpoint scheme that keeps the discrete energy balance exactly.
+
+The model (a Lagrangian, so that energy is defined and balanced)
+----------------------------------------------------------------
+Generalized coordinates: the lateral dofs q (the FE model's, x = (q, p), p = M q') and the
+shaft angle phi, W = phi'. The kinetic energy of the spinning assembly is
+
+    T_kin = 1/2 q'^T M q' + 1/2 J W^2 + W q^T N q' + me W U(th)^T q'
+
+* J: the polar moment of the rotating assembly (parameter J, default the model file's Ip),
+  plus ``torque_inertia``, the inertia of a drive turning with the shaft (a motor's rotor:
+  the torque's Jacobian -dT/dW', which the drive cannot apply itself without the shaft's
+  acceleration);
+* W q^T N q': the spin coupling of the disks and shaft elements, with N^T - N = G (the
+  gyroscopic matrix: its Euler-Lagrange terms are W G q'). G fixes only N's skew part; N is
+  taken skew, N = -G/2 (the symmetric gauge): the model files' Ksdt (ROSS's) is not consistent
+  with their G (G != Ksdt - Ksdt^T, georotor.rotor.runup), so it cannot enter a Lagrangian
+  with that G; this N gives the W' stiffness N^T = G/2 instead;
+* me W U(th)^T q': the unbalance, a point mass m at radius e at th = phi + phase (me = m e):
+  its velocity is that of the node plus e W U(th), U(th) = (-sin th, cos th) on the node's
+  (x, y) (its own terms in m e^2 and m |q'|^2 are left out, as ROSS and the prescribed-speed
+  equation leave them out).
+
+Potential 1/2 q^T K q; generalized forces: F (external and port forces) on q, the drive
+torque T on phi, damping -C q'. The Euler-Lagrange equations are
+
+    M q'' + (C + W G) q' + (K + W' G/2) q = F - me (W' U(th) + W^2 U'(th))
+    J W' = T - d/dt(q^T N q') - me U(th)^T q''_u  =  T + 1/2 q^T G q'' - me U(th)^T q''_u
+
+(U' = dU/dth = (-cos th, -sin th); q''_u the unbalance node's x, y accelerations). The lateral
+one is the prescribed-speed run-up equation (georotor.rotor.runup: ROSS's unbalance force
+me (W^2 cos th + W' sin th, W^2 sin th - W' cos th)) with G/2 for Ksdt; the speed one says the
+shaft is accelerated by the drive and decelerated by the reaction of the unbalance (the force
+that accelerates the unbalance mass, acting at radius e) and of the gyroscopic coupling.
+K(W), C(W) are the model's speed-dependent coefficients (not from the Lagrangian: bearings).
+With the energy
+
+    E = 1/2 v^T M v + 1/2 q^T Ksym(W) q + 1/2 J W^2 + W X,   X = q^T N v + me U(th)^T v
+
+(v = q'; the last term is the kinetic energy the spin coupling and the unbalance share with
+the lateral motion) the flow has dE/dt = W T + v^T F - v^T Csym v - v^T Kskew q + (W'/2)
+q^T (dKsym/dW) q: the work of the torque and of the forces, minus the dissipated and the
+circulatory, plus the speed dependence of the bearings.
+
+The scheme: one substep h, midpoint in time
+--------------------------------------------
+Unknowns q1, v1, W1 (v = M^-1 p); Wm = (W0 + W1)/2, dW = W1 - W0, th1 = th0 + h Wm (the
+midpoint rule of th' = W), vm = (v0 + v1)/2, qm = (q0 + q1)/2, Ut = (U(th0) + U(th1))/2,
+dU = U(th1) - U(th0) = h Wm dUdth with dUdth the divided difference (sinc(h Wm / 2) U'(the
+mean angle): smooth at Wm = 0):
+
+    q1 - q0 = h vm
+    M (v1 - v0) = h [F - C(Wm) vm - Wm G vm - K(Wm) qm]
+                  - dW (N^T qm + h/4 N (v1 - v0) + me Ut) - Wm me dU
+    J dW = h T + Q,   Q = -qm^T N (v1 - v0) - me Ut^T (v1 - v0) - (h dW / 4) me dUdth^T (v1 - v0)
+
+Multiplying the first by vm^T and the second by Wm, every coupling term pairs with one of
+the discrete product rule d(W X) = dW mean(X) + Wm dX (exact for the bilinear and trilinear
+terms of X; the h/4 terms are what makes mean(X), of the end states, differ from X of the
+means), so that, exactly in exact arithmetic,
+
+    E1 - E0 = h Wm T + h vm^T F - h vm^T Csym(Wm) vm - h vm^T Kskew(Wm) qm
+              + 1/2 q0^T (Ksym(Wm) - Ksym(W0)) q0 + 1/2 q1^T (Ksym(W1) - Ksym(Wm)) q1
+
+term by term the discrete counterpart of the flow's balance (tests/test_torque.py checks it
+from the states alone). With N skew, N + N^T = 0, so in the unknown vm the lateral equation
+is S(Wm) vm = b with S(W) = M + h/2 (C(W) + W G) + h^2/4 K(W): the run-up's pencil, inverted
+for every W from one decomposition (georotor.rotor.runup.Pencil). The speed equation is solved
+by fixed-point iteration on W1 (each iterate one pencil solve): its contraction factor is the
+coupling's inertia over J (me^2 / (J m_node), |G| |q|^2 / J: far below 1 for any real rotor),
+and the iteration stops when W1 repeats to TORQUE_ULPS ulps.
+
+What it keeps: the energy balance above every substep (to round-off); symmetry (the scheme is
+the midpoint rule of the whole coupled system up to the h/4 terms, which are symmetric under
+(0 <-> 1, h -> -h)): second order; at W' = 0 (J infinite) the prescribed-speed midpoint step of
+the run-up scheme; a balanced rotor at rest (me = 0, q = 0) stays at rest and its speed is
+W0 + T t / J exactly (the iteration's first iterate).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.sparse as sps
+
+# csr_matvec (y += A x on CSR arrays), what scipy.sparse's products call, without their
+# Python-level checks (georotor.rotor.runup does the same)
+from scipy.sparse import _sparsetools
+
+from ..errors import POSITIVE, GeorotorError, NonFiniteError
+from .runup import HOLD, RunupModel, SpeedPieces
+
+# The speed iteration stops when W1 changes by at most this many ulps of max(|W1|, 1): a
+# contraction of factor c < 1e-3 (module doc) reaches it in a few iterates; 4 ulps leave room
+# for the rounding of the iterate itself (the pencil solve, the sums of Q).
+TORQUE_ULPS = 4.0
+# ... and gives up after this many iterates (a factor c reaching 0.1 would need 16 for
+# round-off: beyond it the step is refused, naming J).
+TORQUE_ITERATIONS = 30
+TORQUE = {"J": POSITIVE}
+
+
+class _Sparse:
+    """y = A x for a fixed sparse A, one C call (no scipy.sparse Python layer)."""
+
+    def __init__(self, A: np.ndarray) -> None:
+        a = sps.csr_matrix(A)
+        a.sort_indices()
+        self.n, self.m = a.shape
+        self.args = (a.indptr, a.indices, a.data)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        y = np.zeros(self.n)
+        _sparsetools.csr_matvec(self.n, self.m, *self.args, x, y)
+        return y
+
+
+class TorqueModel(RunupModel):
+    """An FE rotor whose speed W and angle phi are states, driven by a torque (module doc).
+
+    ``system``, ``pieces``, ``unbalance``, ``force``, ``me``, ``phase``, ``outside_grid``,
+    ``grid_text`` as RunupModel's; ``J``: the polar moment; ``W0``, ``phi0``: the speed and
+    angle at the start. ``advance_torque(H, F, T, JT)``: one communication step with the force
+    inputs F and the torque T held, JT the drive's inertia."""
+
+    def __init__(self, system, pieces: SpeedPieces, h: float, unbalance: tuple[int, int],
+                 force: tuple[int, ...], me: float, phase: float, J: float,
+                 outside_grid: str = HOLD, W0: float = 0.0, grid_text: str = "",
+                 phi0: float = 0.0) -> None:
+        self.J = TORQUE["J"].check("J", J)
+        self.phi = float(phi0)  # (before the base's init: its snapshots carry it)
+        N_T = 0.5 * system.G  # N^T, the W' stiffness of this equation: in the rate bounds too
+        super().__init__(system, pieces, N_T, h, unbalance, force, me, phase, outside_grid, W0,
+                         grid_text)
+        self._Gs, self._Ms = _Sparse(system.G), _Sparse(system.M)
+        self._ud = unbalance
+        self._Bf = self.force_B[system.ndof:]  # the force inputs on p
+        self._undo = self._snapshot()
+
+    # --- state ----------------------------------------------------------------------------
+    def _snapshot(self) -> tuple:
+        return super()._snapshot() + (self.phi,)
+
+    def undo(self) -> None:
+        (self.x, self._xl, self.t, self._F_prev, self._t_prev, self.bounded, self.norm,
+         self.W, self.phi) = self._undo
+
+    def get_state(self) -> dict:
+        s = super().get_state()
+        s["phi"] = self.phi
+        return s
+
+    def set_state(self, state: dict) -> None:
+        try:
+            phi = float(state["phi"])
+        except (KeyError, TypeError, ValueError) as e:
+            raise GeorotorError("state", f"malformed state: {e}") from None
+        if not math.isfinite(phi):
+            raise GeorotorError("state", "phi must be a finite angle")
+        before = self.phi
+        self.phi = phi
+        try:
+            super().set_state(state)
+        except GeorotorError:
+            self.phi = before
+            raise
+
+    def energy_terms(self, x: np.ndarray | None = None, W: float | None = None,
+                     phi: float | None = None, JT: float = 0.0) -> dict[str, float]:
+        """The energy of the module doc at a state (default the current one): lateral (kinetic
+        plus potential at K(W)), rotational 1/2 (J + JT) W^2 and the coupling W X."""
+        x = self.x if x is None else x
+        W = self.W if W is None else W
+        phi = self.phi if phi is None else phi
+        n = self.system.ndof
+        q, p = x[:n], x[n:]
+        v = self.system.Minv @ p
+        lateral = 0.5 * float(p @ v) + 0.5 * float(q @ self.stiffness_product(q, W))
+        th = phi + self.phase
+        ix, iy = self._ud
+        X = -0.5 * float(q @ self._Gs(v)) + self.me * (-math.sin(th) * v[ix]
+                                                          + math.cos(th) * v[iy])
+        return {"lateral": lateral, "rotation": 0.5 * (self.J + JT) * W * W, "coupling": W * X}
+
+    # --- one communication step -----------------------------------------------------------
+    def advance_torque(self, H: float, F: list[float], T: float, JT: float = 0.0
+                       ) -> np.ndarray:
+        """One communication step H with the force inputs F and the torque T held; JT: the
+        inertia of the drive turning with the shaft (added to J). Inputs known to be finite;
+        atomic: nothing changes on an error."""
+        Jt = self.J + JT
+        if not Jt > 0.0:
+            raise GeorotorError("torque_inertia", f"J + torque_inertia must be > 0 (the "
+                                f"rotating inertia), got {self.J:g} + {JT:g}")
+        N, hs = self.substep_count(H)
+        W_ok = self._prepare(H, 0.0, self.pieces.locate(self.W))[3]
+        if abs(self.W) > W_ok:
+            self.check_work(N, hs, abs(self.W), self.rate(self.W, 0.0), self._cond_max)
+        sysm, n = self.system, self.system.ndof
+        Minv, G, Mp, pieces = sysm.Minv, self._Gs, self._Ms, self.pieces
+        me, ix, iy = self.me, self._ud[0], self._ud[1]
+        half = 0.5 * hs
+        f = self._Bf @ np.asarray(F, float)  # the held forces on p
+        q = self.x[:n].copy()
+        p = self.x[n:].copy()
+        W, phi = self.W, self.phi
+        cos, sin = math.cos, math.sin
+        for _k in range(N):
+            v0 = Minv @ p
+            Gq0, Gv0 = G(q), G(v0)
+            c0 = p + half * f
+            th0 = phi + self.phase
+            U0x, U0y = -sin(th0), cos(th0)
+            # the first iterate: without the coupling (Q = 0: the exact answer of a balanced
+            # rotor at rest; a predictor from the last substeps' Q saves little, Q carries the
+            # fast modes)
+            W1 = W + hs * T / Jt
+            for _ in range(TORQUE_ITERATIONS):
+                Wm, dW = 0.5 * (W + W1), W1 - W
+                j = pieces.locate(Wm)
+                pl = self.plan(hs, j)
+                self._cond_max = max(self._cond_max, pl.cond)
+                d = hs * Wm  # th1 - th0
+                th1, thm = th0 + d, th0 + 0.5 * d
+                s = 1.0 if d == 0.0 else math.sin(0.5 * d) / (0.5 * d)  # sinc(d / 2)
+                dux, duy = -s * cos(thm), -s * sin(thm)  # dU/dth, divided difference
+                Utx, Uty = 0.5 * (U0x - sin(th1)), 0.5 * (U0y + cos(th1))
+                b = c0 - half * self.stiffness_product(q, Wm) - (0.25 * dW) * Gq0 \
+                    - (0.125 * hs * dW) * Gv0
+                b[ix] -= 0.5 * me * (dW * Utx + Wm * d * dux)
+                b[iy] -= 0.5 * me * (dW * Uty + Wm * d * duy)
+                vm = pl.solve(Wm, b)
+                dv = 2.0 * (vm - v0)
+                qm = q + half * vm
+                # Q = -qm^T N dv - me Ut^T dv - (h dW / 4) me dUdth^T dv, N = -G/2
+                Q = (-0.5 * float(G(qm) @ dv)
+                     - me * (Utx * dv[ix] + Uty * dv[iy])
+                     - 0.25 * hs * dW * me * (dux * dv[ix] + duy * dv[iy]))
+                W_next = W + (hs * T + Q) / Jt
+                done = abs(W_next - W1) <= TORQUE_ULPS * math.ulp(max(abs(W1), 1.0))
+                W1 = W_next
+                if done:
+                    break
+            else:
+                raise GeorotorError("J", f"the speed iteration did not settle in "
+                                    f"{TORQUE_ITERATIONS} iterates: the coupling's inertia "
+                                    f"is not small against J = {Jt:g} kg.m2 (check J, "
+                                    "torque_inertia and unbalance_me)")
+            q = q + hs * vm
+            p = 2.0 * Mp(vm) - p
+            phi = phi + hs * 0.5 * (W + W1)
+            W = W1
+        x = np.concatenate([q, p])
+        norm = math.sqrt(float(x.dot(x)))
+        bounded = norm <= self._x_cert
+        if not (bounded or np.all(np.isfinite(x))) or not math.isfinite(W + phi):
+            raise NonFiniteError("torque", "the state (q, p, the shaft speed and angle) would "
+                                 "not be finite after this step")
+        self._check_speeds(self.W, W)
+        self._undo = self._snapshot()
+        self.x, self._xl, self.bounded, self.norm = x, None, bounded, norm
+        self._F_prev, self._t_prev = F, self.t
+        self.t += H
+        self.W, self.phi = W, phi
+        self._synced = None
+        return x
