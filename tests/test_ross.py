@@ -4,6 +4,9 @@
   bundled model with axial and torsional dofs added): the 6-to-4 reduction gives the model
   back exactly, a coupled or linked rotor is refused, default nodes, the grid;
 * ``georotor export-ross`` without ROSS: one line, exit 2;
+* the polar moment ``Ip`` of every bundled file against its own G: the gyroscopic coupling of
+  the two rigid tilts (ROSS's element G against ROSS's shaft elements' ``Im`` and disks'
+  ``Ip``); with ROSS: ``Ip`` is ROSS's ``rotor.Ip`` and the torsional block of its 6-DOF M;
 * the run-ups stored in models/fe/ross_reference.json (ROSS 2.3.0's own run-up and a DOP853
   reference, models/fe/export_ross.py --runup-only): FERotor's run-up scheme is at least as
   accurate as ROSS's Newmark on the same steps, and the two agree within their errors;
@@ -98,6 +101,8 @@ class _Rotor:
             BearingElement(b[0], lambda w: k0 * (1 + w / 1000.0), c0, frequency=[0.0, 1000.0]),
             BearingElement(b[1], fe.bearing_K[1], fe.bearing_C[1])]
         self.disk_elements = [_Disk(2, 32.6), _Disk(4, 40.0)]
+        with np.load(fedata.bundled_path(name), allow_pickle=False) as z:
+            self.Ip = float(z["Ip"])  # ROSS's rotor.Ip of the bundled model
         self.K0 = self._six(fe.shaft_matrices()[0])
         self.C0 = self._six(fe.shaft_matrices()[1], 0.0)
 
@@ -150,6 +155,8 @@ def test_the_export_reduces_to_4_dofs_and_keeps_k_of_w(tmp_path: Path) -> None:
                                    atol=1e-12 * np.abs(K).max())
     assert fe.defaults == {"probe_node": 3, "unbalance_node": 4}  # the heaviest disk's node
     assert "written by georotor.host.ross" in fe.provenance
+    with np.load(path, allow_pickle=False) as z:  # the rotor's own Ip, as a float64 scalar
+        assert z["Ip"].dtype == np.float64 and z["Ip"].shape == () and z["Ip"] == r.Ip
 
 
 def test_the_export_refuses_what_the_format_cannot_hold(tmp_path: Path) -> None:
@@ -165,6 +172,57 @@ def test_the_export_refuses_what_the_format_cannot_hold(tmp_path: Path) -> None:
         from_ross(_Rotor(), tmp_path / "model.txt")
     arrays, notes = export_arrays(_Rotor(), speeds=[0.0, 2000.0])
     assert "leaves the elements' tables" in notes[0]
+    for bad, match in ((float("nan"), "finite and positive"), (0.0, "finite and positive"),
+                       (-0.5, "finite and positive"), (float("inf"), "finite and positive"),
+                       (None, "must be a number"), ("heavy", "must be a number")):
+        r = _Rotor()
+        r.Ip = bad
+        with pytest.raises(GeorotorError, match=match):
+            export_arrays(r)
+    r = _Rotor()
+    del r.Ip
+    with pytest.raises(GeorotorError, match="rotor.Ip"):
+        export_arrays(r)
+
+
+def _rigid_tilts(pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R_alpha, R_beta): the rigid rotations about x and y of a 4-dof model ([x, y, alpha,
+    beta] per node) about its mid-span: beta = 1 with x = z - z0, alpha = 1 with y = -(z - z0),
+    the right-handed rotations' small displacements."""
+    zz = pos - 0.5 * (pos[0] + pos[-1])
+    nodes = 4 * np.arange(len(pos))
+    Ra, Rb = np.zeros(4 * len(pos)), np.zeros(4 * len(pos))
+    Ra[nodes + 1], Ra[nodes + 2] = -zz, 1.0
+    Rb[nodes], Rb[nodes + 3] = zz, 1.0
+    return Ra, Rb
+
+
+@pytest.mark.parametrize("name", fedata.BUNDLED)
+def test_the_bundled_ip_is_the_gyroscopic_coupling_of_the_rigid_tilts(name: str) -> None:
+    """Every bundled file's Ip (ROSS's rotor.Ip: the shaft elements' Im plus the disks' Ip)
+    is finite and positive and equals R_alpha^T G R_beta, the rigid tilts' gyroscopic coupling
+    (the angular momentum W Ip of a rigidly tilting rotor): every element's rotation field is
+    1 in a rigid tilt, so a shaft element's G adds rho times the integral of its polar area
+    moment, its Im, and a disk's G block [[0, Ip], [-Ip, 0]] its Ip. G comes from ROSS's
+    element matrices, Ip from other formulas of ROSS: an independent check. The tilts are
+    checked rigid first (K_shaft R = 0 to rounding; the opposite sign of x or y is not), so
+    the convention is the stiffness's, not fitted to Ip. Tolerance: the rounding of the
+    quadratic form, 2 ndof eps sum |R_alpha| |G| |R_beta| (1.4e-14 to 1e-13 of Ip here);
+    measured 2.4e-16 of Ip at most. The wrong-sign tilt misses by 0.4 % to 8 %."""
+    with np.load(fedata.bundled_path(name), allow_pickle=False) as z:
+        Ip, G, Ks, pos = z["Ip"], z["G"], z["K_shaft"], z["node_positions"]
+    assert Ip.dtype == np.float64 and Ip.shape == ()
+    Ip = float(Ip)
+    assert np.isfinite(Ip) and Ip > 0.0
+    Ra, Rb = _rigid_tilts(pos)
+    for R in (Ra, Rb):
+        assert np.abs(Ks @ R).max() <= 1e-12 * (np.abs(Ks) @ np.abs(R)).max()
+    wrong = Rb.copy()
+    wrong[::4] *= -1.0
+    assert np.abs(Ks @ wrong).max() > 1e-3 * (np.abs(Ks) @ np.abs(wrong)).max()
+    tol = 2 * G.shape[0] * np.finfo(float).eps * float(np.abs(Ra) @ np.abs(G) @ np.abs(Rb))
+    assert abs(float(Ra @ G @ Rb) - Ip) <= tol, (Ra @ G @ Rb, Ip, tol)
+    assert abs(float(Rb @ G @ Ra) + Ip) <= tol  # G skew: the other tilt's coupling is -Ip
 
 
 def test_export_ross_without_ross_is_one_line(tmp_path: Path) -> None:
@@ -242,6 +300,30 @@ def test_rosss_rotors_export_to_the_bundled_files(name: str, tmp_path: Path) -> 
                 assert np.abs(a - b).max() <= 1e-12 * max(np.abs(b).max(), 1.0), k
             else:
                 assert np.array_equal(a, b), k
+
+
+@needs_ross
+def test_the_exported_ip_is_rosss() -> None:
+    """export_arrays of ross.rotor_example() writes ROSS's rotor.Ip, which is also the
+    inertia of ROSS's rigid spin: the sum of the theta-theta block of its 6-DOF M (an element's
+    torsional mass block Im / 6 [[2, 1], [1, 2]], a disk's Ip on its theta), to the rounding of
+    that sum (2 ndof eps of the block's absolute sum); and the three bundled files hold ROSS's
+    rotor.Ip of their rotors (to 1e-14: the files were written from ROSS 2.3.0's value, and
+    only the order of ROSS's summation could round otherwise)."""
+    with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rotors = {name: getattr(ROSS, name)() for name in fedata.BUNDLED}
+        arrays, _ = export_arrays(rotors["rotor_example"], speed=500.0)
+    rotor = rotors["rotor_example"]
+    assert arrays["Ip"].dtype == np.float64 and float(arrays["Ip"]) == float(rotor.Ip)
+    for name, rotor in rotors.items():
+        M6 = np.asarray(rotor.M(frequency=0.0), dtype=np.float64)
+        th = np.arange(5, M6.shape[0], 6)
+        block = M6[np.ix_(th, th)]
+        tol = 2 * M6.shape[0] * np.finfo(float).eps * float(np.abs(block).sum())
+        assert abs(float(block.sum()) - float(rotor.Ip)) <= tol, name
+        with np.load(fedata.bundled_path(name), allow_pickle=False) as z:
+            assert float(z["Ip"]) == pytest.approx(float(rotor.Ip), rel=1e-14, abs=0), name
 
 
 @needs_ross

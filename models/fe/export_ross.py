@@ -41,6 +41,9 @@ What is written
                        speed grid inside every element's table (no extrapolation), shape
                        (n_bearings, n_speeds, 2, 2), for a user who wants K(W), C(W) over speed.
 ``omega_max``          highest undamped natural frequency sqrt(max eig(sym(K), M)) [rad/s].
+``Ip``                 polar moment of inertia of the rotating assembly about the shaft axis
+                       [kg m2] (FERotor.fmu's default J): ROSS's ``rotor.Ip``, the sum of the
+                       shaft elements' ``Im`` and the disks' ``Ip`` (georotor.host.ross).
 ``probe_node, unbalance_node``
                        the model's own default nodes (FERotor.fmu's -1), MODELS below.
 

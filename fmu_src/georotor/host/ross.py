@@ -18,10 +18,22 @@ What is written (the .npz format: models/fe/README.md):
   element's coefficients there, ``bearing_K_grid``, ``bearing_C_grid``: K(W) and C(W) on the
   grid (linear in between, held outside: what georotor uses);
 * ``probe_node`` and ``unbalance_node``: the model's own default nodes;
-* ``omega_max``.
+* ``omega_max``;
+* ``Ip`` [kg m2]: the polar moment of inertia of the rotating assembly about the shaft axis
+  (the inertia a torque on the shaft accelerates: FERotor.fmu's default J). It is ROSS's own
+  ``rotor.Ip``, not recomputed here: ROSS 2.3.0's ``Rotor.__init__`` sets it to the sum of
+  every shaft element's ``Im`` and every disk element's ``Ip``. A shaft element's ``Im`` is
+  the polar moment of its tube with radii linear along it, ``pi rho L / 10 [(ro_l^4 + ro_l^3
+  ro_r + ro_l^2 ro_r^2 + ro_l ro_r^3 + ro_r^4) - (the same of the inner radii)]`` (the exact
+  integral of ``rho pi/2 (ro^4 - ri^4)``); bearings, seals and point masses add nothing. It is
+  the sum of the torsional (theta-theta) block of ROSS's 6-DOF ``rotor.M()`` (the rigid
+  spin's inertia) and ``R_alpha^T G R_beta`` of the lateral G for the two rigid tilts (every
+  element's rigid rotation field is 1, so each adds its own ``Im`` or ``Ip``); both are
+  checked in tests/test_ross.py. A rotor whose ``Ip`` is absent, not finite or not positive is
+  refused: J would be a wrong default for a torque-driven shaft.
 
-Not supported (refused with a message): bearings linked to a support node (``n_link``) and
-mass coefficients that depend on speed (M(W)).
+Not supported (refused with a message): bearings linked to a support node (``n_link``),
+mass coefficients that depend on speed (M(W)) and a rotor without a finite positive ``Ip``.
 """
 
 from __future__ import annotations
@@ -108,6 +120,21 @@ def default_nodes(rotor: Any) -> dict[str, int]:
     return {"probe_node": probe, "unbalance_node": unb}
 
 
+def polar_moment(rotor: Any) -> float:
+    """ROSS's ``rotor.Ip`` [kg m2], the polar moment of inertia of the shaft elements and disks
+    about the shaft axis (module doc), as a float; refused unless finite and positive."""
+    value = getattr(rotor, "Ip", None)
+    try:
+        Ip = float(value)
+    except (TypeError, ValueError):
+        raise GeorotorError("rotor", f"its polar moment of inertia rotor.Ip [kg m2] must be a "
+                            f"number, got {value!r}") from None
+    if not (math.isfinite(Ip) and Ip > 0.0):
+        raise GeorotorError("rotor", f"its polar moment of inertia rotor.Ip [kg m2] must be "
+                            f"finite and positive, got {Ip!r}")
+    return Ip
+
+
 def export_arrays(rotor: Any, speeds: Sequence[float] | np.ndarray | None = None,
                   speed: float | None = None, probe_node: int | None = None,
                   unbalance_node: int | None = None, source: str = "a ross.Rotor"
@@ -128,6 +155,7 @@ def export_arrays(rotor: Any, speeds: Sequence[float] | np.ndarray | None = None
     if linked:
         raise GeorotorError("rotor", f"bearings linked to a support node (n_link) are not "
                             f"supported by the .npz format: {', '.join(linked[:5])}")
+    Ip = polar_moment(rotor)
     nodes_pos = _f64(rotor.nodes_pos)
     n_nodes = len(nodes_pos)
     M_ = _f64(rotor.M())
@@ -206,7 +234,7 @@ def export_arrays(rotor: Any, speeds: Sequence[float] | np.ndarray | None = None
         f"ross-rotordynamics {version} (numpy {np.__version__}, scipy "
         f"{scipy.__version__}, Python {platform.python_version()}): rotor = {source}; "
         f"M = rotor.M(frequency={W!r}), K = rotor.K({W!r}), C = rotor.C({W!r}), G = rotor.G(), "
-        "Ksdt = rotor.Ksdt(); K_shaft = rotor.K0, C_shaft = rotor.C0; "
+        "Ksdt = rotor.Ksdt(); K_shaft = rotor.K0, C_shaft = rotor.C0; Ip = rotor.Ip; "
         + ("reduced from 6 to 4 DOF per node by deleting the uncoupled z and theta DOFs (as "
            "ross.utils.remove_dofs / convert_6dof_to_4dof), " if dpn == 6 else "")
         + f"order [x, y, alpha, beta], index 4*node+local; bearing/seal coefficients evaluated "
@@ -227,6 +255,7 @@ def export_arrays(rotor: Any, speeds: Sequence[float] | np.ndarray | None = None
         bearing_types=np.array([type(b).__name__ for b in brgs], dtype=str),
         bearing_K=bK, bearing_C=bC, K_shaft=K_shaft, C_shaft=C_shaft,
         omega_max=np.array(omega_max(K, M), dtype=np.float64),
+        Ip=np.array(Ip, dtype=np.float64),
         probe_node=np.array(nodes["probe_node"], dtype=np.int64),
         unbalance_node=np.array(nodes["unbalance_node"], dtype=np.int64),
         **extra,
