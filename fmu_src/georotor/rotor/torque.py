@@ -73,9 +73,11 @@ and the iteration stops when W1 repeats to TORQUE_ULPS ulps.
 
 What it keeps: the energy balance above every substep (to round-off); symmetry (the scheme is
 the midpoint rule of the whole coupled system up to the h/4 terms, which are symmetric under
-(0 <-> 1, h -> -h)): second order; at W' = 0 (J infinite) the prescribed-speed midpoint step of
-the run-up scheme; a balanced rotor at rest (me = 0, q = 0) stays at rest and its speed is
-W0 + T t / J exactly (the iteration's first iterate).
+(0 <-> 1, h -> -h)): second order (tests/test_torque.py measures it against DOP853); at
+W' = 0 (J infinite) the midpoint rule at the constant speed, with the unbalance's impulse over
+the substep in place of its midpoint value (a factor sinc(h W / 2), a second-order difference
+from the run-up scheme's step); a balanced rotor at rest (me = 0, q = 0) stays at rest and its
+speed is W0 + T t / J exactly (the iteration's first iterate).
 """
 
 from __future__ import annotations
