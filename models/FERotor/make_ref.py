@@ -12,8 +12,7 @@ rest, no external force, over the DefaultExperiment 0 .. 1 s:
 (ROSS's unbalance_force_over_time at constant speed). Its exact solution is the harmonic
 particular solution q_p = Re(X e^{iWt}), (K - W^2 M + i W (C + W G)) X = F^ with
 Re(F^ e^{iWt}) = F(t), plus the homogeneous solution from minus its initial state, propagated
-exactly in z = (q, q') by E = expm(A dt), A = [[0, I], [-M^-1 K, -M^-1 (C + W G)]] (the
-construction of benchmarks/fe_vs_ross.py, independent of the FMU and of georotor's core).
+exactly (models/fe/exact_reference.py, independent of the FMU and of georotor's core).
 Every output at every OUTPUT_STEP = 2 ms (501 rows; a cross-check reference should have at
 most 1000; at most 1000 substeps of E's rounding accumulate, relative 1e-12 or so):
 
@@ -36,11 +35,13 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from scipy.linalg import expm
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
 sys.path.insert(0, str(ROOT / "fmu_src"))
+sys.path.insert(0, str(ROOT / "models" / "fe"))
+
+import exact_reference  # noqa: E402
 
 from georotor.host import crosscheck  # noqa: E402
 
@@ -61,33 +62,16 @@ INPUTS = ("Fx", "Fy", "phi", "phi_dot", "phi_ddot", "torque", "torque_inertia")
 
 
 def reference() -> np.ndarray:
-    d = np.load(NPZ, allow_pickle=False)
-    M, K, C, G = (np.asarray(d[k], float) for k in ("M", "K", "C", "G"))
-    dpn = int(d["dofs_per_node"])
-    n = M.shape[0]
-    F = np.zeros(n, complex)  # Re(F e^{iWt}) = me W^2 (cos(Wt + phase), sin(Wt + phase))
-    F[dpn * UNBALANCE_NODE] = ME * W**2 * np.exp(1j * PHASE)
-    F[dpn * UNBALANCE_NODE + 1] = -1j * ME * W**2 * np.exp(1j * PHASE)
-    D = C + W * G
-    X = np.linalg.solve(K - W**2 * M + 1j * W * D, F)
-    Minv = np.linalg.inv(M)
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K, -Minv @ D]])
     t = START + OUTPUT_STEP * np.arange(int(round((STOP - START) / OUTPUT_STEP)) + 1)
-    E = expm(A * OUTPUT_STEP)
-    z = -np.concatenate([X.real, (1j * W * X).real])  # z_h(0) = -z_p(0): from rest
-    hom = np.empty((len(t), 2 * n))
-    for k in range(len(t)):
-        hom[k] = z
-        z = E @ z
-    ph = np.exp(1j * W * t)[:, None]
-    q = (X[None, :] * ph).real + hom[:, :n]
-    v = (1j * W * X[None, :] * ph).real + hom[:, n:]
+    q, v, d = exact_reference.response(NPZ, W, ME, UNBALANCE_NODE, PHASE, t)
+    M, K = (np.asarray(d[k], float) for k in ("M", "K"))
+    dpn = int(d["dofs_per_node"])
 
     def xy(node: int) -> list[int]:
         return [dpn * node, dpn * node + 1]
 
     nodes = [int(b) for b in d["bearing_nodes"]]
-    types = [str(s) for s in d["bearing_types"]] if "bearing_types" in d.files else None
+    types = [str(s) for s in d["bearing_types"]] if "bearing_types" in d else None
     reaction = [-(q[:, xy(b)] @ Kb.T + v[:, xy(b)] @ Cb.T)
                 for b, Kb, Cb in zip(nodes, d["bearing_K"], d["bearing_C"])]
     main = sorted((i for i in range(len(nodes)) if types is None

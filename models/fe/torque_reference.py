@@ -74,6 +74,29 @@ def rhs_factory(m: dict, J: float, me: float, unbalance_node: int, phase: float 
             out.append([(motor.V - motor.R * y[2 * n + 2] - motor.k_t * W) / motor.L])
         return np.concatenate(out)
 
+    def jac(t: float, y: np.ndarray) -> np.ndarray:
+        """The Jacobian of f without the speed coupling's small terms (the lateral linear
+        system at the current speed, the speed's effect on it, the motor): Radau's Newton
+        iteration only needs it near enough; the accuracy is that of its error control."""
+        v, W = y[n:2 * n], y[2 * n + 1]
+        th = y[2 * n] + phase
+        nn = len(y)
+        out = np.zeros((nn, nn))
+        out[:n, n:2 * n] = np.eye(n)
+        out[n:2 * n, :n] = -Minv @ K
+        out[n:2 * n, n:2 * n] = -Minv @ (C + W * G)
+        dW = -(G @ v)
+        dW[ix] += 2.0 * me * W * np.cos(th)
+        dW[iy] += 2.0 * me * W * np.sin(th)
+        out[n:2 * n, 2 * n + 1] = Minv @ dW
+        out[2 * n, 2 * n + 1] = 1.0
+        if motor is not None:
+            out[2 * n + 1, 2 * n + 2] = motor.k_t / Jt
+            out[2 * n + 2, 2 * n + 1] = -motor.k_t / motor.L
+            out[2 * n + 2, 2 * n + 2] = -motor.R / motor.L
+        return out
+
+    f.jac = jac
     return f
 
 
@@ -89,7 +112,9 @@ def solve(npz: Path, t: np.ndarray, J: float, me: float, unbalance_node: int,
     if motor is not None:
         y0[-1] = motor.i0
     f = rhs_factory(m, J, me, unbalance_node, phase, torque, motor)
-    sol = solve_ivp(f, (t[0], t[-1]), y0, method=method, t_eval=t, rtol=rtol, atol=atol)
+    extra = {"jac": f.jac} if method in ("Radau", "BDF") else {}
+    sol = solve_ivp(f, (t[0], t[-1]), y0, method=method, t_eval=t, rtol=rtol, atol=atol,
+                    **extra)
     if not sol.success:
         raise RuntimeError(sol.message)
     Y = sol.y.T

@@ -68,12 +68,51 @@ FE_RUNUP: dict = {
                    "0 rad/s",
 }
 
-SYSTEMS: tuple[dict, ...] = (ROTOR_RIG, FE_RUNUP)
+# rotor_example_with_damping with its two bearings as LinearBearing FMUs at its ports: the
+# variant FERotor_rotor_example_with_damping (--ports bearings: nodes 4 and 31, their
+# coefficients out of K and C), each bearing with the model's own coefficients (constant in
+# this model; the second is 1.09e8 N/m in y), the bearings' force and Jacobians into the
+# ports. exact
+# at its export speed 400 rad/s with 1e-3 kg.m of unbalance at its default node, H = 1e-3 s
+# over 2 s; port_delay = 1: the SSD's masters are Jacobi (a feedthrough bearing stepped
+# beside the rotor gives the force of its previous outputs), so the rotor linearizes there.
+PORTED = "FERotor_rotor_example_with_damping"
+# each bearing's coefficients, [[kxx, kxy], [kyx, kyy]] (N/m) and damping (N.s/m), as
+# fe_models/rotor_example_with_damping.npz has them (bearing_K, bearing_C: ROSS's
+# BearingElements at nodes 4 and 31; tests/test_systems.py checks they are the file's)
+BEARINGS = (
+    {"Kxx": 440000.0, "Kxy": 0.0, "Kyx": 0.0, "Kyy": 461140.0,
+     "Cxx": 27.4, "Cxy": 0.0, "Cyx": 0.0, "Cyy": 2.505},
+    {"Kxx": 950000.0, "Kxy": 0.0, "Kyx": 0.0, "Kyy": 109000000.0,
+     "Cxx": 50.4, "Cxy": 0.0, "Cyx": 0.0, "Cyy": 100.4553},
+)
+PORT_WIRES = ("x", "y", "vx", "vy")
+PORT_FORCES = ("Fx", "Fy", "kxx", "kxy", "kyx", "kyy", "cxx", "cxy", "cyx", "cyy")
+BEARING_PORTS: dict = {
+    "components": {
+        "rotor": (PORTED, {"method": "exact", "Omega": 400.0, "unbalance_me": 1e-3,
+                           "port_delay": 1}),
+        "bearing1": ("LinearBearing", dict(BEARINGS[0])),
+        "bearing2": ("LinearBearing", dict(BEARINGS[1])),
+    },
+    "connections": [
+        *[(f"rotor.port{k}_{w}", f"bearing{k}.{w}") for k in (1, 2) for w in PORT_WIRES],
+        *[(f"bearing{k}.{f}", f"rotor.port{k}_{f}") for k in (1, 2) for f in PORT_FORCES],
+    ],
+    "start": 0.0, "stop": 2.0, "step": 1e-3,
+    "step_size_hints": {},
+    "name": "BearingPorts",
+    "description": "rotor_example_with_damping with its bearings as LinearBearing FMUs at its "
+                   "ports: each port's displacement and velocity to a bearing, the bearing's "
+                   "force and Jacobians back (linear-implicit coupling)",
+}
+
+SYSTEMS: tuple[dict, ...] = (ROTOR_RIG, FE_RUNUP, BEARING_PORTS)
 
 
 def variants() -> list[Variant]:
     """The FERotor variants with ports that the systems use (built with the standard FMUs)."""
-    return []
+    return [variant("rotor_example_with_damping", "bearings", PORTED)]
 
 
 def system(name: str) -> dict:
