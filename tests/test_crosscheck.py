@@ -25,7 +25,8 @@ import georotor
 from georotor.host import crosscheck
 
 ROOT = Path(__file__).resolve().parent.parent
-MODELS = ("FERotor", "JeffcottRotor", "LinearBearing", "SpeedProfile", "UnbalanceForcing")
+MODELS = ("DCMotor", "FERotor", "JeffcottRotor", "LinearBearing", "SpeedProfile",
+          "UnbalanceForcing")
 MAX_ROWS = 1000  # fmpy's cross-check report marks a larger reference
 
 

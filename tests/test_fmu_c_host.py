@@ -4,7 +4,7 @@ The FMU starts the Python that built it (resources/georotor_python.cfg) with an 
 configuration, so the environment cannot steer it; GEOROTOR_PYTHON overrides it for a moved
 install; when no Python can be used, fmi2Instantiate returns NULL and logs what it tried.
 Misused pointers (double free, calls after free, foreign or garbage FMU states), a logger that
-calls back into the FMU, exiting with instances open, two threads and five FMUs in one process
+calls back into the FMU, exiting with instances open, two threads and every FMU in one process
 are all answered without a crash. Values are compared with the core in-process and with this
 project's master through fmpy: bit for bit where the host sees the test process's BLAS
 selection (OPENBLAS_* passed on: the same kernels), within the run's rounding work where it
@@ -30,7 +30,8 @@ from georotor.rotor.model import fastest_rate, jeffcott_model
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-MODELS = ("JeffcottRotor", "UnbalanceForcing", "SpeedProfile", "LinearBearing", "FERotor")
+MODELS = ("JeffcottRotor", "UnbalanceForcing", "SpeedProfile", "LinearBearing", "FERotor",
+          "DCMotor")
 LIBPYTHON = Path(sysconfig.get_config_var("LIBDIR") or "") / (
     sysconfig.get_config_var("LDLIBRARY") or "")
 # a shared machine: generous, the runs take well under a second each
@@ -194,7 +195,7 @@ def test_exiting_with_instances_open(host: Path, x: Path, how: str) -> None:
         assert lines[-2:] == ["atexit: terminate -> 0", "atexit: freed"]
 
 
-def test_five_fmus_and_two_threads_in_one_process(host: Path, x: Path) -> None:
+def test_every_fmu_and_two_threads_in_one_process(host: Path, x: Path) -> None:
     rc, lines, err = run(host, "all", *[str(x / m) for m in MODELS])
     assert rc == 0, "\n".join(lines) + err
     assert all(f"{m}: 10 steps ok" in lines for m in MODELS)

@@ -25,7 +25,8 @@ from fmuhelp import Unzipped
 
 ROOT = Path(__file__).resolve().parent.parent
 HERE = Path(__file__).resolve().parent
-MODELS = ("JeffcottRotor", "UnbalanceForcing", "SpeedProfile", "LinearBearing", "FERotor")
+MODELS = ("JeffcottRotor", "UnbalanceForcing", "SpeedProfile", "LinearBearing", "FERotor",
+          "DCMotor")
 TIMEOUT = 300  # a shared 2-core machine: generous; each script takes a few seconds
 
 

@@ -19,12 +19,18 @@ from fmpy.fmi1 import FMICallException
 from fmpy.model_description import read_build_description
 from fmuhelp import InProcess, in_process_session
 
-MODELS = ("JeffcottRotor", "UnbalanceForcing", "SpeedProfile", "LinearBearing", "FERotor")
+MODELS = ("JeffcottRotor", "UnbalanceForcing", "SpeedProfile", "LinearBearing", "FERotor",
+          "DCMotor")
 # SI base-unit exponents of every unit the FMUs use, by dimensional analysis
 SI = {"m": {"m": 1}, "s": {"s": 1}, "kg": {"kg": 1}, "J": {"kg": 1, "m": 2, "s": -2},
       "N": {"kg": 1, "m": 1, "s": -2}, "N/m": {"kg": 1, "s": -2}, "N.s/m": {"kg": 1, "s": -1},
       "kg.m": {"kg": 1, "m": 1}, "kg.m/s": {"kg": 1, "m": 1, "s": -1}, "m/s": {"m": 1, "s": -1},
-      "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2}}
+      "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2},
+      # torque N.m = J; V = W/A with W = J/s; Ohm = V/A; H = V.s/A; N.m/A = V.s
+      "N.m": {"kg": 1, "m": 2, "s": -2}, "kg.m2": {"kg": 1, "m": 2}, "A": {"A": 1},
+      "W": {"kg": 1, "m": 2, "s": -3}, "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
+      "Ohm": {"kg": 1, "m": 2, "s": -3, "A": -2}, "H": {"kg": 1, "m": 2, "s": -2, "A": -2},
+      "N.m/A": {"kg": 1, "m": 2, "s": -2, "A": -1}}
 PYTHONFMU_BUILD_FILES = {"builder.py", "deploy.py", "csvbuilder.py", "__main__.py"}
 
 

@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PKG = ROOT / "fmu_src" / "georotor"
 # Never inside an FMU: plotting, clusters, command lines, co-simulation masters.
 HOST_ONLY = {"matplotlib", "dask", "distributed", "argparse", "libcosimpy", "fmpy", "pythonfmu"}
-RUNTIME_DIRS = ("core", "rotor", "fmi")
+RUNTIME_DIRS = ("core", "rotor", "components", "fmi")
 
 
 def imported(source: str) -> set[str]:
@@ -46,7 +46,7 @@ def test_the_runtime_imports_no_host_tool() -> None:
 
 
 @pytest.mark.parametrize("model", ["JeffcottRotor", "FERotor", "UnbalanceForcing",
-                                   "SpeedProfile", "LinearBearing"])
+                                   "SpeedProfile", "LinearBearing", "DCMotor"])
 def test_every_fmu_carries_its_runtime_only(fmu_dir: Path, model: str) -> None:
     with zipfile.ZipFile(fmu_dir / f"{model}.fmu") as z:
         alias = z.read("resources/slavemodule.txt").decode().split(".")[0]
@@ -60,12 +60,12 @@ def test_every_fmu_carries_its_runtime_only(fmu_dir: Path, model: str) -> None:
 
 
 def test_two_builds_never_share_modules(fmu_dir: Path) -> None:
-    """Each FMU's package is named after its content: five FMUs, five names."""
+    """Each FMU's package is named after its content: six FMUs, six names."""
     aliases = set()
     for fmu in fmu_dir.glob("*.fmu"):
         with zipfile.ZipFile(fmu) as z:
             aliases.add(z.read("resources/slavemodule.txt").decode().split(".")[0])
-    assert len(aliases) == len(list(fmu_dir.glob("*.fmu"))) == 5
+    assert len(aliases) == len(list(fmu_dir.glob("*.fmu"))) == 6
 
 
 INSTALLED = """

@@ -25,7 +25,8 @@ from georotor.rotor import fedata
 from georotor.rotor.fe import FERotorModel
 from georotor.rotor.model import STEP_MAP_SHARE, jeffcott_model
 
-MODELS = ("JeffcottRotor", "UnbalanceForcing", "SpeedProfile", "LinearBearing", "FERotor")
+MODELS = ("JeffcottRotor", "UnbalanceForcing", "SpeedProfile", "LinearBearing", "FERotor",
+          "DCMotor")
 
 
 @pytest.fixture(scope="module")
@@ -58,6 +59,11 @@ NON_FINITE = {
                                  ("energy = nan", "Fx = 1e+160")),
     "JeffcottRotor exact q1 = 1e160": ("JeffcottRotor", {"q1": 1e160, "method": "exact"}, {},
                                        "init", ("energy = inf", "q1 = 1e+160")),
+    "DCMotor k_t = 1e300, shaft_speed = 1e10": ("DCMotor", {"k_t": 1e300},
+                                                {"shaft_speed": 1e10}, "input",
+                                                ("back_emf = inf", "k_t = 1e+300")),
+    "DCMotor L = 1e-300, V = 1e308": ("DCMotor", {"L": 1e-300}, {"V": 1e308}, "step",
+                                      ("current", "double range", "L = 1e-300")),
 }
 
 
@@ -478,7 +484,7 @@ def _no_internal_error(fmu: InProcess, values: dict, inputs: dict, steps: list) 
 
 @pytest.mark.parametrize("model,examples", [("JeffcottRotor", 150), ("UnbalanceForcing", 100),
                                             ("SpeedProfile", 100), ("LinearBearing", 80),
-                                            ("FERotor", 40)])
+                                            ("FERotor", 40), ("DCMotor", 100)])
 def test_no_value_of_any_variable_reaches_an_internal_error(fmus, model: str,
                                                             examples: int) -> None:
     fmu = fmus[model]

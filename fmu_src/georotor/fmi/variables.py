@@ -18,6 +18,11 @@ UNITS: dict[str, dict[str, int]] = {
     "N": {"kg": 1, "m": 1, "s": -2}, "N/m": {"kg": 1, "s": -2}, "N.s/m": {"kg": 1, "s": -1},
     "kg.m": {"kg": 1, "m": 1}, "kg.m/s": {"kg": 1, "m": 1, "s": -1}, "m/s": {"m": 1, "s": -1},
     "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2},
+    # a drive's shaft and winding (DCMotor): V = W/A, Ohm = V/A, H = V.s/A, W = J/s
+    "N.m": {"kg": 1, "m": 2, "s": -2}, "kg.m2": {"kg": 1, "m": 2},
+    "W": {"kg": 1, "m": 2, "s": -3}, "A": {"A": 1}, "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
+    "Ohm": {"kg": 1, "m": 2, "s": -3, "A": -2}, "H": {"kg": 1, "m": 2, "s": -2, "A": -2},
+    "N.m/A": {"kg": 1, "m": 2, "s": -2, "A": -1},
 }
 TYPES = ("Real", "Integer", "Boolean", "String")
 # The default longest String value: PATH_MAX of Linux (a model path is the longest string a
