@@ -44,7 +44,7 @@ from ..core.cache import LRU
 from ..core.methods import METHODS, get_method, stability_theta
 from ..errors import FINITE, NONNEGATIVE, POSITIVE, GeorotorError, NonFiniteError, Range, checked
 from .fedata import FEModel
-from .model import DERIVED_MAX, HOLD, RotorModel
+from .model import DERIVED_MAX, EXTRAPOLATE, HOLD, RotorModel
 from .runup import ERROR, RunupModel, SpeedPieces, check_outside_grid
 from .sparse import MidpointModel
 from .torque import TorqueModel
@@ -181,7 +181,8 @@ class FERotorModel:
     ``shaft``: PRESCRIBED, or TORQUE_SHAFT: the speed and angle are states
     (:mod:`georotor.rotor.torque`, midpoint only), starting at Omega and angle 0, ``J`` the
     polar moment (J_FROM_MODEL: the model file's Ip); the inputs ``torque`` and
-    ``torque_inertia`` of :meth:`advance`.
+    ``torque_inertia`` of :meth:`advance`; ``input_mode`` EXTRAPOLATE extrapolates the torque
+    and the forces linearly from the last two communication points (second order in H).
     """
 
     def __init__(
@@ -248,9 +249,6 @@ class FERotorModel:
                                     f"and lateral motion with its energy-keeping scheme, the "
                                     f"{RUNUP_METHOD!r} rule's (no exact flow exists: the "
                                     f"coupling is nonlinear); got {self.method!r}")
-            if input_mode != HOLD:
-                raise GeorotorError("input_mode", f"shaft = 'torque' holds the force inputs "
-                                    f"over a step ({HOLD!r}), got {input_mode!r}")
             J = check_J(J)
             if J == J_FROM_MODEL:
                 if not math.isfinite(fe.Ip):
@@ -328,7 +326,8 @@ class FERotorModel:
         if self.torque:
             core: RotorModel = TorqueModel(
                 system, SpeedPieces(fe), self.h, (fe.dof(unb, 0), fe.dof(unb, 1)), dofs,
-                self._me, self._phase, self.J, self.outside_grid, W, fe.grid_text())
+                self._me, self._phase, self.J, self.outside_grid, W, fe.grid_text(),
+                extrapolate=self._input_mode == EXTRAPOLATE)
             stepped = "torque shaft (midpoint)"
         elif self.drive:
             core = RunupModel(

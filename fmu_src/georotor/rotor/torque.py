@@ -130,9 +130,13 @@ class TorqueModel(RunupModel):
     def __init__(self, system, pieces: SpeedPieces, h: float, unbalance: tuple[int, int],
                  force: tuple[int, ...], me: float, phase: float, J: float,
                  outside_grid: str = HOLD, W0: float = 0.0, grid_text: str = "",
-                 phi0: float = 0.0) -> None:
+                 phi0: float = 0.0, extrapolate: bool = False) -> None:
         self.J = TORQUE["J"].check("J", J)
         self.phi = float(phi0)  # (before the base's init: its snapshots carry it)
+        # extrapolate: the torque and forces linear over a step from the last two
+        # communication points (as the core's input_mode), the torque of the last one kept
+        self.extrapolate = bool(extrapolate)
+        self._T_prev: float | None = None
         N_T = 0.5 * system.G  # N^T, the W' stiffness of this equation: in the rate bounds too
         super().__init__(system, pieces, N_T, h, unbalance, force, me, phase, outside_grid, W0,
                          grid_text)
@@ -143,30 +147,32 @@ class TorqueModel(RunupModel):
 
     # --- state ----------------------------------------------------------------------------
     def _snapshot(self) -> tuple:
-        return super()._snapshot() + (self.phi,)
+        return super()._snapshot() + (self.phi, self._T_prev)
 
     def undo(self) -> None:
         (self.x, self._xl, self.t, self._F_prev, self._t_prev, self.bounded, self.norm,
-         self.W, self.phi) = self._undo
+         self.W, self.phi, self._T_prev) = self._undo
 
     def get_state(self) -> dict:
         s = super().get_state()
-        s["phi"] = self.phi
+        s["phi"], s["T_prev"] = self.phi, self._T_prev
         return s
 
     def set_state(self, state: dict) -> None:
         try:
             phi = float(state["phi"])
+            Tp = state["T_prev"]
+            Tp = None if Tp is None else float(Tp)
         except (KeyError, TypeError, ValueError) as e:
             raise GeorotorError("state", f"malformed state: {e}") from None
-        if not math.isfinite(phi):
-            raise GeorotorError("state", "phi must be a finite angle")
-        before = self.phi
-        self.phi = phi
+        if not (math.isfinite(phi) and (Tp is None or math.isfinite(Tp))):
+            raise GeorotorError("state", "phi must be a finite angle, T_prev None or finite")
+        before = self.phi, self._T_prev
+        self.phi, self._T_prev = phi, Tp
         try:
             super().set_state(state)
         except GeorotorError:
-            self.phi = before
+            self.phi, self._T_prev = before
             raise
 
     def energy_terms(self, x: np.ndarray | None = None, W: float | None = None,
@@ -189,9 +195,10 @@ class TorqueModel(RunupModel):
     # --- one communication step -----------------------------------------------------------
     def advance_torque(self, H: float, F: list[float], T: float, JT: float = 0.0
                        ) -> np.ndarray:
-        """One communication step H with the force inputs F and the torque T held; JT: the
-        inertia of the drive turning with the shaft (added to J). Inputs known to be finite;
-        atomic: nothing changes on an error."""
+        """One communication step H with the force inputs F and the torque T (held, or
+        extrapolated from the last communication point); JT: the inertia of the drive turning
+        with the shaft (added to J). Inputs known to be finite; atomic: nothing changes on an
+        error."""
         Jt = self.J + JT
         if not Jt > 0.0:
             raise GeorotorError("torque_inertia", f"J + torque_inertia must be > 0 (the "
@@ -201,47 +208,59 @@ class TorqueModel(RunupModel):
         if abs(self.W) > W_ok:
             self.check_work(N, hs, abs(self.W), self.rate(self.W, 0.0), self._cond_max)
         sysm, n = self.system, self.system.ndof
-        Minv, G, Mp, pieces = sysm.Minv, self._Gs, self._Ms, self.pieces
+        G, Mp, pieces, Bf = self._Gs, self._Ms, self.pieces, self._Bf
         me, ix, iy = self.me, self._ud[0], self._ud[1]
         half = 0.5 * hs
-        f = self._Bf @ np.asarray(F, float)  # the held forces on p
+        Fa = np.asarray(F, float)
+        f = Bf @ Fa  # the forces on p at the step's start
+        sT, sf = 0.0, None  # the slopes of the torque and the forces (extrapolate)
+        dt = self.t - self._t_prev
+        if self.extrapolate and self._T_prev is not None and dt > 0.0:
+            sT = (T - self._T_prev) / dt
+            sf = Bf @ ((Fa - np.asarray(self._F_prev, float)) / dt)
         q = self.x[:n].copy()
         p = self.x[n:].copy()
+        v0 = sysm.Minv @ p  # then v1 = 2 vm - v0 each substep (M v1 = p1 in exact arithmetic)
         W, phi = self.W, self.phi
-        cos, sin = math.cos, math.sin
-        for _k in range(N):
-            v0 = Minv @ p
+        cos, sin, phase = math.cos, math.sin, self.phase
+        ulps = TORQUE_ULPS
+        for k in range(N):
+            tm = (k + 0.5) * hs  # the substep's midpoint, from the step's start
+            Tm = T + sT * tm
+            c0 = p + half * (f if sf is None else f + tm * sf)
             Gq0, Gv0 = G(q), G(v0)
-            c0 = p + half * f
-            th0 = phi + self.phase
+            Kq = {}  # K(W) q = Kb_j q + W Ks_j q on interval j
+            th0 = phi + phase
             U0x, U0y = -sin(th0), cos(th0)
             # the first iterate: without the coupling (Q = 0: the exact answer of a balanced
             # rotor at rest; a predictor from the last substeps' Q saves little, Q carries the
             # fast modes)
-            W1 = W + hs * T / Jt
+            W1 = W + hs * Tm / Jt
             for _ in range(TORQUE_ITERATIONS):
                 Wm, dW = 0.5 * (W + W1), W1 - W
                 j = pieces.locate(Wm)
+                got = Kq.get(j)
+                if got is None:
+                    got = Kq[j] = self._stiffness_parts(q, j)
                 pl = self.plan(hs, j)
-                self._cond_max = max(self._cond_max, pl.cond)
                 d = hs * Wm  # th1 - th0
                 th1, thm = th0 + d, th0 + 0.5 * d
-                s = 1.0 if d == 0.0 else math.sin(0.5 * d) / (0.5 * d)  # sinc(d / 2)
+                s = 1.0 if d == 0.0 else sin(0.5 * d) / (0.5 * d)  # sinc(d / 2)
                 dux, duy = -s * cos(thm), -s * sin(thm)  # dU/dth, divided difference
                 Utx, Uty = 0.5 * (U0x - sin(th1)), 0.5 * (U0y + cos(th1))
-                b = c0 - half * self.stiffness_product(q, Wm) - (0.25 * dW) * Gq0 \
-                    - (0.125 * hs * dW) * Gv0
+                Kqm = got[0] if got[1] is None else got[0] + Wm * got[1]
+                b = c0 - half * Kqm - (0.25 * dW) * Gq0 - (0.125 * hs * dW) * Gv0
                 b[ix] -= 0.5 * me * (dW * Utx + Wm * d * dux)
                 b[iy] -= 0.5 * me * (dW * Uty + Wm * d * duy)
                 vm = pl.solve(Wm, b)
                 dv = 2.0 * (vm - v0)
-                qm = q + half * vm
-                # Q = -qm^T N dv - me Ut^T dv - (h dW / 4) me dUdth^T dv, N = -G/2
-                Q = (-0.5 * float(G(qm) @ dv)
+                # Q = -qm^T N dv - me Ut^T dv - (h dW / 4) me dUdth^T dv, N = -G/2, qm = q +
+                # h/2 vm
+                Q = (-0.5 * float((Gq0 + half * G(vm)) @ dv)
                      - me * (Utx * dv[ix] + Uty * dv[iy])
                      - 0.25 * hs * dW * me * (dux * dv[ix] + duy * dv[iy]))
-                W_next = W + (hs * T + Q) / Jt
-                done = abs(W_next - W1) <= TORQUE_ULPS * math.ulp(max(abs(W1), 1.0))
+                W_next = W + (hs * Tm + Q) / Jt
+                done = abs(W_next - W1) <= ulps * math.ulp(max(abs(W1), 1.0))
                 W1 = W_next
                 if done:
                     break
@@ -250,8 +269,10 @@ class TorqueModel(RunupModel):
                                     f"{TORQUE_ITERATIONS} iterates: the coupling's inertia "
                                     f"is not small against J = {Jt:g} kg.m2 (check J, "
                                     "torque_inertia and unbalance_me)")
+            self._cond_max = max(self._cond_max, pl.cond)
             q = q + hs * vm
             p = 2.0 * Mp(vm) - p
+            v0 = 2.0 * vm - v0
             phi = phi + hs * 0.5 * (W + W1)
             W = W1
         x = np.concatenate([q, p])
@@ -263,8 +284,22 @@ class TorqueModel(RunupModel):
         self._check_speeds(self.W, W)
         self._undo = self._snapshot()
         self.x, self._xl, self.bounded, self.norm = x, None, bounded, norm
-        self._F_prev, self._t_prev = F, self.t
+        self._F_prev, self._t_prev, self._T_prev = F, self.t, T
         self.t += H
         self.W, self.phi = W, phi
         self._synced = None
         return x
+
+    def _stiffness_parts(self, q: np.ndarray, j: int) -> tuple[np.ndarray, np.ndarray | None]:
+        """(Kb_j q, Ks_j q or None) on interval j: K(W) q = Kb_j q + W Ks_j q."""
+        n, ncol = q.size, self._ncol
+        qf = np.zeros(ncol)
+        qf[:n] = q
+        Kb, Ksl = self._K[j]
+        out = np.zeros(n)
+        _sparsetools.csr_matvec(n, ncol, self._ip, self._ix, Kb, qf, out)
+        if Ksl is None:
+            return out, None
+        s = np.zeros(n)
+        _sparsetools.csr_matvec(n, ncol, self._ip, self._ix, Ksl, qf, s)
+        return out, s

@@ -76,6 +76,7 @@ from ...rotor.fe import (
     fe_method,
 )
 from ...rotor.fedata import BUNDLED, MEMORY_BUDGET, load
+from ...rotor.model import check_input_mode
 from ...rotor.runup import HOLD, check_outside_grid
 from ..slave import WARNING, Slave
 
@@ -148,6 +149,9 @@ class FERotor(Slave):
           "starting at Omega and 0", None, check_shaft, type="String")
         P("J", J_FROM_MODEL, "polar moment of inertia of the rotating assembly, for shaft = "
           "'torque' (-1: the model file's Ip)", "kg.m2", check_J)
+        P("input_mode", HOLD, "force (and, shaft = 'torque', torque) inputs over a step: "
+          "'hold' (constant) or 'extrapolate' (linear, from the last two communication "
+          "points; not with drive = true)", None, check_input_mode, type="String")
         self.input("Fx", "external force in x at force_node", "N")
         self.input("Fy", "external force in y at force_node", "N")
         self.drive_inputs()
@@ -226,7 +230,7 @@ class FERotor(Slave):
         model = FERotorModel(
             fe, v("Omega"), v("method"), v("h"), v("modes"), v("probe_node"),
             v("unbalance_node"), v("unbalance_me"), v("unbalance_phase"), v("force_node"),
-            v("drive"), (v("release_Fx"), v("release_Fy")), t0=self.time,
+            v("drive"), (v("release_Fx"), v("release_Fy")), v("input_mode"), t0=self.time,
             outside_grid=v("outside_grid"), W0=v("phi_dot"), shaft=v("shaft"), J=v("J"),
             **ports)
         vals = self.values
