@@ -57,7 +57,7 @@ REQUIREMENTS = "numpy>=1.24\nscipy>=1.10\n"
 # What an FMU carries, relative to the package (the model's slave module is added per FMU).
 # (globs: a folder's files recursively; fmi/*.py: the shared FMI layer without the other
 # slaves and without the C sources, which are compiled, not carried)
-RUNTIME = ("__init__.py", "errors.py", "core", "rotor", "fmi/*.py", "fmi/slaves/__init__.py")
+RUNTIME = ("__init__.py", "errors.py", "core", "rotor", "components", "fmi/*.py", "fmi/slaves/__init__.py")
 _KEEP = ("*.py", "*.npz")  # source and package data; no caches, no C sources
 
 sys.path.insert(0, str(SRC))

@@ -237,8 +237,8 @@ def test_run_up_needs_the_tangential_force(fmu_dir: Path, run_up_reference) -> N
 
 # --- the bearing loop -------------------------------------------------------------------
 BEARING = {"m": 1.0, "k": 1.0, "c": 0.02, "kb": 1.0, "cb": 0.2, "epsilon": 0.1, "Omega": 1.3}
-LOOP = {**DRIVE, "rotor.q1": "bearing.x1", "rotor.q2": "bearing.x2", "rotor.v1": "bearing.v1",
-        "rotor.v2": "bearing.v2", "bearing.F1": "rotor.F1", "bearing.F2": "rotor.F2"}
+LOOP = {**DRIVE, "rotor.q1": "bearing.x", "rotor.q2": "bearing.y", "rotor.v1": "bearing.vx",
+        "rotor.v2": "bearing.vy", "bearing.Fx": "rotor.F1", "bearing.Fy": "rotor.F2"}
 
 
 @pytest.mark.parametrize("ordering, mode, bounds, ratio", [
@@ -251,8 +251,9 @@ LOOP = {**DRIVE, "rotor.q1": "bearing.x1", "rotor.q2": "bearing.x2", "rotor.v1":
 ])
 def test_bearing_loop_equals_the_stiffer_rotor(fmu_dir: Path, ordering: str, mode: str,
                                                bounds: tuple, ratio: float) -> None:
-    """rotor (k, c) + LinearBearing (kb, cb) in a feedback loop, driven at constant speed, is
-    the rotor with k + kb and c + cb up to the coupling error, which shrinks with H.
+    """rotor (k, c) + LinearBearing (isotropic: Kxx = Kyy = kb, Cxx = Cyy = cb, no cross
+    terms) in a feedback loop, driven at constant speed, is the rotor with k + kb and c + cb up
+    to the coupling error, which shrinks with H.
     Gauss-Seidel order rotor, bearing, forcing: the rotor steps with the bearing force of its
     own current state (feedthrough), the forcing goes last so the rotor sees phi(t_k)."""
     p = BEARING
@@ -262,7 +263,8 @@ def test_bearing_loop_equals_the_stiffer_rotor(fmu_dir: Path, ordering: str, mod
     for H in (0.2, 0.1, 0.05):
         s = rig(fmu_dir, {"epsilon": p["epsilon"], "Omega": p["Omega"]},
                 {"m": p["m"], "k": p["k"], "c": p["c"], "epsilon": p["epsilon"],
-                 "drive": True, "input_mode": mode}, LOOP, {"kb": p["kb"], "cb": p["cb"]})
+                 "drive": True, "input_mode": mode}, LOOP,
+                {"Kxx": p["kb"], "Kyy": p["kb"], "Cxx": p["cb"], "Cyy": p["cb"]})
         res = simulate(s, T, H, outputs=list(Q), ordering=ordering,
                        order=["rotor", "bearing", "forcing"])
         errs.append(rel_max_error(res, exact_q(res["time"], *ref_sys)))

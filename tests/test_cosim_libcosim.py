@@ -162,11 +162,12 @@ def _bearing_rig() -> dict:
     rig = copy.deepcopy(MK.RIG)
     rig["components"]["forcing"][1].update(Omega=1.3)
     rig["components"]["rotor"][1].update(c=0.02, input_mode="extrapolate")
-    rig["components"]["bearing"] = ("LinearBearing", {"kb": 1.0, "cb": 0.2})
+    rig["components"]["bearing"] = ("LinearBearing", {"Kxx": 1.0, "Kyy": 1.0, "Cxx": 0.2,
+                                                      "Cyy": 0.2})
     rig["connections"] = [
         ("forcing.phi", "rotor.phi"), ("forcing.phi_dot", "rotor.phi_dot"),
-        ("rotor.q1", "bearing.x1"), ("rotor.q2", "bearing.x2"), ("rotor.v1", "bearing.v1"),
-        ("rotor.v2", "bearing.v2"), ("bearing.F1", "rotor.F1"), ("bearing.F2", "rotor.F2")]
+        ("rotor.q1", "bearing.x"), ("rotor.q2", "bearing.y"), ("rotor.v1", "bearing.vx"),
+        ("rotor.v2", "bearing.vy"), ("bearing.Fx", "rotor.F1"), ("bearing.Fy", "rotor.F2")]
     return rig
 
 
@@ -179,7 +180,7 @@ def test_libcosim_programmatic_equals_our_jacobi(fmu_dir: Path, case: str) -> No
     """Same FMUs, same connections, H = 0.2 s over 200 s: libcosim and georotor.host.cosim
     (Jacobi) agree to 1e-12 relative, with equal time stamps (seen: bit-identical)."""
     rig = CASES[case]()
-    outs = OUTS + (["bearing.F1"] if "bearing" in rig["components"] else [])
+    outs = OUTS + (["bearing.Fx"] if "bearing" in rig["components"] else [])
     T, H = 200.0, 0.2
     lc = libcosim_programmatic(fmu_dir, rig, T, H, outs)
     assert _compare(lc, ours(fmu_dir, rig, T, H, outs), outs) <= 1e-12

@@ -104,13 +104,13 @@ def test_a_feedthrough_output_follows_its_input_at_once(fmu_dir: Path) -> None:
     u = Unzipped(fmu_dir / "LinearBearing.fmu")
     try:
         with u.instance() as inst:
-            inst.init(kb=2.0, cb=0.5)
+            inst.init(Kxx=2.0, Cxx=0.5)
             for k in range(5):
                 x, v = 0.1 * k, -0.2 * k
-                inst.set(x1=x, v1=v)
-                assert inst.get("F1") == [-2.0 * x - 0.5 * v]
+                inst.set(x=x, vx=v)
+                assert inst.get("Fx") == [-2.0 * x - 0.5 * v]
                 inst.slave.doStep(k * 0.1, 0.1)
-                assert inst.get("F1") == [-2.0 * x - 0.5 * v]
+                assert inst.get("Fx") == [-2.0 * x - 0.5 * v]
     finally:
         u.cleanup()
 

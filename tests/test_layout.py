@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PKG = ROOT / "fmu_src" / "georotor"
 # Never inside an FMU: plotting, clusters, command lines, co-simulation masters.
 HOST_ONLY = {"matplotlib", "dask", "distributed", "argparse", "libcosimpy", "fmpy", "pythonfmu"}
-RUNTIME_DIRS = ("core", "rotor", "fmi")
+RUNTIME_DIRS = ("core", "rotor", "components", "fmi")
 
 
 def imported(source: str) -> set[str]:

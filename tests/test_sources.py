@@ -1,6 +1,7 @@
-"""The source FMUs (UnbalanceForcing, SpeedProfile, LinearBearing) and their core
-(georotor.rotor.sources): closed forms, outputs at the start time and after steps, bad input,
-FMU state, and the cross-check reference results under models/<Model>/."""
+"""The source FMUs (UnbalanceForcing, SpeedProfile) and their core (georotor.rotor.sources):
+closed forms, outputs at the start time and after steps, bad input, FMU state, and the
+cross-check reference results under models/<Model>/. (LinearBearing, a component:
+tests/test_components.py.)"""
 
 from __future__ import annotations
 
@@ -20,10 +21,8 @@ from georotor.errors import GeorotorError
 from georotor.host import crosscheck
 from georotor.rotor.sources import (
     ConstantAcceleration,
-    LinearBearingModel,
     SpeedTable,
     UnbalanceSource,
-    bearing_force,
     parse_table,
 )
 
@@ -47,11 +46,6 @@ def forcing():
 @pytest.fixture(scope="module")
 def profile():
     yield from in_process_session("SpeedProfile")
-
-
-@pytest.fixture(scope="module")
-def bearing():
-    yield from in_process_session("LinearBearing")
 
 
 # --- the core ---------------------------------------------------------------------------
@@ -109,14 +103,6 @@ def test_speed_table_is_exact_integral() -> None:
 def test_bad_tables(text: str, match: str) -> None:
     with pytest.raises(GeorotorError, match=match):
         parse_table(text)
-
-
-def test_bearing_force() -> None:
-    assert bearing_force(2.0, 0.5, 1.0, -2.0, 3.0, 4.0) == (-3.5, 2.0)
-    assert LinearBearingModel(2.0, 0.5).force(1.0, -2.0, 3.0, 4.0) == (-3.5, 2.0)
-    for kb, cb in ((-1.0, 0.0), (1.0, -0.1), (math.nan, 0.0)):
-        with pytest.raises(GeorotorError):
-            LinearBearingModel(kb, cb)
 
 
 # --- the FMUs ---------------------------------------------------------------------------
@@ -187,32 +173,6 @@ def test_speed_profile_fmu(profile: InProcess) -> None:
         f.refused(lambda: f.set(table="0 1; -1 2"), match=("table", "increase strictly"))
 
 
-def test_bearing_outputs_follow_inputs_at_once(bearing: InProcess) -> None:
-    """Direct feedthrough: after setting inputs the outputs are -kb x - cb v, in
-    initialization mode, between steps, and unchanged by a step."""
-    with bearing.instance() as b:
-        b.set(kb=2.0, cb=0.5)
-        b.slave.setupExperiment(startTime=0.0)
-        b.slave.enterInitializationMode()
-        assert b.get("F1", "F2") == [0.0, 0.0]
-        b.set(x1=1.0, v2=2.0)
-        assert b.get("F1", "F2") == [-2.0, -1.0]
-        b.slave.exitInitializationMode()
-        b.set(x2=3.0)
-        assert b.get("F1", "F2") == [-2.0, -7.0]
-        b.slave.doStep(0.0, 0.1)
-        assert b.get("F1", "F2") == [-2.0, -7.0]
-        state = b.slave.getFMUstate()
-        b.set(x1=0.0, x2=0.0, v1=1.0, v2=0.0)
-        assert b.get("F1", "F2") == [-0.5, 0.0]
-        b.slave.setFMUstate(state)  # inputs are part of the state
-        assert b.get("F1", "F2") == [-2.0, -7.0]
-        b.slave.freeFMUstate(state)
-    with bearing.instance() as b:
-        b.refused(lambda: b.set(kb=-1.0), match=("kb", ">= 0"))
-        b.refused(lambda: b.set(cb=-1.0), match=("cb", ">= 0"))
-
-
 # --- cross-check reference results --------------------------------------------------------
 def _rows(data: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
     return np.column_stack([data[n] for n in names])
@@ -240,29 +200,3 @@ def test_source_reference_results(fmu_dir: Path, model: str) -> None:
     assert np.allclose(res["time"][idx], ref["time"], rtol=0, atol=1e-9)
     scale = np.abs(_rows(ref, names)).max()
     assert np.abs(_rows(res[idx], names) - _rows(ref, names)).max() <= 1e-12 * scale
-
-
-def test_bearing_reference_results(fmu_dir: Path, bearing: InProcess) -> None:
-    """LinearBearing_in.csv -> LinearBearing_ref.csv: set the interpolated inputs at every
-    point, read F (feedthrough: fmpy's simulate_fmu would show F one step late)."""
-    mod = _make_ref("LinearBearing")
-    assert crosscheck.differing(mod.files(), MODELS / "LinearBearing", **mod.OPTIONS) == []
-    with zipfile.ZipFile(fmu_dir / "LinearBearing.fmu") as z:
-        assert "extra/LinearBearing_in.csv" in z.namelist()
-    inp = read_csv(MODELS / "LinearBearing" / "LinearBearing_in.csv")
-    ref = read_csv(MODELS / "LinearBearing" / "LinearBearing_ref.csv")
-    with bearing.instance() as b:
-        b.init()
-        got = []
-        for i, t in enumerate(ref["time"]):
-            if i:
-                b.slave.doStep(ref["time"][i - 1], t - ref["time"][i - 1])
-            b.set(**{n: float(np.interp(t, inp["time"], inp[n])) for n in mod.INPUTS})
-            got.append(b.get("F1", "F2"))
-    got = np.array(got)
-    assert np.abs(got - _rows(ref, ("F1", "F2"))).max() <= 1e-15
-    # fmpy's own run: within the band of validate_result, but late by one step
-    res = simulate_fmu(str(fmu_dir / "LinearBearing.fmu"), stop_time=10.0,
-                       output_interval=0.1, input=inp, output=["F1", "F2"])
-    late = np.interp(res["time"] - 0.1, ref["time"], ref["F1"])
-    assert np.abs(res["F1"][1:] - late[1:]).max() <= 1e-12

@@ -2,11 +2,15 @@
 
     python models/LinearBearing/make_ref.py [--check]
 
-``LinearBearing_in.csv``: the journal displacement and velocity x1, x2, v1, v2, piecewise
-linear between the rows (the cross-check rule for inputs), chosen to change sign and slope so
-that both kb and cb show. ``LinearBearing_ref.csv``: F = -kb x - cb v at the FMU's start
-values (kb = 1 N/m, cb = 0.1 N.s/m) with the inputs interpolated linearly, on the
-DefaultExperiment 0 .. 10 s every 0.1 s; never from the FMU.
+``LinearBearing_in.csv``: the journal displacement and velocity x, y, vx, vy, piecewise
+linear between the rows (the cross-check rule for inputs), chosen to change sign and slope and
+to be linearly independent over the grid (rank 4, checked here): every coefficient of K and C
+multiplies an input of its own shape, so a wrong entry (a cross term not 0, two entries
+swapped, a sign) changes F. ``LinearBearing_ref.csv``: F = -(K [x, y] + C [vx, vy]) at the
+FMU's start values (K = diag(1, 1) N/m, C = diag(0.1, 0.1) N.s/m: isotropic, no
+cross-coupling) with the inputs interpolated linearly, and the Jacobian outputs kxx ... cyy
+(-dF/d[x, y] = K and -dF/d[vx, vy] = C, constant), on the DefaultExperiment 0 .. 10 s every
+0.1 s; never from the FMU.
 
 The bearing has direct feedthrough: F at time t is the force of the inputs at t. fmpy's
 simulate_fmu samples the outputs after a step, before it applies the next input, so its rows
@@ -28,10 +32,11 @@ from georotor.host import crosscheck  # noqa: E402
 
 MODEL = "LinearBearing"
 START, STOP, STEP = 0.0, 10.0, 0.1  # the FMU's DefaultExperiment
-KB, CB = 1.0, 0.1  # the FMU's start values
+K = np.array([[1.0, 0.0], [0.0, 1.0]])  # the FMU's start values Kxx, Kxy; Kyx, Kyy [N/m]
+C = np.array([[0.1, 0.0], [0.0, 0.1]])  # and Cxx, Cxy; Cyx, Cyy [N.s/m]
 REL_TOL = 1e-6  # the cross-check layout's solver tolerance; unused by an algebraic element
 CHECK_TOL = 1e-14
-# time, x1, x2, v1, v2 [s, m, m, m/s, m/s]: ramps that cross zero, with kinks at 2.5, 5, 7.5 s
+# time, x, y, vx, vy [s, m, m, m/s, m/s]: ramps that cross zero, with kinks at 2.5, 5, 7.5 s
 INPUT_ROWS = (
     (0.0, 0.0, 0.5, 1.0, 0.0),
     (2.5, 1.0, 0.0, -0.5, 2.0),
@@ -39,8 +44,9 @@ INPUT_ROWS = (
     (7.5, 0.0, 0.25, 2.0, 0.5),
     (10.0, 0.5, 0.0, -1.0, 0.0),
 )
-INPUTS = ("x1", "x2", "v1", "v2")
-OUTPUTS = ("F1", "F2")
+INPUTS = ("x", "y", "vx", "vy")
+JACOBIANS = ("kxx", "kxy", "kyx", "kyy", "cxx", "cxy", "cyx", "cyy")  # K, C row by row
+OUTPUTS = ("Fx", "Fy") + JACOBIANS
 
 
 def inputs_at(t: np.ndarray) -> dict[str, np.ndarray]:
@@ -48,8 +54,16 @@ def inputs_at(t: np.ndarray) -> dict[str, np.ndarray]:
     return {name: np.interp(t, rows[:, 0], rows[:, j + 1]) for j, name in enumerate(INPUTS)}
 
 
-def force(u: dict[str, np.ndarray], kb: float = KB, cb: float = CB) -> dict[str, np.ndarray]:
-    return {"F1": -kb * u["x1"] - cb * u["v1"], "F2": -kb * u["x2"] - cb * u["v2"]}
+def outputs(u: dict[str, np.ndarray], K: np.ndarray = K, C: np.ndarray = C
+            ) -> dict[str, np.ndarray]:
+    """F = -(K q + C v) for q = (x, y), v = (vx, vy) (rows of the same length), and the
+    Jacobians, the entries of K and C repeated on every row."""
+    q, v = np.vstack([u["x"], u["y"]]), np.vstack([u["vx"], u["vy"]])
+    F = -(K @ q + C @ v)
+    ones = np.ones(q.shape[1])
+    return {"Fx": F[0], "Fy": F[1],
+            **{name: c * ones for name, c in zip(JACOBIANS, np.concatenate([K.ravel(),
+                                                                              C.ravel()]))}}
 
 
 def grid() -> np.ndarray:
@@ -58,7 +72,10 @@ def grid() -> np.ndarray:
 
 def files() -> crosscheck.Files:
     t = grid()
-    F = force(inputs_at(t))
+    u = inputs_at(t)
+    if np.linalg.matrix_rank(np.column_stack([u[n] for n in INPUTS])) != len(INPUTS):
+        raise AssertionError("the inputs must be linearly independent over the grid")
+    F = outputs(u)
     return {
         f"{MODEL}_in.csv": crosscheck.table(("time",) + INPUTS, np.array(INPUT_ROWS)),
         f"{MODEL}_ref.csv": crosscheck.table(("time",) + OUTPUTS,

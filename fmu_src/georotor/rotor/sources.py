@@ -1,9 +1,9 @@
-"""Sources a system simulator feeds a rotor with: shaft angle laws, unbalance, bearing force.
+"""Sources a system simulator feeds a rotor with: shaft angle laws and unbalance.
 
-The numerics behind the source FMUs (UnbalanceForcing, SpeedProfile, LinearBearing); the
-slaves only map FMI variables to these objects. Everything here is a closed form, evaluated at
-the time asked for, so a source has no integration error and no dependence on the
-communication step.
+The numerics behind the source FMUs (UnbalanceForcing, SpeedProfile); the slaves only map FMI
+variables to these objects. Everything here is a closed form, evaluated at the time asked for,
+so a source has no integration error and no dependence on the communication step. (The
+bearing, a component at a rotor's port, is in georotor.components.bearings.)
 
 Shaft angle laws phi(t) (absolute time t, as the rotor's own internal unbalance Omega t):
 
@@ -34,7 +34,6 @@ from ..errors import FINITE, NONNEGATIVE, GeorotorError, check_finite, checked, 
 
 # The sources' parameters and their ranges (their FMUs declare these).
 UNBALANCE = {"epsilon": NONNEGATIVE, "Omega": FINITE, "alpha": FINITE, "phi0": FINITE}
-BEARING = {"kb": NONNEGATIVE, "cb": NONNEGATIVE}
 
 
 class AngleLaw(Protocol):
@@ -197,29 +196,3 @@ class UnbalanceSource:
         except (KeyError, TypeError, ValueError) as e:
             raise GeorotorError("state", f"malformed state: {e}") from None
         self.t = self._t_undo = check_finite("time", t)
-
-
-def bearing_force(kb: float, cb: float, x1: float, x2: float, v1: float,
-                  v2: float) -> tuple[float, float]:
-    """Force of an isotropic linear bearing on the journal: F = -kb x - cb v."""
-    return -kb * x1 - cb * v1, -kb * x2 - cb * v2
-
-
-class LinearBearingModel:
-    """Stiffness kb and damping cb: an algebraic element (no state, output = f(inputs))."""
-
-    def __init__(self, kb: float, cb: float) -> None:
-        p = checked(BEARING, kb=kb, cb=cb)
-        self.kb, self.cb = p["kb"], p["cb"]
-
-    def force(self, x1: float, x2: float, v1: float, v2: float) -> tuple[float, float]:
-        return bearing_force(self.kb, self.cb, x1, x2, v1, v2)
-
-    def undo(self) -> None:
-        pass  # no state
-
-    def get_state(self) -> dict:
-        return {}
-
-    def set_state(self, state: dict) -> None:
-        pass
