@@ -3,20 +3,24 @@ between a rotor's journal and ground, a component for a rotor's port.
 
     Fx = -(Kxx x + Kxy y + Cxx vx + Cxy vy),   Fy = -(Kyx x + Kyy y + Cyx vx + Cyy vy)
 
-Parameters (capital letters): the bearing's coefficient matrices K = [[Kxx, Kxy], [Kyx, Kyy]]
-[N/m] and C = [[Cxx, Cxy], [Cyx, Cyy]] [N.s/m], ROSS's BearingElement convention. Any finite
-value: fluid-film bearing and seal coefficients can be negative and are cross-coupled
-(Kxy != Kyx), see georotor.components.bearings.
+Two sets of names, on purpose:
 
-Inputs x, y, vx, vy: the journal displacement and velocity (a port's port<k>_x, _y, _vx, _vy;
-JeffcottRotor's q1, q2, v1, v2). Outputs: the force on the shaft Fx, Fy (to port<k>_Fx, _Fy;
-JeffcottRotor's F1, F2), and its Jacobians in the port convention (lower case),
-kxx = -dFx/dx, kxy = -dFx/dy, kyx = -dFy/dx, kyy = -dFy/dy and cxx = -dFx/dvx ... cyy =
--dFy/dvy (to port<k>_kxx ... _cyy): for this linear element they equal the parameters Kxx ...
-Cyy, at every input, and are constant after initialization. Connected to a Jeffcott rotor
-(stiffness k, damping c) with Kxx = Kyy = kb, Cxx = Cyy = cb and no cross terms, the feedback
-loop behaves like a rotor with stiffness k + kb and damping c + cb, up to the coupling error
-of the master.
+* parameters, capital letters: the bearing's coefficient matrices K = [[Kxx, Kxy], [Kyx, Kyy]]
+  [N/m] and C = [[Cxx, Cxy], [Cyx, Cyy]] [N.s/m], ROSS's BearingElement convention. Any finite
+  value: fluid-film bearing and seal coefficients can be negative and cross-coupled with
+  Kxy != Kyx (see georotor.components.bearings);
+* outputs, lower case: the Jacobians of the force in the port convention every component at a
+  rotor's port follows, kxx = -dFx/dx, kxy = -dFx/dy, kyx = -dFy/dx, kyy = -dFy/dy and
+  cxx = -dFx/dvx, cxy = -dFx/dvy, cyx = -dFy/dvx, cyy = -dFy/dvy, which a master wires to the
+  port's linearization inputs port<k>_kxx ... port<k>_cyy. For this linear element they equal
+  the parameters (kxy = Kxy, ...) at every input: constant after initialization (a nonlinear
+  component gives the same outputs, evaluated at its current inputs).
+
+Inputs x, y, vx, vy: the journal displacement and velocity (a rotor's port<k>_x, _y, _vx, _vy;
+JeffcottRotor's q1, q2, v1, v2). Outputs Fx, Fy: the force on the shaft (to port<k>_Fx, _Fy;
+JeffcottRotor's F1, F2). Connected to a Jeffcott rotor (stiffness k, damping c) with
+Kxx = Kyy = kb, Cxx = Cyy = cb and no cross terms, the feedback loop behaves like a rotor with
+stiffness k + kb and damping c + cb, up to the coupling error of the master.
 
 An algebraic element (no state, direct feedthrough): Fx, Fy follow the inputs at once, also
 after fmi2SetReal in initialization mode and between steps (FMI 2.0 co-simulation allows
