@@ -303,3 +303,36 @@ def unzip_session(fmu_dir: Path, model: str = "JeffcottRotor") -> Iterator[Unzip
 
 def all_finite(values: list[float]) -> bool:
     return all(math.isfinite(v) for v in values)
+
+
+# --- fmpy.ssp ------------------------------------------------------------------------------
+def fmpy_ssp_parameters(system: dict) -> Any:
+    """A system's parameters (georotor.build.systems) as fmpy.ssp's ParameterSet, typed,
+    "component.variable": fmpy.ssp (0.3.32) applies none of the SSD's bindings itself."""
+    from fmpy.ssp.ssd import Parameter, ParameterSet
+
+    ps = ParameterSet()
+    for comp, (_, params) in system["components"].items():
+        for k, v in params.items():
+            p = Parameter(name=f"{comp}.{k}")
+            p.type = {bool: "Boolean", float: "Real", int: "Integer", str: "String"}[type(v)]
+            p.value = v
+            ps.parameters.append(p)
+    return ps
+
+
+def fmpy_ssp_with_strings(monkeypatch: Any) -> None:
+    """fmpy.ssp's set_value with the one branch it lacks (String: it raises "Unsupported
+    type"); the rest is fmpy.ssp's own."""
+    import fmpy.ssp.simulation as sim
+
+    original = sim.set_value
+
+    def set_value(component, name, value):
+        v = component.variables[name]
+        if v.type == "String":
+            component.fmu.setString([v.valueReference], [str(value)])
+        else:
+            original(component, name, value)
+
+    monkeypatch.setattr(sim, "set_value", set_value)

@@ -31,6 +31,11 @@ CSV_ROUNDING = 0.5e-6
 
 @pytest.fixture(scope="module")
 def ecos() -> Path:
+    return ecos_binary()
+
+
+def ecos_binary() -> Path:
+    """ecospy's ecos binary, executable, with its libraries; else pytest.skip saying why."""
     spec = importlib.util.find_spec("ecospy")
     if spec is None or spec.origin is None:
         pytest.skip("ecospy is not installed (pip install ecospy)")

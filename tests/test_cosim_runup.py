@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy.util import read_csv
+from fmuhelp import fmpy_ssp_parameters, fmpy_ssp_with_strings
 
 ROOT = Path(__file__).resolve().parent.parent
 HERE = ROOT / "models" / "FERunup"
@@ -100,25 +101,9 @@ def test_fmpy_ssp_runs_the_runup_ssp(ssp: Path, fmu_dir: Path, monkeypatch) -> N
     (tests/test_cosim_libcosim.py), and its first step runs on zero inputs (no initial
     exchange: at rest, speed 0, the same)."""
     import fmpy.ssp.simulation as sim
-    from fmpy.ssp.ssd import Parameter, ParameterSet
 
-    original = sim.set_value
-
-    def set_value(component, name, value):
-        v = component.variables[name]
-        if v.type == "String":
-            component.fmu.setString([v.valueReference], [str(value)])
-        else:
-            original(component, name, value)
-
-    monkeypatch.setattr(sim, "set_value", set_value)
-    ps = ParameterSet()
-    for comp, (_, params) in MK.RIG["components"].items():
-        for k, v in params.items():
-            p = Parameter(name=f"{comp}.{k}")
-            p.type = {bool: "Boolean", float: "Real", int: "Integer", str: "String"}[type(v)]
-            p.value = v
-            ps.parameters.append(p)
+    fmpy_ssp_with_strings(monkeypatch)
+    ps = fmpy_ssp_parameters(MK.RIG)
     T, H = MK.RIG["stop"], MK.RIG["step"]
     fm = sim.simulate_ssp(str(ssp), stop_time=T, step_size=H, parameter_set=ps)
     t = np.concatenate([[0.0], fm["time"] + H])

@@ -5,13 +5,17 @@ What runs inside an FMU (an FMU carries a copy of exactly these):
 * :mod:`.errors`: the one exception type and the allowed ranges of values;
 * :mod:`.core`: systems, forcing as exosystems, exact sub-flows, coefficient tables, the
   engine, fixed-step runs, the exact solution, backward error analysis;
-* :mod:`.rotor`: the rotor models behind the FMUs (Jeffcott, finite-element, sources);
+* :mod:`.rotor`: the rotor models behind the FMUs (Jeffcott, finite-element, run-ups, the
+  torque-driven shaft, sources);
+* :mod:`.components`: what connects to a rotor's ports and shaft (bearings, drives);
 * :mod:`.fmi`: the FMI 2.0 layer (the Slave and its call-sequence table, variables and the
   model description, state blobs, the slaves, the C layer).
 
 Host-side tools, never bundled: :mod:`.host` (FMU log routing, the co-simulation master, the
 rig), :mod:`.sweeps` (parameter sweeps on dask, ``georotor.sweeps.sweep``), :mod:`.paper` (the
-paper's figure and table, the resonance picture) and :mod:`.cli` (the ``georotor`` command).
+paper's figure and table, the resonance picture), :mod:`.build` (the FMUs, their variants
+with ports and the systems' SSPs: ``georotor build-fmu``) and :mod:`.cli` (the ``georotor``
+command).
 """
 
 from .core.exact import exact_solution

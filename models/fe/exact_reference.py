@@ -6,10 +6,14 @@
 at the unbalance node (ROSS's unbalance_force_over_time at constant speed; K, C the .npz's,
 evaluated at its export speed). Its exact solution is the harmonic particular solution
 q_p = Re(X e^{iWt}), (K - W^2 M + i W (C + W G)) X = F^ with Re(F^ e^{iWt}) = F(t), plus the
-homogeneous solution from minus its initial state, propagated exactly in z = (q, q') by
-E = expm(A dt), A = [[0, I], [-M^-1 K, -M^-1 (C + W G)]] (the construction of
-benchmarks/fe_vs_ross.py). On an output grid of N steps N products of E accumulate their
-rounding: relative 1e-12 or so for N up to a thousand.
+homogeneous solution from minus its initial state, propagated exactly in z = (q, p), p = M q',
+by E = expm(A dt), A = [[0, M^-1], [-K, -(C + W G) M^-1]], computed on the balanced matrix
+(scipy's matrix_balance: a diagonal similarity of powers of 2). The balancing is what makes it
+accurate on stiff models: on rotor_example_with_damping (eigenvalues to -7.3e6 1/s, M and K
+over many decades) expm of the unbalanced A in (q, q') errs by 1e-6 of the transient, the
+balanced one in (q, p) and in (q, q') agree to 6e-10 and with the modal solution
+(V e^(Lambda t) V^-1, cond V 4e8) to its 1e-9. On an output grid of N steps N products of E
+accumulate their rounding: relative 1e-13 or so for N up to a thousand.
 
 Used by models/FERotor/make_ref.py and models/BearingPorts/make_ref.py.
 """
@@ -19,7 +23,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from scipy.linalg import expm
+from scipy.linalg import expm, matrix_balance
 
 
 def response(npz: Path, W: float, me: float, unbalance_node: int, phase: float,
@@ -36,14 +40,16 @@ def response(npz: Path, W: float, me: float, unbalance_node: int, phase: float,
     D = C + W * G
     X = np.linalg.solve(K - W**2 * M + 1j * W * D, F)
     Minv = np.linalg.inv(M)
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K, -Minv @ D]])
-    E = expm(A * (t[1] - t[0]))
-    z = -np.concatenate([X.real, (1j * W * X).real])  # z_h(0) = -z_p(0): from rest
+    A = np.block([[np.zeros((n, n)), Minv], [-K, -D @ Minv]])
+    Ab, (scale, _) = matrix_balance(A * (t[1] - t[0]), permute=False, separate=True)
+    E = scale[:, None] * expm(Ab) / scale[None, :]  # A = S Ab S^-1: expm(A) = S expm(Ab) S^-1
+    qh, vh = -X.real, -(1j * W * X).real  # z_h(0) = -z_p(0): from rest
+    z = np.concatenate([qh, M @ vh])
     hom = np.empty((len(t), 2 * n))
     for k in range(len(t)):
         hom[k] = z
         z = E @ z
     ph = np.exp(1j * W * t)[:, None]
     q = (X[None, :] * ph).real + hom[:, :n]
-    v = (1j * W * X[None, :] * ph).real + hom[:, n:]
+    v = (1j * W * X[None, :] * ph).real + hom[:, n:] @ Minv.T
     return q, v, data

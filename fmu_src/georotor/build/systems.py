@@ -107,7 +107,38 @@ BEARING_PORTS: dict = {
                    "force and Jacobians back (linear-implicit coupling)",
 }
 
-SYSTEMS: tuple[dict, ...] = (ROTOR_RIG, FE_RUNUP, BEARING_PORTS)
+# A DC motor starts rotor_example_with_damping in torque mode (FERotor shaft = "torque", J =
+# the file's Ip, from rest) through its first critical speeds (181.8 / 187.6 rad/s): the
+# motor's air-gap torque and its rotor's inertia to the shaft, the shaft's speed back (the
+# motor's back-EMF). Both extrapolate their inputs from the last two communication points
+# (second order in H: holding them is an O(H) coupling error, benchmarks/port_coupling.py);
+# the rotor's substep h = 2.5e-5 s (its midpoint's phase error through the passage, second
+# order in h, then below the coupling's). The motor: 60 V on R = 0.5 Ohm, L = 5 mH (L/R =
+# 10 ms), k_t = 0.2 N.m/A, J_m = 5e-3 kg.m2: stall torque 24 N.m, no-load speed 300 rad/s,
+# mechanical time constant (J_m + Ip) R / k_t^2 = 0.25 s; 1e-3 kg.m of unbalance at the
+# model's default node. H = 1e-4 s over 0.6 s.
+MOTOR_START: dict = {
+    "components": {
+        "motor": ("DCMotor", {"R": 0.5, "L": 5e-3, "k_t": 0.2, "J_m": 5e-3, "i0": 0.0,
+                              "V": 60.0, "input_mode": "extrapolate"}),
+        "rotor": ("FERotor", {"model": "rotor_example_with_damping", "shaft": "torque",
+                              "J": -1.0, "Omega": 0.0, "method": "midpoint", "h": 2.5e-5,
+                              "unbalance_me": 1e-3, "input_mode": "extrapolate"}),
+    },
+    "connections": [
+        ("motor.torque", "rotor.torque"),
+        ("motor.inertia", "rotor.torque_inertia"),
+        ("rotor.shaft_speed", "motor.shaft_speed"),
+    ],
+    "start": 0.0, "stop": 0.6, "step": 1e-4,
+    "step_size_hints": {},
+    "name": "MotorStart",
+    "description": "A DC motor starts rotor_example_with_damping through its first critical "
+                   "speeds: DCMotor (torque, inertia) -> FERotor (shaft = torque), its "
+                   "shaft_speed back to the motor",
+}
+
+SYSTEMS: tuple[dict, ...] = (ROTOR_RIG, FE_RUNUP, BEARING_PORTS, MOTOR_START)
 
 
 def variants() -> list[Variant]:
@@ -123,4 +154,5 @@ def system(name: str) -> dict:
     raise KeyError(f"no system {name!r}; systems: {', '.join(s['name'] for s in SYSTEMS)}")
 
 
-__all__ = ["FE_RUNUP", "ROTOR_RIG", "SYSTEMS", "Variant", "system", "variant", "variants"]
+__all__ = ["BEARING_PORTS", "FE_RUNUP", "MOTOR_START", "ROTOR_RIG", "SYSTEMS", "Variant",
+           "system", "variant", "variants"]
