@@ -17,7 +17,7 @@ times the exact peak.
 Torque shaft: models/MotorStart.ssp's DC motor and rotor, in-process (FERotorModel shaft =
 "torque" and georotor.components.motor.MotorModel in a Jacobi loop), 0.6 s, against
 models/MotorStart/MotorStart_ref.csv (Radau on the monolithic equations); the rotor's substep
-2.5e-5 s; inputs held or extrapolated on both sides.
+the system's (1.25e-5 s); inputs held or extrapolated on both sides.
 """
 
 from __future__ import annotations

@@ -65,9 +65,12 @@ class InProcess:
     """A model's Slave class in this process, with the model description it declares (read
     back by fmpy, so tests look variables up as for a built FMU)."""
 
-    def __init__(self, model: str, where: Path) -> None:
-        module = importlib.import_module(f"georotor.fmi.slaves.{model}")
-        self.cls = getattr(module, model)
+    def __init__(self, model: str | type, where: Path) -> None:
+        """``model``: a slave module's name, or a slave class (a variant with ports)."""
+        if isinstance(model, str):
+            self.cls = getattr(importlib.import_module(f"georotor.fmi.slaves.{model}"), model)
+        else:
+            self.cls, model = model, model.__name__
         self.path = Path(where) / f"{model}_modelDescription.xml"
         ElementTree(self.cls(instance_name="md").to_xml("in-process")).write(
             self.path, encoding="UTF-8", xml_declaration=True)

@@ -304,7 +304,7 @@ def test_a_ferotor_sweep_records_its_own_outputs(ferotor: str, tmp_path: Path) -
     assert res.returncode == 0, res.stderr
     rows = read_csv(tmp_path / "sweep.csv")
     outs = ("probe_x", "probe_y", "bearing1_Fx", "bearing1_Fy", "bearing2_Fx", "bearing2_Fy",
-            "support_Fx", "support_Fy", "energy")
+            "support_Fx", "support_Fy", "shaft_angle", "shaft_speed", "energy")
     assert list(rows[0]) == ["Omega", *(f"max_abs_{n}" for n in outs), "wall_s", "error"]
     for r in rows:
         ref = simulate_fmu(ferotor, start_values={"Omega": float(r["Omega"])}, stop_time=0.02,
@@ -500,3 +500,30 @@ def test_paper_reports_an_overflowing_run(tmp_path: Path) -> None:
                    cmd="georotor.paper")
     one_line_error(res, 1, "heun", "overflows")
     assert not (tmp_path / "p" / "paper_figure.png").exists()
+
+
+# --- build-fmu ---------------------------------------------------------------------------
+@pytest.mark.parametrize("args, words", [
+    (["--model", "rotor_example", "--ports", "3,3"], ["ports", "3", "repeated"]),
+    (["--model", "rotor_example", "--ports", "9"], ["ports", "node 9 out of range", "0..6"]),
+    (["--model", "rotor_example", "--ports", "a,b"], ["ports", "'bearings' or node numbers"]),
+    (["--model", "rotor_example", "--ports", "bearings", "--name", "2fast"], ["name", "2fast"]),
+    (["--model", "rotor_example", "--ports", "bearings", "--name", "FERotor"],
+     ["name", "standard"]),
+    (["--model", "no_such_model", "--ports", "1"], ["model", "no bundled model"]),
+    (["--model", "rotor_example"], ["--model and --ports go together"]),
+    (["--name", "X"], ["--name names a --model's FMU"]),
+], ids=["repeated", "out of range", "not nodes", "bad name", "taken name", "no model",
+        "no ports", "name alone"])
+def test_build_fmu_refuses_bad_ports(tmp_path: Path, args: list[str], words: list[str]) -> None:
+    """Issue 19: one line naming the option and the allowed values, exit 2, nothing built."""
+    res = georotor("build-fmu", *args, "--out", str(tmp_path / "out"))
+    one_line_error(res, 2, *words)
+    assert not list(tmp_path.glob("out/*.fmu"))
+
+
+def test_build_fmu_bearings_on_a_model_without_bearings(tmp_path: Path) -> None:
+    one_node(tmp_path / "bare.npz")  # a model file without bearing data
+    res = georotor("build-fmu", "--model", str(tmp_path / "bare.npz"), "--ports", "bearings",
+                   "--out", str(tmp_path / "out"))
+    one_line_error(res, 2, "ports", "'bearings'", "has no bearings")

@@ -61,12 +61,17 @@ def test_every_fmu_carries_its_runtime_only(fmu_dir: Path, model: str) -> None:
 
 
 def test_two_builds_never_share_modules(fmu_dir: Path) -> None:
-    """Each FMU's package is named after its content: six FMUs, six names."""
+    """Each FMU's package is named after its content: one name per FMU (every slave model and
+    every variant with ports the systems use)."""
+    from georotor.build.fmu import all_models
+    from georotor.build.systems import variants
+
     aliases = set()
     for fmu in fmu_dir.glob("*.fmu"):
         with zipfile.ZipFile(fmu) as z:
             aliases.add(z.read("resources/slavemodule.txt").decode().split(".")[0])
-    assert len(aliases) == len(list(fmu_dir.glob("*.fmu"))) == 6
+    assert len(aliases) == len(list(fmu_dir.glob("*.fmu"))) == len(all_models()) + len(
+        variants())
 
 
 INSTALLED = """

@@ -29,10 +29,19 @@ MODELS = ("JeffcottRotor", "UnbalanceForcing", "SpeedProfile", "LinearBearing", 
           "DCMotor")
 
 
+# the FERotor variant with ports that the systems use (georotor.build.systems)
+PORTED = "FERotor_rotor_example_with_damping"
+
+
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory) -> dict[str, InProcess]:
+    from georotor.build.systems import variants
+
     where = tmp_path_factory.mktemp("md")
-    return {m: InProcess(m, where) for m in MODELS}
+    out = {m: InProcess(m, where) for m in MODELS}
+    (v,) = [v for v in variants() if v.name == PORTED]
+    out[PORTED] = InProcess(v.slave_class(), where)
+    return out
 
 
 def outputs(fmu: InProcess) -> list[str]:
@@ -484,7 +493,8 @@ def _no_internal_error(fmu: InProcess, values: dict, inputs: dict, steps: list) 
 
 @pytest.mark.parametrize("model,examples", [("JeffcottRotor", 150), ("UnbalanceForcing", 100),
                                             ("SpeedProfile", 100), ("LinearBearing", 80),
-                                            ("FERotor", 40), ("DCMotor", 100)])
+                                            ("FERotor", 40), ("DCMotor", 100),
+                                            (PORTED, 30)])
 def test_no_value_of_any_variable_reaches_an_internal_error(fmus, model: str,
                                                             examples: int) -> None:
     fmu = fmus[model]

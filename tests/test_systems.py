@@ -182,7 +182,7 @@ MS_REF = reference("MotorStart")
 MS_OUT = ["rotor.shaft_speed", "rotor.probe_x", "rotor.probe_y", "motor.current",
           "motor.torque"]
 # the issue's bound: 1e-4 of the peak at H = 1e-4 s (the couplings' error, second order in
-# H with both sides extrapolating, and the rotor's midpoint at h = 2.5e-5 s)
+# H with both sides extrapolating, and the rotor's midpoint at h = 1.25e-5 s)
 MS_BOUND = 1e-4
 
 

@@ -30,5 +30,5 @@ __all__ = [
     "LinearSystem", "Rotor", "Run", "Stepper", "exact_solution", "get_method", "jeffcott",
     "rotor", "simulate", "unbalance",
 ]
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 

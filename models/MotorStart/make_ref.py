@@ -11,8 +11,8 @@ Lagrangian of georotor/rotor/torque.py's docstring, apart from the stepper):
     (Ip + J_m) W' + ((G/2) q + me U(th))^T q'' = k_t i,    th' = W
     L i' = V - R i - k_t W
 
-solved by scipy's Radau at rtol RTOL (its Jacobian the lateral system's at the current speed
-with the speed's and the motor's terms), never a co-simulation.
+solved by scipy's Radau at rtol RTOL in (q, p = M q', phi, W, i) with its exact Jacobian,
+never a co-simulation.
 
 * ``MotorStart_ref.csv``: "time","rotor.shaft_speed","rotor.probe_x","rotor.probe_y",
   "motor.current","motor.torque" every OUTPUT_STEP = 1 ms over 0 .. 0.6 s (communication
@@ -44,7 +44,7 @@ from georotor.host import crosscheck  # noqa: E402
 MODEL = "MotorStart"
 NPZ = ROOT / "fmu_src" / "georotor" / "rotor" / "fe_models" / "rotor_example_with_damping.npz"
 OUTPUT_STEP = 1e-3
-RTOL = 1e-10  # the issue's; against rtol 1e-8 the probe moves by about 1e-7 of its peak
+RTOL = 1e-10  # the issue's; rtol 1e-8 and 1e-9 differ from it by about 1e-11 of the peak
 REL_TOL = 1e-6  # the cross-check layout's solver tolerance; unused by fixed-step co-simulation
 # a regeneration with another BLAS or LAPACK: Radau's step sequence may differ, each run
 # within its tolerance of the exact solution

@@ -11,7 +11,8 @@ U(th) = (-sin th, cos th) on the x, y dofs of the unbalance node, U' = dU/dth; K
 (constant-coefficient models only). The accelerations solve the symmetric system
 [[M, a], [a^T, J]] (q'', W') = (r_q, r_W), a = (G/2) q + me U, by its Schur complement on J.
 
-The drive: a constant torque T, or a permanent-magnet DC motor with its rotor on the shaft
+Integrated in (q, p = M q', phi, W[, i]) with the exact Jacobian (:func:`rhs_factory`). The drive:
+a constant torque T, or a permanent-magnet DC motor with its rotor on the shaft
 (DCMotor.fmu's equations: L i' = V - R i - k_t W, T = k_t i, its inertia J_m added to J), the
 motor's current then a state too. Used by tests/test_torque.py and models/MotorStart/make_ref.py.
 """
@@ -48,7 +49,11 @@ def load(npz: Path) -> dict:
 
 def rhs_factory(m: dict, J: float, me: float, unbalance_node: int, phase: float = 0.0,
                 torque: float = 0.0, motor: Motor | None = None):
-    """f(t, y) of y = (q, v, phi, W[, i])."""
+    """f(t, y) of y = (q, v, phi, W[, i]), with its exact Jacobian f.jac; f.momentum: the same
+    system in y = (q, p, phi, W[, i]), p = M v, what :func:`solve` integrates (in (q, v) the
+    accelerations M^-1 (...) of the light rotational dofs carry rounding noise that made
+    Radau's error control reject step after step below rtol 1e-8; in (q, p) M^-1 acts on p
+    alone, for q' = v)."""
     M, K, C, G = m["M"], m["K"], m["C"], m["G"]
     n = M.shape[0]
     Minv = np.linalg.inv(M)
@@ -75,28 +80,73 @@ def rhs_factory(m: dict, J: float, me: float, unbalance_node: int, phase: float 
         return np.concatenate(out)
 
     def jac(t: float, y: np.ndarray) -> np.ndarray:
-        """The Jacobian of f without the speed coupling's small terms (the lateral linear
-        system at the current speed, the speed's effect on it, the motor): Radau's Newton
-        iteration only needs it near enough; the accuracy is that of its error control."""
-        v, W = y[n:2 * n], y[2 * n + 1]
-        th = y[2 * n] + phase
+        """The exact Jacobian of f (Radau's Newton iteration converges in few iterations
+        with it; an approximate one made rtol 1e-10 take hours), from the derivatives of
+        Wd = (T - a.Mr) / den, den = J - a.Ma, and q'' = Mr - Wd Ma (Mr = M^-1 r,
+        Ma = M^-1 a)."""
+        q, v, phi, W = y[:n], y[n:2 * n], y[2 * n], y[2 * n + 1]
+        th = phi + phase
+        s, c = np.sin(th), np.cos(th)
+        a = 0.5 * (G @ q)
+        a[ix] -= me * s
+        a[iy] += me * c
+        D = C + W * G
+        r = -(D @ v) - K @ q
+        r[ix] += me * W * W * c
+        r[iy] += me * W * W * s
+        T = torque if motor is None else motor.k_t * y[2 * n + 2]
+        Mr, Ma = Minv @ r, Minv @ a
+        den = Jt - a @ Ma
+        Wd = (T - a @ Mr) / den
+        uP = np.zeros(n)  # da/dphi = me U'(th)
+        uP[ix], uP[iy] = -me * c, -me * s
+        rP = np.zeros(n)  # dr/dphi = me W^2 U(th)
+        rP[ix], rP[iy] = -me * W * W * s, me * W * W * c
+        rW = -(G @ v)  # dr/dW
+        rW[ix] += 2.0 * me * W * c
+        rW[iy] += 2.0 * me * W * s
+        gq = (0.5 * (G @ Mr) + K.T @ Ma - Wd * (G @ Ma)) / den  # dWd/dq
+        gv = (D.T @ Ma) / den  # dWd/dv
+        gphi = (-(uP @ Mr) - Ma @ rP + 2.0 * Wd * (Ma @ uP)) / den
+        gW = -(Ma @ rW) / den
         nn = len(y)
         out = np.zeros((nn, nn))
         out[:n, n:2 * n] = np.eye(n)
-        out[n:2 * n, :n] = -Minv @ K
-        out[n:2 * n, n:2 * n] = -Minv @ (C + W * G)
-        dW = -(G @ v)
-        dW[ix] += 2.0 * me * W * np.cos(th)
-        dW[iy] += 2.0 * me * W * np.sin(th)
-        out[n:2 * n, 2 * n + 1] = Minv @ dW
+        out[n:2 * n, :n] = -Minv @ K - np.outer(Ma, gq) - 0.5 * Wd * (Minv @ G)
+        out[n:2 * n, n:2 * n] = -Minv @ D - np.outer(Ma, gv)
+        out[n:2 * n, 2 * n] = Minv @ rP - gphi * Ma - Wd * (Minv @ uP)
+        out[n:2 * n, 2 * n + 1] = Minv @ rW - gW * Ma
         out[2 * n, 2 * n + 1] = 1.0
+        out[2 * n + 1, :n], out[2 * n + 1, n:2 * n] = gq, gv
+        out[2 * n + 1, 2 * n], out[2 * n + 1, 2 * n + 1] = gphi, gW
         if motor is not None:
-            out[2 * n + 1, 2 * n + 2] = motor.k_t / Jt
+            out[n:2 * n, 2 * n + 2] = -(motor.k_t / den) * Ma
+            out[2 * n + 1, 2 * n + 2] = motor.k_t / den
             out[2 * n + 2, 2 * n + 1] = -motor.k_t / motor.L
             out[2 * n + 2, 2 * n + 2] = -motor.R / motor.L
         return out
 
     f.jac = jac
+
+    def to_v(y: np.ndarray) -> np.ndarray:
+        z = y.copy()
+        z[n:2 * n] = Minv @ y[n:2 * n]
+        return z
+
+    def g(t: float, y: np.ndarray) -> np.ndarray:
+        d = f(t, to_v(y))
+        d[n:2 * n] = M @ d[n:2 * n]
+        return d
+
+    def gjac(t: float, y: np.ndarray) -> np.ndarray:
+        """T J T^-1, T = diag(I, M, 1, ...): the Jacobian in (q, p)."""
+        Jm = jac(t, to_v(y))
+        Jm[:, n:2 * n] = Jm[:, n:2 * n] @ Minv
+        Jm[n:2 * n, :] = M @ Jm[n:2 * n, :]
+        return Jm
+
+    g.jac = gjac
+    f.momentum = g
     return f
 
 
@@ -111,15 +161,15 @@ def solve(npz: Path, t: np.ndarray, J: float, me: float, unbalance_node: int,
     y0[2 * n + 1] = W0
     if motor is not None:
         y0[-1] = motor.i0
-    f = rhs_factory(m, J, me, unbalance_node, phase, torque, motor)
-    extra = {"jac": f.jac} if method in ("Radau", "BDF") else {}
-    sol = solve_ivp(f, (t[0], t[-1]), y0, method=method, t_eval=t, rtol=rtol, atol=atol,
-                    **extra)
+    g = rhs_factory(m, J, me, unbalance_node, phase, torque, motor).momentum
+    extra = {"jac": g.jac} if method in ("Radau", "BDF") else {}
+    sol = solve_ivp(g, (t[0], t[-1]), y0, method=method, t_eval=t, rtol=rtol, atol=atol,
+                    **extra)  # (from rest: p = M v = 0 at the start too)
     if not sol.success:
         raise RuntimeError(sol.message)
     Y = sol.y.T
-    out = {"q": Y[:, :n], "v": Y[:, n:2 * n], "phi": Y[:, 2 * n], "W": Y[:, 2 * n + 1],
-           "nfev": sol.nfev}
+    out = {"q": Y[:, :n], "v": Y[:, n:2 * n] @ np.linalg.inv(m["M"]).T, "phi": Y[:, 2 * n],
+           "W": Y[:, 2 * n + 1], "nfev": sol.nfev}
     if motor is not None:
         out["i"] = Y[:, 2 * n + 2]
     return out

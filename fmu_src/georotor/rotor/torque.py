@@ -224,6 +224,8 @@ class TorqueModel(RunupModel):
         W, phi = self.W, self.phi
         cos, sin, phase = math.cos, math.sin, self.phase
         ulps = TORQUE_ULPS
+        w = np.empty(n)  # hs vm, what the pencil's fast path writes
+        divide, add = np.divide, np.add
         for k in range(N):
             tm = (k + 0.5) * hs  # the substep's midpoint, from the step's start
             Tm = T + sT * tm
@@ -252,7 +254,17 @@ class TorqueModel(RunupModel):
                 b = c0 - half * Kqm - (0.25 * dW) * Gq0 - (0.125 * hs * dW) * Gv0
                 b[ix] -= 0.5 * me * (dW * Utx + Wm * d * dux)
                 b[iy] -= 0.5 * me * (dW * Uty + Wm * d * duy)
-                vm = pl.solve(Wm, b)
+                kernel = pl.kernel
+                if kernel is not None:  # S(Wm)^-1 b in place (georotor.rotor.runup.Pencil)
+                    Ydot, hTdot, inv_c, inv_r, y, yc, yr, tc, tr, nr = kernel
+                    Ydot(b, out=y)
+                    divide(yc, add(inv_c, Wm, out=tc), out=yc)
+                    if nr:
+                        divide(yr, add(inv_r, Wm, out=tr), out=yr)
+                    hTdot(y, out=w)
+                    vm = w / hs
+                else:
+                    vm = pl.solve(Wm, b)
                 dv = 2.0 * (vm - v0)
                 # Q = -qm^T N dv - me Ut^T dv - (h dW / 4) me dUdth^T dv, N = -G/2, qm = q +
                 # h/2 vm
