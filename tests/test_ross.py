@@ -207,8 +207,8 @@ def test_the_bundled_ip_is_the_gyroscopic_coupling_of_the_rigid_tilts(name: str)
     element matrices, Ip from other formulas of ROSS: an independent check. The tilts are
     checked rigid first (K_shaft R = 0 to rounding; the opposite sign of x or y is not), so
     the convention is the stiffness's, not fitted to Ip. Tolerance: the rounding of the
-    quadratic form, 2 ndof eps sum |R_alpha| |G| |R_beta| (1.4e-14 to 1e-13 of Ip here);
-    measured 2.4e-16 of Ip at most. The wrong-sign tilt misses by 0.4 % to 8 %."""
+    quadratic form, 2 ndof eps sum |R_alpha| |G| |R_beta|; the wrong-sign tilt misses by
+    far more."""
     with np.load(fedata.bundled_path(name), allow_pickle=False) as z:
         Ip, G, Ks, pos = z["Ip"], z["G"], z["K_shaft"], z["node_positions"]
     assert Ip.dtype == np.float64 and Ip.shape == ()

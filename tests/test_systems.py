@@ -83,8 +83,8 @@ def test_the_bearings_are_the_model_files() -> None:
 # --- BearingPorts --------------------------------------------------------------------------
 BP_REF = reference("BearingPorts")
 BP_OUT = [n for n in BP_REF.dtype.names if n != "time"]
-# the issue's bound: 1e-8 of the peak (exact coupling of linear bearings; seen 4e-10, the
-# round-off of the augmented matrices against the file's)
+# the issue's bound: 1e-8 of the peak (exact coupling of linear bearings: what remains is the
+# round-off of the augmented matrices against the file's and of the exact maps)
 BP_BOUND = 1e-8
 
 
@@ -137,7 +137,7 @@ def test_bearing_ports_in_fmpy_ssp(fmu_dir: Path, monkeypatch) -> None:
     conventions, no initial exchange and rows stamped one step early (within the rounding of
     maps of steps that differ in the last bits), and so the reference except for its first
     step, which runs on zero inputs: the bearings' force and Jacobians of 0, the rotor free
-    for 1 ms (measured here, bounded)."""
+    for 1 ms (a bounded start-up error)."""
     import fmpy.ssp.simulation as sim
 
     fmpy_ssp_with_strings(monkeypatch)

@@ -112,13 +112,12 @@ BEARING_PORTS: dict = {
 # motor's air-gap torque and its rotor's inertia to the shaft, the shaft's speed back (the
 # motor's back-EMF). Both extrapolate their inputs from the last two communication points
 # (second order in H: holding them is an O(H) coupling error, benchmarks/port_coupling.py);
-# the rotor's substep h = 1.25e-5 s, 8 a step (its midpoint's error through the passage,
-# second order in h: about 1.1e5 h^2 of the probe's peak, so 2e-5 of it here, the
-# couplings' 1.3e-5 besides, against the issue's 1e-4 at H = 1e-4 s). The motor: 60 V on
-# R = 0.5 Ohm, L = 5 mH (L/R = 10 ms), k_t = 0.2 N.m/A, J_m = 5e-3 kg.m2: stall torque
-# 24 N.m, no-load speed 300 rad/s,
-# mechanical time constant (J_m + Ip) R / k_t^2 = 0.25 s; 1e-3 kg.m of unbalance at the
-# model's default node. H = 1e-4 s over 0.6 s.
+# the rotor's substep h = 1.25e-5 s, 8 a step (its midpoint's error through the passage is
+# second order in h: at this h below the issue's 1e-4 at H = 1e-4 s with the couplings'
+# besides, with a margin; README, Systems, has the split). The motor: 60 V on R = 0.5 Ohm,
+# L = 5 mH (L/R = 10 ms), k_t = 0.2 N.m/A, J_m = 5e-3 kg.m2: stall torque 24 N.m, no-load
+# speed 300 rad/s, mechanical time constant (J_m + Ip) R / k_t^2 = 0.25 s; 1e-3 kg.m of
+# unbalance at the model's default node. H = 1e-4 s over 0.6 s.
 MOTOR_START: dict = {
     "components": {
         "motor": ("DCMotor", {"R": 0.5, "L": 5e-3, "k_t": 0.2, "J_m": 5e-3, "i0": 0.0,
