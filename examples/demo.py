@@ -28,7 +28,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "fmu_src"))
 
-# The paper's Table 1 and the rig's numerics (models/RotorRig/make_ssp.py uses the same).
+# The paper's Table 1 and the rig's numerics (georotor.build.systems.ROTOR_RIG uses the same).
 PAPER = {"m": 1.0, "k": 1.0, "c": 0.0, "Omega": 1.02, "epsilon": 0.1}
 H = 0.2  # communication step [s]: 31 steps per revolution at 1.02 rad/s
 H_INT = 1e-3  # the rotor's internal step [s] (exp-strang; its own error ~1e-8 m here)

@@ -351,8 +351,8 @@ def test_initial_exchange(fmu_dir: Path) -> None:
 
 # --- the rig's reference results and system structure ------------------------------------
 def rig_from_description(fmu_dir: Path) -> tuple[System, dict]:
-    """The System that models/RotorRig/make_ssp.py's RIG describes (and RotorRig.ssp holds)."""
-    desc = _module(RIG_DIR / "make_ssp.py").RIG
+    """The System that georotor.build.systems.ROTOR_RIG describes (and RotorRig.ssp holds)."""
+    from georotor.build.systems import ROTOR_RIG as desc
     s = System()
     for name, (model, params) in desc["components"].items():
         s.add(name, fmu_dir / f"{model}.fmu", params)
@@ -381,10 +381,13 @@ def test_rig_reference_results(fmu_dir: Path) -> None:
     assert np.abs(got - want).max() <= 1e-5 * np.abs(want).max()
 
 
-def test_committed_ssd_is_what_make_ssp_writes(fmu_dir: Path, tmp_path: Path) -> None:
-    mk = _module(RIG_DIR / "make_ssp.py")
-    assert (RIG_DIR / "SystemStructure.ssd").read_text(encoding="utf-8") == mk.ssd_text(fmu_dir)
-    ssp = mk.build(fmu_dir, tmp_path / "RotorRig.ssp")
+def test_committed_ssd_is_what_the_build_writes(fmu_dir: Path, tmp_path: Path) -> None:
+    from georotor.build import ssp as sspmod
+    from georotor.build.systems import ROTOR_RIG
+
+    assert (RIG_DIR / "SystemStructure.ssd").read_text(encoding="utf-8") == sspmod.ssd_text(
+        fmu_dir, ROTOR_RIG)
+    ssp = sspmod.build(fmu_dir, tmp_path / "RotorRig.ssp", ROTOR_RIG)
     import zipfile
 
     with zipfile.ZipFile(ssp) as z:

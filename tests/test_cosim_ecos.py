@@ -99,9 +99,7 @@ def test_ecos_runs_the_rig_ssp_with_every_parameter(ecos: Path, fmu_dir: Path,
     T, H = 100.0, 0.2
     cols = simulate(ecos, fmu_dir / "RotorRig.ssp", tmp_path / "rig", T, H,
                     "--parameterSet", "RotorRig")
-    import runpy
-
-    rig = runpy.run_path(str(ROOT / "models" / "RotorRig" / "make_ssp.py"))["RIG"]
+    from georotor.build.systems import ROTOR_RIG as rig
     for comp, (_, params) in rig["components"].items():
         for name, value in params.items():
             got = cols[f"{comp}.{name}"]

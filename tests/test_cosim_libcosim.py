@@ -36,12 +36,13 @@ the FMUs' own times drift from an exact grid by a few ulps (results differ from 
 from __future__ import annotations
 
 import copy
-import importlib.util
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from georotor.build import ssp as sspmod
+from georotor.build.systems import ROTOR_RIG
 from georotor.host.cosim import System, simulate
 
 libcosim = pytest.importorskip("libcosimpy")
@@ -58,19 +59,12 @@ NS = 1_000_000_000  # libcosim's clock: nanoseconds
 log_output_level(CosimLogLevel.WARNING)  # libcosim logs every FMI call at debug level
 
 
-def _make_ssp():
-    spec = importlib.util.spec_from_file_location("make_ssp", RIG_DIR / "make_ssp.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-MK = _make_ssp()
+RIG = ROTOR_RIG
 
 
 @pytest.fixture(scope="module")
 def ssp(fmu_dir: Path, tmp_path_factory) -> Path:
-    return MK.build(fmu_dir, tmp_path_factory.mktemp("ssp") / "RotorRig.ssp")
+    return sspmod.build(fmu_dir, tmp_path_factory.mktemp("ssp") / "RotorRig.ssp", RIG)
 
 
 def ours(fmu_dir: Path, rig: dict, T: float, H: float, outputs: list[str], **kw) -> np.ndarray:
@@ -152,14 +146,14 @@ def _compare(lc: dict, res: np.ndarray, outputs: list[str], every: int = 1) -> f
 
 # --- the cases -------------------------------------------------------------------------
 def _force_rig() -> dict:
-    rig = copy.deepcopy(MK.RIG)
+    rig = copy.deepcopy(RIG)
     rig["components"]["rotor"][1].update(epsilon=0.0, drive=False, input_mode="extrapolate")
     rig["connections"] = [("forcing.F1", "rotor.F1"), ("forcing.F2", "rotor.F2")]
     return rig
 
 
 def _bearing_rig() -> dict:
-    rig = copy.deepcopy(MK.RIG)
+    rig = copy.deepcopy(RIG)
     rig["components"]["forcing"][1].update(Omega=1.3)
     rig["components"]["rotor"][1].update(c=0.02, input_mode="extrapolate")
     rig["components"]["bearing"] = ("LinearBearing", {"Kxx": 1.0, "Kyy": 1.0, "Cxx": 0.2,
@@ -171,7 +165,7 @@ def _bearing_rig() -> dict:
     return rig
 
 
-CASES = {"drive": lambda: copy.deepcopy(MK.RIG), "force": _force_rig, "bearing": _bearing_rig}
+CASES = {"drive": lambda: copy.deepcopy(RIG), "force": _force_rig, "bearing": _bearing_rig}
 OUTS = ["rotor.q1", "rotor.q2", "rotor.p1", "forcing.phi"]
 
 
@@ -188,11 +182,11 @@ def test_libcosim_programmatic_equals_our_jacobi(fmu_dir: Path, case: str) -> No
 
 def test_libcosim_runs_the_ssp_file(fmu_dir: Path, ssp: Path) -> None:
     """RotorRig.ssp loaded by libcosim (step from the OSP annotation, parameters from the SSD's
-    bindings) equals our master running make_ssp.RIG over 400 s."""
+    bindings) equals our master running georotor.build.systems.ROTOR_RIG over 400 s."""
     ex = CosimExecution.from_ssp_file(str(ssp))
-    T, H = 400.0, MK.RIG["step"]
+    T, H = 400.0, RIG["step"]
     lc = _run(ex, OUTS, T, round(T / H))
-    assert _compare(lc, ours(fmu_dir, MK.RIG, T, H, OUTS), OUTS) <= 1e-12
+    assert _compare(lc, ours(fmu_dir, RIG, T, H, OUTS), OUTS) <= 1e-12
 
 
 def test_libcosim_ssp_with_overridden_parameters(fmu_dir: Path, ssp: Path) -> None:
@@ -201,10 +195,10 @@ def test_libcosim_ssp_with_overridden_parameters(fmu_dir: Path, ssp: Path) -> No
     for inst, var, value in (("forcing", "Omega", 1.3), ("rotor", "c", 0.05)):
         i = ex.slave_index_from_instance_name(inst)
         assert ex.real_initial_value(i, _variables(ex, i)[var].reference, value)
-    rig = copy.deepcopy(MK.RIG)
+    rig = copy.deepcopy(RIG)
     rig["components"]["forcing"][1]["Omega"] = 1.3
     rig["components"]["rotor"][1]["c"] = 0.05
-    T, H = 100.0, MK.RIG["step"]
+    T, H = 100.0, RIG["step"]
     lc = _run(ex, OUTS, T, round(T / H))
     assert _compare(lc, ours(fmu_dir, rig, T, H, OUTS), OUTS) <= 1e-12
 
@@ -212,9 +206,9 @@ def test_libcosim_ssp_with_overridden_parameters(fmu_dir: Path, ssp: Path) -> No
 def test_libcosim_decimation(fmu_dir: Path, tmp_path: Path) -> None:
     """The rotor with osp:StepSizeHint 2 H steps every other base step by 2 H, sampled at those
     points only; fed by the closed-form forcing it equals our master at 2 H."""
-    rig = copy.deepcopy(MK.RIG)
+    rig = copy.deepcopy(RIG)
     rig["step_size_hints"] = {"rotor": 2 * rig["step"]}
-    ex = CosimExecution.from_ssp_file(str(MK.build(fmu_dir, tmp_path / "decimated.ssp", rig)))
+    ex = CosimExecution.from_ssp_file(str(sspmod.build(fmu_dir, tmp_path / "decimated.ssp", rig)))
     T = 100.0
     lc = _run(ex, ["rotor.q1", "forcing.phi"], T, round(T / rig["step"]))
     assert len(lc["rotor.q1"][1]) == round(T / (2 * rig["step"])) + 1
@@ -231,17 +225,17 @@ def test_fmpy_reads_the_ssp_file(fmu_dir: Path, ssp: Path) -> None:
     ssd = read_ssd(str(ssp))  # validates against the SSP 1.0 schema
     comps = {c.name: c for c in ssd.system.elements}
     assert {n: c.source for n, c in comps.items()} == {
-        n: f"resources/{model}.fmu" for n, (model, _) in MK.RIG["components"].items()}
+        n: f"resources/{model}.fmu" for n, (model, _) in RIG["components"].items()}
     assert sorted((f"{c.startElement}.{c.startConnector}", f"{c.endElement}.{c.endConnector}")
-                  for c in ssd.system.connections) == sorted(MK.RIG["connections"])
-    for name, (model, params) in MK.RIG["components"].items():
+                  for c in ssd.system.connections) == sorted(RIG["connections"])
+    for name, (model, params) in RIG["components"].items():
         (values,) = comps[name].parameterBindings[0].parameterValues
-        assert values.name == MK.SET_NAME  # one name for every component's set (ecos)
+        assert values.name == RIG["name"]  # one name for every component's set (ecos)
         got = {p.name: p.value for p in values.parameters}
         starts = {v.name: v.start for v in read_model_description(
             str(fmu_dir / f"{model}.fmu")).modelVariables}
         # every parameter but the Strings equal to the FMU's start (no binding needed)
-        expected = {p: MK._literal(v) for p, v in params.items()
+        expected = {p: sspmod.literal(v) for p, v in params.items()
                     if not (isinstance(v, str) and v == starts[p])}
         assert got == expected and len(expected) >= len(params) - 2
 
@@ -255,7 +249,7 @@ def _fmpy_parameter_set(ssp: Path, fmu_dir: Path):
 
     ps = ParameterSet(name="RotorRig")
     for comp in read_ssd(str(ssp)).system.elements:
-        model = MK.RIG["components"][comp.name][0]
+        model = RIG["components"][comp.name][0]
         starts = {v.name: v.start for v in
                   read_model_description(str(fmu_dir / f"{model}.fmu")).modelVariables}
         for p in comp.parameterBindings[0].parameterValues[0].parameters:
@@ -275,13 +269,13 @@ def test_fmpy_simulates_the_ssp_file(fmu_dir: Path, ssp: Path) -> None:
     stamped at the end of their step: to 1e-12 (seen 2.8e-13: its FMUs accumulate time)."""
     from fmpy.ssp.simulation import simulate_ssp
 
-    T, H = 100.0, MK.RIG["step"]
+    T, H = 100.0, RIG["step"]
     fm = simulate_ssp(str(ssp), stop_time=T, step_size=H,
                       parameter_set=_fmpy_parameter_set(ssp, fmu_dir))
     # outputs only: fmpy records an input connector with the value exchanged after the step
     # (for the next one), our master the value the FMU stepped with
     outs = ["rotor.q1", "rotor.q2", "rotor.energy", "forcing.phi"]
-    mine = ours(fmu_dir, MK.RIG, T, H, outs, init_exchange=False)
+    mine = ours(fmu_dir, RIG, T, H, outs, init_exchange=False)
     assert len(fm) in (len(mine) - 1, len(mine))  # time += H may add one step at the end
     n = len(mine) - 1
     fm = fm[:n]
@@ -290,5 +284,5 @@ def test_fmpy_simulates_the_ssp_file(fmu_dir: Path, ssp: Path) -> None:
         scale = np.abs(mine[o]).max()
         assert np.abs(fm[o] - mine[o][1:]).max() <= 1e-12 * scale, o
     # and the difference the missing initial exchange makes (the first step without forcing)
-    full = ours(fmu_dir, MK.RIG, T, H, ["rotor.q1"])
+    full = ours(fmu_dir, RIG, T, H, ["rotor.q1"])
     assert np.abs(full["rotor.q1"][1:] - fm["rotor.q1"]).max() > 1e-3

@@ -16,6 +16,9 @@ import pytest
 from fmpy.util import read_csv
 from fmuhelp import fmpy_ssp_parameters, fmpy_ssp_with_strings
 
+from georotor.build import ssp as sspmod
+from georotor.build.systems import FE_RUNUP
+
 ROOT = Path(__file__).resolve().parent.parent
 HERE = ROOT / "models" / "FERunup"
 NS = 1_000_000_000  # libcosim's clock: nanoseconds
@@ -28,7 +31,7 @@ def _module(path: Path, name: str):
     return mod
 
 
-MK = _module(HERE / "make_ssp.py", "ferunup_make_ssp")
+RIG = FE_RUNUP
 REF = read_csv(str(HERE / "FERunup_ref.csv"))
 OUTS = ("rotor.probe_x", "rotor.probe_y")
 # The run-up scheme's error on this run at h = 1e-4 s, of the peak: measured 8.9e-4 over the
@@ -39,7 +42,7 @@ BOUND = 3e-3
 
 @pytest.fixture(scope="module")
 def ssp(fmu_dir: Path, tmp_path_factory) -> Path:
-    return MK.build(fmu_dir, tmp_path_factory.mktemp("ssp") / "FERunup.ssp")
+    return sspmod.build(fmu_dir, tmp_path_factory.mktemp("ssp") / "FERunup.ssp", RIG)
 
 
 def _error(t: np.ndarray, values: dict[str, np.ndarray]) -> float:
@@ -51,8 +54,9 @@ def _error(t: np.ndarray, values: dict[str, np.ndarray]) -> float:
     return max(float(np.abs(values[o][idx] - REF[o]).max()) for o in OUTS) / scale
 
 
-def test_committed_ssd_is_what_make_ssp_writes(fmu_dir: Path) -> None:
-    assert (HERE / "SystemStructure.ssd").read_text(encoding="utf-8") == MK.ssd_text(fmu_dir)
+def test_committed_ssd_is_what_the_build_writes(fmu_dir: Path) -> None:
+    assert (HERE / "SystemStructure.ssd").read_text(encoding="utf-8") == sspmod.ssd_text(
+        fmu_dir, RIG)
 
 
 def test_the_reference_is_the_stored_dop853_runup_in_its_first_half() -> None:
@@ -82,7 +86,7 @@ def test_libcosim_runs_the_runup_ssp(ssp: Path) -> None:
     from libcosimpy.CosimExecution import CosimExecution
     from test_cosim_libcosim import _run
 
-    T, H = MK.RIG["stop"], MK.RIG["step"]
+    T, H = RIG["stop"], RIG["step"]
     ex = CosimExecution.from_ssp_file(str(ssp))
     n = round(T / H)
     lc = _run(ex, list(OUTS) + ["drive.phi_dot"], T, n)
@@ -103,8 +107,8 @@ def test_fmpy_ssp_runs_the_runup_ssp(ssp: Path, fmu_dir: Path, monkeypatch) -> N
     import fmpy.ssp.simulation as sim
 
     fmpy_ssp_with_strings(monkeypatch)
-    ps = fmpy_ssp_parameters(MK.RIG)
-    T, H = MK.RIG["stop"], MK.RIG["step"]
+    ps = fmpy_ssp_parameters(RIG)
+    T, H = RIG["stop"], RIG["step"]
     fm = sim.simulate_ssp(str(ssp), stop_time=T, step_size=H, parameter_set=ps)
     t = np.concatenate([[0.0], fm["time"] + H])
     vals = {o: np.concatenate([[0.0], fm[o]]) for o in OUTS}

@@ -2,8 +2,9 @@
 
     python models/FERunup/make_ref.py [--check]
 
-The system (make_ssp.RIG: SpeedProfile drive-coupled to FERotor, rotor_example_with_damping
-0 -> 300 -> 0 rad/s from rest) is, as a monolithic system, the run-up equation
+The system (georotor.build.systems.FE_RUNUP: SpeedProfile drive-coupled to FERotor,
+rotor_example_with_damping 0 -> 300 -> 0 rad/s from rest) is, as a monolithic system, the
+run-up equation
 
     M q'' + (C + W G) q' + (K + W' Ksdt) q = me (W^2 cos phi + W' sin phi, W^2 sin phi - W' cos phi)
 
@@ -25,7 +26,6 @@ differ by more than 1e-9 of the peak.
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 from pathlib import Path
 
@@ -42,10 +42,9 @@ from georotor.host import crosscheck  # noqa: E402
 
 
 def _rig() -> dict:
-    spec = importlib.util.spec_from_file_location("ferunup_make_ssp", HERE / "make_ssp.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.RIG
+    from georotor.build.systems import FE_RUNUP
+
+    return FE_RUNUP
 
 
 MODEL = "FERunup"

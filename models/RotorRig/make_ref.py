@@ -2,8 +2,8 @@
 
     python models/RotorRig/make_ref.py [--check]
 
-The rig (make_ssp.RIG: UnbalanceForcing drive-coupled to JeffcottRotor at the paper's Table 1
-values, constant speed) is, as a monolithic system, the paper's problem
+The rig (georotor.build.systems.ROTOR_RIG: UnbalanceForcing drive-coupled to JeffcottRotor at
+the paper's Table 1 values, constant speed) is, as a monolithic system, the paper's problem
 
     m q'' + c q' + k q = epsilon Omega^2 (-cos(Omega t), sin(Omega t)),   q(0) = q'(0) = 0,
 
@@ -23,7 +23,6 @@ within 1e-10: another BLAS may round the eigen-decomposition differently).
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 from pathlib import Path
 
@@ -39,10 +38,9 @@ from georotor.host import crosscheck  # noqa: E402
 
 
 def _rig() -> dict:
-    spec = importlib.util.spec_from_file_location("make_ssp", HERE / "make_ssp.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.RIG
+    from georotor.build.systems import ROTOR_RIG
+
+    return ROTOR_RIG
 
 
 MODEL = "RotorRig"

@@ -45,7 +45,8 @@ NS = {
 OMS_TOLERANCE = 1e-4
 
 
-def _literal(value: object) -> str:
+def literal(value: object) -> str:
+    """A parameter value as the SSD writes it."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
@@ -105,7 +106,7 @@ def ssd_text(fmu_dir: Path, rig: dict) -> str:
                          f"<ssc:{v.type}{unit}/></ssd:Connector>")
         pars = "\n".join(
             f'                  <ssv:Parameter name={a(p)}><ssv:{_ssv_type(val)} '
-            f"value={a(_literal(val))}/></ssv:Parameter>" for p, val in params.items())
+            f"value={a(literal(val))}/></ssv:Parameter>" for p, val in params.items())
         kind = "application/x-fmu-sharedlibrary"
         comps.append(f"""      <ssd:Component name={a(name)} type="{kind}" \
 source="resources/{model}.fmu">
@@ -191,27 +192,42 @@ def build(fmu_dir: Path, out: Path | None = None, system: dict | None = None) ->
     return out
 
 
-def script_main(argv: list[str] | None, system: dict, ssd_copy: Path, tree: Path) -> None:
-    """The command line of a source tree's models/<System>/make_ssp.py: write the .ssp from
-    built FMUs, and with ``--write-ssd`` refresh the committed copy of its SSD."""
+def main(argv: list[str] | None = None) -> None:
+    """``python -m georotor.build.ssp SYSTEM [--fmu-dir DIR] [--out FILE] [--write-ssd]``:
+    write a system's .ssp from built FMUs; ``--write-ssd`` refreshes the committed copy of its
+    SSD, models/<SYSTEM>/SystemStructure.ssd of the source tree."""
     import argparse
     import sys
 
-    name = system["name"]
-    ap = argparse.ArgumentParser(description=f"Assemble models/{name}.ssp from built FMUs")
-    ap.add_argument("--fmu-dir", type=Path, default=tree / "models",
-                    help="where the built FMUs are (python build_fmu.py)")
-    ap.add_argument("--out", type=Path, default=None, help=f"default: FMU-DIR/{name}.ssp")
-    ap.add_argument("--write-ssd", action="store_true",
-                    help=f"also refresh the committed copy {ssd_copy.relative_to(tree)}")
+    from .fmu import TREE
+    from .systems import SYSTEMS, system
+
+    names = [s["name"] for s in SYSTEMS]
+    ap = argparse.ArgumentParser(prog="python -m georotor.build.ssp",
+                                 description="Write a system's .ssp from built FMUs")
+    ap.add_argument("system", choices=names)
+    ap.add_argument("--fmu-dir", type=Path, default=TREE / "models" if TREE else Path("."),
+                    help="where the built FMUs are (georotor build-fmu)")
+    ap.add_argument("--out", type=Path, default=None, help="default: FMU-DIR/<SYSTEM>.ssp")
+    ap.add_argument("--write-ssd", action="store_true", help="also refresh the committed "
+                    "copy models/<SYSTEM>/SystemStructure.ssd (in a source tree)")
     args = ap.parse_args(argv)
-    missing = [m for m, _ in system["components"].values()
+    sysm = system(args.system)
+    missing = [m for m, _ in sysm["components"].values()
                if not (args.fmu_dir / f"{m}.fmu").is_file()]
     if missing:
-        sys.exit(f"make_ssp.py: build the FMUs first (python build_fmu.py): missing "
+        sys.exit(f"georotor.build.ssp: build the FMUs first (georotor build-fmu): missing "
                  f"{', '.join(missing)} in {args.fmu_dir}")
-    out = build(args.fmu_dir, args.out, system)
+    out = build(args.fmu_dir, args.out, sysm)
     print(f"wrote {out}")
     if args.write_ssd:
-        ssd_copy.write_text(ssd_text(args.fmu_dir, system), encoding="utf-8")
-        print(f"wrote {ssd_copy}")
+        copy = reference_dir(args.system)
+        if copy is None:
+            sys.exit("georotor.build.ssp: --write-ssd needs a source tree (models/<SYSTEM>/)")
+        (copy / "SystemStructure.ssd").write_text(ssd_text(args.fmu_dir, sysm),
+                                                  encoding="utf-8")
+        print(f"wrote {copy / 'SystemStructure.ssd'}")
+
+
+if __name__ == "__main__":
+    main()

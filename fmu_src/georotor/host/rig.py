@@ -1,7 +1,7 @@
 """The paper's rig as a system of FMUs: UnbalanceForcing drives the rotor (drive coupling).
 
 Used by ``georotor sweep --rig`` (one co-simulated rig per sweep point) and by anyone who wants
-the rig programmatically; models/RotorRig/make_ssp.py describes the same rig as SSP.
+the rig programmatically; georotor.build.systems.ROTOR_RIG describes the same rig as SSP.
 """
 
 from __future__ import annotations
