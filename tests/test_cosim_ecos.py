@@ -65,7 +65,12 @@ def simulate(ecos: Path, model: Path, where: Path, T: float, H: float, *options:
     where.mkdir()
     local = where / model.name
     local.write_bytes(model.read_bytes())
-    r = subprocess.run(["env", "-i", str(ecos), "simulate", "--path", local.name, "--stopTime",
+    # TMPDIR: ecos unpacks an SSP into the temporary folder under a name of its own, so two
+    # ecos runs at once (suites in parallel) could share it; each run gets its own folder
+    tmp = where / "tmp"
+    tmp.mkdir()
+    r = subprocess.run(["env", "-i", f"TMPDIR={tmp}", str(ecos), "simulate", "--path",
+                        local.name, "--stopTime",
                         repr(T), "--stepSize", repr(H), "-l", "warn", *options],
                        cwd=where, capture_output=True, text=True, timeout=TIMEOUT)
     assert r.returncode == 0, r.stdout + r.stderr
