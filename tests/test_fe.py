@@ -475,6 +475,7 @@ def test_a_users_npz_loads(tmp_path: Path, good) -> None:
     (lambda d: d.update(M=d["M"] + np.triu(np.full((28, 28), 1e-3), 1)),
      r"model\['M'\].*symmetric"),
     (lambda d: d.update(M=-d["M"]), r"model\['M'\].*positive definite"),
+    (lambda d: d.update(M=np.zeros((28, 28))), r"model\['M'\].*positive definite.*all zero"),
     (lambda d: d.update(G=np.abs(d["G"])), r"model\['G'\].*skew"),
     (lambda d: d.update(K=d["K"][:20, :20]), r"model\['K'\].*shape of M, \(28, 28\)"),
     (lambda d: d.update(C=np.zeros((28, 27))), r"model\['C'\].*square"),

@@ -6,9 +6,12 @@ the C layer drives them); each case of the issue is reproduced first, as it was 
 
 from __future__ import annotations
 
+import io
 import json
 import math
+import struct
 import tracemalloc
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -18,6 +21,7 @@ from fmpy.fmi1 import FMICallException
 from fmuhelp import ERROR, InProcess
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from numpy.lib import format as npformat
 
 from georotor.core.cache import LRU, MEMORY_FRACTION, available_memory, memory_budget
 from georotor.errors import GeorotorError
@@ -284,6 +288,261 @@ def test_the_lru_is_bounded_by_bytes() -> None:
     assert len(c) == 1 and 6 in c and c.bytes == 8000
     model = jeffcott_model()
     assert model.cache.max_bytes == pytest.approx(STEP_MAP_SHARE * memory_budget(), rel=0.1)
+
+
+# --- issue 23: FE model files cannot bypass the memory budget -------------------------------
+# Each class of hostile model file the issue found, and the like of them, built here small on
+# disk (a matrix of zeros and ones and a header of spaces deflate to almost nothing).
+BIG = 2000  # dofs of the hostile files' large matrix: 8 BIG^2 bytes = 32 MB, its need with the
+#             working matrices far above BUDGET, and small enough for the unchanged code,
+#             which read it, to run the tests
+BUDGET = 1e7  # [bytes] far below BIG's need, far above a 4-dof model's
+# A refusal must come before the large matrix is read: a quarter of it is more than the
+# checks and the files' small members take.
+PEAK = 2 * BIG * BIG
+BOMB = 50_000_000  # spaces in the header bomb: read whole, it alone is beyond PEAK and BUDGET
+
+
+def _small(n: int = 4) -> list[tuple[str, np.ndarray]]:
+    """The members of a valid model of n dofs (diagonal: any n deflates to almost nothing)."""
+    eye = np.eye(n)
+    return [("M.npy", eye), ("K.npy", 1e6 * eye), ("C.npy", 0 * eye), ("G.npy", 0 * eye),
+            ("dofs_per_node.npy", np.int64(4)),
+            ("node_positions.npy", np.arange(n // 4, dtype=float))]
+
+
+def _head(shape, descr: str = "<f8", version: tuple[int, int] = (1, 0)) -> bytes:
+    """A .npy header declaring ``shape`` with no data after it."""
+    buf = io.BytesIO()
+    d = {"descr": descr, "fortran_order": False, "shape": shape}
+    write = {(1, 0): npformat.write_array_header_1_0, (2, 0): npformat.write_array_header_2_0}
+    write[version](buf, d)
+    return buf.getvalue()
+
+
+def _bomb(version: tuple[int, int], length: int):
+    """A .npy member whose header length field declares ``length`` bytes, all spaces."""
+    def write(f) -> None:
+        f.write(npformat.magic(*version) + struct.pack("<H" if version == (1, 0) else "<I",
+                                                       length))
+        chunk = b" " * (1 << 20)
+        for k in range(0, length, len(chunk)):
+            f.write(chunk[:length - k])
+    return write
+
+
+def _text(header: str) -> bytes:
+    """A v1 .npy member whose header is ``header``, as it is."""
+    raw = header.encode("latin1")
+    return npformat.magic(1, 0) + struct.pack("<H", len(raw)) + raw
+
+
+def _commented(name: str) -> zipfile.ZipInfo:
+    """A member whose central directory record carries the longest comment zip allows."""
+    info = zipfile.ZipInfo(name)
+    info.comment = b"c" * 65535
+    return info
+
+
+def _zip(path: Path, members: list, compression: int = zipfile.ZIP_DEFLATED) -> Path:
+    """An .npz of these (name, array, bytes or writer) members, in this order, duplicates
+    kept."""
+    with warnings.catch_warnings(), zipfile.ZipFile(path, "w", compression) as zf:
+        warnings.simplefilter("ignore")  # zipfile warns of a duplicate name; it is the point
+        for name, data in members:
+            with zf.open(name, "w") as f:
+                if isinstance(data, np.ndarray | np.generic):
+                    npformat.write_array(f, np.asanyarray(data), allow_pickle=False)
+                elif isinstance(data, bytes):
+                    f.write(data)
+                else:
+                    data(f)
+    return path
+
+
+def _without(members: list, name: str) -> list:
+    return [(k, v) for k, v in members if k != name]
+
+
+def _zero() -> list:
+    z = np.zeros((0, 0))
+    return [("M.npy", z), ("K.npy", z), ("C.npy", z), ("G.npy", z),
+            ("dofs_per_node.npy", np.int64(4)), ("node_positions.npy", np.zeros(0))]
+
+
+# name: (the members, what the refusal must say). The issue's cases first.
+HOSTILE = {
+    "duplicate M.npy, the large one last": (
+        lambda: _small() + [("M.npy", np.eye(BIG))],
+        ("model['M']", "2 members", "'M.npy', 'M.npy'")),
+    "M.npy and M": (lambda: _small() + [("M", np.eye(BIG))],
+                    ("model['M']", "2 members", "'M.npy', 'M'")),
+    "a negative size in a never-read key": (
+        lambda: _small(BIG) + [("bearing_tags.npy", _head((-10**13,)))],
+        ("model['bearing_tags']", "negative")),
+    "a v2 header bomb": (lambda: _without(_small(), "M.npy") + [("M.npy", _bomb((2, 0), BOMB))],
+                         ("model['M']", "header of 50000000 bytes", "at most")),
+    "0x0 matrices": (_zero, ("model['M']", "at least one dof")),
+    "M of shape (10^200, 10^200)": (
+        lambda: _without(_small(), "M.npy") + [("M.npy", _head((10**200, 10**200)))],
+        ("model['M']", "at most")),
+    # the like of them
+    "a negative size in an unknown key": (
+        lambda: _small(BIG) + [("modes.npy", _head((-10**13,)))], ("model['modes']", "negative")),
+    "M of shape (-4, -4)": (
+        lambda: _without(_small(), "M.npy") + [("M.npy", _head((-4, -4)) + bytes(128))],
+        ("model['M']", "negative")),
+    "a large unknown member": (lambda: _small() + [("modes.npy", _head((BIG, BIG)))],
+                               ("needs about", "more than the memory budget")),
+    "duplicate K.npy": (lambda: _small() + [("K.npy", np.eye(BIG))], ("model['K']", "2 members")),
+    "duplicate unknown members": (lambda: _small() + [("x.npy", np.eye(4)), ("x", np.eye(4))],
+                                  ("model['x']", "2 members")),
+    "a v1 header beyond the cap": (
+        lambda: _without(_small(), "M.npy") + [("M.npy", _bomb((1, 0), 65535))],
+        ("model['M']", "header of 65535 bytes", "at most")),
+    "a v3 header bomb": (lambda: _without(_small(), "M.npy") + [("M.npy", _bomb((3, 0), BOMB))],
+                         ("model['M']", "version 3.0")),
+    "a member that is not a .npy array": (lambda: _small() + [("notes", b"x" * 100)],
+                                          ("model['notes']", "not a .npy array")),
+    "a header nested beyond numpy's parser": (
+        lambda: _without(_small(), "M.npy") + [("M.npy", _text("-" * 5000 + "1"))],
+        ("model['M']", "not a .npy array")),
+    "an unclosed header": (lambda: _without(_small(), "M.npy") + [("M.npy", _text("{"))],
+                           ("model['M']", "not a .npy array")),
+    "1500 members": (lambda: _small() + [(f"x{k}.npy", np.zeros(1)) for k in range(1500)],
+                     ("model: the archive has 1506 members", "at most 1000")),
+    "a central directory of long comments": (
+        lambda: _small() + [(_commented(f"x{k}.npy"), np.zeros(1)) for k in range(5)],
+        ("central directory", "at most")),
+}
+
+
+@pytest.mark.parametrize("case", sorted(HOSTILE))
+def test_hostile_model_files_are_refused_before_their_data_is_read(tmp_path: Path,
+                                                                   case: str) -> None:
+    """fedata.load with a budget: a GeorotorError naming the key and what is allowed, with
+    nothing large read first (tracemalloc's peak below a quarter of the large matrix)."""
+    members, match = HOSTILE[case]
+    path = _zip(tmp_path / "hostile.npz", members())
+    assert path.stat().st_size < 1e6
+    tracemalloc.start()
+    try:
+        with pytest.raises(GeorotorError) as info:
+            fedata.load(path, memory_budget=BUDGET)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    for m in match:
+        assert m in str(info.value), str(info.value)
+    assert peak < PEAK, peak
+
+
+@pytest.mark.parametrize("case", sorted(HOSTILE))
+def test_the_fmu_refuses_hostile_model_files(fmus, tmp_path: Path, case: str) -> None:
+    """FERotor's model parameter with the path: fmi2Error with the message, never an internal
+    error, nothing large read (tracemalloc)."""
+    members, match = HOSTILE[case]
+    path = _zip(tmp_path / "hostile.npz", members())
+    with fmus["FERotor"].instance() as inst:
+        inst.slave.setupExperiment(startTime=0.0)
+        inst.slave.enterInitializationMode()
+        inst.set(model=str(path), memory_budget=BUDGET)
+        tracemalloc.start()
+        try:
+            text = inst.refused(inst.slave.exitInitializationMode, match=match)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+    assert "internal error" not in text and len(text) < 2000, text
+    assert peak < PEAK, peak
+
+
+def test_a_compression_np_savez_never_writes_is_refused(tmp_path: Path) -> None:
+    """bzip2 and LZMA members: zipfile decompresses whatever a read gives them, unbounded by
+    the bytes asked for; np.savez writes stored or deflated members only."""
+    for method in (zipfile.ZIP_BZIP2, zipfile.ZIP_LZMA):
+        path = _zip(tmp_path / f"c{method}.npz", _small(), method)
+        with pytest.raises(GeorotorError, match=r"model\['M'\].*compress"):
+            fedata.load(path)
+    fedata.load(_zip(tmp_path / "stored.npz", _small(), zipfile.ZIP_STORED))
+    fedata.load(_zip(tmp_path / "deflated.npz", _small()))
+
+
+# A crafted header: any version, any length field, any dict text (or none), data or not.
+DIMS = st.one_of(st.sampled_from([0, 1, 4, -1, -4, 2**31, 2**63, 10**200, -10**13]),
+                 st.integers(-2**70, 2**70))
+DESCRS = st.sampled_from(["<f8", ">f8", "<i8", "|b1", "<U8", "|O", "|V8", "<c16", "<f4",
+                          [("a", "<f8")], [("a", "<f8", (10**12,))], "<U2000000000", "x", 7])
+
+
+@st.composite
+def _crafted(draw) -> bytes:
+    version = draw(st.sampled_from([(1, 0), (2, 0), (3, 0), (0, 9)]))
+    if draw(st.booleans()):
+        shape = draw(st.one_of(st.lists(DIMS, max_size=3).map(tuple), st.just([4, 4]),
+                               st.just("(4, 4)")))
+        d = {"descr": draw(DESCRS), "fortran_order": draw(st.sampled_from([False, True, 0])),
+             "shape": shape}
+        if draw(st.booleans()):
+            d["extra"] = 1
+        text = repr(d)
+    else:
+        text = draw(st.one_of(st.text(max_size=80), st.sampled_from(
+            ["{", "-" * 5000 + "1", "(" * 300, "1" + "+1" * 3000, "{'shape': (4, 4)}"])))
+    header = (text + " " * draw(st.integers(0, 64)) + "\n").encode("utf-8")
+    wide = version != (1, 0)
+    length = draw(st.one_of(st.just(len(header)),
+                            st.integers(0, 2**32 - 1 if wide else 2**16 - 1)))
+    return (npformat.MAGIC_PREFIX + bytes(version) + struct.pack("<I" if wide else "<H", length)
+            + header + draw(st.binary(max_size=256)))
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(key=st.sampled_from(["M", "K", "bearing_tags", "modes"]), member=_crafted())
+def test_crafted_headers_give_a_model_or_a_named_refusal_within_the_budget(
+        tmp_path_factory, key: str, member: bytes) -> None:
+    """Any header in place of a member of a valid model: the model, or a GeorotorError naming
+    the model or a key; never another exception, never more memory than the budget."""
+    path = tmp_path_factory.mktemp("crafted") / "m.npz"
+    _zip(path, _without(_small(), f"{key}.npy") + [(f"{key}.npy", member)])
+    tracemalloc.start()
+    try:
+        try:
+            fedata.load(path, memory_budget=BUDGET)
+        except GeorotorError as e:
+            assert str(e).startswith("model"), str(e)
+            assert len(str(e)) < 2000
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < BUDGET, peak
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(changes=st.lists(st.tuples(st.integers(0, 1 << 20), st.integers(0, 255)), max_size=6),
+       cut=st.one_of(st.none(), st.integers(0, 1 << 20)), deflated=st.booleans())
+def test_corrupted_archives_give_a_model_or_a_named_refusal_within_the_budget(
+        tmp_path_factory, changes: list, cut: int | None, deflated: bool) -> None:
+    """A valid model's .npz with bytes changed anywhere (zip records, headers, data) or cut
+    short: the model, or a GeorotorError naming the model or a key; never more memory than
+    the budget."""
+    where = tmp_path_factory.mktemp("corrupt")
+    method = zipfile.ZIP_DEFLATED if deflated else zipfile.ZIP_STORED
+    raw = bytearray(_zip(where / "good.npz", _small(), method).read_bytes())
+    for at, value in changes:
+        raw[at % len(raw)] = value
+    path = where / "m.npz"
+    path.write_bytes(bytes(raw[:None if cut is None else cut % len(raw)]))
+    tracemalloc.start()
+    try:
+        try:
+            fedata.load(path, memory_budget=BUDGET)
+        except GeorotorError as e:
+            assert str(e).startswith("model"), str(e)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < BUDGET, peak
 
 
 # --- item 7: state blobs checked for consistency; valid ones accepted ---------------------

@@ -2,9 +2,13 @@
 
 A model file (the bundled ones are package data, ``georotor/rotor/fe_models/*.npz``, written by
 ``models/fe/export_ross.py``; or a user's own) is
-*data*: it is read with ``np.load(..., allow_pickle=False)`` and validated key by key, so a file
-can never run code. Required keys: ``M, K, C, G`` (ndof x ndof float64), ``dofs_per_node`` (4:
-[x, y, alpha, beta] or 6: ROSS's [x, y, z, alpha, beta, theta]) and ``node_positions`` [m].
+*data*: it is read with numpy's .npy reader (``allow_pickle=False``) and validated key by key,
+so a file can never run code. Before any array is read, every member's .npy header is read
+(bounded: HEADER_MAX) and checked, each key must be one member, and the sizes they declare,
+with the working matrices, are compared with the memory budget; the arrays are then read from
+those same members (:class:`_Archive`). Required keys: ``M, K, C, G`` (ndof x ndof float64),
+``dofs_per_node`` (4: [x, y, alpha, beta] or 6: ROSS's [x, y, z, alpha, beta, theta]) and
+``node_positions`` [m].
 Optional: ``speed`` (the speed K and C were evaluated at), ``provenance``, ``bearing_nodes``,
 ``bearing_tags``, ``bearing_types``, ``bearing_K``, ``bearing_C`` ((n_b, 2, 2) lateral
 coefficients of each bearing/seal on the x, y dofs of its node, at ``speed``), ``Ksdt`` (the
@@ -40,8 +44,12 @@ What this module gives (the FMU's core object, :mod:`georotor.rotor.fe`, and in-
 from __future__ import annotations
 
 import dataclasses
+import io
 import math
+import struct
+import sys
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -367,15 +375,14 @@ def resolve(model: str | Path, data_dir: Path | None = None) -> tuple[str, Path]
     return p.stem, p
 
 
-def _entry(data, key: str) -> np.ndarray:
+def _entry(data: _Archive, key: str) -> np.ndarray:
+    """The array of ``key``, read from the member its header came from. (An object array
+    never gets here: its header is refused, :func:`_header`.)"""
     try:
         return np.asarray(data[key])
-    except ValueError as e:  # numpy refuses object (pickled) arrays with allow_pickle=False
-        raise GeorotorError(f"model[{key!r}]", f"refused: {e} (a model file must hold plain "
-                            "numeric or string arrays; it is data and is never unpickled)"
-                            ) from None
-    except (OSError, zipfile.BadZipFile, EOFError) as e:
-        raise GeorotorError(f"model[{key!r}]", f"unreadable entry: {e}") from None
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as e:
+        # a member shorter than its header declares, a bad CRC, corrupt deflated data
+        raise GeorotorError(f"model[{key!r}]", f"unreadable array: {shown(str(e))}") from None
 
 
 def _matrix(name: str, a: np.ndarray, n: int | None) -> np.ndarray:
@@ -403,10 +410,35 @@ def _scalar(data, key: str, files, default=None):
 # --- the memory a model needs, from the .npy headers, before anything is read --------------
 # The memory budget parameter [bytes]: 0 for the default (georotor.core.cache.memory_budget).
 MEMORY_BUDGET = Range(0.0)
-# Keys a model file may hold that load() reads (others are never read).
+# Keys a model file may hold that load() reads (others are never read, but they are counted:
+# memory_need).
 KNOWN = REQUIRED + ("speed", "provenance", "speed_dependent", "bearing_tags", "bearing_types",
                     "Ksdt", "coef_speed_grid", "bearing_K_grid", "bearing_C_grid", "probe_node",
                     "unbalance_node", "Ip") + BEARING_KEYS
+# A model file is read only as far as these bounds, which are checked before what they bound
+# is read (a file's own numbers are never believed first):
+# - The longest .npy header [bytes]: numpy's own bound for an untrusted file (np.load's
+#   max_header_size, with allow_pickle=False), so np.load could not read a longer one either.
+#   The format lets a v1 header declare up to 65535 bytes and a v2 one 4 GiB, read whole
+#   before numpy's bound is applied; here the length field is checked first. A plain array's
+#   header (dtype, order, shape) is one short line.
+HEADER_MAX = 10_000
+# - The members: a model file holds the keys of KNOWN and what its writer adds (the bundled
+#   files: K_shaft, C_shaft, omega_max); every member's header is read, so their number
+#   bounds the time of the check.
+MEMBERS_MAX = 1000
+# - The zip's central directory [bytes], which zipfile reads whole and turns into one object
+#   per record when it opens the archive: a record is 46 bytes, the member's name, its extra
+#   field (zip64's: 28 bytes) and comment; a model file's names are short keys, so 256 bytes a
+#   record is ample for MEMBERS_MAX members.
+CENTRAL_MAX = 256 * MEMBERS_MAX
+# The compressions np.savez (stored) and np.savez_compressed (deflated) write. zipfile's
+# deflate reader decompresses no more than the bytes asked for; its bzip2 and LZMA readers
+# decompress all that a read's compressed bytes give, so even a header's read is unbounded.
+COMPRESSIONS = {zipfile.ZIP_STORED: "stored", zipfile.ZIP_DEFLATED: "deflated"}
+# The largest array numpy can hold, per dimension and in bytes (np.intp's maximum): a header
+# declaring more can never be read, and its size would overflow the float estimate.
+ARRAY_MAX = sys.maxsize
 
 
 # The working memory of a run-up (FERotor's drive = true, georotor.rotor.runup.RunupModel), in
@@ -450,41 +482,160 @@ def work_matrices(method: str = "midpoint", ndof: int = 0, drive: bool = False) 
     return 20.0 * s * s + 30.0
 
 
-def _headers(path: Path) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
-    """(shape, dtype) of each known key of the .npz, from its .npy header (the data is not
-    read: a zip member is decompressed only as far as its header)."""
-    out = {}
+@dataclass(frozen=True)
+class _Member:
+    """One member of the archive: its zip entry and what its .npy header declares."""
+
+    info: zipfile.ZipInfo
+    shape: tuple[int, ...]
+    dtype: np.dtype
+
+    @property
+    def nbytes(self) -> int:
+        return math.prod(self.shape) * self.dtype.itemsize
+
+
+class _Archive:
+    """An .npz opened once, each key resolved once to its one member and that member's header
+    checked (:func:`_header`): the estimate counts these members and load reads its arrays
+    from the same ones, so no other member (a duplicate, a name with or without .npy) can be
+    read in their place. A mapping of key to array, as np.load's NpzFile (``files``,
+    ``data[key]``)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        _check_central_directory(path)
+        try:
+            self.zf = zipfile.ZipFile(path)
+        except (OSError, EOFError, ValueError, zipfile.BadZipFile, NotImplementedError,
+                RuntimeError) as e:  # (ValueError: a name that is not UTF-8 as flagged)
+            if _is_npy(path):
+                raise GeorotorError("model", f"{shown(str(path))} is a single .npy array, not "
+                                    f"an .npz archive with the keys {', '.join(REQUIRED)}"
+                                    ) from None
+            raise GeorotorError("model", f"{shown(str(path))} is not a readable .npz archive: "
+                                f"{shown(str(e))}") from None
+        try:
+            self.members = _members(self.zf)
+        except BaseException:
+            self.zf.close()
+            raise
+        self.files = set(self.members)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        with self.zf.open(self.members[key].info) as f:
+            return npformat.read_array(f, allow_pickle=False, max_header_size=HEADER_MAX)
+
+    def __contains__(self, key: str) -> bool:
+        return key in self.members
+
+    def close(self) -> None:
+        self.zf.close()
+
+    def __enter__(self) -> _Archive:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _check_central_directory(path: Path) -> None:
+    """GeorotorError if the central directory, which zipfile.ZipFile reads whole, is beyond
+    CENTRAL_MAX; read with zipfile's own reader of the end record, so that the size checked is
+    the one it reads. (Anything else wrong is left to zipfile.ZipFile to report.)"""
+    end_record = getattr(zipfile, "_EndRecData", None)
+    if end_record is None:  # a Python without it: the member count still bounds the rest
+        return
     try:
-        with zipfile.ZipFile(path) as zf:
-            for info in zf.infolist():
-                key = info.filename[:-4] if info.filename.endswith(".npy") else info.filename
-                if key not in KNOWN or key in out:
-                    continue
-                with zf.open(info) as f:
-                    try:
-                        version = npformat.read_magic(f)
-                        if version == (1, 0):
-                            shape, _, dtype = npformat.read_array_header_1_0(f)
-                        elif version == (2, 0):
-                            shape, _, dtype = npformat.read_array_header_2_0(f)
-                        else:
-                            raise ValueError(f".npy format version {version} (1.0 and 2.0 are "
-                                             "read)")
-                    except ValueError as e:
-                        raise GeorotorError(f"model[{key!r}]", f"not a .npy array: {e}"
-                                            ) from None
-                if dtype.hasobject:
-                    raise GeorotorError(f"model[{key!r}]", "refused: an object array (a model "
-                                        "file is data and is never unpickled)")
-                out[key] = (tuple(int(d) for d in shape), dtype)
-    except (OSError, EOFError, zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError,
-            RuntimeError) as e:
-        if _is_npy(path):
-            raise GeorotorError("model", f"{shown(str(path))} is a single .npy array, not an "
-                                f".npz archive with the keys {', '.join(REQUIRED)}") from None
-        raise GeorotorError("model", f"{shown(str(path))} is not a readable .npz archive: {e}"
-                            ) from None
-    return out
+        with open(path, "rb") as f:
+            end = end_record(f)
+    except (OSError, EOFError, ValueError, struct.error, zipfile.BadZipFile):
+        return
+    size = end[getattr(zipfile, "_ECD_SIZE", 5)] if end else 0
+    if size > CENTRAL_MAX:
+        raise GeorotorError("model", f"{shown(str(path))}: its zip central directory declares "
+                            f"{size} bytes; at most {CENTRAL_MAX} are read (the records of at "
+                            f"most {MEMBERS_MAX} members with short names)")
+
+
+def _members(zf: zipfile.ZipFile) -> dict[str, _Member]:
+    """Every member by its key (the name without .npy), each header checked; GeorotorError
+    for more than MEMBERS_MAX members or for two members of one key."""
+    infos = zf.infolist()
+    if len(infos) > MEMBERS_MAX:
+        raise GeorotorError("model", f"the archive has {len(infos)} members; at most "
+                            f"{MEMBERS_MAX} are read (a model file holds its few keys)")
+    by_key: dict[str, list[zipfile.ZipInfo]] = {}
+    for info in infos:
+        by_key.setdefault(info.filename.removesuffix(".npy"), []).append(info)
+    for key, same in by_key.items():
+        if len(same) > 1:
+            names = ", ".join(shown(i.filename) for i in same[:3])
+            raise GeorotorError(f"model[{shown(key)}]", f"the archive has {len(same)} members "
+                                f"for this key ({names}{', ...' if len(same) > 3 else ''}): "
+                                "ambiguous, refused (np.savez writes each key once, as "
+                                "KEY.npy)")
+    return {key: _header(zf, info, key) for key, (info,) in by_key.items()}
+
+
+def _header(zf: zipfile.ZipFile, info: zipfile.ZipInfo, key: str) -> _Member:
+    """The member with the shape and dtype its .npy header declares, reading at most
+    HEADER_MAX bytes of it; GeorotorError naming the key for anything numpy could not read,
+    an object array, or a shape no array can have."""
+    where = f"model[{shown(key)}]"
+    if info.compress_type not in COMPRESSIONS:
+        raise GeorotorError(where, f"compression method {info.compress_type} refused: a model "
+                            f"file's members are {' or '.join(COMPRESSIONS.values())} (as "
+                            "np.savez and np.savez_compressed write them)")
+    if info.flag_bits & 0x1:
+        raise GeorotorError(where, "an encrypted member (a model file is plain data)")
+    npy = "a model file's members are .npy arrays, as np.savez writes them"
+    try:
+        with zf.open(info) as f:
+            magic = f.read(len(npformat.MAGIC_PREFIX) + 2)
+            if len(magic) < len(npformat.MAGIC_PREFIX) + 2 \
+                    or not magic.startswith(npformat.MAGIC_PREFIX):
+                raise GeorotorError(where, f"not a .npy array ({npy})")
+            version = (magic[-2], magic[-1])
+            if version not in ((1, 0), (2, 0)):
+                raise GeorotorError(where, f"not a .npy array: format version {version[0]}."
+                                    f"{version[1]} (1.0 and 2.0 are read; 3.0 is only for "
+                                    "structured dtypes, never a model's)")
+            fmt = "<H" if version == (1, 0) else "<I"  # the header length, as numpy reads it
+            size_field = f.read(struct.calcsize(fmt))
+            # (a field cut short: numpy's parser below reports it)
+            short = len(size_field) < struct.calcsize(fmt)
+            length = 0 if short else struct.unpack(fmt, size_field)[0]
+            if length > HEADER_MAX:
+                raise GeorotorError(where, f"a .npy header of {length} bytes; at most "
+                                    f"{HEADER_MAX} are read (numpy's own bound for an "
+                                    "untrusted file; a plain array's header is one short line)")
+            text = f.read(length)
+    except (OSError, EOFError, zipfile.BadZipFile, zlib.error, RuntimeError) as e:
+        raise GeorotorError(where, f"unreadable member: {shown(str(e))}") from None
+    read = npformat.read_array_header_1_0 if version == (1, 0) else \
+        npformat.read_array_header_2_0
+    try:
+        shape, _, dtype = read(io.BytesIO(size_field + text), max_header_size=HEADER_MAX)
+    except Exception as e:
+        # numpy's parser of the header text (ast.literal_eval, and tokenize for a header it
+        # takes for Python 2's) raises what the text provokes: ValueError, SyntaxError,
+        # tokenize.TokenError, RecursionError (a deeply nested expression), by Python version.
+        # The text is at most HEADER_MAX bytes; whatever fails to parse is not a .npy array.
+        raise GeorotorError(where, f"not a .npy array: {shown(str(e))}") from None
+    if dtype.hasobject:
+        raise GeorotorError(where, "refused: an object array (a model file is data and is "
+                            "never unpickled)")
+    dims = tuple(int(d) for d in shape)
+    if any(d < 0 for d in dims):
+        raise GeorotorError(where, f"shape {shown(dims)}: a negative dimension (an array's "
+                            "are >= 0)")
+    # numpy multiplies every dimension, a 0 among them or not, before it allocates
+    if math.prod(max(d, 1) for d in dims) * max(dtype.itemsize, 1) > ARRAY_MAX:
+        raise GeorotorError(where, f"shape {shown(dims)} of {dtype}: more than numpy can hold "
+                            f"(every dimension and the size in bytes must be at most "
+                            f"{ARRAY_MAX})")
+    return _Member(info, dims, dtype)
 
 
 def _is_npy(path: Path) -> bool:
@@ -495,28 +646,33 @@ def _is_npy(path: Path) -> bool:
         return False
 
 
-def memory_need(model: str | Path, data_dir: Path | None = None,
-                method: str = "midpoint", drive: bool = False) -> tuple[float, int]:
-    """(bytes, ndof): the memory a model file needs with ``method`` (its arrays as declared
-    in their headers plus work_matrices ndof^2 doubles), read from the headers alone."""
-    _, path = resolve(model, data_dir)
-    heads = _headers(path)
-    if "M" not in heads:
-        raise GeorotorError("model", f"{shown(str(path))} lacks the key(s) M; required: "
+def _need(data: _Archive, method: str, drive: bool) -> tuple[float, int]:
+    """(bytes, ndof) of :func:`memory_need`, from the archive's checked headers: every member
+    counts, read by load or not (none can offset another: no size is negative)."""
+    if "M" not in data:
+        raise GeorotorError("model", f"{shown(str(data.path))} lacks the key(s) M; required: "
                             f"{', '.join(REQUIRED)}")
-    shape = heads["M"][0]
+    shape = data.members["M"].shape
     if len(shape) != 2 or shape[0] != shape[1]:
-        raise GeorotorError("model['M']", f"must be a square matrix, got shape {shape}")
+        raise GeorotorError("model['M']", f"must be a square matrix, got shape {shown(shape)}")
     n = shape[0]
-    arrays = sum(math.prod(sh) * dt.itemsize for sh, dt in heads.values())
+    if n < 1:
+        raise GeorotorError("model['M']", "must have at least one dof (a node of "
+                            f"dofs_per_node = 4 or 6 dofs), got shape {shape}")
+    arrays = sum(m.nbytes for m in data.members.values())
     return float(arrays) + work_matrices(method, n, drive) * 8.0 * n * n, n
 
 
-def check_memory(model: str | Path, data_dir: Path | None = None, method: str = "midpoint",
-                 budget: float = 0.0, drive: bool = False) -> float:
-    """The need of :func:`memory_need`, or GeorotorError if it exceeds the memory budget
-    (``budget`` bytes if > 0, else georotor.core.cache.memory_budget())."""
-    need, n = memory_need(model, data_dir, method, drive)
+def memory_need(model: str | Path, data_dir: Path | None = None,
+                method: str = "midpoint", drive: bool = False) -> tuple[float, int]:
+    """(bytes, ndof): the memory a model file needs with ``method`` (every member's array as
+    declared in its header plus work_matrices ndof^2 doubles), read from the headers alone."""
+    _, path = resolve(model, data_dir)
+    with _Archive(path) as data:
+        return _need(data, method, drive)
+
+
+def _within_budget(need: float, n: int, method: str, budget: float, drive: bool) -> float:
     limit = budget_bytes(budget)
     if need > limit:
         how = ("the parameter memory_budget" if budget > 0 else
@@ -531,23 +687,23 @@ def check_memory(model: str | Path, data_dir: Path | None = None, method: str = 
     return need
 
 
+def check_memory(model: str | Path, data_dir: Path | None = None, method: str = "midpoint",
+                 budget: float = 0.0, drive: bool = False) -> float:
+    """The need of :func:`memory_need`, or GeorotorError if it exceeds the memory budget
+    (``budget`` bytes if > 0, else georotor.core.cache.memory_budget())."""
+    need, n = memory_need(model, data_dir, method, drive)
+    return _within_budget(need, n, method, budget, drive)
+
+
 def load(model: str | Path, data_dir: Path | None = None, method: str = "midpoint",
          memory_budget: float = 0.0, drive: bool = False) -> FEModel:
     """Load and validate a model: a bundled name or a path to an ``.npz``. Raises
     GeorotorError naming the key. Its memory need with ``method`` (or a run-up: ``drive``)
     is checked against the budget (:func:`check_memory`) before any array is read."""
     name, path = resolve(model, data_dir)
-    check_memory(path, None, method, memory_budget, drive)
-    try:
-        data = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
-        raise GeorotorError("model", f"{shown(str(path))} is not a readable .npz archive: {e}"
-                            ) from None
-    if not isinstance(data, np.lib.npyio.NpzFile):
-        raise GeorotorError("model", f"{shown(str(path))} is a single .npy array, not an .npz "
-                            f"archive with the keys {', '.join(REQUIRED)}")
-    with data:
-        files = set(data.files)
+    with _Archive(path) as data:
+        _within_budget(*_need(data, method, drive), method, memory_budget, drive)
+        files = data.files
         missing = [k for k in REQUIRED if k not in files]
         if missing:
             raise GeorotorError("model", f"{shown(str(path))} lacks the key(s) "
@@ -556,7 +712,9 @@ def load(model: str | Path, data_dir: Path | None = None, method: str = "midpoin
         n = M.shape[0]
         K, C, G = (_matrix(k, _entry(data, k), n) for k in ("K", "C", "G"))
         scale = float(np.abs(M).max())
-        if scale == 0.0 or np.abs(M - M.T).max() > SYM_TOL * scale:
+        if scale == 0.0:
+            raise GeorotorError("model['M']", "must be positive definite; it is all zero")
+        if np.abs(M - M.T).max() > SYM_TOL * scale:
             raise GeorotorError("model['M']", "must be symmetric (max |M - M^T| <= "
                                 f"{SYM_TOL:g} max |M|)")
         try:
