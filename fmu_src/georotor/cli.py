@@ -26,8 +26,11 @@ What every command guarantees: bad input is one line on stderr and exit status 2
 error) before any work starts, including an output directory that cannot be written; a
 failure while working is one line and status 1; never a traceback. Rows are appended to the
 CSV as they finish, so a crash or a kill keeps them; the finished CSV is then rewritten in
-input order. Grids are capped (``--max-points``, ``--max-speeds`` go past the cap). Ctrl-C
-keeps what finished (exit status 130).
+input order. Grids are capped, ranges and lists alike (``--max-points``, ``--max-speeds`` go
+past the cap); so are the steps of a sweep's point, its workers and its scheduler timeout, and
+every number is checked against what a double and the model allow (campbell's --h, the
+speeds, the unbalance). Ctrl-C keeps what finished (exit status 130) and says so in one line;
+a second Ctrl-C is ignored while that is written.
 
 Each subcommand is a pair of functions, ``_<name>_parser`` and ``_<name>_command``, listed in
 COMMANDS: adding one is adding a pair and a row.
@@ -38,17 +41,38 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 from .errors import GeorotorError
+from .host.interrupt import fired as interrupt_fired
+from .host.interrupt import first_interrupt_only
 
 # A Campbell diagram or a Bode plot reads well with a few hundred speeds; each speed is an
 # eigen-decomposition (or a solve) of the whole model, so 10 000 keeps a mistyped n (1e6)
 # from running for days on a large model. --max-speeds goes past it.
 MAX_SPEEDS = 10_000
+
+
+# A value that starts with '-' is taken for an option unless it looks like a negative number;
+# argparse's own pattern misses the exponent and the special values (--phase -1e-3, --speeds
+# -5e-324 were "expected one argument").
+_NEGATIVE = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.I)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse under the command line's contract: a usage error is one line on stderr (the
+    usage itself is in --help), exit status 2; negative numbers in any notation are values."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def _fail(command: str, message: str, status: int = 1) -> int:
@@ -106,9 +130,9 @@ def _sweep_parser(sub: Any) -> argparse.ArgumentParser:
     sp.add_argument("--steady-from", type=_real, default=None, metavar="T",
                     help="start of the steady window of --stat amplitude [s] (default: the "
                     "second half of the run)")
-    sp.add_argument("--t-end", type=float, default=None,
+    sp.add_argument("--t-end", type=_real, default=None,
                     help="stop time [s] (default: the FMU's DefaultExperiment stopTime)")
-    sp.add_argument("--step", type=float, default=None,
+    sp.add_argument("--step", type=_real, default=None,
                     help="communication (output) step [s] (default: DefaultExperiment step)")
     where = sp.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=None,
@@ -143,8 +167,8 @@ def _sweep_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int
         result_columns,
         sweep,
     )
-    from .sweeps.cluster import SCHEDULER_TIMEOUT, check_address
-    from .sweeps.run import check_stat_names
+    from .sweeps.cluster import SCHEDULER_TIMEOUT, check_address, check_timeout, check_workers
+    from .sweeps.run import check_stat_names, check_steps
 
     cmd = "sweep"
     max_points = args.max_points or MAX_POINTS
@@ -159,10 +183,12 @@ def _sweep_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int
         if t_end is None:
             raise GeorotorError("--t-end", "is needed (the FMU has no DefaultExperiment "
                                 "stopTime)")
-        if args.workers is not None and args.workers < 1:
-            raise GeorotorError("--workers", "must be >= 1")
-        if not timeout > 0:
-            raise GeorotorError("--scheduler-timeout", f"must be > 0, got {timeout:g}")
+        if args.workers is not None:
+            check_workers(args.workers, "--workers")
+        check_timeout(timeout, "--scheduler-timeout")
+        step = args.step if args.step is not None else info.step
+        if step is not None and step > 0 and t_end > info.start_time:  # (else sweep() says)
+            check_steps(info.start_time, t_end, step, ("--t-end", "--step"))
         if args.scheduler is not None:
             check_address(args.scheduler)
         outputs = choose_outputs(info, _names(args.output))
@@ -184,7 +210,9 @@ def _sweep_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int
         table, status = e.table, 130
     except KeyboardInterrupt:  # before the first point was submitted: nothing to keep
         journal.close()
-        print("interrupted before the sweep started; nothing computed", file=sys.stderr)
+        print(f"interrupted: {journal.count} rows kept in {csv_path} (as they finished); no "
+              "picture" if journal.count else "interrupted before the sweep started; nothing "
+              "computed", file=sys.stderr)
         return 130
     except SweepLost as e:
         table, status = e.table, 1
@@ -281,18 +309,23 @@ def _tabulate(cmd: str, out: Path, stem: str, columns: Sequence[str],
 
     csv_path, png_path = out / f"{stem}.csv", out / f"{stem}.png"
     journal = RowJournal(csv_path, columns)
+
+    def on_rows(rows: list[dict]) -> None:
+        journal.extend(rows)
+        if interrupt_fired():  # a first Ctrl-C that a callback swallowed: stop here
+            raise KeyboardInterrupt
+
     try:
-        table = compute(journal.extend)
+        table = compute(on_rows)
     except KeyboardInterrupt:
-        journal.close()
         print(f"interrupted: {journal.count} rows kept in {csv_path}; no picture",
               file=sys.stderr)
         return 130
     except GeorotorError as e:
-        journal.close()
         kept = f" ({journal.count} rows kept in {csv_path})" if journal.count else ""
         return _fail(cmd, f"{e}{kept}", 1 if journal.count else 2)
-    journal.close()
+    finally:
+        journal.close()
     table.to_csv(csv_path)
     for w in table.meta.get("warnings", []):
         _warn(cmd, w)
@@ -306,11 +339,13 @@ def _tabulate(cmd: str, out: Path, stem: str, columns: Sequence[str],
     return 0
 
 
-def _speeds_and_out(args: argparse.Namespace) -> tuple[list[float], Path]:
+def _speeds_and_out(args: argparse.Namespace, fe: Any) -> tuple[list[float], Path]:
+    from .analysis.speed import check_speeds
     from .host.table import writable_dir
     from .sweeps.spec import parse_values
 
     speeds = parse_values(args.speeds, "Real", "--speeds", args.max_speeds, "--max-speeds")
+    check_speeds(speeds, "--speeds", fe)
     return speeds, writable_dir(args.out)
 
 
@@ -331,7 +366,11 @@ def _campbell_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> 
             get_method(args.method)
             if not args.h > 0:
                 raise GeorotorError("--h", f"must be > 0, got {args.h:g}")
-        speeds, out = _speeds_and_out(args)
+        speeds, out = _speeds_and_out(args, fe)
+        if args.method is not None:
+            from .analysis.campbell import check_h
+
+            check_h(fe, speeds, args.h, "--h")
     except GeorotorError as e:
         return _fail(cmd, str(e), 2)
 
@@ -366,7 +405,7 @@ def _unbalance_command(ap: argparse.ArgumentParser, args: argparse.Namespace) ->
             nodes[opt] = fe.check_node(f"--{opt}", v)
         if not args.me > 0:
             raise GeorotorError("--me", f"must be > 0 [kg m], got {args.me:g}")
-        speeds, out = _speeds_and_out(args)
+        speeds, out = _speeds_and_out(args, fe)
     except GeorotorError as e:
         return _fail(cmd, str(e), 2)
     grid = (float(fe.speed_grid[0]), float(fe.speed_grid[-1])) if fe.has_speed_grid else None
@@ -559,7 +598,7 @@ COMMANDS: tuple[Command, ...] = (
 
 def _parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
     """The top-level parser and its subcommands' parsers (usage errors name the command)."""
-    ap = argparse.ArgumentParser(prog="georotor", description="georotor command line tools")
+    ap = _Parser(prog="georotor", description="georotor command line tools")
     sub = ap.add_subparsers(dest="command", required=True)
     return ap, {name: add(sub) for name, add, _ in COMMANDS}
 
@@ -571,7 +610,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     run = {name: fn for name, _, fn in COMMANDS}[args.command]
     try:
-        return run(parsers[args.command], args)
+        # the first Ctrl-C stops the work, later ones cannot break the writing of what
+        # finished (georotor.host.interrupt); SIGINT stays ignored until the process exits
+        with first_interrupt_only(keep=True):
+            return run(parsers[args.command], args)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

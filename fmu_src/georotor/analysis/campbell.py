@@ -56,6 +56,7 @@ from ..core.methods import check_stable, get_method
 from ..errors import GeorotorError, check_positive
 from ..host.table import Table
 from ..rotor.fedata import FEModel
+from ..rotor.model import ROUNDING_WORK_MAX
 from .speed import check_speeds, fe_model, grid_note
 
 COLUMNS = ("speed_rad_s", "mode", "whirl", "exact_rad_s", "log_dec", "numerical_rad_s")
@@ -79,6 +80,10 @@ ZETA_MAX = 1.0 / math.sqrt(2.0)
 MAC_MIN = 0.9
 WHIRLS = ("forward", "backward", "mixed", "planar")
 _EPS = float(np.finfo(float).eps)
+# The map's eigenvalues mu are computed to about eps (|mu| <= 1 on a stable map), so a
+# frequency |arg mu| / h is good to about eps / h rad/s: 3 digits (1e-3 relative, as
+# unbalance.SINGULAR) of the slowest mode shown (RIGID) need h >= eps / (1e-3 RIGID).
+H_MIN = _EPS / (1e-3 * RIGID)
 
 
 class CampbellTable(Table):
@@ -204,6 +209,45 @@ def numerical_frequencies(fe: FEModel, W: float, method: str, h: float,
     return out, radius
 
 
+def rate_bound(fe: FEModel, speeds: np.ndarray) -> float:
+    """A bound [1/s] on the eigenvalues of the state matrix A(W) at every speed from
+    min(speeds) to max(speeds): the row-sum norm of D^-1 A(W) D, one diagonal scaling D
+    (scipy's matrix_balance at the fastest speed) for all, at the ends of the range and the
+    coefficient grid's speeds inside it. Between those A(W) is affine in W (K(W), C(W) linear,
+    W G), so the norm, convex in W, is largest at one of them."""
+    from scipy.linalg import matrix_balance
+
+    lo, hi = float(np.min(speeds)), float(np.max(speeds))
+    where = {lo, hi} | {float(g) for g in fe.speed_grid if lo < g < hi}
+    top = hi if abs(hi) >= abs(lo) else lo
+    A = fe.at(top)[0].rotor(top).A
+    d = matrix_balance(A, permute=False, separate=True)[1][0]
+    rate = 0.0
+    for W in where:
+        A = fe.at(W)[0].rotor(W).A
+        rate = max(rate, float((np.abs(A) * (d[None, :] / d[:, None])).sum(axis=1).max()))
+    return rate
+
+
+def check_h(fe: FEModel, speeds: np.ndarray, h: float, name: str = "h") -> float:
+    """``h`` if a method's map at step h shows the model's frequencies at these speeds: from
+    H_MIN (3 digits of the slowest mode shown) to the step at which h times the fastest rate
+    (:func:`rate_bound`) reaches ROUNDING_WORK_MAX (beyond, the map is rounding noise: the
+    core refuses such substeps too); else GeorotorError naming ``name`` and the range."""
+    h = check_positive(name, h)
+    rate = rate_bound(fe, speeds)
+    top = ROUNDING_WORK_MAX / rate
+    why = (f"(below, the map's frequencies keep fewer than 3 digits; above, h times the "
+           f"fastest rate of {fe.name!r} at these speeds, {rate:.3g} 1/s, exceeds "
+           f"{ROUNDING_WORK_MAX:g} and the map is rounding noise)")
+    if top < H_MIN:
+        raise GeorotorError(name, f"no step works here: h must be at least {H_MIN:.3g} s and "
+                            f"at most {top:.3g} s {why}")
+    if not H_MIN <= h <= top:
+        raise GeorotorError(name, f"must be in [{H_MIN:.3g}, {top:.3g}] s {why}, got {h:g}")
+    return h
+
+
 # --- the diagram ---------------------------------------------------------------------------
 def _numbers(last: dict[int, np.ndarray], lam: np.ndarray, Q: np.ndarray) -> np.ndarray:
     """Mode numbers of the shapes Q (columns): a known mode's where the MAC with its last
@@ -231,7 +275,7 @@ def campbell(model: str | Path | FEModel, speeds: Sequence[float] | np.ndarray,
     the method's frequency of each mode at step h. Rows in speed order, then mode order;
     ``on_rows`` sees each speed's rows as soon as they exist."""
     fe = fe_model(model)
-    speeds = check_speeds(speeds)
+    speeds = check_speeds(speeds, fe=fe)
     if isinstance(modes, bool) or not isinstance(modes, (int, np.integer)) or modes < 1:
         raise GeorotorError("modes", f"must be a whole number >= 1, got {modes!r}")
     if (method is None) != (h is None):
@@ -240,7 +284,7 @@ def campbell(model: str | Path | FEModel, speeds: Sequence[float] | np.ndarray,
     warnings = [w for w in (grid_note(fe, speeds),) if w]
     if method is not None:
         method = get_method(method).name
-        h = check_positive("h", h)
+        h = check_h(fe, speeds, h)
     rows: list[dict] = []
     last: dict[int, np.ndarray] = {}  # mode number -> its shape (q part) where last shown
     unstable = ""

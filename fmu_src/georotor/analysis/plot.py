@@ -81,7 +81,8 @@ def plot_campbell(table: CampbellTable, out_png: str | os.PathLike) -> None:
     for kind, st in _WHIRL_STYLE.items():
         ax.plot([], [], ls="none", color="0.3", ms=st.get("ms", 4.5), label=f"{kind} whirl",
                 **{k: v for k, v in st.items() if k != "ms"})
-    ax.set_xlim(lo, hi if hi > lo else lo + 1.0)
+    # one speed: a span around it that a double can tell from it (lo + 1 == lo at 1e17 rad/s)
+    ax.set_xlim(lo, hi if hi > lo else lo + max(1.0, 1e-3 * abs(lo)))
     ax.set_ylim(0, 1.08 * max(top, hi))
     ax.set_xlabel("shaft speed Ω [rad/s]")
     ax.set_ylabel("damped natural frequency [rad/s]")
@@ -110,7 +111,8 @@ def plot_unbalance(table: UnbalanceTable, out_png: str | os.PathLike,
     ax1.plot(W, table["major_axis_m"], color="k", lw=2.0, label="orbit semi-major axis")
     ax1.plot(W, table["amplitude_x_m"], color="tab:blue", lw=1.2, label="|x|")
     ax1.plot(W, table["amplitude_y_m"], color="tab:orange", lw=1.2, ls="--", label="|y|")
-    ax1.set_yscale("log")
+    if any(np.any(table[c] > 0) for c in ("major_axis_m", "amplitude_x_m", "amplitude_y_m")):
+        ax1.set_yscale("log")  # (no positive amplitude, e.g. the one speed 0: a linear axis)
     ax1.set_ylabel("amplitude [m]")
     for col, c, ls, label in (("phase_x_rad", "tab:blue", "-", "phase of x"),
                               ("phase_y_rad", "tab:orange", "--", "phase of y")):

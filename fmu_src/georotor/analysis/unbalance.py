@@ -21,6 +21,7 @@ solution's relative error bound cond(Z) eps exceeds SINGULAR the row is empty an
 from __future__ import annotations
 
 import math
+import sys
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -41,6 +42,9 @@ ME = Range(0.0, low_open=True)  # an unbalance of 0 has no response to show
 # undamped resonance (the bundled models have cond(Z) eps <= 4e-7 between their resonances).
 SINGULAR = 1e-3
 _EPS = float(np.finfo(float).eps)
+# The largest response amplitude [m] kept: a quarter of the double range, so that the orbit's
+# axes (|X + iY| / 2 + |X - iY| / 2, sums of two amplitudes) stay finite.
+RESPONSE_MAX = sys.float_info.max / 4
 
 
 def solve_harmonic(Z: np.ndarray, F: np.ndarray) -> np.ndarray | None:
@@ -77,15 +81,24 @@ def unbalance_response(model: str | Path | FEModel, node: int, me: float,
     probe = fe.check_node("probe", probe)
     me = ME.check("me", me)
     phase = Range().check("phase", phase)
-    speeds = check_speeds(speeds)
+    speeds = check_speeds(speeds, fe=fe)
     notes = [w for w in (grid_note(fe, speeds),) if w]
     ix, iy = fe.dof(probe, 0), fe.dof(probe, 1)
     rows, singular = [], []
     for W in speeds:
         fe_W, _ = fe.at(float(W))
-        F = fe.unbalance_phasor(node, me, phase, float(W))
+        # the response to a unit unbalance, times me (linear): me enters no solve, so a large
+        # me is never taken for a singular matrix
+        F = fe.unbalance_phasor(node, 1.0, phase, float(W))
         Q = solve_harmonic(fe_W.harmonic_matrix(float(W)), F)
         X, Y = (math.nan, math.nan) if Q is None else (complex(Q[ix]), complex(Q[iy]))
+        if Q is not None and np.isfinite(X) and np.isfinite(Y):
+            unit = max(abs(X), abs(Y), major_axis(X, Y))
+            if not me * unit <= RESPONSE_MAX:
+                raise GeorotorError("me", f"the response at {W:g} rad/s, {unit:.3g} m per kg m, "
+                                    f"times me is beyond the double range: me must be at most "
+                                    f"{RESPONSE_MAX / unit:.3g} kg m at this speed, got {me:g}")
+            X, Y = me * X, me * Y
         if Q is not None and np.isfinite(X) and np.isfinite(Y):
             row = {"speed_rad_s": float(W), "amplitude_x_m": abs(X),
                    "phase_x_rad": math.atan2(X.imag, X.real), "amplitude_y_m": abs(Y),

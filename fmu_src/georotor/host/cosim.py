@@ -50,9 +50,13 @@ from typing import Any
 import numpy as np
 
 from ..core.grid import Grid
-from .fmu import KIND, CosimError, FMUInstance
+from .fmu import KIND, CosimError, FMUInstance, read_model
 
 JACOBI, GAUSS_SEIDEL = "jacobi", "gauss-seidel"
+# The most communication steps of a run (Master's max_steps goes past it): the result keeps a
+# row per communication point in memory (1e7 rows of ten doubles are 800 MB), and every step
+# is at least one fmi2DoStep per FMU.
+MAX_STEPS = 10_000_000
 ORDERINGS = (JACOBI, GAUSS_SEIDEL)
 
 Accept = Callable[[float, float, Mapping[str, float], Mapping[str, float]], bool]
@@ -86,12 +90,10 @@ class System:
 
     def add(self, name: str, fmu: str | Path,
             start_values: Mapping[str, Any] | None = None) -> System:
-        from fmpy import read_model_description
-
         if not name or "." in name or name in self.instances:
             raise CosimError(f"instance name {name!r} must be new, non-empty and without '.'")
         path = Path(fmu)
-        md = read_model_description(str(path))
+        md = read_model(path)  # (bounded: a device or a zip bomb is refused, not read)
         if md.coSimulation is None:
             raise CosimError(f"{path.name} has no co-simulation interface")
         inst = Instance(name, path, dict(start_values or {}),
@@ -151,6 +153,7 @@ class Master:
         init_exchange: bool = True,
         accept: Accept | None = None,
         max_refinements: int = 6,  # up to 2**6 = 64 sub-steps per communication step
+        max_steps: int = MAX_STEPS,
     ) -> None:
         if not (step > 0.0 and math.isfinite(step)):
             raise CosimError(f"step must be finite and > 0, got {step}")
@@ -166,7 +169,7 @@ class Master:
             raise CosimError("max_refinements must be >= 0")
         self.system, self.step, self.ordering, self.order = system, float(step), ordering, order
         self.init_exchange, self.accept = init_exchange, accept
-        self.max_refinements = max_refinements
+        self.max_refinements, self.max_steps = max_refinements, max_steps
         self.stats: dict[str, int] = {}
 
     def run(self, stop_time: float, start_time: float = 0.0,
@@ -179,6 +182,12 @@ class Master:
         names = self.system.outputs() if outputs is None else list(outputs)
         if len(set(names)) != len(names):
             raise CosimError("outputs must not repeat a variable")
+        n = (stop_time - start_time) / self.step
+        if not n <= self.max_steps:  # (an overflow to inf too: 10 s / 5e-324 s)
+            raise CosimError(f"step = {self.step:g} s: ({stop_time:g} - {start_time:g}) s / step "
+                             f"is {n:.3g} communication steps, more than max_steps = "
+                             f"{self.max_steps} (a row of results is kept for each): take a "
+                             "longer step, or give max_steps")
         grid = Grid(start_time, stop_time, self.step)
         n_steps = grid.n
         rows = np.empty(n_steps + 1, dtype=[("time", np.float64)] + [

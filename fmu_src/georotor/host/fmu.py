@@ -10,13 +10,14 @@ Every master here (the co-simulation master, the sweeps, the tests) drives FMUs 
 from __future__ import annotations
 
 import shutil
+import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..errors import GeorotorError
+from ..errors import GeorotorError, shown
 from ..fmi.sequence import INSTANTIATED, settable_in
 from . import fmulog
 
@@ -25,6 +26,9 @@ KIND = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean
         "String": "String"}
 LOG_LIMIT = 20  # messages kept per instance, for the error text
 _TRUE, _FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")
+# The modelDescription.xml is parsed whole (lxml): 256 MiB is a million variables of about
+# 250 bytes each, far beyond any FMU, and keeps out an archive that inflates to gigabytes.
+MD_MAX = 256 << 20
 
 
 def settable(var: Any) -> bool:
@@ -62,6 +66,47 @@ def convert_value(typ: str, value: Any, name: str) -> Any:
         raise GeorotorError(name, f"{typ} value expected: {e}") from None
 
 
+def read_model(fmu: str | Path) -> Any:
+    """fmpy's ModelDescription of ``fmu`` (an .fmu archive, or an extracted FMU's folder),
+    read within bounds: a regular file (a device or a pipe, /dev/zero, has no end where a
+    zip's central directory could be found, and was read without end), a zip archive with a
+    modelDescription.xml of at most MD_MAX bytes; CosimError naming the file otherwise."""
+    from fmpy import read_model_description
+
+    path = Path(fmu)
+    name = shown(str(path))
+    try:
+        if path.is_dir():
+            xml = path / "modelDescription.xml"
+            if not xml.is_file():
+                raise CosimError(f"{name} is not an FMU (a folder without a "
+                                 "modelDescription.xml file)")
+            size = xml.stat().st_size
+        elif path.is_file():
+            if not zipfile.is_zipfile(path):  # (reads only the file's end)
+                raise CosimError(f"{name} is not an FMU (not a zip archive)")
+            with zipfile.ZipFile(path) as zf:
+                try:
+                    size = zf.getinfo("modelDescription.xml").file_size
+                except KeyError:
+                    raise CosimError(f"{name} is not an FMU (no modelDescription.xml in the "
+                                     "archive)") from None
+        else:
+            why = "no such file" if not path.exists() else "not a regular file or folder"
+            raise CosimError(f"{name} is not an FMU ({why})")
+    except (OSError, zipfile.BadZipFile) as e:
+        raise CosimError(f"{name}: cannot be read ({getattr(e, 'strerror', None) or e})"
+                         ) from None
+    if size > MD_MAX:
+        raise CosimError(f"{name}: its modelDescription.xml is {size} bytes, more than the "
+                         f"{MD_MAX} read (MD_MAX)")
+    try:
+        return read_model_description(str(path))
+    except Exception as e:  # fmpy's and lxml's errors on a broken modelDescription.xml
+        raise CosimError(f"{name}: unreadable modelDescription.xml: {type(e).__name__}: "
+                         f"{shown(str(e))}") from None
+
+
 class FMUInstance:
     """An extracted, instantiated co-simulation FMU; its log messages are kept in ``log``
     (routed by instance name: names must be unique per process). ``close()`` frees it and
@@ -69,12 +114,11 @@ class FMUInstance:
 
     def __init__(self, fmu: str | Path, name: str, model_description: Any = None,
                  unzipdir: str | None = None, log_limit: int | None = LOG_LIMIT) -> None:
-        from fmpy import extract, read_model_description
+        from fmpy import extract
         from fmpy.fmi2 import FMU2Slave
 
         self.name = name
-        self.md = read_model_description(str(fmu)) if model_description is None \
-            else model_description
+        self.md = read_model(fmu) if model_description is None else model_description
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.log = fmulog.register(name, log_limit)
         self._callbacks = fmulog.callbacks()  # kept: the FMU holds a pointer to it

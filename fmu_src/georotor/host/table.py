@@ -21,7 +21,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from ..errors import GeorotorError
+from ..errors import GeorotorError, shown
 
 
 def cell(v: Any) -> str:
@@ -131,14 +131,14 @@ def writable_dir(path: str | os.PathLike | None, option: str = "--out") -> Path:
     if not text.strip():
         raise GeorotorError(option, "must name an output directory, got an empty path")
     p = Path(text).expanduser()
-    if p.exists() and not p.is_dir():
-        raise GeorotorError(option, f"{text!r} is a file, not a directory")
-    try:
+    try:  # every look at the path may fail: a name too long, a component that is a file, ...
+        if p.exists() and not p.is_dir():
+            raise GeorotorError(option, f"{shown(text)} is a file, not a directory")
         p.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(prefix=".georotor-write-check.", dir=p)
         os.close(fd)
         os.unlink(probe)
     except OSError as e:
-        raise GeorotorError(option, f"cannot write into {text!r}: "
+        raise GeorotorError(option, f"cannot write into {shown(text)}: "
                             f"{e.strerror or e}") from None
     return p

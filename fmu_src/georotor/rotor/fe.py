@@ -36,6 +36,7 @@ output stays the rotor's own (the port's stiffness belongs to the component).
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 import scipy.linalg as sla
@@ -489,7 +490,6 @@ class FERotorModel:
         x0 = None
         if any(release):
             F = np.asarray(release, float)
-            Fq = self.core.force_B[self.system.ndof:, :2] @ F  # in stepped coordinates
             sysm = self.system
             # a free rigid-body mode (e.g. axial/torsional dofs of a 6-dof file) makes K singular;
             # LAPACK may not see it exactly, so ask for the lowest natural frequency: below 1e-6
@@ -501,7 +501,17 @@ class FERotorModel:
                          "holds the rotor)" if self.ports else "")
                 raise GeorotorError("release_Fx", "K is singular (an unrestrained rigid-body "
                                     f"mode): no static deflection to release from{ports}")
-            q0 = np.linalg.solve(sysm.K, Fq)
+            # per unit force, then times F (linear): a solve with a right-hand side near the
+            # double range overflowed inside the LU and was refused as "x0"
+            U = np.linalg.solve(sysm.K, self.core.force_B[self.system.ndof:, :2])
+            with np.errstate(over="ignore", invalid="ignore"):
+                q0 = U @ F
+            if not np.all(np.isfinite(q0)):  # (half the range each: the two forces add)
+                k = int(abs(F[1]) > abs(F[0]))
+                name = ("release_Fx", "release_Fy")[k]
+                raise GeorotorError(name, f"the static deflection K^-1 F is beyond the double "
+                                    f"range: |{name}| must be below "
+                                    f"{sys.float_info.max / 2 / np.abs(U[:, k]).max():.3g} N")
             x0 = np.concatenate([q0, np.zeros(self.system.ndof)])
         self.core.reset(t0, x0)
         self._x_lin = self._x_lin_undo = self.core.x

@@ -556,7 +556,9 @@ def load(model: str | Path, data_dir: Path | None = None, method: str = "midpoin
         n = M.shape[0]
         K, C, G = (_matrix(k, _entry(data, k), n) for k in ("K", "C", "G"))
         scale = float(np.abs(M).max())
-        if scale == 0.0 or np.abs(M - M.T).max() > SYM_TOL * scale:
+        if scale == 0.0:
+            raise GeorotorError("model['M']", "is all zero: must be positive definite")
+        if np.abs(M - M.T).max() > SYM_TOL * scale:
             raise GeorotorError("model['M']", "must be symmetric (max |M - M^T| <= "
                                 f"{SYM_TOL:g} max |M|)")
         try:

@@ -27,6 +27,14 @@ T = TypeVar("T")
 # dask's own connect timeout (distributed.comm.timeouts.connect defaults to 30 s); every
 # scheduler interaction gets at most this long, --scheduler-timeout changes it.
 SCHEDULER_TIMEOUT = 30.0
+# The longest it may be: the waits are thread joins and lock timeouts, which the platform
+# bounds (threading.TIMEOUT_MAX), and some add a second to it: half of that bound.
+SCHEDULER_TIMEOUT_MAX = threading.TIMEOUT_MAX / 2
+# The most worker processes of a local cluster: a point is CPU-bound in one process (the FMU
+# holds that Python's lock), so workers beyond the cores only share them, and each starts its
+# own Python with numpy, scipy and dask; 4 per core leaves room for points that wait rather
+# than compute (a rig reading its FMUs from a shared file system).
+MAX_WORKERS = 4 * (os.cpu_count() or 1)
 DEFAULT_PORT = 8786  # dask's scheduler port
 # A dask handshake message is a few hundred bytes (msgpack of versions and options); a first
 # length above 1 MiB is no dask peer (HTTP's "HTTP/1.0" read as a length is 3.5e18).
@@ -118,17 +126,20 @@ def alive(client: Any, timeout: float = SCHEDULER_TIMEOUT) -> None:
 
 
 @contextmanager
-def _sigint_ignored() -> Iterator[None]:
-    """Spawn worker processes with SIGINT ignored (they inherit it): a terminal's Ctrl-C goes
-    to the whole process group, and only this process should handle it, cleanly."""
+def _sigint_blocked() -> Iterator[None]:
+    """Start the cluster with SIGINT blocked in this thread: the threads dask starts here and
+    the worker processes they spawn inherit the mask, so a terminal's Ctrl-C, which goes to
+    the whole process group, reaches only this process. Here the signal is held back while
+    the cluster starts (bounded: at most MAX_WORKERS processes) and delivered after it, not
+    lost as under SIG_IGN."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, old)
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 @contextmanager
@@ -176,22 +187,41 @@ def dask_client(workers: int | None = None, scheduler: str | None = None,
                 pass  # the results are in; a scheduler that stopped answering is its own
         return
     n = workers if workers is not None else min(os.cpu_count() or 1, max(1, n_tasks or 1))
-    if n < 1:
-        raise GeorotorError("workers", f"must be >= 1, got {n}")
+    check_workers(n)
     # Our own cluster, our own messages: a point's failure is in its row, and what dask would
     # log on a loaded machine at shutdown (a heartbeat racing the scheduler's close) is noise.
     with _quiet_dask_logs(logging.CRITICAL):
-        with _sigint_ignored():
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=logging.CRITICAL)
-        try:
+        cluster = None
+        try:  # (a Ctrl-C held back while it started arrives as the block ends: closed too)
+            with _sigint_blocked():
+                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                       dashboard_address=":0", silence_logs=logging.CRITICAL)
             client = Client(cluster)
             try:
                 yield client
             finally:
                 client.close()
         finally:
-            cluster.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def check_workers(n: int, name: str = "workers") -> int:
+    """``n`` if a local cluster may have that many worker processes (1..MAX_WORKERS), else
+    GeorotorError naming ``name``."""
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_WORKERS:
+        raise GeorotorError(name, f"must be a whole number in 1..{MAX_WORKERS} (4 per core: "
+                            f"more processes than that only share the cores), got {n!r}")
+    return n
+
+
+def check_timeout(timeout: float, name: str = "scheduler_timeout") -> float:
+    """``timeout`` if it is in (0, SCHEDULER_TIMEOUT_MAX] s, else GeorotorError naming
+    ``name``."""
+    if not 0 < timeout <= SCHEDULER_TIMEOUT_MAX:
+        raise GeorotorError(name, f"must be in (0, {SCHEDULER_TIMEOUT_MAX:.4g}] s (half the "
+                            f"longest wait this platform's locks support), got {timeout:g}")
+    return float(timeout)
 
 
 @contextmanager

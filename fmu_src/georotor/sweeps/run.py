@@ -25,13 +25,16 @@ import math
 import os
 import time
 import uuid
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from ..errors import GeorotorError
+from ..host.interrupt import fired as interrupt_fired
+from ..host.interrupt import first_interrupt_only
 from ..host.progress import Progress
-from .cluster import SCHEDULER_TIMEOUT, alive, bounded, client_scope
+from .cluster import SCHEDULER_TIMEOUT, alive, bounded, check_timeout, client_scope
 from .refine import resonance_points
 from .spec import MAX_POINTS, check_params, check_size, choose_outputs, fmu_info, grid, grid_size
 from .table import STATS, SweepInterrupted, SweepTable, error_row, result_columns
@@ -39,6 +42,10 @@ from .worker import InstanceCachePlugin, run_point
 
 HEARTBEAT = 10.0  # s between checks that the scheduler still answers while points run
 POLL = 0.05  # s between looks for finished points
+# The most communication steps a point takes: a point keeps every communication point's
+# outputs in memory for its statistics ((n + 1) x outputs doubles in every worker at once:
+# 80 MB an output at 1e7 steps), and each step is at least one fmi2DoStep and one fmi2Get.
+MAX_STEPS = 10_000_000
 
 
 class SweepLost(GeorotorError):
@@ -47,6 +54,19 @@ class SweepLost(GeorotorError):
     def __init__(self, message: str, table: SweepTable) -> None:
         super().__init__("scheduler", message)
         self.table = table
+
+
+def check_steps(t0: float, t_end: float, step: float,
+                names: tuple[str, str] = ("t_end", "step")) -> int:
+    """The number of communication steps from t0 to t_end, at most MAX_STEPS (else
+    GeorotorError naming both ``names``: the stop time and the step)."""
+    n = (t_end - t0) / step
+    if not n <= MAX_STEPS:
+        raise GeorotorError(f"{names[0]} / {names[1]}", f"({t_end:g} - {t0:g}) s / {step:g} s "
+                            f"is {n:.3g} communication steps a point, more than {MAX_STEPS} "
+                            "(each keeps the outputs in the worker's memory): give a longer "
+                            f"{names[1]} or a shorter {names[0]}")
+    return max(1, math.ceil(n))
 
 
 def check_stat_names(stats: Sequence[str]) -> tuple[str, ...]:
@@ -116,6 +136,7 @@ def sweep(
     method's omega_h (:mod:`.refine`); at most ``max_points`` points (MAX_POINTS' reason).
     Returns the rows in input order; raises :class:`SweepInterrupted` on Ctrl-C.
     """
+    timeout = check_timeout(timeout, "timeout")
     info = fmu_info(fmu)
     typed = check_params(info, params)
     check_size(grid_size(typed), max_points)  # before the points exist
@@ -128,6 +149,7 @@ def sweep(
     if not (math.isfinite(t_end) and t_end > info.start_time):
         raise GeorotorError("t_end", f"must be finite and > the start time "
                             f"{info.start_time:g}, got {t_end}")
+    check_steps(info.start_time, t_end, step)
     points = grid(typed)
     if refine:
         points += resonance_points(info, typed, t_end)
@@ -161,7 +183,10 @@ def sweep(
             on_row(i, {**points[i], **row})
 
     futures: list[Any] = []
-    with client_scope(client, workers, scheduler, len(points), timeout) as cl:
+    # a second Ctrl-C cannot break the clean-up of the first; one while the cluster closes
+    # keeps the rows too
+    with first_interrupt_only(), _kept_on_interrupt(lambda: bool(futures), table), \
+            client_scope(client, workers, scheduler, len(points), timeout) as cl:
         bar = Progress(len(points), enabled=progress)
         try:
             from distributed import as_completed
@@ -185,6 +210,8 @@ def sweep(
             while not done.is_empty():
                 batch = done.next_batch(block=False)
                 if not batch:
+                    if interrupt_fired():  # a first Ctrl-C that a callback swallowed
+                        raise KeyboardInterrupt
                     if time.monotonic() - beat > HEARTBEAT:
                         alive(cl, timeout)
                         beat = time.monotonic()
@@ -213,6 +240,21 @@ def sweep(
         except GeorotorError:
             pass  # every row is in; the scheduler drops the data with the client
     return table()
+
+
+@contextmanager
+def _kept_on_interrupt(submitted: Callable[[], bool],
+                       table: Callable[[bool], SweepTable]) -> Iterator[None]:
+    """A KeyboardInterrupt outside the points' loop (while the cluster starts or closes) as
+    SweepInterrupted with the rows that finished, once points were submitted."""
+    try:
+        yield
+    except SweepInterrupted:
+        raise
+    except KeyboardInterrupt:
+        if not submitted():
+            raise  # nothing was submitted: nothing finished
+        raise SweepInterrupted(table(True)) from None
 
 
 def _keep_finished(cl: Any, futures: list[Any], results: list[dict[str, Any] | None],

@@ -6,15 +6,14 @@ from __future__ import annotations
 import itertools
 import math
 import os
-import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from ..errors import GeorotorError
-from ..host.fmu import convert_value, settable
+from ..errors import GeorotorError, shown
+from ..host.fmu import CosimError, convert_value, read_model, settable
 
 
 @dataclass(frozen=True)
@@ -53,21 +52,16 @@ class FMUInfo:
 def fmu_info(fmu: str | os.PathLike) -> FMUInfo:
     """Read the modelDescription: settable variables with their types, outputs, units,
     DefaultExperiment; GeorotorError naming the file when it is not a co-simulation FMU."""
-    from fmpy import read_model_description
-
     path = os.path.abspath(os.fspath(fmu))
-    if not os.path.isfile(path):
-        raise GeorotorError("fmu", f"no such file: {path}")
+    if not os.path.exists(path):
+        raise GeorotorError("fmu", f"no such file: {shown(path)}")
+    if not os.path.isfile(path):  # (the sweep sends the file's bytes to its workers)
+        raise GeorotorError("fmu", f"{shown(path)} is not an FMU file (a folder, a device or "
+                            "a pipe); give the .fmu archive")
     try:
-        md = read_model_description(path)
-    except zipfile.BadZipFile:
-        raise GeorotorError("fmu", f"{path} is not an FMU (not a zip archive)") from None
-    except KeyError:
-        raise GeorotorError("fmu", f"{path} is not an FMU (no modelDescription.xml in the "
-                            "archive)") from None
-    except Exception as e:  # fmpy's and lxml's errors on a broken modelDescription.xml
-        raise GeorotorError("fmu", f"{path}: unreadable modelDescription.xml: "
-                            f"{type(e).__name__}: {e}") from None
+        md = read_model(path)  # (bounded: a device, a pipe or a zip bomb is refused)
+    except CosimError as e:
+        raise GeorotorError("fmu", str(e)) from None
     if md.coSimulation is None:
         raise GeorotorError("fmu", f"{path} is not a co-simulation FMU")
     variables = {}
@@ -148,9 +142,10 @@ def grid(params: Mapping[str, Sequence[Any]]) -> list[dict[str, Any]]:
 
 def parse_values(spec: str, typ: str, name: str = "value", max_points: int = MAX_POINTS,
                  option: str = "--max-points") -> list[Any]:
-    """``a:b:n`` (Real/Integer: n points from a to b inclusive, n <= max_points, else
-    GeorotorError naming ``option``) or ``x,y,z``, typed."""
+    """``a:b:n`` (Real/Integer: n points from a to b inclusive) or ``x,y,z``, typed; at most
+    ``max_points`` values either way (else GeorotorError naming ``option``)."""
     spec = spec.strip()
+    what = "values" if option != "--max-points" else "points (each a dask task and a row)"
     if not spec:
         raise GeorotorError(name, "empty value list")
     parts = spec.split(":")
@@ -165,11 +160,11 @@ def parse_values(spec: str, typ: str, name: str = "value", max_points: int = MAX
                                 f"got {spec!r}") from None
         if n < 1 or not (math.isfinite(a) and math.isfinite(b)):
             raise GeorotorError(name, f"a range a:b:n needs finite a, b and n >= 1, got {spec!r}")
-        check_size(n, max_points, option, "values" if option != "--max-points" else
-                   "points (each a dask task and a row)")  # before the values exist
+        check_size(n, max_points, option, what)  # before the values exist
         values = np.linspace(a, b, n) if n > 1 else np.array([a])
         # linspace values, not a + i*(b - a)/(n - 1) by hand: the ends are exactly a and b
         return [convert_value(typ, float(v), name) for v in values]
+    check_size(spec.count(",") + 1, max_points, option, what)  # a list: the same cap
     return [convert_value(typ, item.strip(), name) for item in spec.split(",")]
 
 

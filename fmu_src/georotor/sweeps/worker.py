@@ -45,6 +45,9 @@ class _Instance:
 
     def __init__(self, fmu_path: str) -> None:
         self.broken = False
+        # running a point (set and read under _LOCK): clear_instances() then leaves the
+        # instance to the point's thread to close after it, instead of freeing it under it
+        self.busy = self.closing = False
         workdir = tempfile.mkdtemp(prefix="georotor_sweep_", dir=_scratch_dir())
         # unique per process: the FMU's messages are routed to their instance by this name
         try:
@@ -133,10 +136,17 @@ def _instance(digest: str, fmu: str, data: bytes | None) -> _Instance:
 
 
 def clear_instances() -> None:
-    """Free every cached FMU instance of this process and delete its extracted files."""
+    """Free every cached FMU instance of this process and delete its extracted files; one
+    that is running a point (a worker closing after Ctrl-C cancelled its task, which dask
+    does not stop) is closed by that point's thread when it ends: freeing it under the
+    running point made its next call fail ("fmi2GetReal: instance ... was already freed")."""
     with _LOCK:
         while _INSTANCES:
-            _INSTANCES.popitem()[1].close()
+            inst = _INSTANCES.popitem()[1]
+            if inst.busy:
+                inst.closing = True
+            else:
+                inst.close()
 
 
 atexit.register(clear_instances)
@@ -192,6 +202,7 @@ def run_point(point: Mapping[str, Any], fmu: str, digest: str, t_end: float, ste
         else:
             with _LOCK:
                 inst = _instance(digest, fmu, data)
+                inst.busy = True
             t_start = time.perf_counter()  # a point's cost, not the one-time instantiation
             try:
                 t, rec = inst.run(point, t_end, step, outputs)
@@ -199,9 +210,12 @@ def run_point(point: Mapping[str, Any], fmu: str, digest: str, t_end: float, ste
                 return error_row(f"{e}{inst._log_text()}", time.perf_counter() - t_start,
                                  columns)
             finally:
-                if inst.broken:  # fmi2Reset failed: a fresh instance for the next point
-                    with _LOCK:
-                        _INSTANCES.pop(digest, None)
+                with _LOCK:
+                    inst.busy = False
+                    if inst.broken and _INSTANCES.get(digest) is inst:
+                        _INSTANCES.pop(digest)  # fmi2Reset failed: a fresh one next time
+                    close = inst.broken or inst.closing
+                if close:
                     inst.close()
         w = None if omega is None else float(point.get("Omega", omega))  # the point's own
         res: dict[str, Any] = summarize(t, rec, outputs, stats, w, t_steady)
