@@ -35,6 +35,9 @@ SCHEDULER_TIMEOUT_MAX = threading.TIMEOUT_MAX / 2
 # own Python with numpy, scipy and dask; 4 per core leaves room for points that wait rather
 # than compute (a rig reading its FMUs from a shared file system).
 MAX_WORKERS = 4 * (os.cpu_count() or 1)
+# The longest a local worker process may take to start, per worker, against a hang only: its
+# Python imports numpy, scipy and dask on a machine that may be busy.
+WORKER_START = 60.0
 DEFAULT_PORT = 8786  # dask's scheduler port
 # A dask handshake message is a few hundred bytes (msgpack of versions and options); a first
 # length above 1 MiB is no dask peer (HTTP's "HTTP/1.0" read as a length is 3.5e18).
@@ -126,20 +129,48 @@ def alive(client: Any, timeout: float = SCHEDULER_TIMEOUT) -> None:
 
 
 @contextmanager
-def _sigint_blocked() -> Iterator[None]:
-    """Start the cluster with SIGINT blocked in this thread: the threads dask starts here and
-    the worker processes they spawn inherit the mask, so a terminal's Ctrl-C, which goes to
-    the whole process group, reaches only this process. Here the signal is held back while
-    the cluster starts (bounded: at most MAX_WORKERS processes) and delivered after it, not
-    lost as under SIG_IGN."""
+def _sigint_ignored() -> Iterator[None]:
+    """SIGINT ignored in this process while worker processes are spawned: they inherit the
+    disposition through exec (not a blocked mask: multiprocessing's spawn clears that), so a
+    terminal's Ctrl-C, which goes to the whole process group, reaches only this process."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        signal.signal(signal.SIGINT, old)
+
+
+@contextmanager
+def _sigint_deferred() -> Iterator[None]:
+    """SIGINT held back in the block and raised after it (to the handler before it): dask's
+    synchronous calls (starting, connecting to, closing a cluster) break on a KeyboardInterrupt
+    inside them ("UnboundLocalError: ... 'result'"); each is bounded by dask's timeouts."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got: list[int] = []
+    old = signal.signal(signal.SIGINT, lambda signum, frame: got.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+        if got:
+            signal.raise_signal(signal.SIGINT)
+
+
+def _spawned(n: int, before: int, timeout: float) -> None:
+    """Wait (at most ``timeout`` s) until ``n`` more worker processes than ``before`` exist:
+    multiprocessing lists a process once its exec is done, after which SIGINT's disposition
+    no longer matters to it."""
+    import multiprocessing
+    import time
+
+    deadline = time.monotonic() + timeout
+    while len(multiprocessing.active_children()) < before + n and time.monotonic() < deadline:
+        time.sleep(0.01)
 
 
 @contextmanager
@@ -191,18 +222,30 @@ def dask_client(workers: int | None = None, scheduler: str | None = None,
     # Our own cluster, our own messages: a point's failure is in its row, and what dask would
     # log on a loaded machine at shutdown (a heartbeat racing the scheduler's close) is noise.
     with _quiet_dask_logs(logging.CRITICAL):
-        cluster = None
-        try:  # (a Ctrl-C held back while it started arrives as the block ends: closed too)
-            with _sigint_blocked():
-                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                       dashboard_address=":0", silence_logs=logging.CRITICAL)
-            client = Client(cluster)
+        import multiprocessing
+
+        # no worker at first: SIGINT is ignored only while they are spawned (a Ctrl-C then is
+        # lost), and held back (not lost) while they start and while the cluster closes
+        with _sigint_deferred():
+            cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=logging.CRITICAL)
+        try:
+            before = len(multiprocessing.active_children())
+            with _sigint_ignored():
+                cluster.scale(n)
+                _spawned(n, before, timeout)
+            client = None
             try:
+                with _sigint_deferred():
+                    client = Client(cluster)
+                    client.wait_for_workers(n, timeout=timeout + WORKER_START * n)
                 yield client
             finally:
-                client.close()
+                with _sigint_deferred():
+                    if client is not None:
+                        client.close()
         finally:
-            if cluster is not None:
+            with _sigint_deferred():
                 cluster.close()
 
 
