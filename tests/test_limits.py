@@ -327,6 +327,16 @@ def _workers(pid: int) -> list:
         return []
 
 
+def _ignores_sigint(pid: int) -> bool:
+    """Whether process ``pid`` has SIGINT's disposition at SIG_IGN (/proc's SigIgn mask)."""
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            mask = next(int(line.split()[1], 16) for line in fh if line.startswith("SigIgn"))
+    except (OSError, StopIteration):
+        return False
+    return bool(mask >> (signal.SIGINT - 1) & 1)
+
+
 def _interrupted_sweep(jeffcott: str, out: Path, how: str, delay: float
                        ) -> tuple[int, list[str], list[dict]]:
     """A sweep of 40 points interrupted after 4 finished: ``how`` 'group twice' (SIGINT to
@@ -343,10 +353,12 @@ def _interrupted_sweep(jeffcott: str, out: Path, how: str, delay: float
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     seen = []
     try:
-        if how == "start":  # as soon as the first worker process exists
+        if how == "start":  # once both workers are spawned, while they start
             deadline = time.monotonic() + 120
-            while time.monotonic() < deadline and not _workers(p.pid):
-                time.sleep(0.05)
+            while time.monotonic() < deadline and not (len(_workers(p.pid)) == 2
+                                                      and not _ignores_sigint(p.pid)):
+                time.sleep(0.01)
+            assert all(_ignores_sigint(w.pid) for w in _workers(p.pid))
             os.killpg(p.pid, signal.SIGINT)
         else:
             for line in p.stderr:  # not a tty: one progress line per tenth
@@ -399,9 +411,11 @@ def test_ctrl_c_is_quiet_and_truthful(jeffcott: str, tmp_path: Path, how: str) -
 
 
 def test_ctrl_c_while_the_cluster_starts(jeffcott: str, tmp_path: Path) -> None:
-    """SIGINT to the group while the local cluster starts: it used to be ignored there (the
-    workers were spawned under SIG_IGN, and so was this process); now it is held back until
-    the cluster is up and then stops the sweep: status 130, one line, no process left."""
+    """SIGINT to the group while the local cluster's workers start: it used to be ignored
+    there (the workers were spawned under SIG_IGN, and this process ignored it for the whole
+    start; 100000 workers did not stop within 60 s). Now this process ignores it only while
+    the workers are spawned (they inherit SIG_IGN, checked here), holds it back while they
+    start and then stops: status 130, one line, no process left."""
     status, lines, rows = _interrupted_sweep(jeffcott, tmp_path, "start", 0.0)
     assert status == 130, lines
     assert lines == ["interrupted before the sweep started; nothing computed"], lines
