@@ -713,7 +713,7 @@ def load(model: str | Path, data_dir: Path | None = None, method: str = "midpoin
         K, C, G = (_matrix(k, _entry(data, k), n) for k in ("K", "C", "G"))
         scale = float(np.abs(M).max())
         if scale == 0.0:
-            raise GeorotorError("model['M']", "must be positive definite; it is all zero")
+            raise GeorotorError("model['M']", "is all zero: must be positive definite")
         if np.abs(M - M.T).max() > SYM_TOL * scale:
             raise GeorotorError("model['M']", "must be symmetric (max |M - M^T| <= "
                                 f"{SYM_TOL:g} max |M|)")
