@@ -70,9 +70,17 @@ _KIND = {"Real": b"R", "Integer": b"I", "Boolean": b"B", "String": b"S"}
 # integer nanoseconds converted to seconds (int -> double and the division: 1/2 ulp each).
 # Together at most 2 ulps; 4 leaves a factor 2 (t and t + H in different binades).
 TIME_ULPS = 4.0
+# The ulp of |t| + |t_start| where that sum overflows (both near the largest double): the exact
+# sum is below 2^1025 (each term is below 2^1024), whose ulp, were the exponent range wider,
+# is 2^(1024 - 52). Never math.ulp(inf) = inf: that tolerance would accept any point.
+ULP_PAST_MAX = 2.0 ** 972
 # A step must advance the time by more than twice that tolerance, or a master one step off
-# would be accepted: H > 2 TIME_ULPS ulp(x), and ulp(x) <= x 2^-52 for x = |t| + |t_start|.
+# would be accepted: H > 2 TIME_ULPS ulp(x), and ulp(x) <= x 2^-52 + 2^-1074 for
+# x = |t| + |t_start| (2^-1074: the ulp of the subnormals, where x 2^-52 underflows; without
+# it a repeated step at t = 5e-324 was taken). MIN_STEP_REL is a power of two (2^-49), so
+# MIN_STEP_REL |t| + MIN_STEP_REL |t_start| is the scaled sum rounded once and cannot overflow.
 MIN_STEP_REL = 2.0 * TIME_ULPS * 2.0 ** -52
+MIN_STEP_ABS = 2.0 * TIME_ULPS * 2.0 ** -1074
 # How many parameters and inputs a non-finite result's message names as its likely causes.
 SUSPECTS = 4
 _INF = math.inf
@@ -461,8 +469,10 @@ class Slave:
         if self.mode != STEP_COMPLETE:  # = legal("fmi2DoStep", ...), inlined
             return self._illegal("fmi2DoStep")
         time = self.time
+        start = abs(self.start_time)
         if t != time:
-            tol = TIME_ULPS * math.ulp(abs(time) + abs(self.start_time))
+            scale = abs(time) + start
+            tol = TIME_ULPS * (math.ulp(scale) if scale < _INF else ULP_PAST_MAX)
             if not abs(t - time) <= tol:  # (NaN too)
                 if not (H > 0.0 and math.isfinite(H)):
                     return self._bad_step(H)
@@ -471,12 +481,14 @@ class Slave:
                                    f"{TIME_ULPS:g} ulps)")
         end = t + H
         # (one comparison for the common case; NaN, inf, 0 and negative H fail it too)
-        if not (H > MIN_STEP_REL * (abs(t) + abs(self.start_time)) and end < _INF):
+        if not (H > MIN_STEP_REL * abs(t) + MIN_STEP_REL * start + MIN_STEP_ABS
+                and end < _INF):
             if not (H > 0.0 and math.isfinite(H)):
                 return self._bad_step(H)
             return self._error(f"fmi2DoStep: communicationStepSize {H!r} at time {t!r}: the "
                                "end time t + H must be finite and the step above the time "
-                               f"resolution there, {MIN_STEP_REL:.3g} (|t| + |startTime|)")
+                               f"resolution there, {MIN_STEP_REL:.3g} (|t| + |startTime|) + "
+                               f"{MIN_STEP_ABS:.3g}")
         core = self.core
         timed = self._timed and t != time
         if timed:
