@@ -200,9 +200,9 @@ def _replace(core: dict, key: str, i: int | None, fn) -> None:
         core[key][i] = fn(core[key][i])
 
 
-def _refused_unchanged(other, names: list[str], call, match: tuple[str, ...]) -> str:
+def _refused_unchanged(other, names: list[str], match: tuple[str, ...], fn, *args) -> str:
     before = other.get(*names), other.slave.getRealStatus(2)
-    text = other.refused(call, match=match)
+    text = other.refused(fn, *args, match=match)
     assert "internal error" not in text, text
     assert (other.get(*names), other.slave.getRealStatus(2)) == before
     return text
@@ -230,12 +230,12 @@ def test_a_core_states_numbers_must_be_numbers(fmus, case: str, kind: str) -> No
             bad = json.loads(json.dumps(blob))
             _replace(bad["core"], key, i, BAD_NUMBERS[kind])
             where = f"core.{key}" + ("" if i is None else f"[{i}]")
-            _refused_unchanged(other, names, lambda: other.slave.deSerializeFMUstate(
-                json.dumps(bad).encode()), ("fmi2DeSerializeFMUstate", where))
+            _refused_unchanged(other, names, ("fmi2DeSerializeFMUstate", where),
+                               other.slave.deSerializeFMUstate, json.dumps(bad).encode())
             state = inst.slave.getFMUstate()
             _replace(state["core"], key, i, BAD_NUMBERS[kind])
-            _refused_unchanged(other, names, lambda: other.slave.setFMUstate(state),
-                               ("fmi2SetFMUstate", where))
+            _refused_unchanged(other, names, ("fmi2SetFMUstate", where),
+                               other.slave.setFMUstate, state)
         other.slave.setFMUstate(other.slave.deSerializeFMUstate(json.dumps(blob).encode()))
         assert other.get(*names) == inst.get(*names)  # the true blob: accepted
 
@@ -291,8 +291,9 @@ def _table(rows: int) -> str:
     return "; ".join(f"{k} {0.5 + 1e-6 * k}" for k in range(rows))
 
 
-def _python_calls(fn) -> int:
-    """The Python-level calls (functions and builtins called from Python code) fn makes."""
+def _python_calls(fn, *args, **kw) -> tuple[int, object]:
+    """(The Python-level calls fn(*args) makes (functions, and builtins called from Python
+    code), what it returns)."""
     count = 0
 
     def profile(frame, event, arg) -> None:
@@ -301,10 +302,10 @@ def _python_calls(fn) -> int:
 
     sys.setprofile(profile)
     try:
-        fn()
+        out = fn(*args, **kw)
     finally:
         sys.setprofile(None)
-    return count
+    return count, out
 
 
 def test_a_speed_tables_calls_do_not_grow_with_its_rows(fmus) -> None:
@@ -321,18 +322,11 @@ def test_a_speed_tables_calls_do_not_grow_with_its_rows(fmus) -> None:
         with fmu.instance() as a, fmu.instance() as b:
             a.slave.setupExperiment(startTime=0.0)
             a.slave.enterInitializationMode()
-            calls = [_python_calls(lambda: a.set(table=table))]
+            calls = [_python_calls(a.set, table=table)[0]]
             a.slave.exitInitializationMode()
             a.slave.doStep(0.0, 0.5)
-            blob = _blob(a)
-            state = None
-
-            def deserialize() -> None:
-                nonlocal state
-                state = b.slave.deSerializeFMUstate(blob)
-
-            calls.append(_python_calls(deserialize))
-            calls.append(_python_calls(lambda: b.slave.setFMUstate(state)))
+            count, state = _python_calls(b.slave.deSerializeFMUstate, _blob(a))
+            calls += [count, _python_calls(b.slave.setFMUstate, state)[0]]
             assert b.run(0.5, 3, t0=0.5, names=("phi",)) == a.run(0.5, 3, t0=0.5,
                                                                   names=("phi",))
         counts.append(calls)

@@ -4,6 +4,12 @@ A state is a dict of plain values (never pickle: a blob from elsewhere cannot ru
 serialized form is JSON. ``core`` is the core object's own state (its get_state()), or None
 when the core is to be built from the variables (before initialization, or after a parameter
 was set since the core was last built).
+
+A core's state is a flat mapping of names to numbers, None or lists of numbers (what every
+core's get_state makes: times, states, held inputs). Its numbers are read here, once for every
+core (:func:`core_numbers`): a number must be a JSON number, not a string or a boolean (which
+float() would take), and finite within the double range (an integer such as 10**400 is not);
+the cores' set_state see floats only and check what their state means (shapes, times).
 """
 
 from __future__ import annotations
@@ -13,7 +19,7 @@ import math
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from ..errors import GeorotorError
+from ..errors import GeorotorError, shown
 from .sequence import INITIALIZATION, INSTANTIATED, STATES, STEP_COMPLETE, TERMINATED
 from .variables import Var
 
@@ -62,8 +68,10 @@ def validate(state: Any, model: str, variables: Mapping[str, Var]) -> dict:
         if times[key] is None:
             raise GeorotorError("FMUstate", f"{key} must be a finite number")
     core = state.get("core")
-    if core is not None and not isinstance(core, dict):
-        raise GeorotorError("FMUstate", "core state must be a mapping")
+    if core is not None:
+        if not isinstance(core, dict):
+            raise GeorotorError("FMUstate", "core state must be a mapping")
+        core = core_numbers(core)
     # what the call sequence makes: no core before initialization, one from its end on (a
     # state taken there always has it); the time starts at the start time and only grows
     mode = state["mode"]
@@ -75,7 +83,44 @@ def validate(state: Any, model: str, variables: Mapping[str, Var]) -> dict:
         raise GeorotorError("FMUstate", "in initialization mode the time is the start time")
     if mode in (STEP_COMPLETE, TERMINATED) and not times["time"] >= times["start_time"]:
         raise GeorotorError("FMUstate", "the time is before the start time")
-    return {**state, "values": clean, **times}
+    return {**state, "values": clean, **times, "core": core}
+
+
+def core_numbers(core: Mapping[str, Any]) -> dict[str, Any]:
+    """A core's state with its numbers as floats (a copy), or GeorotorError naming the field
+    (``core.x[3]``) that is not a number, None or a list of numbers (module doc)."""
+    clean: dict[str, Any] = {}
+    for key, v in core.items():
+        if v is None:
+            clean[key] = None
+        elif isinstance(v, list):
+            # (what get_state makes, checked in C: floats, all finite; else one by one, to
+            # name the first that is not a number)
+            plain = set(map(type, v)) <= {float} and all(map(math.isfinite, v))
+            clean[key] = list(v) if plain else [_number(key, i, x) for i, x in enumerate(v)]
+        else:
+            clean[key] = _number(key, None, v)
+    return clean
+
+
+def _number(key: str, i: int | None, v: Any) -> float:
+    f = _finite_float(v)
+    if f is not None:
+        return f
+    where = f"core.{key}" if i is None else f"core.{key}[{i}]"
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        allowed = "a number, None or a list of numbers" if i is None else "a number"
+        raise GeorotorError("FMUstate", f"{where} must be {allowed} (JSON numbers, not "
+                            f"strings or booleans), got {_what(v)}")
+    raise GeorotorError("FMUstate", f"{where} must be a finite number within the double "
+                        f"range, got {_what(v)}")
+
+
+def _what(v: Any) -> str:
+    """v for a message: an integer by its size (its digits may be thousands)."""
+    if isinstance(v, int) and not isinstance(v, bool) and v.bit_length() > 64:
+        return f"an integer of {v.bit_length()} bits"
+    return f"{type(v).__name__} {shown(v)}"
 
 
 def _finite_float(v: Any) -> float | None:
