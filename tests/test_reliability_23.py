@@ -405,6 +405,19 @@ def test_the_table_parser_keeps_the_tables_rules(text: str) -> None:
         return
     assert want is not None, text
     assert [list(got[0]), list(got[1])] == [want[0], want[1]]
+    # and the table's slopes and angles are the running sums they were, bit for bit
+    ts, ws = want
+    rel = [0.0]
+    for i in range(len(ts) - 1):
+        rel.append(rel[-1] + 0.5 * (ws[i] + ws[i + 1]) * (ts[i + 1] - ts[i]))
+    if not math.isfinite(rel[-1]):  # the angle over the table overflows: refused by name
+        with pytest.raises(GeorotorError, match="shaft angle over the table"):
+            SpeedTable(*got)
+        return
+    table = SpeedTable(*got)
+    assert [x.hex() for x in table.slopes] == [((ws[i + 1] - ws[i]) / (ts[i + 1] - ts[i])).hex()
+                                               for i in range(len(ts) - 1)]
+    assert [x.hex() for x in table._rel] == [x.hex() for x in rel]
 
 
 def test_a_table_across_chunks_is_the_same_table(monkeypatch) -> None:

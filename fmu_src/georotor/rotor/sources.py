@@ -26,8 +26,12 @@ from __future__ import annotations
 import bisect
 import math
 import re
+from array import array
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
+
+import numpy as np
 
 from ..core.forcing import unbalance_force
 from ..errors import FINITE, NONNEGATIVE, GeorotorError, check_finite, checked, shown
@@ -58,43 +62,78 @@ class ConstantAcceleration:
                 self.Omega + self.alpha * t, self.alpha)
 
 
-_ROW_SPLIT = re.compile(r"[;\n]")
-_VALUE_SPLIT = re.compile(r"[,\s]+")
+# A table is read CHUNK characters at a time (cut at a row's end), each chunk in a few calls
+# of C code (str.split, map(float), one regular expression, numpy): no Python call per row, so
+# the work is linear in the table's length with a small constant (a table at its longest,
+# SpeedProfile.TABLE_MAX_LENGTH, is read in each fmi2SetString, fmi2DeSerializeFMUstate and
+# fmi2SetFMUstate). A chunk's tokens are Python strings of about 60 bytes each: 1 Mi
+# characters keep them to tens of MB, whatever the table's length.
+CHUNK = 1 << 20
+# A line (rows split by ';' or newlines) that is neither blank nor two values separated by
+# commas or blanks ([^\S\n]: a blank other than the newline; a line of commas is not blank).
+_BAD_LINE = re.compile(r"^(?![^\S\n]*$|(?:[^\S\n]|,)*[^\s,]+(?:[^\S\n]|,)+[^\s,]+"
+                       r"(?:[^\S\n]|,)*$).*$", re.M)
+_NONBLANK = re.compile(r"^[^\S\n]*\S", re.M)
 
 
-def parse_table(text: str, name: str = "table") -> tuple[tuple[float, ...], tuple[float, ...]]:
+def parse_table(text: str, name: str = "table") -> tuple[np.ndarray, np.ndarray]:
     """'t0 w0; t1 w1; ...' (rows split by ';' or newlines, values by ',' or blanks) into
-    strictly increasing, finite times and finite speeds."""
-    ts: list[float] = []
-    ws: list[float] = []
-    for i, row in enumerate(r for r in _ROW_SPLIT.split(text) if r.strip()):
-        parts = [p for p in _VALUE_SPLIT.split(row.strip()) if p]
-        if len(parts) != 2:
-            raise GeorotorError(name, f"row {i + 1} {shown(row.strip())}: need 'time speed', "
-                                "e.g. '0 0; 100 1.02'")
+    strictly increasing, finite times and finite speeds, each segment's acceleration and
+    angle increment finite; GeorotorError naming the first bad row."""
+    lines = text.replace(";", "\n")
+    values = array("d")
+    start = 0
+    while start < len(lines):
+        end = lines.find("\n", start + CHUNK)
+        end = len(lines) if end < 0 else end + 1
+        chunk = lines[start:end]
+        bad = _BAD_LINE.search(chunk)
+        if bad:
+            row = len(values) // 2 + len(_NONBLANK.findall(chunk, 0, bad.start())) + 1
+            raise GeorotorError(name, f"row {row} {shown(bad.group().strip())}: need 'time "
+                                "speed', e.g. '0 0; 100 1.02'")
+        tokens = chunk.replace(",", " ").split()
+        read = len(values)
         try:
-            t, w = float(parts[0]), float(parts[1])
+            values.extend(map(float, tokens))
         except ValueError:
-            raise GeorotorError(name, f"row {i + 1} {shown(row.strip())}: not two numbers"
-                                ) from None
-        if not (math.isfinite(t) and math.isfinite(w)):
-            raise GeorotorError(name, f"row {i + 1}: values must be finite, got {t}, {w}")
-        if ts and not t > ts[-1]:
-            raise GeorotorError(name, f"row {i + 1}: times must increase strictly, got {t} "
-                                f"after {ts[-1]}")
-        ts.append(t)
-        ws.append(w)
-    if not ts:
+            j = next(j for j, tok in enumerate(tokens) if not _is_float(tok))
+            row = tokens[j - j % 2:j - j % 2 + 2]
+            raise GeorotorError(name, f"row {read // 2 + j // 2 + 1} {shown(' '.join(row))}: "
+                                "not two numbers") from None
+        start = end
+    if not values:
         raise GeorotorError(name, "needs at least one row 'time speed'")
-    for i in range(len(ts) - 1):  # the segment's slope and angle increment must be finite
-        dt = ts[i + 1] - ts[i]
-        slope, dphi = (ws[i + 1] - ws[i]) / dt, 0.5 * (ws[i] + ws[i + 1]) * dt
-        if not (math.isfinite(dt) and math.isfinite(slope) and math.isfinite(dphi)):
-            raise GeorotorError(name, f"rows {i + 1} and {i + 2}: the acceleration (w1 - w0) / "
-                                f"(t1 - t0) = {slope:.3g} rad/s2 and the angle increment "
-                                f"{dphi:.3g} rad must be finite (times {ts[i]:g}, {ts[i + 1]:g};"
-                                f" speeds {ws[i]:g}, {ws[i + 1]:g})")
-    return tuple(ts), tuple(ws)
+    tw = np.frombuffer(values, dtype=float).reshape(-1, 2)
+    ts, ws = tw[:, 0], tw[:, 1]
+    finite = np.isfinite(tw).all(axis=1)
+    if not finite.all():
+        i = int(np.argmin(finite))
+        raise GeorotorError(name, f"row {i + 1}: values must be finite, got {ts[i]}, {ws[i]}")
+    dt = np.diff(ts)
+    later = dt > 0
+    if not later.all():
+        i = int(np.argmin(later))
+        raise GeorotorError(name, f"row {i + 2}: times must increase strictly, got {ts[i + 1]} "
+                            f"after {ts[i]}")
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is the refusal below
+        slope, dphi = np.diff(ws) / dt, 0.5 * (ws[:-1] + ws[1:]) * dt
+        ok = np.isfinite(dt) & np.isfinite(slope) & np.isfinite(dphi)
+    if not ok.all():  # the segment's slope and angle increment must be finite
+        i = int(np.argmin(ok))
+        raise GeorotorError(name, f"rows {i + 1} and {i + 2}: the acceleration (w1 - w0) / "
+                            f"(t1 - t0) = {slope[i]:.3g} rad/s2 and the angle increment "
+                            f"{dphi[i]:.3g} rad must be finite (times {ts[i]:g}, {ts[i + 1]:g};"
+                            f" speeds {ws[i]:g}, {ws[i + 1]:g})")
+    return ts.copy(), ws.copy()
+
+
+def _is_float(token: str) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
 
 
 class SpeedTable:
@@ -107,23 +146,25 @@ class SpeedTable:
     linear speed; inside a segment phi = phi_i + w_i tau + a_i tau^2 / 2 (tau = t - t_i).
     """
 
-    def __init__(self, times: tuple[float, ...], speeds: tuple[float, ...],
+    def __init__(self, times: Sequence[float], speeds: Sequence[float],
                  phi0: float = 0.0) -> None:
-        if len(times) != len(speeds) or not times:
+        ts, ws = np.asarray(times, dtype=float), np.asarray(speeds, dtype=float)
+        if ts.shape != ws.shape or ts.ndim != 1 or not ts.size:
             raise GeorotorError("table", "needs as many speeds as times, at least one")
-        self.times, self.speeds = tuple(times), tuple(speeds)
         self.phi0 = checked(UNBALANCE, phi0=phi0)["phi0"]
-        n = len(times)
-        self.slopes = tuple((speeds[i + 1] - speeds[i]) / (times[i + 1] - times[i])
-                            for i in range(n - 1))
-        # phi relative to the first point, then shifted so that phi(0) = phi0
-        rel = [0.0]
-        for i in range(n - 1):
-            rel.append(rel[-1] + 0.5 * (speeds[i] + speeds[i + 1]) * (times[i + 1] - times[i]))
+        dt = np.diff(ts)
+        with np.errstate(all="ignore"):  # (parse_table refused what is not finite here)
+            slopes = np.diff(ws) / dt
+            increments = 0.5 * (ws[:-1] + ws[1:]) * dt
+        # phi relative to the first point (a running sum, in order: rel[i + 1] = rel[i] +
+        # increment i), then shifted so that phi(0) = phi0
+        rel = np.concatenate(([0.0], increments)).cumsum()
         if not math.isfinite(rel[-1]):
             raise GeorotorError("table", f"the shaft angle over the table, {rel[-1]:g} rad, "
                                 "must be finite")
-        self._rel = tuple(rel)
+        # 8 bytes a number (a tuple of floats takes 32), Python floats where indexed
+        self.times, self.speeds, self.slopes, self._rel = (
+            array("d", x.tobytes()) for x in (ts, ws, slopes, rel))
         self._offset = 0.0
         self._offset = self.phi0 - self.angle(0.0)[0]
 

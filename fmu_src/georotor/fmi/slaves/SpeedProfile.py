@@ -33,20 +33,24 @@ DEFAULT_TABLE = "0 0.5; 200 1.5"
 TABLE_MAX_LENGTH = 1 << 24
 
 
-def _table(text: str) -> str:
-    parse_table(text)  # raises GeorotorError naming the bad row
-    return text
-
-
 class SpeedProfile(ShaftSource):
     description_text = ("Drive following a speed table: exact shaft angle, speed and "
                         "unbalance force")
     default_start, default_stop, default_step = 0.0, 300.0, 0.1
+    # The last table checked and its rows (parse_table): a table is read once per string, not
+    # in the check and again in build (a setFMUstate does both; a state deserialized and then
+    # set is checked twice with the same string).
+    _parsed: tuple = (None, None)
+
+    def _table(self, text: str) -> str:
+        if text is not self._parsed[0]:
+            self._parsed = (text, parse_table(text))  # raises GeorotorError naming the row
+        return text
 
     def declare(self) -> None:
         P = self.parameter
         P("table", DEFAULT_TABLE, "shaft speed table 'time speed; time speed; ...' [s, rad/s], "
-          "linear in between, held outside", None, _table, type="String",
+          "linear in between, held outside", None, self._table, type="String",
           max_length=TABLE_MAX_LENGTH)
         P("phi0", 0.0, "shaft angle at t = 0", "rad", UNBALANCE["phi0"])
         P("epsilon", 0.1, "unbalance m e (eccentric mass times eccentricity)", "kg.m",
@@ -57,4 +61,6 @@ class SpeedProfile(ShaftSource):
 
     def build(self) -> UnbalanceSource:
         v = self.v
-        return UnbalanceSource(SpeedTable.parse(v("table"), v("phi0")), v("epsilon"), self.time)
+        self._table(v("table"))  # (the start value was never checked)
+        return UnbalanceSource(SpeedTable(*self._parsed[1], phi0=v("phi0")), v("epsilon"),
+                               self.time)
