@@ -433,3 +433,72 @@ def test_a_table_across_chunks_is_the_same_table(monkeypatch) -> None:
         parse_table(bad)
     st_ = SpeedTable.parse(text, 0.25)
     assert st_.angle(1234.5) == SpeedTable(*whole, phi0=0.25).angle(1234.5)
+
+
+# --- item 3b: memory over many instantiate / free cycles ----------------------------------
+def _cycle(fmu, params: dict) -> None:
+    """What a sweep does with one instance: initialize, step, take a state, free."""
+    with fmu.instance() as inst:
+        inst.init(**params)
+        for k in range(5):
+            inst.slave.doStep(k * 1e-3, 1e-3)
+        state = inst.slave.getFMUstate()
+        inst.slave.serializeFMUstate(state)
+        inst.slave.freeFMUstate(state)
+        inst.slave.terminate()
+
+
+def _growth(fmu, cycles: int) -> tuple[int, int]:
+    """(Objects the garbage collector tracks, bytes of Python memory allocated) more after
+    ``cycles`` cycles than before them, after a warm-up (first-call caches, imports, lazily
+    loaded modules). tracemalloc counts what is allocated and not freed, not the RSS, which
+    the allocators' pools and a heap kept by glibc move by megabytes."""
+    import gc
+    import tracemalloc
+
+    for _ in range(10):
+        _cycle(fmu, {})
+    gc.collect()
+    tracemalloc.start()
+    try:
+        objects, base = len(gc.get_objects()), tracemalloc.get_traced_memory()[0]
+        for _ in range(cycles):
+            _cycle(fmu, {})
+        gc.collect()
+        return len(gc.get_objects()) - objects, tracemalloc.get_traced_memory()[0] - base
+    finally:
+        tracemalloc.stop()
+
+
+# Bytes a cycle may leave allocated: an eighth of the issue's 16.8 kB. What stays is the
+# interpreter's and numpy's bounded caches of small blocks (freelists of tuples, dicts and
+# floats, numpy's small buffers), which fill over the first few hundred cycles.
+CYCLE_BYTES = 2048
+
+
+@pytest.mark.parametrize("model", ALL)
+def test_instantiate_free_cycles_keep_memory_bounded_in_process(fmus, model: str) -> None:
+    """(The issue: FERotor's RSS grew by 15 MB over 1000 cycles, 16.8 kB a cycle;
+    JeffcottRotor's by 0.5 MB.) Over 100 cycles: fewer objects more than one per cycle (an
+    instance is thousands: none outlives its free), fewer bytes more than CYCLE_BYTES a
+    cycle."""
+    objects, growth = _growth(fmus[model], 100)
+    assert objects < 100 and growth < 100 * CYCLE_BYTES, (objects, growth)
+
+
+@pytest.fixture(scope="module")
+def built(fmu_dir) -> dict:
+    from fmuhelp import Unzipped
+
+    out = {m: Unzipped(fmu_dir / f"{m}.fmu") for m in ("JeffcottRotor", "FERotor", PORTED)}
+    yield out
+    for u in out.values():
+        u.cleanup()
+
+
+@pytest.mark.parametrize("model", ["JeffcottRotor", "FERotor", PORTED])
+def test_instantiate_free_cycles_keep_memory_bounded_through_the_fmu(built, model: str) -> None:
+    """The same through the built FMU (fmpy, the loader, the C layer and its registry of live
+    pointers): the Python objects the C layer makes and holds are freed with the instance."""
+    objects, growth = _growth(built[model], 100)
+    assert objects < 100 and growth < 100 * CYCLE_BYTES, (objects, growth)
