@@ -502,3 +502,55 @@ def test_instantiate_free_cycles_keep_memory_bounded_through_the_fmu(built, mode
     pointers): the Python objects the C layer makes and holds are freed with the instance."""
     objects, growth = _growth(built[model], 100)
     assert objects < 100 and growth < 100 * CYCLE_BYTES, (objects, growth)
+
+
+def test_the_c_layers_registry_is_sized_by_its_live_pointers(built) -> None:
+    """The registry of live instances and FMU states (fmi/c/fmi2_python.c) marks a freed
+    pointer with a tombstone; its table doubled at every rehash whatever it held, so pointers
+    freed and never seen again (a master's states at ever new addresses) made it grow without
+    bound (and fmi2FreeInstance, which scans it, slower). Rounds of K states made and freed at
+    new addresses (the freed ones are taken by this test's own small allocations): the heap
+    grows by less than twice the largest table for K + 1 live pointers (4 slots of 16 bytes
+    each, rounded up to a power of two: below 8 (K + 1) slots)."""
+    import ctypes
+    import gc
+
+    libc = ctypes.CDLL(None)
+    if not hasattr(libc, "mallinfo2"):
+        pytest.skip("glibc's mallinfo2 is needed to read the heap in use")
+
+    class Mallinfo2(ctypes.Structure):
+        _fields_ = [(name, ctypes.c_size_t) for name in (
+            "arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks", "uordblks",
+            "fordblks", "keepcost")]
+
+    libc.mallinfo2.restype = Mallinfo2
+    libc.malloc.restype, libc.malloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t]
+    libc.free.argtypes = [ctypes.c_void_p]
+
+    def in_use() -> int:
+        m = libc.mallinfo2()
+        return m.uordblks + m.hblkhd
+
+    def churn(rounds: int) -> None:
+        pins: list[int] = []
+        try:
+            for _ in range(rounds):
+                states = [inst.slave.getFMUstate() for _ in range(k)]
+                for s in states:
+                    inst.slave.freeFMUstate(s)
+                pins.extend(libc.malloc(24) for _ in range(k))  # (a state is 24 bytes)
+        finally:
+            for p in pins:
+                libc.free(p)
+
+    k = 500
+    with built["JeffcottRotor"].instance() as inst:
+        inst.init()
+        churn(2)  # (the heap's own first growth)
+        gc.collect()
+        before = in_use()
+        churn(100)
+        gc.collect()
+        growth = in_use() - before
+    assert growth < 2 * 8 * (k + 1) * 16, growth

@@ -111,7 +111,15 @@ static Slot *find_slot(void *p)
 static int reg_add_locked(void *p, int kind)
 {
     if ((used + 1) * 2 > cap) {
-        size_t ncap = cap ? cap * 2 : 64;
+        /* Rebuilt without its tombstones (freed pointers), at a size from the live pointers
+         * alone: 4 slots each, at least 64. Doubling instead grew the table without bound
+         * when freed pointers never came back (a master's states at ever new addresses), and
+         * fmi2FreeInstance scans it. Load at most 1/4 after, 1/2 before the next rebuild: at
+         * least cap/4 additions between rebuilds, O(1) each on average. */
+        size_t live = 0;
+        for (size_t i = 0; i < cap; i++) live += slots[i].kind == K_COMP || slots[i].kind == K_STATE;
+        size_t ncap = 64;
+        while (ncap < 4 * (live + 1)) ncap *= 2;
         Slot *ns = (Slot *)calloc(ncap, sizeof(Slot));
         if (!ns) return -1;
         for (size_t i = 0; i < cap; i++)
