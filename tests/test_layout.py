@@ -47,7 +47,8 @@ def test_the_runtime_imports_no_host_tool() -> None:
 
 
 @pytest.mark.parametrize("model", ["JeffcottRotor", "FERotor", "UnbalanceForcing",
-                                   "SpeedProfile", "LinearBearing", "DCMotor"])
+                                   "SpeedProfile", "LinearBearing", "DCMotor",
+                                   "FluidFilmBearing"])
 def test_every_fmu_carries_its_runtime_only(fmu_dir: Path, model: str) -> None:
     with zipfile.ZipFile(fmu_dir / f"{model}.fmu") as z:
         alias = z.read("resources/slavemodule.txt").decode().split(".")[0]

@@ -23,6 +23,7 @@ UNITS: dict[str, dict[str, int]] = {
     "W": {"kg": 1, "m": 2, "s": -3}, "A": {"A": 1}, "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
     "Ohm": {"kg": 1, "m": 2, "s": -3, "A": -2}, "H": {"kg": 1, "m": 2, "s": -2, "A": -2},
     "N.m/A": {"kg": 1, "m": 2, "s": -2, "A": -1},
+    "Pa.s": {"kg": 1, "m": -1, "s": -1},  # an oil's dynamic viscosity (FluidFilmBearing)
 }
 TYPES = ("Real", "Integer", "Boolean", "String")
 # The default longest String value: PATH_MAX of Linux (a model path is the longest string a
