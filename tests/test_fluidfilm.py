@@ -3,8 +3,8 @@
 
 References, none from the code under test: the static short bearing's closed forms (force
 components and magnitude, attitude angle, the Sommerfeld number of the equilibrium
-eccentricity; Childs, Turbomachinery Rotordynamics, 1993, eqs. 3.47-3.50 and 3.54; Friswell
-et al., Dynamics of Rotating Machines, 2010, section 5.8, written out below); the dynamic force
+eccentricity; Childs, Turbomachinery Rotordynamics, 1993, ch. 3; Friswell et al.,
+Dynamics of Rotating Machines, 2010, ch. 5; written out below); the dynamic force
 and its Jacobians against direct quadrature of the pressure p(alpha, z) over the film with
 p < 0 -> 0 (models/FluidFilmBearing/make_ref.py); the Jacobians against central differences
 of the force; bad parameters, NaN inputs and contact (eccentricity >= 1) refused by name,
@@ -60,7 +60,7 @@ def bearing():
 
 
 # --- closed forms of the static short bearing (zero journal velocity, spin omega) --------
-# Childs 1993 eqs. 3.47-3.50 (Friswell et al. 2010 eqs. 5.80-5.83 in other letters), with
+# Childs 1993, ch. 3 (Friswell et al. 2010, ch. 5, in other letters), with
 # eps = e / c, the radial force along the line of centres (outwards) and the tangential one
 # 90 degrees ahead in the direction of rotation:
 #   F_r = -mu omega R L^3 eps^2 / (c^2 (1 - eps^2)^2)
@@ -69,8 +69,8 @@ def bearing():
 #   attitude angle (load line to line of centres): tan(phi) = pi sqrt(1 - eps^2) / (4 eps)
 #   Sommerfeld number S = (mu N L D / W) (R / c)^2, N = omega / (2 pi) rev/s, D = 2 R, of
 #   the equilibrium under the load W: S (L / D)^2 = (1 - eps^2)^2 / (pi eps sqrt(pi^2 (1 -
-#   eps^2) + 16 eps^2))   (Childs eq. 3.54; Hamrock, Fundamentals of Fluid Film Lubrication,
-#   1994, eq. 12.53)
+#   eps^2) + 16 eps^2))   (Childs 1993, ch. 3; Hamrock, Fundamentals of Fluid Film
+#   Lubrication, 1994)
 def closed_radial(eps: float, omega: float, p: dict = P) -> float:
     return -p["mu"] * omega * p["R"] * p["L"] ** 3 * eps ** 2 / (p["c"] ** 2 * (1 - eps ** 2)
                                                                   ** 2)

@@ -11,7 +11,7 @@ frame: at the angle alpha the film is h = c - x cos(alpha) - y sin(alpha), the p
              = (phi_dot / 2) (x sin(alpha) - y cos(alpha)) - vx cos(alpha) - vy sin(alpha)
 
 (the solution of d/dz (h^3 dp/dz) = 12 mu G with p = 0 at z = +-L/2; Childs, Turbomachinery
-Rotordynamics, 1993, section 3.5; the half-Sommerfeld condition sets the negative pressure to
+Rotordynamics, 1993, ch. 3; the half-Sommerfeld condition sets the negative pressure to
 0), and the force on the shaft F = -int int p (cos, sin)(alpha) R dalpha dz. The z integral by
 three-point Gauss-Legendre (exact for the quadratic in z); the alpha integral by
 scipy.integrate.quad over [0, 2 pi] split at the film's rupture and reformation angles (the

@@ -4,8 +4,8 @@ of instability from the bearings' linearized coefficients.
 The rotor (:func:`jeffcott_model`): a uniform steel shaft between two journals, a disc at
 midspan, as an FE model of georotor's .npz format (models/fe/README.md: 4 dofs a node
 [x, y, alpha, beta], beta = dx/dz, alpha = -dy/dz): two Euler-Bernoulli beam elements
-(Hermite cubics: their nodal static stiffness is exact; Friswell et al., Dynamics of Rotating
-Machines, 2010, eqs. 5.98 and 5.103 for the stiffness and the consistent mass), the disc's
+(Hermite cubics: their nodal static stiffness is exact; the stiffness and consistent mass
+matrices of Przemieniecki, Theory of Matrix Structural Analysis, 1968, ch. 5), the disc's
 mass and diametral inertia at the middle node. No support in K: the journals (nodes 0 and 2)
 are the ports where the FluidFilmBearings act. G = 0: the disc's gyroscopic couple acts on
 the tilt of the middle node, which the symmetric (cylindrical) whirl mode leaves at zero.
@@ -21,7 +21,7 @@ the bearings' K, C (the port convention, K = -dF/dq, C = -dF/dv) at the equilibr
 the journals' x, y dofs; the onset speed (:func:`onset_speed`) is where the largest real part
 of the eigenvalues crosses zero (brentq), the whirl frequency ratio that mode's imaginary part
 over omega (about 1/2 for a lightly loaded journal bearing: the oil's mean circumferential
-speed; Childs, Turbomachinery Rotordynamics, 1993, section 3.7; Newkirk and Taylor 1925).
+speed; Childs, Turbomachinery Rotordynamics, 1993, ch. 3; Newkirk and Taylor 1925).
 """
 
 from __future__ import annotations
@@ -37,7 +37,8 @@ GRAVITY = 9.80665  # standard gravity [m/s2] (CGPM 1901)
 STEEL_E, STEEL_RHO = 2.11e11, 7810.0  # Young's modulus [Pa], density [kg/m3] (ROSS's steel)
 
 # The rig: shaft length [m] and diameter [m]; disc mass [kg], diametral and polar inertia
-# [kg.m2] (a steel disc 0.2 m across); the bearings: FluidFilmBearing's start values.
+# [kg.m2] (a steel disc 0.2 m across and 33 mm thick: m (3 r^2 + t^2) / 12, m r^2 / 2); the
+# bearings: FluidFilmBearing's start values.
 RIG = {"length": 0.5, "diameter": 0.03, "disc_mass": 8.0, "disc_Id": 0.02, "disc_Ip": 0.04}
 BEARING = {"R": 0.025, "L": 0.02, "c": 5e-5, "mu": 0.02}
 PORTS = (0, 2)  # the journals' nodes

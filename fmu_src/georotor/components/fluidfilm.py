@@ -8,8 +8,8 @@ clearance c and length L; the film thickness at the bearing angle alpha (from x 
     h(alpha) = c - x cos(alpha) - y sin(alpha).
 
 Reynolds' equation without its circumferential flow term (the short-bearing approximation,
-L << 2 R; Ocvirk 1952, NACA TN 2808; Childs, Turbomachinery Rotordynamics, 1993, section 3.5;
-Friswell et al., Dynamics of Rotating Machines, 2010, section 5.8) is
+L << 2 R; Ocvirk 1952, NACA TN 2808; Childs, Turbomachinery Rotordynamics, 1993, ch. 3;
+Friswell et al., Dynamics of Rotating Machines, 2010, ch. 5) is
 
     d/dz (h^3 dp/dz) = 6 mu omega dh/dalpha + 12 mu dh/dt = 12 mu G(alpha),
     G(alpha) = (omega / 2) dh/dalpha + dh/dt = a cos(alpha) + b sin(alpha),
@@ -39,8 +39,8 @@ region's ends, so by Leibniz's rule differentiating the region's ends adds nothi
 from dg/d[x, y] = (omega / 2) E, dg/dv = -I and d(h^-3)/dq_j = 3 n_j h^-4. M and T in
 closed form: in the frame of the line of centres, Sommerfeld's substitution
 cos(theta) = (cos(gam) + eps) / (1 + eps cos(gam)) (1 - eps cos(theta) = (1 - eps^2) /
-(1 + eps cos(gam)), dtheta = sqrt(1 - eps^2) / (1 + eps cos(gam)) dgam; Childs section 3.5,
-Hamrock, Fundamentals of Fluid Film Lubrication, 1994, ch. 10) turns every entry into a
+(1 + eps cos(gam)), dtheta = sqrt(1 - eps^2) / (1 + eps cos(gam)) dgam; Childs ch. 3,
+Hamrock, Fundamentals of Fluid Film Lubrication, 1994) turns every entry into a
 trigonometric polynomial of degree <= 3 in gam (the entries of M have degree 2 over D^3, those
 of T degree 3 over D^4), integrated exactly.
 
@@ -239,7 +239,8 @@ def _pair(A: np.ndarray) -> Matrix2:
 def sommerfeld_number(mu: float, omega: float, R: float, L: float, c: float,
                       W: float) -> float:
     """The Sommerfeld number S = (mu N L D / W) (R / c)^2 of a bearing carrying the load W at
-    the spin omega, N = omega / (2 pi) [rev/s], D = 2 R (Hamrock 1994, eq. 12.50; Childs
-    1993 uses the same; the other common definition divides by pi: mu omega L D / (pi W) ...
-    equals this one, so only the rev/s matters)."""
+    the spin omega, with N = omega / (2 pi) in rev/s and D = 2 R (Hamrock, Fundamentals of
+    Fluid Film Lubrication, 1994; Childs 1993, ch. 3). The other common
+    definition takes the speed in rad/s, mu omega L D / W (R / c)^2 = 2 pi S; short-bearing
+    tables also give S (L / D)^2."""
     return mu * omega / (2 * math.pi) * L * 2 * R / W * (R / c) ** 2

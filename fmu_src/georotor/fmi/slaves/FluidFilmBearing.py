@@ -37,8 +37,9 @@ class FluidFilmBearing(Slave):
     def declare(self) -> None:
         P = self.parameter
         # defaults: a 50 mm journal, L/D = 0.4 (short-bearing theory's range, L/D <~ 0.5:
-        # Childs 1993, section 3.5), c/R = 2e-3 (Hamrock 1994: 1e-3 .. 2e-3 for plain journal
-        # bearings), mu = 0.02 Pa.s (ISO VG 32 near 50 C)
+        # Childs 1993, ch. 3), c = 50 um (a diametral clearance of 2/1000 of the diameter,
+        # the usual 1 .. 2/1000 of plain journal bearings), mu = 0.02 Pa.s (ISO VG 32 near
+        # 50 C: about 21 mm2/s at 860 kg/m3)
         P("R", 0.025, "journal radius", "m", FLUID_FILM["R"])
         P("L", 0.02, "bearing length", "m", FLUID_FILM["L"])
         P("c", 5e-5, "radial clearance", "m", FLUID_FILM["c"])
