@@ -11,8 +11,8 @@ speeds and the ratio.
 
     python examples/oil_whirl.py --fmu-dir models [--out docs]
 
-``--fmu-dir``: where FluidFilmBearing.fmu is (python build_fmu.py); the rotor's FMU
-(georotor build-fmu --model <the rig's .npz> --ports 0,2) is built into a temporary folder.
+``--fmu-dir``: where FluidFilmBearing.fmu and the rotor's FERotor_oil_whirl.fmu are (python
+build_fmu.py builds both: the rotor is the OilWhirl system's variant).
 """
 
 from __future__ import annotations
@@ -20,9 +20,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import shutil
 import sys
-import tempfile
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -33,8 +31,6 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "fmu_src"))
 
 from georotor.analysis import oil_whirl as ow  # noqa: E402
-from georotor.build.fmu import build  # noqa: E402
-from georotor.build.variants import variant  # noqa: E402
 from georotor.host.cosim import simulate  # noqa: E402
 
 H, T = 5e-4, 1.0  # communication (and midpoint) step, run [s]: as tests/test_oil_whirl.py
@@ -44,30 +40,23 @@ LOW, HIGH = 600.0, 1200.0  # the onset lies between [rad/s]
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fmu-dir", type=Path, default=ROOT / "models",
-                    help="where FluidFilmBearing.fmu is")
+                    help="where FluidFilmBearing.fmu and FERotor_oil_whirl.fmu are")
     ap.add_argument("--out", type=Path, default=Path("."), help="where oil_whirl.png goes")
     args = ap.parse_args(argv)
     w_lin = ow.onset_speed(LOW, HIGH)
     print(f"linear onset {w_lin:.6g} rad/s, whirl frequency ratio there "
           f"{ow.whirl_ratio(w_lin):.4f}")
     runs = {}
-    with tempfile.TemporaryDirectory(prefix="oil_whirl_") as d:
-        d = Path(d)
-        npz = d / "jeffcott_oil_whirl.npz"
-        np.savez(npz, **ow.jeffcott_model())
-        build(d, models=[], variants=(variant(npz, "0,2", ow.VARIANT),), quiet=True)
-        shutil.copy(args.fmu_dir / "FluidFilmBearing.fmu", d)
-        for f in (0.98, 1.02):
-            omega = f * w_lin
-            system, q_e = ow.rig_system(d, omega, H)
-            res = simulate(system, stop_time=T, step=H,
-                           outputs=["rotor.port1_x", "rotor.port1_y"])
-            dx, dy = res["rotor.port1_x"] - q_e[0], res["rotor.port1_y"] - q_e[1]
-            sigma = ow.envelope_growth(res["time"], np.hypot(dx, dy),
-                                       2 * math.pi / (ow.whirl_ratio(omega) * omega))
-            runs[f] = (omega, res["time"], dx, dy, sigma)
-            print(f"{f:.2f} x onset: growth rate {sigma:+.4f} 1/s co-simulated, "
-                  f"{ow.growth(omega):+.4f} 1/s eigenvalue")
+    for f in (0.98, 1.02):
+        omega = f * w_lin
+        system, q_e = ow.rig_system(args.fmu_dir, omega, H)
+        res = simulate(system, stop_time=T, step=H, outputs=["rotor.port1_x", "rotor.port1_y"])
+        dx, dy = res["rotor.port1_x"] - q_e[0], res["rotor.port1_y"] - q_e[1]
+        sigma = ow.envelope_growth(res["time"], np.hypot(dx, dy),
+                                   2 * math.pi / (ow.whirl_ratio(omega) * omega))
+        runs[f] = (omega, res["time"], dx, dy, sigma)
+        print(f"{f:.2f} x onset: growth rate {sigma:+.4f} 1/s co-simulated, "
+              f"{ow.growth(omega):+.4f} 1/s eigenvalue")
     (w1, *_, s1), (w2, *_, s2) = runs[0.98], runs[1.02]
     w_td = w1 - s1 * (w2 - w1) / (s2 - s1)
     print(f"time-domain onset {w_td:.6g} rad/s ({w_td / w_lin - 1:+.2e} of the linear one)")

@@ -27,6 +27,7 @@ speed; Childs, Turbomachinery Rotordynamics, 1993, ch. 3; Newkirk and Taylor 192
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import brentq
@@ -42,6 +43,9 @@ STEEL_E, STEEL_RHO = 2.11e11, 7810.0  # Young's modulus [Pa], density [kg/m3] (R
 RIG = {"length": 0.5, "diameter": 0.03, "disc_mass": 8.0, "disc_Id": 0.02, "disc_Ip": 0.04}
 BEARING = {"R": 0.025, "L": 0.02, "c": 5e-5, "mu": 0.02}
 PORTS = (0, 2)  # the journals' nodes
+# jeffcott_model() as a model file (written by write_model; tests/test_oil_whirl.py checks it):
+# the OilWhirl system's rotor, georotor build-fmu --model MODEL_FILE --ports 0,2
+MODEL_FILE = Path(__file__).resolve().with_name("jeffcott_oil_whirl.npz")
 DISC = 1
 
 
@@ -85,6 +89,12 @@ def jeffcott_model(rig: dict = RIG) -> dict[str, np.ndarray]:
             "dofs_per_node": np.array(4), "node_positions": np.array([0.0, Ls / 2, Ls]),
             "probe_node": np.array(DISC), "unbalance_node": np.array(DISC),
             "Ip": np.array(rig["disc_Ip"] + shaft_Ip)}
+
+
+def write_model(path: Path = MODEL_FILE) -> Path:
+    """jeffcott_model() as an .npz model file at ``path``."""
+    np.savez(path, **jeffcott_model())
+    return path
 
 
 def weight(rig: dict = RIG) -> float:
@@ -163,8 +173,6 @@ def rig_system(fmu_dir, omega: float, H: float, rig: dict = RIG, bearing: dict =
     (x, y, vx, vy to the bearing; its force and Jacobians back; the rotor's shaft_speed to its
     phi_dot); port_delay = 1 (our master's Jacobi ordering). Also returns the journals'
     equilibrium (x, y)."""
-    from pathlib import Path
-
     from ..host.cosim import System
 
     fmu_dir = Path(fmu_dir)

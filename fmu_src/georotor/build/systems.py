@@ -7,6 +7,7 @@ models/<System>/ of the source tree.
 
 from __future__ import annotations
 
+from ..analysis import oil_whirl
 from .variants import Variant, variant
 
 # The paper's rig, drive-coupled (our recommended coupling, see UnbalanceForcing.fmu):
@@ -139,12 +140,43 @@ MOTOR_START: dict = {
                    "shaft_speed back to the motor",
 }
 
-SYSTEMS: tuple[dict, ...] = (ROTOR_RIG, FE_RUNUP, BEARING_PORTS, MOTOR_START)
+# Oil whirl (issue 20): the Jeffcott rotor of georotor.analysis.oil_whirl (its model file with
+# ports at the journals, nodes 0 and 2) on two FluidFilmBearings, at 800 rad/s (below the
+# linear onset, 852.4 rad/s), its weight at the disc (the rotor's Fy input, a start value),
+# from rest at the bearings' centres: the journals drop onto the film and settle into their
+# equilibrium, whirling forward at about half the speed. Each port's x, y, vx, vy to its
+# bearing, the shaft's speed to its phi_dot, the film's force and Jacobians back; H = 5e-4 s
+# (30 steps a whirl period) over 0.3 s, the rotor's midpoint at h = 5e-5 s (the drop excites
+# the journals' fast modes on the film; at h = H the rotor's own error would exceed the
+# coupling's), port_delay = 1 (Jacobi masters).
+OIL_WHIRL: dict = {
+    "components": {
+        "rotor": (oil_whirl.VARIANT, {"Omega": 800.0, "method": "midpoint", "h": 5e-5,
+                                      "unbalance_me": 0.0, "Fy": -oil_whirl.weight(),
+                                      "port_delay": 1}),
+        "bearing1": ("FluidFilmBearing", dict(oil_whirl.BEARING)),
+        "bearing2": ("FluidFilmBearing", dict(oil_whirl.BEARING)),
+    },
+    "connections": [
+        *[("rotor.shaft_speed", f"bearing{k}.phi_dot") for k in (1, 2)],
+        *[(f"rotor.port{k}_{w}", f"bearing{k}.{w}") for k in (1, 2) for w in PORT_WIRES],
+        *[(f"bearing{k}.{f}", f"rotor.port{k}_{f}") for k in (1, 2) for f in PORT_FORCES],
+    ],
+    "start": 0.0, "stop": 0.3, "step": 5e-4,
+    "step_size_hints": {},
+    "name": "OilWhirl",
+    "description": "A Jeffcott rotor on two FluidFilmBearing FMUs at its journals, dropped onto "
+                   "the film at 800 rad/s: each port's displacement and velocity and the "
+                   "shaft speed to a bearing, the film's force and Jacobians back",
+}
+
+SYSTEMS: tuple[dict, ...] = (ROTOR_RIG, FE_RUNUP, BEARING_PORTS, MOTOR_START, OIL_WHIRL)
 
 
 def variants() -> list[Variant]:
     """The FERotor variants with ports that the systems use (built with the standard FMUs)."""
-    return [variant("rotor_example_with_damping", "bearings", PORTED)]
+    return [variant("rotor_example_with_damping", "bearings", PORTED),
+            variant(oil_whirl.MODEL_FILE, "0,2", oil_whirl.VARIANT)]
 
 
 def system(name: str) -> dict:
@@ -155,5 +187,5 @@ def system(name: str) -> dict:
     raise KeyError(f"no system {name!r}; systems: {', '.join(s['name'] for s in SYSTEMS)}")
 
 
-__all__ = ["BEARING_PORTS", "FE_RUNUP", "MOTOR_START", "ROTOR_RIG", "SYSTEMS", "Variant",
-           "system", "variant", "variants"]
+__all__ = ["BEARING_PORTS", "FE_RUNUP", "MOTOR_START", "OIL_WHIRL", "ROTOR_RIG", "SYSTEMS",
+           "Variant", "system", "variant", "variants"]
