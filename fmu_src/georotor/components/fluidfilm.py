@@ -207,8 +207,12 @@ class FluidFilmBearingModel:
         the load and each step kept inside the clearance (halved back to eps < 1). Converged
         when the step is below tol * c (GeorotorError if not after max_iter steps)."""
         Wv = np.array(W, dtype=float)
-        if phi_dot == 0.0 or not np.any(Wv):
-            raise GeorotorError("phi_dot", "a static equilibrium needs phi_dot != 0 and a load")
+        if phi_dot == 0.0:
+            raise GeorotorError("phi_dot", "a static equilibrium needs phi_dot != 0 (a film "
+                                "that does not turn carries no static load)")
+        if not np.any(Wv):
+            raise GeorotorError("W", "a static equilibrium needs a load != 0 (without one "
+                                "the journal is at the centre)")
         q = 0.5 * self.c * Wv / np.linalg.norm(Wv)
         for _ in range(max_iter):
             F, K, _C = self.evaluate(q[0], q[1], 0.0, 0.0, phi_dot)
