@@ -22,11 +22,11 @@ from fmpy.cross_check.validate_vendor_repo import validate_test_fmu
 from fmpy.util import read_csv
 
 import georotor
+from georotor.build.fmu import all_models
 from georotor.host import crosscheck
 
 ROOT = Path(__file__).resolve().parent.parent
-MODELS = ("DCMotor", "FERotor", "JeffcottRotor", "LinearBearing", "SpeedProfile",
-          "UnbalanceForcing")
+MODELS = tuple(all_models())  # every FMU the build makes
 MAX_ROWS = 1000  # fmpy's cross-check report marks a larger reference
 
 

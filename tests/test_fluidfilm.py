@@ -260,6 +260,19 @@ def test_bad_parameters_are_named(name: str, value: float) -> None:
     assert FLUID_FILM[name].text() == "> 0"
 
 
+@pytest.mark.parametrize("name, value", [("L", 1e160), ("L", 1e110), ("c", 1e-160),
+                                         ("mu", 1e308), ("R", 1e300)])
+def test_parameters_whose_factors_leave_the_double_range_are_named(name: str,
+                                                                   value: float) -> None:
+    """(Found by the hypothesis test over every FMU's variables: L = 1e160 raised
+    OverflowError, an internal error.) Each parameter alone may be any positive double, but the
+    film's factors mu R (L/c)^3 and 3 mu R L^3/c^4 must be finite: refused naming the
+    parameter farthest from 1."""
+    with pytest.raises(GeorotorError, match=f"^{name}: the film's factors") as info:
+        FluidFilmBearingModel(**{**P, name: value})
+    assert "must be positive and finite" in str(info.value)
+
+
 def test_contact_is_refused_by_the_eccentricity() -> None:
     m = FluidFilmBearingModel(**P)
     for x, y in ((P["c"], 0.0), (3e-5, -4e-5), (0.0, -1.0)):

@@ -23,10 +23,11 @@ import pytest
 from fmpy import read_model_description
 from fmuhelp import Unzipped
 
+from georotor.build.fmu import all_models
+
 ROOT = Path(__file__).resolve().parent.parent
 HERE = Path(__file__).resolve().parent
-MODELS = ("JeffcottRotor", "UnbalanceForcing", "SpeedProfile", "LinearBearing", "FERotor",
-          "DCMotor")
+MODELS = tuple(all_models())  # every FMU the build makes (a new one is covered at once)
 TIMEOUT = 300  # a shared 2-core machine: generous; each script takes a few seconds
 
 

@@ -23,14 +23,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numpy.lib import format as npformat
 
+from georotor.build.fmu import all_models
 from georotor.core.cache import LRU, MEMORY_FRACTION, available_memory, memory_budget
 from georotor.errors import GeorotorError
 from georotor.rotor import fedata
 from georotor.rotor.fe import FERotorModel
 from georotor.rotor.model import STEP_MAP_SHARE, jeffcott_model
 
-MODELS = ("JeffcottRotor", "UnbalanceForcing", "SpeedProfile", "LinearBearing", "FERotor",
-          "DCMotor")
+MODELS = tuple(all_models())  # every FMU the build makes (a new one is covered at once)
 
 
 # the FERotor variant with ports that the systems use (georotor.build.systems)
@@ -750,10 +750,12 @@ def _no_internal_error(fmu: InProcess, values: dict, inputs: dict, steps: list) 
             assert "internal error" not in text, text
 
 
-@pytest.mark.parametrize("model,examples", [("JeffcottRotor", 150), ("UnbalanceForcing", 100),
-                                            ("SpeedProfile", 100), ("LinearBearing", 80),
-                                            ("FERotor", 40), ("DCMotor", 100),
-                                            (PORTED, 30)])
+# hypothesis examples per model (fewer where a build of the core costs more); 80 otherwise
+EXAMPLES = {"JeffcottRotor": 150, "UnbalanceForcing": 100, "SpeedProfile": 100, "FERotor": 40,
+            "DCMotor": 100, PORTED: 30}
+
+
+@pytest.mark.parametrize("model,examples", [(m, EXAMPLES.get(m, 80)) for m in (*MODELS, PORTED)])
 def test_no_value_of_any_variable_reaches_an_internal_error(fmus, model: str,
                                                             examples: int) -> None:
     fmu = fmus[model]

@@ -18,12 +18,12 @@ from fmuhelp import ERROR, InProcess
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from georotor.build.fmu import all_models
 from georotor.errors import GeorotorError
 from georotor.fmi.slave import TIME_ULPS
 from georotor.rotor.sources import SpeedTable, parse_table
 
-MODELS = ("JeffcottRotor", "UnbalanceForcing", "SpeedProfile", "LinearBearing", "FERotor",
-          "DCMotor")
+MODELS = tuple(all_models())  # every FMU the build makes (a new one is covered at once)
 PORTED = "FERotor_rotor_example_with_damping"  # the variant with ports (build.systems)
 ALL = (*MODELS, PORTED)
 
@@ -110,10 +110,11 @@ STEPS = st.one_of(st.sampled_from([1e-3, 1.0, 1e295, 1e300, 1e308, 1.79769313486
                   st.floats(min_value=0.0, allow_infinity=True))
 
 
-@pytest.mark.parametrize("model,examples", [("UnbalanceForcing", 120), ("SpeedProfile", 80),
-                                            ("LinearBearing", 80), ("DCMotor", 80),
-                                            ("JeffcottRotor", 60), ("FERotor", 25),
-                                            (PORTED, 15)])
+# hypothesis examples per model (fewer where a step costs more); 80 otherwise
+TIME_EXAMPLES = {"UnbalanceForcing": 120, "JeffcottRotor": 60, "FERotor": 25, PORTED: 15}
+
+
+@pytest.mark.parametrize("model,examples", [(m, TIME_EXAMPLES.get(m, 80)) for m in ALL])
 def test_an_accepted_step_starts_at_the_fmus_time_and_moves_it_forward(fmus, model: str,
                                                                        examples: int) -> None:
     """Any start time, any currentCommunicationPoint (the FMU's time, an ulp off, any number,
@@ -167,6 +168,9 @@ CORES = {
     "LinearBearing": ("LinearBearing", {}),
     "DCMotor": ("DCMotor", {}),
 }
+CORES.update({m: (m, {}) for m in MODELS if m not in CORES})  # every other FMU at its start
+# the FMUs whose core has no state (a state blob carries only the FMU's own variables)
+STATELESS = {"LinearBearing", "FluidFilmBearing"}
 # what a forger may write instead of a number
 BAD_NUMBERS = {"a string": lambda v: repr(v), "a boolean": lambda v: True,
                "an integer beyond the double range": lambda v: 10 ** 400}
@@ -225,7 +229,7 @@ def test_a_core_states_numbers_must_be_numbers(fmus, case: str, kind: str) -> No
         blob = json.loads(_blob(inst))
         other.init(**params)
         fields = _fields(blob["core"])
-        assert fields or model == "LinearBearing"  # a bearing has no state
+        assert fields or model in STATELESS, model
         for key, i in fields + [("t", None)] * (not fields):
             bad = json.loads(json.dumps(blob))
             _replace(bad["core"], key, i, BAD_NUMBERS[kind])

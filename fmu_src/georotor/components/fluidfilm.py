@@ -137,7 +137,19 @@ class FluidFilmBearingModel:
     def __init__(self, R: float, L: float, c: float, mu: float) -> None:
         p = checked(FLUID_FILM, R=R, L=L, c=c, mu=mu)
         self.R, self.L, self.c, self.mu = p["R"], p["L"], p["c"], p["mu"]
-        self.scale = self.mu * self.R * self.L ** 3  # mu R L^3 [N.s.m]
+        # mu R L^3 / c^3 and 3 mu R L^3 / c^4, the factors of F, C and K: within the double
+        # range, or no output can be (each parameter alone may be any positive double)
+        try:
+            self._s3 = self.mu * self.R * (self.L / self.c) ** 3
+            self._s4 = 3.0 * self._s3 / self.c
+        except OverflowError:  # (float ** raises where * gives inf)
+            self._s3 = self._s4 = math.inf
+        if not (0.0 < self._s3 < math.inf and self._s4 < math.inf):
+            name = max(("R", "L", "c", "mu"), key=lambda k: abs(math.log(p[k])))
+            raise GeorotorError(name, f"the film's factors mu R (L/c)^3 = {self._s3:.3g} N.s/m "
+                                f"and 3 mu R L^3/c^4 = {self._s4:.3g} N.s/m2 must be positive and "
+                                f"finite (R = {R!r}, L = {L!r}, c = {c!r}, mu = {mu!r}): {name} "
+                                "is the farthest from 1")
         self._last: tuple | None = None
 
     def eccentricity(self, x: float, y: float) -> float:
@@ -180,11 +192,10 @@ class FluidFilmBearingModel:
         if self._last is not None and self._last[0] == key:
             return self._last[1]
         g, M, T = self.tensors(*key)
-        c = self.c
-        s3 = self.scale / c ** 3
+        s3 = self._s3
         F = s3 * (M @ g)
         C = s3 * M
-        K = -(0.5 * phi_dot * s3) * (M @ E) - (3.0 * s3 / c) * np.einsum("ijk,k->ij", T, g)
+        K = -(0.5 * phi_dot * s3) * (M @ E) - self._s4 * np.einsum("ijk,k->ij", T, g)
         out = ((float(F[0]), float(F[1])), _pair(K), _pair(C))
         self._last = (key, out)
         return out
