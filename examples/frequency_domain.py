@@ -1,4 +1,4 @@
-"""The frequency-domain tools on the bundled rotors: README's pictures and figures.
+"""The frequency-domain tools on the bundled rotors: docs/analysis.md's pictures and figures.
 
 ``python examples/frequency_domain.py --out docs`` writes
 
@@ -9,9 +9,10 @@
   12, probe at node 18 (``georotor unbalance --model rotor_example_with_damping --node 12
   --me 1e-3 --probe 18 --speeds 10:1200:400``);
 
-and prints the figures README quotes: agreement with ROSS 2.3.0 (models/fe/ross_reference.json),
-with the closed forms of the methods' stability functions, and (with ``--fmu-dir``, where
-FERotor.fmu is) with FERotor.fmu's steady state, plus the cost of a Campbell speed.
+and prints the figures docs/analysis.md quotes: agreement with ROSS 2.3.0
+(models/fe/ross_reference.json), with the closed forms of the methods' stability functions,
+and (with ``--fmu-dir``, where FERotor.fmu is) with FERotor.fmu's steady state, plus the cost
+of a Campbell speed.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The command lines as a user meets them: ``georotor sweep``, ``campbell``, ``unbalance`` and
 ``python -m georotor.paper``.
 
-What they guarantee (README, "Command lines"): bad input is one line and a non-zero exit,
+What they guarantee (docs/cli.md): bad input is one line and a non-zero exit,
 never a traceback, before any work starts (an unreadable FMU, an output directory that cannot
 be written, a malformed or silent scheduler, a grid beyond the cap, a step or horizon beyond
 the paper's limits); rows reach the CSV as they finish, so a kill keeps them; the outputs of

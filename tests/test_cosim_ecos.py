@@ -123,7 +123,7 @@ def test_ecos_runs_the_rig_ssp_with_every_parameter(ecos: Path, fmu_dir: Path,
 def test_ecos_runs_a_single_fmu(ecos: Path, fmu_dir: Path, tmp_path: Path) -> None:
     """JeffcottRotor.fmu at its defaults (exp-strang, h = 0.01): what fmpy gets from the same
     FMU up to the CSV's rounding, and the exact solution up to that and the method's error
-    (8.7e-7 m at h = 0.01, README)."""
+    (8.7e-7 m at h = 0.01, docs/fmus/jeffcott.md)."""
     from fmpy import simulate_fmu
 
     T, H = 100.0, 0.1

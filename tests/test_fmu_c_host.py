@@ -54,7 +54,7 @@ def same_kernel_without(env: dict[str, str]) -> bool:
 
 def rounding_bound(steps: int, substeps: int, theta: float, scale: float) -> float:
     """How far two runs of the same steps may differ when their sums round differently: each
-    is within 2 W eps (relative, largest entry) of the exact maps (README, Reliability), W =
+    is within 2 W eps (relative, largest entry) of the exact maps (docs/reliability.md), W =
     steps substeps max(1, theta) the run's rounding work, so they differ by at most twice
     that."""
     return 4.0 * steps * substeps * max(1.0, theta) * EPS * scale

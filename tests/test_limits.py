@@ -2,7 +2,7 @@
 tests that the next attack starts from: every numeric option at the extremes of double
 precision, every cap walked around another way, Ctrl-C sent as a terminal and as a user do.
 
-The contract (README, "Command lines"): bad input is one line on stderr naming the option and
+The contract (docs/cli.md): bad input is one line on stderr naming the option and
 its allowed range, exit status 2, before any work starts; a failure while working is one line
 and status 1; never a traceback, an "internal error" or a library's own warning; Ctrl-C keeps
 what finished, says how many rows in one line and exits with 130. Each case below failed on

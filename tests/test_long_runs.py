@@ -3,7 +3,7 @@ against closed forms, so that a clock that drifts, a state that creeps or an inv
 leaks shows.
 
 The bounds are rounding work, not tuning: a substep rounds its state by a few eps (relative),
-and N substeps by at most N times that (README, Reliability, "Long steps": an accepted step of
+and N substeps by at most N times that (docs/reliability.md, "Long steps": an accepted step of
 rounding work W is accurate to 2 W eps)."""
 
 from __future__ import annotations

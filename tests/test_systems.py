@@ -34,8 +34,9 @@ def rounding_bound(steps: int, substeps: int, theta: float) -> float:
     """How far two runs of the same system may differ (relative to the largest output) when
     their masters step by times that differ in the last bits (fmpy.ssp's accumulated
     ``time += H`` against our exact grid): their maps round differently, each run within
-    2 W eps of the exact maps, W = steps substeps max(1, theta) its rounding work (README,
-    Reliability; theta = h times a bound on the rates, for the exact flow EXACT_WORK H rho)."""
+    2 W eps of the exact maps, W = steps substeps max(1, theta) its rounding work
+    (docs/reliability.md; theta = h times a bound on the rates, for the exact flow
+    EXACT_WORK H rho)."""
     return 4.0 * steps * substeps * max(1.0, theta) * EPS
 
 

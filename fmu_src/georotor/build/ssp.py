@@ -9,7 +9,7 @@ system's cross-check reference (models/<System>/<System>_ref.*) as extra/ into t
 is committed as models/<System>/SystemStructure.ssd, so the structure is reviewable and a test
 checks that it matches what this module writes.
 
-One SSD for every master (README, "Hosts"): libcosim, fmpy.ssp, ecos and OMSimulator.
+One SSD for every master (docs/hosts.md): libcosim, fmpy.ssp, ecos and OMSimulator.
 
 * Every component's inline ParameterSet carries the same name, the system's: ecos applies
   parameter sets by name, one name per run (``--parameterSet RotorRig``).

@@ -114,7 +114,7 @@ BEARING_PORTS: dict = {
 # (second order in H: holding them is an O(H) coupling error, benchmarks/port_coupling.py);
 # the rotor's substep h = 1.25e-5 s, 8 a step (its midpoint's error through the passage is
 # second order in h: at this h below the issue's 1e-4 at H = 1e-4 s with the couplings'
-# besides, with a margin; README, Systems, has the split). The motor: 60 V on R = 0.5 Ohm,
+# besides, with a margin; docs/ports.md has the split). The motor: 60 V on R = 0.5 Ohm,
 # L = 5 mH (L/R = 10 ms), k_t = 0.2 N.m/A, J_m = 5e-3 kg.m2: stall torque 24 N.m, no-load
 # speed 300 rad/s, mechanical time constant (J_m + Ip) R / k_t^2 = 0.25 s; 1e-3 kg.m of
 # unbalance at the model's default node. H = 1e-4 s over 0.6 s.

@@ -11,7 +11,7 @@ Omega = 1.02 rad/s, epsilon = 0.1 kg m, x0 = 0) and writes
   ``method``                the method name (``exact`` for the reference run);
   ``h``                     the step [s] (empty for ``exact``, sampled every 0.01 s);
   ``geometric``             ``yes``/``no``: whether the one-step map is symplectic;
-  ``max_abs_q1``            max |q1| over [0, T] [m] (exact: 5.1505);
+  ``max_abs_q1``            max |q1| over [0, T], in m (exact: 5.1505);
   ``beat_period``           measured from the envelope of q1 (:func:`measure_beat_period`) [s];
                             empty where the run shows no beating;
   ``predicted_beat_period`` 2 pi / |Omega - omega_h| with omega_h read off the method's

@@ -93,7 +93,7 @@ STEPPERS = 4
 # with 2^s < 2 |H L|_1 / theta_13 unit steps, each squaring rounding like a product of n + m
 # terms, so its rounding work is W = EXACT_WORK max(1, H rho), rho = max(rate, |omega|).
 # The accuracy promised: a relative error (largest entry) of at most 2 W eps, checked against
-# the closed forms up to N = 1e12 (tests/test_long_steps.py; README, Reliability). A step with
+# the closed forms up to N = 1e12 (tests/test_long_steps.py; docs/reliability.md). A step with
 # W > 1e12 is refused: its relative error could exceed 2e12 eps = 4.4e-4.
 ROUNDING_WORK_MAX = 1e12
 # The exact step's rounding work per unit of H rho: the product rounding and 2 |L|_1 / theta_13
