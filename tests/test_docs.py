@@ -33,7 +33,8 @@ def nav_pages(nav: list) -> list[str]:
 
 def heading_anchors(text: str) -> set[str]:
     """The anchors mkdocs (Python-Markdown's toc) gives the headings outside code blocks."""
-    from markdown.extensions.toc import slugify
+    toc = pytest.importorskip("markdown.extensions.toc", reason="Markdown comes with mkdocs")
+    slugify = toc.slugify
 
     text = FENCE.sub("", text)
     return {slugify(m.group(1).strip(), "-") for m in re.finditer(r"^#+ (.*)$", text, re.M)}
