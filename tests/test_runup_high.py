@@ -1,0 +1,303 @@
+"""The fourth-order run-up method runup-4 (georotor.rotor.runup_methods, issue 22), each
+property against an independent reference: scipy's DOP853 at rtol 1e-12 on the monolithic
+run-up equation read straight from the .npz (models/fe/runup_reference.py), the Pade (2,2)
+map's closed form computed densely, the exact eigenvalues of the constant-speed system, the
+states stepped back, the energy balance integrated from the states alone, and the DOP853
+run-up stored with ROSS's in models/fe/ross_reference.json.
+
+The small model: 2 nodes of 4 dofs (x, y, alpha, beta), random symmetric positive definite M
+and K (eigenfrequencies about 60..2000 rad/s), a gyroscopic G on the tilts, a random Ksdt of
+G's size, and C = 0 or a small symmetric positive semidefinite damping.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from georotor.rotor import fedata
+from georotor.rotor.fe import FERotorModel
+from georotor.rotor.runup import SpeedPieces
+from georotor.rotor.runup_methods import (
+    PADE22,
+    RUNUP_METHODS,
+    HighOrderRunup,
+    get_runup_method,
+    make_runup,
+)
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _module(path: Path, name: str):
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod  # (a dataclass looks its module up)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+RR = _module(ROOT / "models" / "fe" / "runup_reference.py", "runup_reference")
+EPS = np.finfo(float).eps
+
+
+def _small_npz(path: Path, damped: bool) -> Path:
+    """The module doc's small model, written as a model file (the loader's and the reference's
+    common input)."""
+    rng = np.random.default_rng(22)
+    n = 8
+    Q = np.linalg.qr(rng.standard_normal((n, n)))[0]
+    M = Q @ np.diag(rng.uniform(0.5, 2.0, n)) @ Q.T
+    L = np.linalg.cholesky(M)
+    # K = L diag(omega^2) L^T: the undamped frequencies at rest are omega
+    P = np.linalg.qr(rng.standard_normal((n, n)))[0]
+    omega = np.geomspace(60.0, 2000.0, n)
+    K = L @ P @ np.diag(omega ** 2) @ P.T @ L.T
+    G = np.zeros((n, n))
+    for node in range(2):  # the tilts (alpha, beta) of each node: J_p W coupling
+        a, b = 4 * node + 2, 4 * node + 3
+        G[a, b], G[b, a] = 0.8, -0.8
+    Ksdt = 0.8 * rng.standard_normal((n, n))
+    C = np.zeros((n, n))
+    if damped:
+        R = rng.standard_normal((n, n))
+        C = 0.02 * R @ R.T
+    np.savez(path, M=M, K=K, C=C, G=G, Ksdt=Ksdt, dofs_per_node=4,
+             node_positions=np.array([0.0, 0.5]))
+    return path
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory) -> dict:
+    d = tmp_path_factory.mktemp("small")
+    return {k: _small_npz(d / f"{k}.npz", k == "damped") for k in ("undamped", "damped")}
+
+
+def _core(fe: fedata.FEModel, method: str, h: float, me: float = 1e-3, unb: int = 0,
+          probe: int = 1, W0: float = 0.0):
+    system = FERotorModel(fe, W0, probe_node=probe, unbalance_node=unb).system
+    return make_runup(method, system, SpeedPieces(fe), fe.Ksdt, h, (fe.dof(unb, 0),
+                      fe.dof(unb, 1)), (fe.dof(probe, 0), fe.dof(probe, 1)), me, W0=W0)
+
+
+def _run(core, ramp, H: float, n: int, dofs, F=None) -> np.ndarray:
+    rows = []
+    for k in range(n):
+        core.advance(H, F, *ramp.state(k * H))
+        rows.append(core.x[list(dofs)].copy())
+    return np.asarray(rows)
+
+
+def test_the_table() -> None:
+    """Each row names its order, nodes and factors; CF4's factor weights sum to the substep
+    (consistency) and its nodes are the Gauss points; the Pade (2,2) partial fractions equal
+    the rational function."""
+    m = get_runup_method("runup-4")
+    assert m.order == 4 and RUNUP_METHODS["runup-midpoint"].order == 2
+    assert sum(map(sum, m.factors)) == pytest.approx(1.0, abs=1e-15)
+    assert np.allclose(np.polynomial.legendre.leggauss(2)[0] / 2 + 0.5, m.nodes, atol=1e-15)
+    for z in (0.3, -5.0 + 2j, 7j, -1e4):
+        exact = (1 + z / 2 + z * z / 12) / (1 - z / 2 + z * z / 12)
+        assert abs(PADE22(z) - exact) <= 1e-14 * abs(exact)
+
+
+# --- (1) order 4 against DOP853 ------------------------------------------------------------
+def test_observed_order_is_four_against_dop853(small) -> None:
+    """A run-up across the small model's first resonance (40 -> 90 rad/s in 0.1 s, constant
+    acceleration 500 rad/s^2; the lowest undamped frequency is 60 rad/s) with the unbalance
+    at node 0, probe node 1: the error against DOP853 (rtol 1e-12) falls by 2^4 (observed
+    order log2(e_h / e_h/2) within 5 % of 4) from h = 2e-4 to 1e-4."""
+    ramp = RR.Ramp((0.0, 0.1), (40.0, 90.0))
+    H, n = 2e-4, 500
+    t = np.arange(n + 1) * H
+    ref = RR.reference(small["undamped"], ramp, t, unbalance=0, rtol=1e-12, atol_q=1e-20)
+    fe = fedata.load(small["undamped"])
+    dofs = (fe.dof(1, 0), fe.dof(1, 1))
+    want = ref["q"][1:][:, list(dofs)]
+    peak = np.abs(want).max()
+    errs = []
+    for h in (2e-4, 1e-4):
+        y = _run(_core(fe, "runup-4", h, W0=40.0), ramp, H, n, dofs)
+        errs.append(float(np.abs(y - want).max() / peak))
+    order = math.log2(errs[0] / errs[1])
+    assert abs(order - 4.0) <= 0.2, (errs, order)
+    assert errs[1] < 1e-6, errs  # (well above DOP853's 1e-12: the order is the method's)
+
+
+# --- (2) constant speed, no damping or forcing: the Pade (2,2) map and the energy ------------
+def _A(fe: fedata.FEModel, W: float) -> np.ndarray:
+    """x' = A x in x = (q, p) at constant speed W (no forcing)."""
+    Mi = np.linalg.inv(fe.M)
+    n = fe.ndof
+    return np.block([[np.zeros((n, n)), Mi], [-fe.K, -(fe.C + W * fe.G) @ Mi]])
+
+
+def test_at_constant_speed_the_step_is_pade22_twice_and_keeps_the_energy(small) -> None:
+    """a = 0, C = 0, me = 0: one substep equals R(hA/2)^2, R(Z) = (I - Z/2 + Z^2/12)^-1
+    (I + Z/2 + Z^2/12) computed densely (relative 1e-12); over 3000 substeps the energy
+    p^T M^-1 p / 2 + q^T K q / 2 is kept to rounding (relative 3000 * 1e3 eps: each substep
+    rounds about cond eps, cond of the pencil's T and of S below 1e3 here), while the step
+    is far from the identity (h omega_max = 0.4)."""
+    fe = fedata.load(small["undamped"])
+    W, h = 300.0, 2e-4
+    core = _core(fe, "runup-4", h, me=0.0, W0=W)
+    rng = np.random.default_rng(3)
+    x0 = rng.standard_normal(2 * fe.ndof) * np.r_[np.full(fe.ndof, 1e-3), np.ones(fe.ndof)]
+    Z = 0.5 * h * _A(fe, W)
+    eye = np.eye(2 * fe.ndof)
+    R = np.linalg.solve(eye - Z / 2 + Z @ Z / 12, eye + Z / 2 + Z @ Z / 12)
+    core.reset(0.0, x0)
+    core.advance(h, None, 0.0, W, 0.0)
+    want = R @ R @ x0
+    assert np.abs(core.x - want).max() <= 1e-12 * np.abs(want).max()
+    assert np.abs(core.x - x0).max() > 1e-2 * np.abs(x0).max()
+
+    def E(x: np.ndarray) -> float:
+        q, p = x[: fe.ndof], x[fe.ndof:]
+        return float(0.5 * p @ np.linalg.solve(fe.M, p) + 0.5 * q @ fe.K @ q)
+
+    core.advance(3000 * h, None, 0.0, W, 0.0)
+    assert abs(E(core.x) - E(x0)) <= 3000 * 1e3 * EPS * E(x0)
+
+
+# --- (3) stability on the stiff overdamped modes ---------------------------------------------
+def test_stiff_overdamped_modes_do_not_grow() -> None:
+    """rotor_example_with_damping (real eigenvalues to -7.3e6 1/s; K, C symmetric, C positive
+    definite, so dE/dt = -v^T C v <= 0 at constant speed) at h = 1e-3 and 1e-2 (h |lambda| up
+    to 7e4): the one-substep map has spectral radius <= 1, and from a random state (every
+    mode excited) the energy never grows over 40 substeps (to rounding, relative 1e-12 a
+    substep): each factor is the 2-stage Gauss-Legendre method, which is algebraically stable
+    (Burrage & Butcher 1979), so it keeps E_n+1 <= E_n whenever the flow does."""
+    fe = fedata.load("rotor_example_with_damping")
+    W = 200.0
+    lam = np.linalg.eigvals(_A(fe, W))
+    assert lam.real.max() <= 0.0 and lam.real.min() < -1e6
+    n2 = 2 * fe.ndof
+    Mi = np.linalg.inv(fe.M)
+
+    def E(x: np.ndarray) -> float:
+        q, p = x[: fe.ndof], x[fe.ndof:]
+        return float(0.5 * p @ Mi @ p + 0.5 * q @ fe.K @ q)
+
+    rng = np.random.default_rng(5)
+    for h in (1e-3, 1e-2):
+        core = _core(fe, "runup-4", h, me=0.0, unb=12, probe=18, W0=W)
+        assert isinstance(core, HighOrderRunup)
+        F, u = np.zeros(2), np.array([1.0, 0.0])
+        Phi = np.column_stack([core.substep(e, u, F, 0.0, h, W, 0.0)[0] for e in np.eye(n2)])
+        rho = float(np.abs(np.linalg.eigvals(Phi)).max())
+        assert rho <= 1.0 + 1e-9, (h, rho)
+        x = rng.standard_normal(n2) * np.r_[np.full(fe.ndof, 1e-6), np.full(fe.ndof, 1e-3)]
+        for _ in range(40):
+            x1 = core.substep(x, u, F, 0.0, h, W, 0.0)[0]
+            assert E(x1) <= E(x) * (1 + 1e-12), (h, E(x1), E(x))
+            x = x1
+
+
+# --- (4) symmetry ---------------------------------------------------------------------------
+def test_a_substep_back_returns_the_start(small) -> None:
+    """runup-4 is symmetric: a substep h from t_n and then -h from t_n+1 returns the extended
+    state (q, p, u) to rounding, during a run-up, with damping, unbalance and a held force.
+    Rounding: four factors, each about n eps cond(T) of the largest entry it carries (the
+    intermediate state's; n = 8 dofs, cond(T) of the pencils made): 100 cond eps max |x1|."""
+    fe = fedata.load(small["damped"])
+    core = _core(fe, "runup-4", 1e-3, W0=50.0)
+    rng = np.random.default_rng(4)
+    x0 = rng.standard_normal(2 * fe.ndof)
+    u0 = np.array([math.cos(0.7), math.sin(0.7)])
+    F = np.array([3.0, -2.0])
+    W0, a, h = 50.0, 800.0, 1e-3
+    x1, u1 = core.substep(x0, u0, F, 0.0, h, W0, a)
+    assert np.abs(x1 - x0).max() > 1e-2 * np.abs(x0).max()
+    x2, u2 = core.substep(x1, u1, F, h, -h, W0, a)
+    assert np.abs(x2 - x0).max() <= 100 * core._fcond * EPS * np.abs(x1).max()
+    assert np.abs(u2 - u0).max() <= 1e-14
+
+
+# --- (5) the discrete energy balance to O(h^4) ---------------------------------------------
+def _power(fe: fedata.FEModel, x: np.ndarray, phi: float, W: float, a: float,
+           me: float) -> tuple[float, float]:
+    """(P, dP/dt) of dE/dt = P = v^T f - v^T Csym v - v^T Kskew q - a v^T Ksdt q along the
+    flow (K constant), f the unbalance at node 0, from the state alone."""
+    n = fe.ndof
+    q, p = x[:n], x[n:]
+    v = np.linalg.solve(fe.M, p)
+    Cs, Kk = 0.5 * (fe.C + fe.C.T), 0.5 * (fe.K - fe.K.T)
+    c, s = math.cos(phi), math.sin(phi)
+    f, df = np.zeros(n), np.zeros(n)
+    ix, iy = fe.dof(0, 0), fe.dof(0, 1)
+    f[ix], f[iy] = me * (W * W * c + a * s), me * (W * W * s - a * c)
+    df[ix], df[iy] = me * (3 * a * W * c - W ** 3 * s), me * (3 * a * W * s + W ** 3 * c)
+    dv = np.linalg.solve(fe.M, f - (fe.C + W * fe.G) @ v - (fe.K + a * fe.Ksdt) @ q)
+    P = v @ f - v @ Cs @ v - v @ Kk @ q - a * (v @ fe.Ksdt @ q)
+    dP = (dv @ f + v @ df - 2 * dv @ Cs @ v - dv @ Kk @ q - v @ Kk @ v
+          - a * (dv @ fe.Ksdt @ q + v @ fe.Ksdt @ v))
+    return float(P), float(dP)
+
+
+def test_the_discrete_energy_balance_holds_to_fourth_order(small) -> None:
+    """E(x_N) - E(x_0) - sum of the steps' integrals of P (the corrected trapezoidal rule
+    h/2 (P_n + P_n+1) + h^2/12 (P'_n - P'_n+1), fourth order, P and P' from each state and the
+    equation): the defect of runup-4 over a damped run-up with unbalance falls by 2^4 (observed
+    order within 10 % of 4) from h = 4e-4 to 2e-4; runup-midpoint's (order 2) only by about
+    2^2 in this integral form (it keeps its own discrete identity, tests/test_runup.py)."""
+    fe = fedata.load(small["damped"])
+    ramp = RR.Ramp((0.0, 0.1), (40.0, 90.0))
+    me, T = 1e-3, 0.1
+
+    def E(x: np.ndarray) -> float:
+        q, p = x[: fe.ndof], x[fe.ndof:]
+        return float(0.5 * p @ np.linalg.solve(fe.M, p) + 0.5 * q @ (0.5 * (fe.K + fe.K.T)) @ q)
+
+    def defect(method: str, h: float) -> float:
+        core = _core(fe, method, h, me=me, W0=40.0)
+        n = int(round(T / h))
+        x = core.x.copy()
+        work = 0.0
+        P0 = _power(fe, x, *ramp.state(0.0), me)
+        for k in range(n):
+            phi, W, a = ramp.state(k * h)
+            core.advance(h, None, phi, W, a)
+            # at the step's end with the step's own a (the ramp's end is a kink of W)
+            P1 = _power(fe, core.x, phi + W * h + 0.5 * a * h * h, W + a * h, a, me)
+            work += 0.5 * h * (P0[0] + P1[0]) + h * h / 12 * (P0[1] - P1[1])
+            P0 = P1
+        return abs(E(core.x) - E(x) - work) / max(abs(work), E(core.x))
+
+    d = [defect("runup-4", h) for h in (4e-4, 2e-4)]
+    assert abs(math.log2(d[0] / d[1]) - 4.0) <= 0.4, d
+    m = [defect("runup-midpoint", h) for h in (4e-4, 2e-4)]
+    assert abs(math.log2(m[0] / m[1]) - 2.0) <= 0.4, m
+    assert d[1] < 1e-2 * m[1], (d, m)
+
+
+# --- the stored run-up references ----------------------------------------------------------
+REF = json.loads((ROOT / "models" / "fe" / "ross_reference.json").read_text())["models"]
+
+
+def test_the_stored_runup_reference_at_dt_1e4() -> None:
+    """rotor_example's stored run-up (0 -> 150 rad/s in 0.6 s through its first critical
+    speeds, DOP853 at rtol 1e-10 from the .npz; ROSS's Newmark at dt = 1e-4 is 1.3e-4 of the
+    peak off it): runup-4 at h = 1e-4 within 1e-7 of the peak, and between h = 2e-4 and 1e-4
+    the observed order within 5 % of 4."""
+    r = REF["rotor_example"]["runup"]["runup"]
+    fe = fedata.load("rotor_example")
+    pts = r["speed_points"]
+    ramp = RR.Ramp(tuple(p[0] for p in pts), tuple(p[1] for p in pts))
+    u, p, dec = r["unbalance_node"], r["probe_node"], r["decimation"]
+    want = np.column_stack([r["reference"]["x"], r["reference"]["y"]])[1:]
+    peak = np.abs(want).max()
+    H = r["dt"] * dec
+    errs = []
+    for h in (2e-4, 1e-4):
+        core = _core(fe, "runup-4", h, me=r["unbalance_magnitude"], unb=u, probe=p)
+        y = _run(core, ramp, H, r["n_steps"] // dec, (fe.dof(p, 0), fe.dof(p, 1)))
+        errs.append(float(np.abs(y - want).max() / peak))
+    assert errs[1] <= 1e-7, errs
+    assert abs(math.log2(errs[0] / errs[1]) - 4.0) <= 0.2, errs
