@@ -201,31 +201,57 @@ def make_complex_pencil(S0: np.ndarray, B: np.ndarray) -> ComplexPencil | None:
 
 # --- the engine --------------------------------------------------------------------------------
 class _Factor:
-    """One factor's solve on interval j for (substep, a): tau, the pencil (or None: dense),
-    and the folded operators of the fast path (module doc, 'The solve'): with
-    e = [q, p, g, F] (g the unbalance coupling, complex), z = (Yx0 + W Yx1) e / (1 + W lam),
-    (q, p) += 2 Re(Tx z) with Tx = rho [tau T; M T]."""
+    """One factor R(hf Aext(W_eff)) on grid interval j for (substep, a), folded into real
+    operators on the buffer e = [q, p, Re g_x, Im g_x, Re g_y, Im g_y, F, W q] (g the
+    unbalance coupling F_u y_u, complex; W q used only when the interval has a slope Ks):
 
-    def __init__(self, tau: complex, rho: complex, pencil: ComplexPencil | None,
-                 M: np.ndarray, Kb: np.ndarray, Ks: np.ndarray | None, Bq: np.ndarray) -> None:
-        self.tau, self.rho, self.pencil = tau, rho, pencil
+        z = Yr e (z complex, stored interleaved),  z[:nk] /= (1/lam + W),  (q, p) += Tr z
+
+    Yr: the real form of Lambda^-1 Y [-tau K', I, tau b_x, i tau b_x, tau b_y, i tau b_y,
+    tau B_F, -tau Ks] (rows of the nk nonzero eigenvalues scaled by 1/lam: the null space's
+    rows are not divided), Tr: the real form of Re(2 rho [tau T; M T] .). ``ceff``: W_eff =
+    W(t0 + ceff hs); ``wts``: the node weights of the W^2 combination (sum 1)."""
+
+    def __init__(self, hf: float, ap: RationalApproximant, ceff: float, wts: tuple[float, ...],
+                 pencil: ComplexPencil | None, M: np.ndarray, Kb: np.ndarray,
+                 Ks: np.ndarray | None, Bq: np.ndarray) -> None:
+        tau, rho = hf / ap.poles[0], ap.residues[0]
+        self.tau, self.rho, self.r0, self.ceff, self.wts = tau, rho, ap.r0, ceff, wts
+        self.pencil = pencil
+        self.nbytes = 0
         if pencil is None:
             return
-        Y, T = pencil.Y, pencil.T
-        self.Yx0 = np.hstack([-tau * (Y @ Kb), Y, tau * (Y @ Bq)])
-        self.Yx1 = None if Ks is None else np.hstack([-tau * (Y @ Ks),
-                                                      np.zeros((Y.shape[0], Y.shape[1]
-                                                                + Bq.shape[1]))])
-        self.Tx = rho * np.vstack([tau * T, M @ T])
-        self.lam = pencil.lam
-        self.nbytes = self.Yx0.nbytes + self.Tx.nbytes + (0 if Ks is None else self.Yx1.nbytes)
+        n = M.shape[0]
+        Y, T, lam = pencil.Y, pencil.T, pencil.lam
+        nk = int(np.count_nonzero(lam))  # make_complex_pencil puts the null space last
+        bx, by, BF = Bq[:, 0], Bq[:, 1], Bq[:, 2:]
+        cols = [-tau * (Y @ Kb), Y, tau * (Y @ bx)[:, None], 1j * tau * (Y @ bx)[:, None],
+                tau * (Y @ by)[:, None], 1j * tau * (Y @ by)[:, None], tau * (Y @ BF)]
+        cols += [] if Ks is None else [-tau * (Y @ Ks)]
+        Yc = np.hstack(cols)
+        Yc[:nk] /= lam[:nk, None]
+        self.Yr = np.empty((2 * n, Yc.shape[1]))
+        self.Yr[0::2], self.Yr[1::2] = Yc.real, Yc.imag
+        Tc = 2 * rho * np.vstack([tau * T, M @ T])
+        self.Tr = np.empty((2 * n, 2 * n))
+        self.Tr[:, 0::2], self.Tr[:, 1::2] = Tc.real, -Tc.imag
+        self.ilam = 1.0 / lam[:nk]
+        self.nk = nk
+        self.slope = Ks is not None
+        self.nbytes = self.Yr.nbytes + self.Tr.nbytes
+
+    def kernel(self, z: np.ndarray, tc: np.ndarray) -> tuple:
+        """What the stepper's loop reads, with views of the model's buffers z and tc."""
+        return (self.Yr, self.Tr, self.ilam, z[: self.nk], tc[: self.nk], self.tau,
+                2 * self.rho, self.ceff, self.wts, self.slope)
 
 
 class HighOrderRunup(RunupModel):
     """The run-up equation stepped by a :data:`RUNUP_METHODS` row with an approximant
     (runup-4): RunupModel's interface, state, checks and limits; only the substep differs.
-    ``method``: the row's name. A readable reference implementation (dense n x n operators:
-    for models up to runup.choose_solver's pencil size)."""
+    ``method``: the row's name. Dense n x n operators (two real products a factor): for models
+    up to runup.choose_solver's pencil size; :meth:`_factor_dense` is the reference form of a
+    factor (a dense complex solve)."""
 
     def __init__(self, system, pieces: SpeedPieces, Ksdt: np.ndarray | None, h: float,
                  unbalance: tuple[int, int], force: tuple[int, ...], me: float = 0.0,
@@ -238,44 +264,62 @@ class HighOrderRunup(RunupModel):
         super().__init__(system, pieces, Ksdt, h, unbalance, force, me, phase, outside_grid,
                          W0, grid_text)
         self.runup_method = m
-        self._unb, self._force_dofs = tuple(unbalance), tuple(force)
         n = self.system.ndof
         self._Ksdt = np.zeros((n, n)) if self.Ksdt is None else np.asarray(self.Ksdt, float)
-        nu = 2 + self._nforce
+        nu = 2 + len(force)
         self._Bq = np.zeros((n, nu))
-        self._Bq[self._unb[0], 0] = self._Bq[self._unb[1], 1] = 1.0
-        for j, dof in enumerate(self._force_dofs):
+        self._Bq[unbalance[0], 0] = self._Bq[unbalance[1], 1] = 1.0
+        for j, dof in enumerate(force):
             self._Bq[dof, 2 + j] = 1.0
-        self._factors: LRU = LRU(4 * CACHE_SIZE, STEP_MAP_SHARE * memory_budget())
+        self._factors: LRU = LRU(CACHE_SIZE, STEP_MAP_SHARE * memory_budget())
         self._fcond = 1.0
+        # the buffers of the fast path: e = [q, p, g (4), F, W q], z (complex, interleaved)
+        self._e = np.zeros(3 * n + 4 + len(force))
+        self._nf = len(force)
+        self._zf = np.zeros(2 * n)
+        self._z = self._zf.view(complex)
+        self._dx = np.zeros(2 * n)
+        self._tc = np.zeros(n, complex)
+        self._ctx = None  # (RunupModel's fast-path buffers: not used here)
+        ap = m.approximant
+        # the loop below takes R(z) = 1 + 2 Re[rho (1 - z/c)^-1] with Re rho = 0 (Pade (2,2)):
+        # other approximants take the reference form (_factor_dense)
+        self._fast = ap.r0 == 1.0 and len(ap.poles) == 1 and ap.residues[0].real == 0.0
+        self._last_fs: tuple = (None, None)
 
-    def factor(self, hs: float, a: float, j: int, k: int) -> _Factor:
-        """Factor k's solve on interval j for substep hs at acceleration a (cached)."""
-        key = (hs, a, j, k)
-        f = self._factors.get(key)
-        if f is None:
-            ap = self.runup_method.approximant
-            hf = hs * sum(self.runup_method.factors[k])  # the factor's length: h/2 for CF4
-            tau = hf / ap.poles[0]
+    def factors(self, hs: float, a: float, j: int) -> tuple[_Factor, ...]:
+        """The factors of a substep hs at acceleration a on interval j (cached)."""
+        key = (hs, a, j)
+        got = self._factors.get(key)
+        if got is None:
+            m = self.runup_method
             Kb, Ks, Cb, Cs = self.pieces.piece(j)
             sys = self.system
             Kb = Kb + a * self._Ksdt
-            S0 = sys.M + tau * Cb + tau * tau * Kb
-            B = tau * (sys.G + Cs) + tau * tau * Ks
-            pencil = make_complex_pencil(S0, B)
-            f = _Factor(tau, ap.residues[0], pencil, sys.M, Kb, Ks if np.any(Ks) else None,
-                        self._Bq)
-            if pencil is not None:
-                self._fcond = max(self._fcond, pencil.cond)
-            f = self._factors.put(key, f)
-        return f
+            slope = Ks if np.any(Ks) else None
+            out = []
+            for wts in m.factors:
+                wsum = sum(wts)
+                hf = hs * wsum
+                tau = hf / m.approximant.poles[0]
+                S0 = sys.M + tau * Cb + tau * tau * Kb
+                B = tau * (sys.G + Cs) + tau * tau * Ks
+                pencil = make_complex_pencil(S0, B)
+                if pencil is not None:
+                    self._fcond = max(self._fcond, pencil.cond)
+                c = tuple(w / wsum for w in wts)
+                ceff = sum(ci * ti for ci, ti in zip(c, m.nodes))
+                out.append(_Factor(hf, m.approximant, ceff, c, pencil, sys.M, Kb, slope,
+                                   self._Bq))
+            got = self._factors.put(key, tuple(out))
+        return got
 
     def _factor_dense(self, x: np.ndarray, u: np.ndarray, F: np.ndarray, hf: float,
                       wts: tuple[float, ...], Ws: list[float], a: float) -> tuple[np.ndarray,
                                                                                  np.ndarray]:
-        """One factor R(hf Aext_eff) by a dense complex solve (the reference form; used when
+        """One factor R(hf Aext_eff) by dense complex solves (the reference form; used when
         the Gauss speeds lie on different grid intervals or T is ill conditioned), with
-        Aext_eff = sum_i (w_i / sum w) Aext(t_i)."""
+        Aext_eff = sum_i (w_i / sum w) Aext(t_i): K, C, W and W^2 so combined."""
         n = self.system.ndof
         sys = self.system
         ap = self.runup_method.approximant
@@ -286,12 +330,14 @@ class HighOrderRunup(RunupModel):
         K = sum(ci * self.pieces.K(W) for ci, W in zip(c, Ws)) + a * self._Ksdt
         C = sum(ci * self.pieces.C(W) for ci, W in zip(c, Ws))
         q, p = x[:n], x[n:]
-        out_x, out_u = np.full(2 * n, ap.r0) * x, ap.r0 * u
+        J = np.array([[0.0, -1.0], [1.0, 0.0]])
+        out_x, out_u = ap.r0 * x, ap.r0 * u
         for rho, pole in zip(ap.residues, ap.poles):
             tau = hf / pole
-            yu = np.linalg.solve(np.eye(2) - tau * Weff * np.array([[0.0, -1.0], [1.0, 0.0]]),
-                                 u.astype(complex))
-            g = self._coupling(yu, W2eff, a, F)
+            yu = np.linalg.solve(np.eye(2) - tau * Weff * J, u.astype(complex))
+            me = self.me
+            g = self._Bq @ np.concatenate([[me * (W2eff * yu[0] + a * yu[1]),
+                                            me * (W2eff * yu[1] - a * yu[0])], F])
             S = sys.M + tau * (C + Weff * sys.G) + tau * tau * K
             yv = np.linalg.solve(S, p - tau * (K @ q) + tau * g)
             y = np.concatenate([q + tau * yv, sys.M @ yv])
@@ -299,47 +345,103 @@ class HighOrderRunup(RunupModel):
             out_u = out_u + 2 * (rho * yu).real
         return out_x, out_u
 
-    def _coupling(self, yu: np.ndarray, W2: float, a: float, F: np.ndarray) -> np.ndarray:
-        """g = F_u(W2, a) y_u + F_ext: the unbalance me (W^2 u1 + a u2, W^2 u2 - a u1) at the
-        unbalance dofs and the held forces (complex y_u)."""
+    def _substep(self, u0: float, u1: float, t0: float, hs: float, W0: float, a: float,
+                 F: np.ndarray) -> tuple[float, float]:
+        """One substep from local time t0 (speed W0 + a t) on the buffer e (q, p in e[:2n]
+        before and after); returns u. hs may be negative (the symmetry test steps back)."""
+        m = self.runup_method
+        n = self.system.ndof
+        e, zf, z, dx, tc = self._e, self._zf, self._z, self._dx, self._tc
+        Ws = [W0 + a * (t0 + ci * hs) for ci in m.nodes]
+        js = {self.pieces.locate(W) for W in Ws}
+        fs = self.factors(hs, a, js.pop()) if len(js) == 1 else None
         me = self.me
-        e = np.concatenate([[me * (W2 * yu[0] + a * yu[1]), me * (W2 * yu[1] - a * yu[0])], F])
-        return self._Bq @ e
+        for k, wts in enumerate(m.factors):
+            f = None if fs is None else fs[k]
+            if f is None or f.pencil is None:  # the reference form
+                x, u = self._factor_dense(e[: 2 * n].copy(), np.array([u0, u1]), F,
+                                          hs * sum(wts), wts, Ws, a)
+                e[: 2 * n] = x
+                u0, u1 = float(u[0]), float(u[1])
+                continue
+            W = W0 + a * (t0 + f.ceff * hs)
+            W2 = sum(c * Wi * Wi for c, Wi in zip(f.wts, Ws))
+            # (I - tau W J) y_u = u, J = [[0, -1], [1, 0]]
+            tw = f.tau * W
+            d = 1.0 + tw * tw
+            y0, y1 = (u0 - tw * u1) / d, (u1 + tw * u0) / d
+            gx, gy = me * (W2 * y0 + a * y1), me * (W2 * y1 - a * y0)
+            e[2 * n: 2 * n + 4] = (gx.real, gx.imag, gy.real, gy.imag)
+            if f.slope:
+                np.multiply(e[:n], W, out=e[e.size - n:])
+                np.dot(f.Yr, e, out=zf)
+            else:
+                np.dot(f.Yr, e[: e.size - n], out=zf)
+            zk = z[: f.nk]
+            np.divide(zk, np.add(f.ilam, W, out=tc[: f.nk]), out=zk)
+            np.dot(f.Tr, zf, out=dx)
+            if f.r0 != 1.0:
+                e[: 2 * n] *= f.r0
+            e[: 2 * n] += dx
+            if f.rho.real:  # (y_q = q + tau y_v: rho's real part takes q itself)
+                raise GeorotorError("method", "approximants with a real residue part are "
+                                    "stepped by the reference form only")
+            r = 2 * f.rho
+            u0, u1 = f.r0 * u0 + (r * y0).real, f.r0 * u1 + (r * y1).real
+        return u0, u1
+
+    def _run(self, fs: tuple[_Factor, ...], N: int, hs: float, W0: float, a: float, u0: float,
+             u1: float) -> tuple[float, float]:
+        """N substeps on one interval, every factor by its pencil: :meth:`_substep`'s
+        arithmetic in one loop (the hot path)."""
+        n = self.system.ndof
+        e, zf, dx = self._e, self._zf, self._dx
+        ex, eg, eq, ew, eh = e[: 2 * n], e[2 * n: 2 * n + 4], e[:n], e[e.size - n:], \
+            e[: e.size - n]
+        key = (hs, a, id(fs))
+        if self._last_fs[0] != key:
+            self._last_fs = (key, [f.kernel(self._z, self._tc) for f in fs])
+        plan = self._last_fs[1]
+        nodes = self.runup_method.nodes
+        me = self.me
+        dot, divide, add, multiply = np.dot, np.divide, np.add, np.multiply
+        for k in range(N):
+            t0 = k * hs
+            Ws = [W0 + a * (t0 + c * hs) for c in nodes]
+            for Yr, Tr, ilam, zk, tck, tau, r2, ceff, wts, slope in plan:
+                W = W0 + a * (t0 + ceff * hs)
+                W2 = 0.0
+                for c, Wi in zip(wts, Ws):
+                    W2 += c * Wi * Wi
+                tw = tau * W
+                d = 1.0 + tw * tw
+                y0, y1 = (u0 - tw * u1) / d, (u1 + tw * u0) / d
+                gx, gy = me * (W2 * y0 + a * y1), me * (W2 * y1 - a * y0)
+                eg[0], eg[1], eg[2], eg[3] = gx.real, gx.imag, gy.real, gy.imag
+                if slope:
+                    multiply(eq, W, out=ew)
+                    dot(Yr, e, out=zf)
+                else:
+                    dot(Yr, eh, out=zf)
+                divide(zk, add(ilam, W, out=tck), out=zk)
+                dot(Tr, zf, out=dx)
+                ex += dx
+                u0, u1 = u0 + (r2 * y0).real, u1 + (r2 * y1).real
+        return u0, u1
 
     def substep(self, x: np.ndarray, u: np.ndarray, F: np.ndarray, t0: float, hs: float,
                 W0: float, a: float) -> tuple[np.ndarray, np.ndarray]:
-        """One substep of the method from local time t0 (speed W0 + a t), hs may be negative
-        (the symmetry test steps back). Returns (x, u)."""
-        m = self.runup_method
-        Ws = [W0 + a * (t0 + ci * hs) for ci in m.nodes]
-        js = {self.pieces.locate(W) for W in Ws}
-        j = js.pop() if len(js) == 1 else None  # None: the Gauss speeds straddle a grid speed
-        r0 = m.approximant.r0
+        """One substep of the method from local time t0 (speed W0 + a t) from (x, u), the
+        held forces F; hs may be negative. Returns (x, u) (the model's state is unchanged)."""
         n = self.system.ndof
-        for k, wts in enumerate(m.factors):
-            wsum = sum(wts)
-            Weff = sum(w * W for w, W in zip(wts, Ws)) / wsum
-            W2eff = sum(w * W * W for w, W in zip(wts, Ws)) / wsum
-            f = None if j is None else self.factor(hs, a, j, k)
-            if f is None or f.pencil is None:
-                x, u = self._factor_dense(x, u, F, hs * wsum, wts, Ws, a)
-                continue
-            # the 2 x 2 rotation part: (I - tau W J) y_u = u, J = [[0, -1], [1, 0]]
-            tw = f.tau * Weff
-            d = 1.0 + tw * tw
-            yu = np.array([(u[0] - tw * u[1]) / d, (u[1] + tw * u[0]) / d])
-            me = self.me
-            e = np.concatenate([x, [me * (W2eff * yu[0] + a * yu[1]),
-                                    me * (W2eff * yu[1] - a * yu[0])], F])
-            ze = f.Yx0 @ e
-            if f.Yx1 is not None:
-                ze += Weff * (f.Yx1 @ e)
-            ze /= 1.0 + Weff * f.lam
-            x = r0 * x + 2 * (f.Tx @ ze).real
-            if f.rho.real:  # (y_q = q + tau y_v: rho's real part takes q itself)
-                x[:n] += 2 * f.rho.real * e[:n]
-            u = r0 * u + 2 * (f.rho * yu).real
-        return x, u
+        e = self._e
+        saved = e.copy()
+        e[: 2 * n] = x
+        e[2 * n + 4: 2 * n + 4 + F.size] = F
+        u0, u1 = self._substep(float(u[0]), float(u[1]), t0, hs, W0, a, np.asarray(F, float))
+        out = e[: 2 * n].copy()
+        e[:] = saved
+        return out, np.array([u0, u1])
 
     def advance_valid(self, H: float, F: list[float], phi: float = 0.0, phi_dot: float = 0.0,
                       phi_ddot: float = 0.0) -> np.ndarray:
@@ -351,16 +453,25 @@ class HighOrderRunup(RunupModel):
                                 "acceleration, key 'Ksdt' of the .npz), which this model does "
                                 "not have")
         W1 = phi_dot + a * H
-        self._check_speeds(phi_dot, W1)
         N, hs = self.substep_count(H)
         Wmax = max(abs(phi_dot), abs(W1))
         self.check_work(N, hs, Wmax, self.rate(Wmax, a), self._fcond)
         ang = phi + self.phase
-        u = np.array([math.cos(ang), math.sin(ang)])
+        u0, u1 = math.cos(ang), math.sin(ang)
         Fv = np.asarray(F, float)
-        x = self.x
-        for k in range(N):
-            x, u = self.substep(x, u, Fv, k * hs, hs, phi_dot, a)
+        n = self.system.ndof
+        e = self._e
+        e[: 2 * n] = self.x
+        e[2 * n + 4: 2 * n + 4 + Fv.size] = Fv
+        ja, jb = self._check_speeds(phi_dot, W1)
+        fs = self.factors(hs, a, ja) if ja == jb and self._fast else None
+        if fs is not None and all(f.pencil is not None for f in fs):
+            self._run(fs, N, hs, phi_dot, a, u0, u1)
+        else:  # across grid speeds (each substep's interval) or by the reference form
+            step = self._substep
+            for k in range(N):
+                u0, u1 = step(u0, u1, k * hs, hs, phi_dot, a, Fv)
+        x = e[: 2 * n].copy()
         norm = math.sqrt(float(x.dot(x)))
         bounded = norm <= self._x_cert
         if not bounded and not np.all(np.isfinite(x)):
