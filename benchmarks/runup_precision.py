@@ -1,0 +1,194 @@
+"""Work-precision of the run-up methods (issue 22): error against wall time, side by side.
+
+The run-ups of models/fe/ross_reference.json (rotor_example 0 -> 150 rad/s in 0.6 s from rest
+through its first critical speeds; with --damped also rotor_example_with_damping 0 -> 300
+rad/s, 136 dofs), the probe (x, y) every 1 ms against the stored DOP853 reference (rtol 1e-10
+from the .npz, neither ROSS nor georotor), max error / max |reference|, computed by
+
+* **runup-midpoint** (today's kick o midpoint o kick, order 2) and **runup-4** (commutator-free
+  Magnus CF4 with Pade (2,2) factors, order 4): georotor.rotor.runup_methods in-process, the
+  drive inputs of each communication step as SpeedProfile.fmu hands them over (one substep a
+  communication step, outputs every 1 ms: H = h for h <= 1 ms sampled every 1 ms, else H = h
+  and the reference samples at the multiples of h);
+* **scipy DOP853 / Radau** in-process on the same equation (models/fe/runup_reference.py,
+  Radau with the exact Jacobian) at several rtol;
+* **ROSS** 2.3.0's Newmark at dt = 1e-4: its error and time as stored in ross_reference.json
+  (measured when the file was made, on this machine kind, 2 cores); live only with --ross and
+  ROSS installed (benchmarks/fe_runup.py runs it), else printed as stored.
+
+Timings: minimum over --repeats runs, the pencils' set-up (once per substep length) outside;
+BLAS single-threaded (2-core shared machine). The ratios printed: runup-4 against ROSS at
+ROSS's accuracy and against DOP853 at 1e-6 (the fastest run of each at or below that error).
+A PNG of the diagram with --png FILE when matplotlib is installed.
+
+    python benchmarks/runup_precision.py [--repeats 3] [--damped] [--quick] [--json F] [--png F]
+
+Runs in about 2 minutes by default on the shared machine (--quick: fewer points).
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")  # before numpy is imported
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "fmu_src"))
+sys.path.insert(0, str(ROOT / "models" / "fe"))
+
+from runup_reference import Ramp, reference  # noqa: E402
+
+from georotor.rotor import fedata  # noqa: E402
+from georotor.rotor.fe import FERotorModel  # noqa: E402
+from georotor.rotor.runup import SpeedPieces  # noqa: E402
+from georotor.rotor.runup_methods import make_runup  # noqa: E402
+
+REF = json.loads((ROOT / "models" / "fe" / "ross_reference.json").read_text())["models"]
+FE_DIR = ROOT / "fmu_src" / "georotor" / "rotor" / "fe_models"
+
+
+def case(name: str) -> dict:
+    r = REF[name]["runup"]["runup"]
+    pts = r["speed_points"]
+    ramp = Ramp(tuple(p[0] for p in pts), tuple(p[1] for p in pts))
+    want = np.column_stack([r["reference"]["x"], r["reference"]["y"]])
+    ross = np.column_stack([r["ross"]["x"], r["ross"]["y"]])
+    peak = float(np.abs(want).max())
+    return dict(name=name, r=r, ramp=ramp, want=want, peak=peak,
+                ross_err=float(np.abs(ross - want).max() / peak),
+                ross_time=float(r["ross"]["wall_time_s_min"]),
+                dt_out=r["dt"] * r["decimation"], T=pts[-1][0])
+
+
+def run_ours(c: dict, method: str, h: float, repeats: int) -> tuple[float, float]:
+    """(error, min wall time) of ``method`` with substep h (module doc: H and sampling)."""
+    fe = fedata.load(c["name"])
+    r = c["r"]
+    u, p = r["unbalance_node"], r["probe_node"]
+    dofs = [fe.dof(p, 0), fe.dof(p, 1)]
+    system = FERotorModel(fe, 0.0, probe_node=p, unbalance_node=u).system
+    H = c["dt_out"] if h <= c["dt_out"] * (1 + 1e-12) else h
+    every = int(round(H / c["dt_out"]))
+    nsteps = int(round(c["T"] / H))
+    ramp = c["ramp"]
+    inputs = [ramp.state(k * H) for k in range(nsteps)]
+    best, y = np.inf, None
+    for _ in range(repeats):
+        core = make_runup(method, system, SpeedPieces(fe), fe.Ksdt, h, (fe.dof(u, 0),
+                          fe.dof(u, 1)), tuple(dofs), r["unbalance_magnitude"])
+        core.advance(H, None, *inputs[0])  # the set-up (pencils) outside the timing
+        core.reset(0.0)
+        rows = np.zeros((nsteps, 2))
+        adv = core.advance
+        t0 = time.perf_counter()
+        for k in range(nsteps):
+            x = adv(H, None, *inputs[k])
+            rows[k] = x[dofs]
+        best = min(best, time.perf_counter() - t0)
+        y = rows
+    want = c["want"][every::every][:nsteps]
+    return float(np.abs(y - want).max() / c["peak"]), best
+
+
+def run_scipy(c: dict, method: str, rtol: float) -> tuple[float, float, int]:
+    r = c["r"]
+    t = np.arange(len(c["want"])) * c["dt_out"]
+    out = reference(FE_DIR / f"{c['name']}.npz", c["ramp"], t, unbalance=r["unbalance_node"],
+                    me=r["unbalance_magnitude"], rtol=rtol, method=method)
+    p = r["probe_node"]
+    y = out["q"][:, 4 * p: 4 * p + 2]
+    return float(np.abs(y - c["want"]).max() / c["peak"]), out["wall"], out["nfev"]
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--damped", action="store_true", help="also rotor_example_with_damping")
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--ross", action="store_true", help="(live ROSS: see benchmarks/fe_runup.py)")
+    ap.add_argument("--json")
+    ap.add_argument("--png")
+    args = ap.parse_args(argv)
+    names = ["rotor_example"] + (["rotor_example_with_damping"] if args.damped else [])
+    hs = {"runup-midpoint": [1e-3, 5e-4, 2.5e-4, 1e-4, 5e-5],
+          "runup-4": [1e-2, 8e-3, 6e-3, 4e-3, 3e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1e-4]}
+    tols = {"DOP853": [1e-4, 1e-6, 1e-8], "Radau": [1e-3, 1e-4, 1e-5]}
+    if args.quick:
+        hs = {"runup-midpoint": [1e-3, 1e-4], "runup-4": [6e-3, 1e-3, 1e-4]}
+        tols = {"DOP853": [1e-6], "Radau": []}
+    try:
+        import ross  # noqa: F401
+        have_ross = True
+    except ImportError:
+        have_ross = False
+    results = []
+    for name in names:
+        c = case(name)
+        print(f"\n{name}: run-up {c['ramp'].speeds[0]:g} -> {c['ramp'].speeds[-1]:g} rad/s in "
+              f"{c['T']:g} s, probe error vs stored DOP853 (rtol 1e-10), max over x, y / peak")
+        print(f"{'method':16s} {'h or rtol':>10s} {'error':>10s} {'time [s]':>10s}")
+        rows = []
+        for method, hl in hs.items():
+            for h in hl:
+                e, w = run_ours(c, method, h, args.repeats)
+                rows.append(dict(model=name, method=method, param=h, error=e, time=w))
+                print(f"{method:16s} {h:10.1e} {e:10.2e} {w:10.4f}", flush=True)
+        for method, tl in tols.items():
+            for tol in tl:
+                e, w, nfev = run_scipy(c, method, tol)
+                rows.append(dict(model=name, method=f"scipy {method}", param=tol, error=e,
+                                 time=w, nfev=nfev))
+                print(f"{'scipy ' + method:16s} {tol:10.1e} {e:10.2e} {w:10.4f}  (nfev {nfev})",
+                      flush=True)
+        live = ("installed: live figures in benchmarks/fe_runup.py" if have_ross else
+                "absent here")
+        print(f"{'ROSS Newmark':16s} {c['r']['dt']:10.1e} {c['ross_err']:10.2e} "
+              f"{c['ross_time']:10.4f}  (stored; ROSS {live})")
+        rows.append(dict(model=name, method="ROSS (stored)", param=c["r"]["dt"],
+                         error=c["ross_err"], time=c["ross_time"]))
+
+        def fastest(method: str, err: float, rows: list = rows) -> float:
+            ok = [r["time"] for r in rows if r["method"] == method and r["error"] <= err]
+            return min(ok) if ok else np.nan
+
+        t4 = fastest("runup-4", c["ross_err"])
+        print(f"at ROSS's accuracy ({c['ross_err']:.2e}): runup-4 {t4:.4f} s, ROSS "
+              f"{c['ross_time']:.4f} s (stored): {c['ross_time'] / t4:.1f}x faster; "
+              f"runup-midpoint {fastest('runup-midpoint', c['ross_err']):.4f} s")
+        t4, td = fastest("runup-4", 1e-6), fastest("scipy DOP853", 1e-6)
+        print(f"at 1e-6: runup-4 {t4:.4f} s, scipy DOP853 {td:.4f} s: {td / t4:.1f}x faster")
+        results += rows
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=1))
+    if args.png:
+        try:
+            import matplotlib
+            matplotlib.use("Agg")
+            import matplotlib.pyplot as plt
+        except ImportError:
+            print("matplotlib absent: no PNG")
+            return
+        fig, axes = plt.subplots(1, len(names), figsize=(6 * len(names), 4.5), squeeze=False)
+        for ax, name in zip(axes[0], names):
+            for method in dict.fromkeys(r["method"] for r in results if r["model"] == name):
+                pts = sorted((r["time"], r["error"]) for r in results
+                             if r["model"] == name and r["method"] == method)
+                ax.loglog(*zip(*pts), "o-", label=method)
+            ax.set(xlabel="wall time [s]", ylabel="max error / peak", title=name)
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend()
+        fig.tight_layout()
+        fig.savefig(args.png, dpi=120)
+
+
+if __name__ == "__main__":
+    main()
