@@ -11,7 +11,8 @@ from the .npz, neither ROSS nor georotor), max error / max |reference|, computed
   communication step, outputs every 1 ms: H = h for h <= 1 ms sampled every 1 ms, else H = h
   and the reference samples at the multiples of h);
 * **scipy DOP853 / Radau** in-process on the same equation (models/fe/runup_reference.py,
-  Radau with the exact Jacobian) at several rtol;
+  Radau with the exact Jacobian) at several rtol (DOP853 on rotor_example only: the damped
+  model's overdamped modes hold it to steps of 1e-7 s);
 * **ROSS** 2.3.0's Newmark at dt = 1e-4: its error and time as stored in ross_reference.json
   (measured when the file was made, on this machine kind, 2 cores); live only with --ross and
   ROSS installed (benchmarks/fe_runup.py runs it), else printed as stored.
@@ -143,6 +144,11 @@ def main(argv: list[str] | None = None) -> None:
                 rows.append(dict(model=name, method=method, param=h, error=e, time=w))
                 print(f"{method:16s} {h:10.1e} {e:10.2e} {w:10.4f}", flush=True)
         for method, tl in tols.items():
+            if method == "DOP853" and name != "rotor_example":
+                # its overdamped modes (to -7.3e6 1/s) hold an explicit method to steps of
+                # 1e-7 s whatever rtol: the stored reference took 1.3e7 evaluations
+                print(f"{'scipy ' + method:16s} (skipped: stiff; the stored reference is it)")
+                continue
             for tol in tl:
                 e, w, nfev = run_scipy(c, method, tol)
                 rows.append(dict(model=name, method=f"scipy {method}", param=tol, error=e,

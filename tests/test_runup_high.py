@@ -301,3 +301,57 @@ def test_the_stored_runup_reference_at_dt_1e4() -> None:
         errs.append(float(np.abs(y - want).max() / peak))
     assert errs[1] <= 1e-7, errs
     assert abs(math.log2(errs[0] / errs[1]) - 4.0) <= 0.2, errs
+
+
+# --- FERotor's drive mode selects it by ``method`` ------------------------------------------
+def test_ferotor_drive_mode_steps_runup4_by_its_method_parameter() -> None:
+    """FERotor.fmu (in-process slave) with drive = true and method = 'runup-4' steps the same
+    map as the core stepped directly (relative 1e-12 over 200 steps of a ramp through
+    rotor_example's first critical speeds); 'runup-4' at drive = false is refused naming the
+    parameter."""
+    from fmuhelp import in_process_session
+
+    ramp = RR.Ramp((0.0, 0.02), (85.0, 100.0))
+    fe = fedata.load("rotor_example")
+    core = _core(fe, "runup-4", 1e-4, unb=2, probe=3, W0=85.0)
+    want = _run(core, ramp, 1e-4, 200, (fe.dof(3, 0), fe.dof(3, 1)))
+    for ferotor in in_process_session("FERotor"):
+        with ferotor.instance() as inst:
+            inst.init(model="rotor_example", drive=True, method="runup-4", h=1e-4,
+                      unbalance_me=1e-3, unbalance_node=2, probe_node=3)
+            rows = []
+            for k in range(200):
+                phi, W, a = ramp.state(k * 1e-4)
+                inst.set(phi=phi, phi_dot=W, phi_ddot=a)
+                inst.slave.doStep(k * 1e-4, 1e-4)
+                rows.append(inst.get("probe_x", "probe_y"))
+        y = np.asarray(rows)
+        assert np.abs(y - want).max() <= 1e-12 * np.abs(want).max()
+        with ferotor.instance() as inst:
+            inst.slave.setupExperiment(startTime=0.0)
+            inst.slave.enterInitializationMode()
+            inst.set(drive=False, method="runup-4")
+            inst.refused(inst.slave.exitInitializationMode, match=("method", "drive = true"))
+
+
+def test_the_memory_estimate_is_above_what_runup4_takes(tmp_path: Path) -> None:
+    """fedata's estimate for a run-up with runup-4 (RUNUP_HIGH_WORK) against tracemalloc's
+    peak over load, build and a first step of a 160-dof model (benchmarks/fe_memory.py's)."""
+    import tracemalloc
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from fe_memory import synthetic_model
+
+    path = tmp_path / "m.npz"
+    synthetic_model(160, str(path))
+    tracemalloc.start()
+    try:
+        fe = fedata.load(path, method="runup-4", drive=True)
+        model = FERotorModel(fe, 100.0, "runup-4", 1e-4, probe_node=0, unbalance_node=1,
+                             drive=True, W0=100.0)
+        for _ in range(2):  # (the first step by the reference form, the second makes pencils)
+            model.advance(1e-4, None, 0.0, 100.0, 0.0)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak <= fedata.memory_need(path, method="runup-4", drive=True)[0]

@@ -46,12 +46,13 @@ from ..core.methods import METHODS, get_method, stability_theta
 from ..errors import FINITE, NONNEGATIVE, POSITIVE, GeorotorError, NonFiniteError, Range, checked
 from .fedata import FEModel
 from .model import DERIVED_MAX, EXTRAPOLATE, HOLD, RotorModel
-from .runup import ERROR, RunupModel, SpeedPieces, check_outside_grid
+from .runup import ERROR, SpeedPieces, check_outside_grid
+from .runup_methods import RUNUP_METHODS, make_runup
 from .sparse import MidpointModel
 from .torque import TorqueModel
 
 MODAL = "modal-strang"
-FE_METHODS = tuple(sorted(METHODS)) + (MODAL,)
+FE_METHODS = tuple(sorted(METHODS)) + (MODAL,) + tuple(RUNUP_METHODS)
 # A node parameter of this value takes the model file's own node (its probe_node or
 # unbalance_node; force_node: the probe's node).
 MODEL_DEFAULT = -1
@@ -104,8 +105,9 @@ PORT_CORES = 2
 
 
 def fe_method(name: str) -> str:
-    """A method name for an FE rotor: every core method, plus ``modal-strang``."""
-    if name == MODAL:
+    """A method name for an FE rotor: every core method, plus ``modal-strang`` and the run-up
+    methods (:data:`georotor.rotor.runup_methods.RUNUP_METHODS`, drive = true)."""
+    if name == MODAL or name in RUNUP_METHODS:
         return name
     try:
         return get_method(name).name
@@ -229,12 +231,18 @@ class FERotorModel:
         probe, unb, fnode = resolve_nodes(fe, probe_node, unbalance_node, force_node)
         self.nodes = {"probe_node": probe, "unbalance_node": unb, "force_node": fnode}
         release = (p["release_Fx"], p["release_Fy"])
-        if self.drive and self.method != RUNUP_METHOD:
+        if self.drive and self.method != RUNUP_METHOD and self.method not in RUNUP_METHODS:
             raise GeorotorError("method", f"drive = true steps the run-up equation (G scaled "
-                                f"by the speed input, K(W), C(W), W' Ksdt) with the run-up "
-                                f"scheme, which is the {RUNUP_METHOD!r} rule's; got "
-                                f"{self.method!r} (every method runs at constant speed, drive "
-                                "= false)")
+                                f"by the speed input, K(W), C(W), W' Ksdt) with a run-up "
+                                f"method: {RUNUP_METHOD!r} (= 'runup-midpoint') or one of "
+                                f"{', '.join(RUNUP_METHODS)}; got {self.method!r} (every "
+                                "method runs at constant speed, drive = false)")
+        if not self.drive and self.method in RUNUP_METHODS:
+            raise GeorotorError("method", f"{self.method!r} steps a run-up (drive = true); at "
+                                "constant speed (drive = false) take a core method, e.g. "
+                                "'midpoint' (what runup-midpoint is there) or 'gauss4'")
+        # the run-up method of drive = true ('midpoint': today's scheme)
+        self.runup_method = "runup-midpoint" if self.method == RUNUP_METHOD else self.method
         if self.drive and input_mode != HOLD:
             raise GeorotorError("input_mode", f"drive = true holds the force inputs over a "
                                 f"step ({HOLD!r}), got {input_mode!r}")
@@ -331,10 +339,12 @@ class FERotorModel:
                 extrapolate=self._input_mode == EXTRAPOLATE)
             stepped = "torque shaft (midpoint)"
         elif self.drive:
-            core = RunupModel(
-                system, SpeedPieces(fe), fe.Ksdt, self.h, (fe.dof(unb, 0), fe.dof(unb, 1)),
-                dofs, self._me, self._phase, self.outside_grid, W, fe.grid_text())
-            stepped = "run-up (midpoint)"
+            core = make_runup(
+                self.runup_method, system, SpeedPieces(fe), fe.Ksdt, self.h,
+                (fe.dof(unb, 0), fe.dof(unb, 1)), dofs, self._me, self._phase,
+                self.outside_grid, W, fe.grid_text())
+            stepped = ("run-up (midpoint)" if self.runup_method == "runup-midpoint" else
+                       f"run-up ({self.runup_method})")
         else:
             args = dict(epsilon=self._me, Omega=self.Omega, drive=False,
                         input_mode=self._input_mode, force_B=into_state(Bq_force),

@@ -449,6 +449,13 @@ ARRAY_MAX = sys.maxsize
 # tracemalloc measures over load, build and a first step (benchmarks/fe_memory.py prints both;
 # tests/test_reliability.py checks it).
 RUNUP_WORK = 50.0
+# ... and with a higher-order run-up method (georotor.rotor.runup_methods, runup-4): besides
+# the same rotor and bounds, its first plan's two factors keep Yr (2 ndof x (2 ndof + a few),
+# plus ndof with speed-dependent coefficients) and Tr (2 ndof x 2 ndof): up to 10 each, 20
+# kept; each factor's complex pencil is made through S0, B, S0^-1 B, its eigenvectors, T and
+# T^-1 S0^-1 (complex: 2 doubles an entry, about 12 matrices: 24, transient). 80 is above
+# what tracemalloc measures over load, build and a first step (tests/test_runup_high.py).
+RUNUP_HIGH_WORK = 80.0
 
 
 def work_matrices(method: str = "midpoint", ndof: int = 0, drive: bool = False) -> float:
@@ -467,12 +474,15 @@ def work_matrices(method: str = "midpoint", ndof: int = 0, drive: bool = False) 
     the 2 ndof + m extended state holds its argument, the balanced copy, five powers (the
     Pade terms of scipy's expm), the factors and the result, about 12 matrices of 4 ndof^2,
     next to the rotor's (A: 4 ndof^2, M^-1, D): 60, above its measurement too. ``drive``: a
-    run-up (RUNUP_WORK)."""
+    run-up (RUNUP_WORK; RUNUP_HIGH_WORK with a higher-order run-up method)."""
     from ..core.methods import METHODS
     from .sparse import DENSE_MAX_STATES
 
     if drive:
-        return RUNUP_WORK
+        from .runup_methods import RUNUP_METHODS
+
+        m = RUNUP_METHODS.get(method)
+        return RUNUP_HIGH_WORK if m is not None and m.approximant is not None else RUNUP_WORK
     if method == "midpoint" and 2 * ndof > DENSE_MAX_STATES:
         return 30.0
     m = METHODS.get(method)

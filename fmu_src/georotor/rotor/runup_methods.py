@@ -101,8 +101,17 @@ from ..core.cache import LRU, memory_budget
 from ..errors import GeorotorError, NonFiniteError
 from .model import CACHE_SIZE, STEP_MAP_SHARE
 from .runup import HOLD, PENCIL_COND_MAX, RunupModel, SpeedPieces
+from .sparse import DENSE_MAX_STATES
 
 SQRT3 = math.sqrt(3.0)
+# A factor's pencil depends on the acceleration a (the W' Ksdt term is inside the solve), so a
+# speed profile whose acceleration is new at every communication step would make two
+# eigen-decompositions a step. One costs about as much as ten dense LU solves of the same
+# matrix (LAPACK zgeev about 25 n^3 flops against zgetrf's 8/3 n^3, Golub & Van Loan,
+# Matrix Computations, 4th ed., 7.5.6 and 3.2.11), and a substep's two factors make one solve
+# each: a step of fewer substeps than this, at an (hs, a, interval) met for the first time,
+# is stepped by the reference form (dense solves); met again, its pencils are made.
+PLAN_MIN_SUBSTEPS = 8
 
 
 @dataclass(frozen=True)
@@ -261,6 +270,10 @@ class HighOrderRunup(RunupModel):
         if m.approximant is None:
             raise GeorotorError("method", f"{method!r} is RunupModel's own scheme; "
                                 "HighOrderRunup steps the rows with an approximant")
+        if 2 * system.ndof > DENSE_MAX_STATES:
+            raise GeorotorError("method", f"{method!r} keeps dense ndof x ndof operators, up "
+                                f"to {DENSE_MAX_STATES // 2} dofs; this model has "
+                                f"{system.ndof}: take 'midpoint' (runup-midpoint, banded)")
         super().__init__(system, pieces, Ksdt, h, unbalance, force, me, phase, outside_grid,
                          W0, grid_text)
         self.runup_method = m
@@ -286,6 +299,7 @@ class HighOrderRunup(RunupModel):
         # other approximants take the reference form (_factor_dense)
         self._fast = ap.r0 == 1.0 and len(ap.poles) == 1 and ap.residues[0].real == 0.0
         self._last_fs: tuple = (None, None)
+        self._asked: set = set()  # (hs, a, j) stepped once by the reference form
 
     def factors(self, hs: float, a: float, j: int) -> tuple[_Factor, ...]:
         """The factors of a substep hs at acceleration a on interval j (cached)."""
@@ -464,7 +478,13 @@ class HighOrderRunup(RunupModel):
         e[: 2 * n] = self.x
         e[2 * n + 4: 2 * n + 4 + Fv.size] = Fv
         ja, jb = self._check_speeds(phi_dot, W1)
-        fs = self.factors(hs, a, ja) if ja == jb and self._fast else None
+        key = (hs, a, ja)
+        if ja == jb and key not in self._factors and N < PLAN_MIN_SUBSTEPS \
+                and key not in self._asked:
+            self._asked.add(key)  # a new acceleration: the reference form this once
+            fs = None
+        else:
+            fs = self.factors(hs, a, ja) if ja == jb and self._fast else None
         if fs is not None and all(f.pencil is not None for f in fs):
             self._run(fs, N, hs, phi_dot, a, u0, u1)
         else:  # across grid speeds (each substep's interval) or by the reference form
