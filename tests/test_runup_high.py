@@ -73,10 +73,44 @@ def _small_npz(path: Path, damped: bool) -> Path:
     return path
 
 
+# [rad/s]: the ramp 40 -> 90 meets four, each inside a substep (off the 0.05 rad/s lattice of
+# the substeps' end speeds)
+GRID = np.array([0.0, 55.037, 62.0713, 71.0481, 83.0291, 200.0])
+
+
+def _grid_npz(path: Path) -> Path:
+    """The damped small model with a bearing at each node whose coefficients are tabulated on
+    GRID (kxx, kyy changing slope at every grid speed, cross-coupled kxy = -kyx, damping):
+    K(W), C(W) piecewise linear with kinks, as a bearing table gives them."""
+    _small_npz(path, True)
+    d = dict(np.load(path))
+    rng = np.random.default_rng(7)
+    ng = len(GRID)
+    Kg, Cg = np.zeros((2, ng, 2, 2)), np.zeros((2, ng, 2, 2))
+    for b in range(2):
+        k = 2e5 * (1 + 0.5 * rng.uniform(-1, 1, ng))  # slopes jump at every grid speed
+        Kg[b, :, 0, 0], Kg[b, :, 1, 1] = k, 1.2 * k
+        Kg[b, :, 0, 1], Kg[b, :, 1, 0] = 2e4 * rng.uniform(0, 1, ng), -2e4 * rng.uniform(0, 1, ng)
+        Cg[b, :, 0, 0] = Cg[b, :, 1, 1] = 20.0 * (1 + 0.5 * rng.uniform(-1, 1, ng))
+    nodes = np.array([0, 1])
+    sel = [np.r_[4 * nd, 4 * nd + 1] for nd in nodes]
+    K, C = d["K"].copy(), d["C"].copy()
+    for b, ix in enumerate(sel):  # the file's K, C: the shaft plus the bearings at GRID[0]
+        K[np.ix_(ix, ix)] += Kg[b, 0]
+        C[np.ix_(ix, ix)] += Cg[b, 0]
+    np.savez(path, **{**d, "K": K, "C": C, "K_shaft": d["K"], "C_shaft": d["C"],
+                      "bearing_nodes": nodes, "bearing_K": Kg[:, 0].copy(),
+                      "bearing_C": Cg[:, 0].copy(), "coef_speed_grid": GRID,
+                      "bearing_K_grid": Kg, "bearing_C_grid": Cg})
+    return path
+
+
 @pytest.fixture(scope="module")
 def small(tmp_path_factory) -> dict:
     d = tmp_path_factory.mktemp("small")
-    return {k: _small_npz(d / f"{k}.npz", k == "damped") for k in ("undamped", "damped")}
+    out = {k: _small_npz(d / f"{k}.npz", k == "damped") for k in ("undamped", "damped")}
+    out["grid"] = _grid_npz(d / "grid.npz")
+    return out
 
 
 def _core(fe: fedata.FEModel, method: str, h: float, me: float = 1e-3, unb: int = 0,
@@ -128,6 +162,38 @@ def test_observed_order_is_four_against_dop853(small) -> None:
     order = math.log2(errs[0] / errs[1])
     assert abs(order - 4.0) <= 0.2, (errs, order)
     assert errs[1] < 1e-6, errs  # (well above DOP853's 1e-12: the order is the method's)
+
+
+def test_across_grid_speeds_the_order_stays_four(small, monkeypatch) -> None:
+    """The model with speed-tabulated bearings (K(W), C(W) kinked at four grid speeds inside
+    the ramp 40 -> 90 rad/s, linear between): each substep is cut where W meets a grid speed,
+    so every piece lies within one interval and the observed order against DOP853 (rtol
+    1e-12, on K(W), C(W) interpolated from the file's tables) stays within 5 % of 4 from
+    h = 2e-4 to 1e-4, and the error is below half of what the same steps make uncut (the
+    substeps across a kink with the affine law of one interval); at constant speed no cut."""
+    ramp = RR.Ramp((0.0, 0.1), (40.0, 90.0))
+    H, n = 2e-4, 500
+    t = np.arange(n + 1) * H
+    ref = RR.reference(small["grid"], ramp, t, unbalance=0, rtol=1e-12, atol_q=1e-20)
+    fe = fedata.load(small["grid"])
+    assert np.array_equal(fe.speed_grid, GRID)
+    dofs = (fe.dof(1, 0), fe.dof(1, 1))
+    want = ref["q"][1:][:, list(dofs)]
+    peak = np.abs(want).max()
+    errs = []
+    for h in (2e-4, 1e-4):
+        y = _run(_core(fe, "runup-4", h, W0=40.0), ramp, H, n, dofs)
+        errs.append(float(np.abs(y - want).max() / peak))
+    order = math.log2(errs[0] / errs[1])
+    assert abs(order - 4.0) <= 0.2, (errs, order)
+    monkeypatch.setattr(HighOrderRunup, "crossings", lambda self, *args: [])
+    for h, err in zip((2e-4, 1e-4), errs):
+        y = _run(_core(fe, "runup-4", h, W0=40.0), ramp, H, n, dofs)
+        assert err < 0.5 * float(np.abs(y - want).max() / peak), h
+    monkeypatch.undo()
+    core = _core(fe, "runup-4", 1e-4, W0=40.0)
+    assert core.crossings(0.0, 1e-3, 55.0, 500.0) == [pytest.approx(0.074e-3)]
+    assert core.crossings(0.0, 1e-3, 60.0, 0.0) == []
 
 
 # --- (2) constant speed, no damping or forcing: the Pade (2,2) map and the energy ------------

@@ -360,15 +360,16 @@ class HighOrderRunup(RunupModel):
         return out_x, out_u
 
     def _substep(self, u0: float, u1: float, t0: float, hs: float, W0: float, a: float,
-                 F: np.ndarray) -> tuple[float, float]:
+                 F: np.ndarray, dense: bool = False) -> tuple[float, float]:
         """One substep from local time t0 (speed W0 + a t) on the buffer e (q, p in e[:2n]
-        before and after); returns u. hs may be negative (the symmetry test steps back)."""
+        before and after); returns u. hs may be negative (the symmetry test steps back).
+        ``dense``: by the reference form (a piece of odd length, between grid crossings)."""
         m = self.runup_method
         n = self.system.ndof
         e, zf, z, dx, tc = self._e, self._zf, self._z, self._dx, self._tc
         Ws = [W0 + a * (t0 + ci * hs) for ci in m.nodes]
         js = {self.pieces.locate(W) for W in Ws}
-        fs = self.factors(hs, a, js.pop()) if len(js) == 1 else None
+        fs = self.factors(hs, a, js.pop()) if len(js) == 1 and not dense else None
         me = self.me
         for k, wts in enumerate(m.factors):
             f = None if fs is None else fs[k]
@@ -403,6 +404,18 @@ class HighOrderRunup(RunupModel):
             r = 2 * f.rho
             u0, u1 = f.r0 * u0 + (r * y0).real, f.r0 * u1 + (r * y1).real
         return u0, u1
+
+    def crossings(self, t0: float, hs: float, W0: float, a: float) -> list[float]:
+        """The local times inside (t0, t0 + hs) where W = W0 + a t meets a grid speed (K(W),
+        C(W) have a kink there: a substep across one would lose the order; the pieces
+        between them are stepped apart, each within one interval, in order)."""
+        g = self.pieces.grid
+        if a == 0.0 or g.size == 0:
+            return []
+        Wa, Wb = W0 + a * t0, W0 + a * (t0 + hs)
+        lo, hi = (Wa, Wb) if Wa <= Wb else (Wb, Wa)
+        ts = sorted((float(gi) - W0) / a for gi in g[(g > lo) & (g < hi)])
+        return [t for t in ts if t0 < t < t0 + hs]
 
     def _run(self, fs: tuple[_Factor, ...], N: int, hs: float, W0: float, a: float, u0: float,
              u1: float) -> tuple[float, float]:
@@ -481,16 +494,28 @@ class HighOrderRunup(RunupModel):
         key = (hs, a, ja)
         if ja == jb and key not in self._factors and N < PLAN_MIN_SUBSTEPS \
                 and key not in self._asked:
+            if len(self._asked) >= 4 * CACHE_SIZE:  # (bounded: a profile's ever new a)
+                self._asked.clear()
             self._asked.add(key)  # a new acceleration: the reference form this once
             fs = None
         else:
             fs = self.factors(hs, a, ja) if ja == jb and self._fast else None
         if fs is not None and all(f.pencil is not None for f in fs):
             self._run(fs, N, hs, phi_dot, a, u0, u1)
-        else:  # across grid speeds (each substep's interval) or by the reference form
+        elif ja == jb:  # a new acceleration (PLAN_MIN_SUBSTEPS) or no usable pencil
+            for k in range(N):
+                u0, u1 = self._substep(u0, u1, k * hs, hs, phi_dot, a, Fv, dense=True)
+        else:  # across grid speeds: each substep on its interval, cut where W meets the grid
             step = self._substep
             for k in range(N):
-                u0, u1 = step(u0, u1, k * hs, hs, phi_dot, a, Fv)
+                t0 = k * hs
+                cuts = self.crossings(t0, hs, phi_dot, a)
+                if not cuts:
+                    u0, u1 = step(u0, u1, t0, hs, phi_dot, a, Fv)
+                    continue
+                ends = [t0] + cuts + [t0 + hs]
+                for ta, tb in zip(ends, ends[1:]):
+                    u0, u1 = step(u0, u1, ta, tb - ta, phi_dot, a, Fv, dense=True)
         x = e[: 2 * n].copy()
         norm = math.sqrt(float(x.dot(x)))
         bounded = norm <= self._x_cert
