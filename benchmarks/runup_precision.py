@@ -55,6 +55,7 @@ from georotor.rotor.runup_methods import make_runup  # noqa: E402
 
 REF = json.loads((ROOT / "models" / "fe" / "ross_reference.json").read_text())["models"]
 FE_DIR = ROOT / "fmu_src" / "georotor" / "rotor" / "fe_models"
+MIN_TIMED = 0.5  # [s]
 
 
 def case(name: str) -> dict:
@@ -82,11 +83,15 @@ def run_ours(c: dict, method: str, h: float, repeats: int) -> tuple[float, float
     nsteps = int(round(c["T"] / H))
     ramp = c["ramp"]
     inputs = [ramp.state(k * H) for k in range(nsteps)]
-    best, y = np.inf, None
-    for _ in range(repeats):
-        core = make_runup(method, system, SpeedPieces(fe), fe.Ksdt, h, (fe.dof(u, 0),
-                          fe.dof(u, 1)), tuple(dofs), r["unbalance_magnitude"])
-        core.advance(H, None, *inputs[0])  # the set-up (pencils) outside the timing
+    best, y, spent, runs = np.inf, None, 0.0, 0
+    core = make_runup(method, system, SpeedPieces(fe), fe.Ksdt, h, (fe.dof(u, 0),
+                      fe.dof(u, 1)), tuple(dofs), r["unbalance_magnitude"])
+    for _ in range(2):  # the set-up (runup-4: the pencils at the second step) outside the timing
+        core.advance(H, None, *inputs[0])
+    # at least ``repeats`` runs and MIN_TIMED seconds of them (short runs: a shared machine's
+    # interruptions are then not in the minimum)
+    while runs < repeats or (spent < MIN_TIMED and runs < 50):
+        runs += 1
         core.reset(0.0)
         rows = np.zeros((nsteps, 2))
         adv = core.advance
@@ -94,8 +99,8 @@ def run_ours(c: dict, method: str, h: float, repeats: int) -> tuple[float, float
         for k in range(nsteps):
             x = adv(H, None, *inputs[k])
             rows[k] = x[dofs]
-        best = min(best, time.perf_counter() - t0)
-        y = rows
+        dt = time.perf_counter() - t0
+        best, spent, y = min(best, dt), spent + dt, rows
     want = c["want"][every::every][:nsteps]
     return float(np.abs(y - want).max() / c["peak"]), best
 
@@ -121,7 +126,7 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     names = ["rotor_example"] + (["rotor_example_with_damping"] if args.damped else [])
     hs = {"runup-midpoint": [1e-3, 5e-4, 2.5e-4, 1e-4, 5e-5],
-          "runup-4": [1e-2, 8e-3, 6e-3, 4e-3, 3e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1e-4]}
+          "runup-4": [1e-2, 8e-3, 6e-3, 5e-3, 4e-3, 3e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1e-4]}
     tols = {"DOP853": [1e-4, 1e-6, 1e-8], "Radau": [1e-3, 1e-4, 1e-5]}
     if args.quick:
         hs = {"runup-midpoint": [1e-3, 1e-4], "runup-4": [6e-3, 1e-3, 1e-4]}
@@ -149,7 +154,7 @@ def main(argv: list[str] | None = None) -> None:
                 # 1e-7 s whatever rtol: the stored reference took 1.3e7 evaluations
                 print(f"{'scipy ' + method:16s} (skipped: stiff; the stored reference is it)")
                 continue
-            for tol in tl:
+            for tol in (tl if name == "rotor_example" else tl[:2]):
                 e, w, nfev = run_scipy(c, method, tol)
                 rows.append(dict(model=name, method=f"scipy {method}", param=tol, error=e,
                                  time=w, nfev=nfev))

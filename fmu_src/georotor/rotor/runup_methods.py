@@ -28,7 +28,8 @@ kick, unchanged (the default).
 
 ``runup-4`` (order 4): the commutator-free Magnus method CF4 of Blanes & Moan 2006 ("Fourth-
 and sixth-order commutator-free Magnus integrators for linear and non-linear dynamical
-systems", Appl. Numer. Math. 56, 1519-1537, eq. (43)): with the Gauss points
+systems", Appl. Numer. Math. 56 (2006), their fourth-order method of two exponentials):
+with the Gauss points
 t_1,2 = t_n + (1/2 -+ sqrt(3)/6) h and A_i = Aext(t_i),
 
     Psi_h = exp(h (a1 A_1 + a2 A_2)) exp(h (a2 A_1 + a1 A_2)),  a1,2 = 1/4 -+ sqrt(3)/6,
@@ -51,8 +52,10 @@ Each exponential is replaced by the diagonal Pade (2,2) approximant (:data:`PADE
 (the denominator's roots are 3 +- i sqrt(3); partial fractions give the residue), so a factor
 costs ONE complex solve (I - tau Aext) y = x with tau = (h/2)/c; R(z) x = x + 2 Re(rho y)
 for real x. R is the stability function of the 2-stage Gauss-Legendre method: A-stable
-(|R(z)| < 1 for Re z < 0: damped modes stay damped, however stiff), |R(iy)| = 1, R(-z) R(z)
-= 1, local error O(z^5).
+(|R(z)| < 1 for Re z < 0: damped modes never grow, however stiff), |R(iy)| = 1, R(-z) R(z)
+= 1, local error O(z^5). Not L-stable: R(z) -> 1 as z -> -inf, so a mode far stiffer than
+1/h decays slowly per step (the midpoint's R -> -1 likewise; neither damps it as the flow
+does); its share of a run-up's response is the quasi-static one, which both follow.
 
 The solve in second-order form, and the pencil
 -----------------------------------------------
@@ -66,10 +69,17 @@ runup.py's S(W) with hs/2 replaced by the complex tau. On grid interval j it is
 S0 + W B, S0 = M + tau Cb_j + tau^2 (Kb_j + a Ksdt), B = tau (G + Cs_j) + tau^2 Ks_j: one
 complex eigen-decomposition S0^-1 B = T Lambda T^-1 (:func:`make_complex_pencil`) per
 (substep, a, interval, factor), built once and cached, gives S_tau(W)^-1 = T (I + W
-Lambda)^-1 T^-1 S0^-1 for every W. A factor whose two Gauss speeds lie on different grid
-intervals (a substep across a grid speed: the integrand has a kink there, and the order is
-lost on that substep) is solved by a dense complex LU of its S, with K and C the same weighted
-combinations of K(W_1), K(W_2) and C(W_1), C(W_2) (:meth:`HighOrderRunup._factor_dense`).
+Lambda)^-1 T^-1 S0^-1 for every W. The pencil depends on a (the W' Ksdt term is inside the
+solve; runup-midpoint's kicks keep it out): profiles of few accelerations (ramps,
+SpeedProfile's tables) make few pencils; a short step at an acceleration met for the first
+time is stepped by the reference form instead (PLAN_MIN_SUBSTEPS).
+
+Grid speeds: K(W), C(W) have a kink at each grid speed, and a substep across one would lose
+the order (the quadrature of a kinked integrand). A substep that W crosses a grid speed in
+(exactly known for constant a: t = (g - W0)/a) is cut there (:meth:`HighOrderRunup.
+crossings`); each piece lies within one interval and is stepped by the reference form
+:meth:`HighOrderRunup._factor_dense` (dense complex solves: the pieces' odd lengths would each
+need pencils of their own, for a few substeps of a run).
 
 What runup-4 keeps (in exact arithmetic; tests/test_runup_high.py checks each from the states)
 ---------------------------------------------------------------------------------------------
@@ -106,11 +116,12 @@ from .sparse import DENSE_MAX_STATES
 SQRT3 = math.sqrt(3.0)
 # A factor's pencil depends on the acceleration a (the W' Ksdt term is inside the solve), so a
 # speed profile whose acceleration is new at every communication step would make two
-# eigen-decompositions a step. One costs about as much as ten dense LU solves of the same
-# matrix (LAPACK zgeev about 25 n^3 flops against zgetrf's 8/3 n^3, Golub & Van Loan,
-# Matrix Computations, 4th ed., 7.5.6 and 3.2.11), and a substep's two factors make one solve
-# each: a step of fewer substeps than this, at an (hs, a, interval) met for the first time,
-# is stepped by the reference form (dense solves); met again, its pencils are made.
+# eigen-decompositions a step. One costs more than ten dense LU solves of the same matrix (the
+# QR algorithm with eigenvectors about 25 n^3 flops, then T^-1 and the products, against an
+# LU's 2/3 n^3: Golub & Van Loan, Matrix Computations, their flop counts), and a substep's two
+# factors make one solve each: a step of fewer substeps than this, at an (hs, a, interval) met
+# for the first time, is stepped by the reference form (dense solves); met again, its pencils
+# are made.
 PLAN_MIN_SUBSTEPS = 8
 
 
