@@ -19,7 +19,10 @@ from the .npz, neither ROSS nor georotor), max error / max |reference|, computed
 
 Timings: minimum over --repeats runs, the pencils' set-up (once per substep length) outside;
 BLAS single-threaded (2-core shared machine). The ratios printed: runup-4 against ROSS at
-ROSS's accuracy and against DOP853 at 1e-6 (the fastest run of each at or below that error).
+ROSS's accuracy and against DOP853 and Radau at 1e-6 (the fastest run of each at or below that
+error). Beyond h = 1 ms runup-4's outputs are every h, not every 1 ms (one substep a
+communication step): the error is then over fewer samples, and a master wanting outputs every
+1 ms pays the h = 1 ms run.
 A PNG of the diagram with --png FILE when matplotlib is installed.
 
     python benchmarks/runup_precision.py [--repeats 3] [--damped] [--quick] [--json F] [--png F]
@@ -175,8 +178,12 @@ def main(argv: list[str] | None = None) -> None:
         print(f"at ROSS's accuracy ({c['ross_err']:.2e}): runup-4 {t4:.4f} s, ROSS "
               f"{c['ross_time']:.4f} s (stored): {c['ross_time'] / t4:.1f}x faster; "
               f"runup-midpoint {fastest('runup-midpoint', c['ross_err']):.4f} s")
-        t4, td = fastest("runup-4", 1e-6), fastest("scipy DOP853", 1e-6)
-        print(f"at 1e-6: runup-4 {t4:.4f} s, scipy DOP853 {td:.4f} s: {td / t4:.1f}x faster")
+        t4 = fastest("runup-4", 1e-6)
+        for other in ("scipy DOP853", "scipy Radau"):
+            td = fastest(other, 1e-6)
+            what = (f"{td:.4f} s: {td / t4:.1f}x faster" if np.isfinite(td) else
+                    "no run at or below 1e-6")
+            print(f"at 1e-6: runup-4 {t4:.4f} s, {other} {what}")
         results += rows
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))
