@@ -415,9 +415,25 @@ def test_the_memory_estimate_is_above_what_runup4_takes(tmp_path: Path) -> None:
         fe = fedata.load(path, method="runup-4", drive=True)
         model = FERotorModel(fe, 100.0, "runup-4", 1e-4, probe_node=0, unbalance_node=1,
                              drive=True, W0=100.0)
-        for _ in range(2):  # (the first step by the reference form, the second makes pencils)
-            model.advance(1e-4, None, 0.0, 100.0, 0.0)
+        model.advance(1e-4, None, 0.0, 100.0, 0.0)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
     assert peak <= fedata.memory_need(path, method="runup-4", drive=True)[0]
+
+
+def test_a_runup4_state_continues_bit_identically(small) -> None:
+    """get_state after 30 steps of a run-up, set_state into a fresh core: the next 30 steps
+    are bit-identical to the first core's (u is reset from phi at each communication point,
+    so (q, p, t, W) is the whole state)."""
+    fe = fedata.load(small["damped"])
+    ramp = RR.Ramp((0.0, 0.1), (40.0, 90.0))
+    a = _core(fe, "runup-4", 1e-4, W0=40.0)
+    _run(a, ramp, 2e-4, 30, (0, 1))
+    state = a.get_state()
+    b = _core(fe, "runup-4", 1e-4, W0=40.0)
+    b.set_state(state)
+    for k in range(30, 60):
+        for core in (a, b):
+            core.advance(2e-4, [1.0, -0.5], *ramp.state(k * 2e-4))
+        assert np.array_equal(a.x, b.x), k

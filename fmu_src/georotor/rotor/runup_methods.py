@@ -71,8 +71,10 @@ complex eigen-decomposition S0^-1 B = T Lambda T^-1 (:func:`make_complex_pencil`
 (substep, a, interval, factor), built once and cached, gives S_tau(W)^-1 = T (I + W
 Lambda)^-1 T^-1 S0^-1 for every W. The pencil depends on a (the W' Ksdt term is inside the
 solve; runup-midpoint's kicks keep it out): profiles of few accelerations (ramps,
-SpeedProfile's tables) make few pencils; a short step at an acceleration met for the first
-time is stepped by the reference form instead (PLAN_MIN_SUBSTEPS).
+SpeedProfile's tables) make few pencils; a profile whose acceleration is new at every
+communication step makes two eigen-decompositions (O(n^3)) a step: there runup-midpoint, or
+communication steps of many substeps, are the cheaper choice. (The path never depends on
+the history: a state continues bit-identically in a fresh instance.)
 
 Grid speeds: K(W), C(W) have a kink at each grid speed, and a substep across one would lose
 the order (the quadrature of a kinked integrand). A substep that W crosses a grid speed in
@@ -114,15 +116,6 @@ from .runup import HOLD, PENCIL_COND_MAX, RunupModel, SpeedPieces
 from .sparse import DENSE_MAX_STATES
 
 SQRT3 = math.sqrt(3.0)
-# A factor's pencil depends on the acceleration a (the W' Ksdt term is inside the solve), so a
-# speed profile whose acceleration is new at every communication step would make two
-# eigen-decompositions a step. One costs more than ten dense LU solves of the same matrix (the
-# QR algorithm with eigenvectors about 25 n^3 flops, then T^-1 and the products, against an
-# LU's 2/3 n^3: Golub & Van Loan, Matrix Computations, their flop counts), and a substep's two
-# factors make one solve each: a step of fewer substeps than this, at an (hs, a, interval) met
-# for the first time, is stepped by the reference form (dense solves); met again, its pencils
-# are made.
-PLAN_MIN_SUBSTEPS = 8
 
 
 @dataclass(frozen=True)
@@ -310,7 +303,6 @@ class HighOrderRunup(RunupModel):
         # other approximants take the reference form (_factor_dense)
         self._fast = ap.r0 == 1.0 and len(ap.poles) == 1 and ap.residues[0].real == 0.0
         self._last_fs: tuple = (None, None)
-        self._asked: set = set()  # (hs, a, j) stepped once by the reference form
 
     def factors(self, hs: float, a: float, j: int) -> tuple[_Factor, ...]:
         """The factors of a substep hs at acceleration a on interval j (cached)."""
@@ -502,18 +494,10 @@ class HighOrderRunup(RunupModel):
         e[: 2 * n] = self.x
         e[2 * n + 4: 2 * n + 4 + Fv.size] = Fv
         ja, jb = self._check_speeds(phi_dot, W1)
-        key = (hs, a, ja)
-        if ja == jb and key not in self._factors and N < PLAN_MIN_SUBSTEPS \
-                and key not in self._asked:
-            if len(self._asked) >= 4 * CACHE_SIZE:  # (bounded: a profile's ever new a)
-                self._asked.clear()
-            self._asked.add(key)  # a new acceleration: the reference form this once
-            fs = None
-        else:
-            fs = self.factors(hs, a, ja) if ja == jb and self._fast else None
+        fs = self.factors(hs, a, ja) if ja == jb and self._fast else None
         if fs is not None and all(f.pencil is not None for f in fs):
             self._run(fs, N, hs, phi_dot, a, u0, u1)
-        elif ja == jb:  # a new acceleration (PLAN_MIN_SUBSTEPS) or no usable pencil
+        elif ja == jb:  # no usable pencil (ill conditioned T) or another approximant
             for k in range(N):
                 u0, u1 = self._substep(u0, u1, k * hs, hs, phi_dot, a, Fv, dense=True)
         else:  # across grid speeds: each substep on its interval, cut where W meets the grid

@@ -14,7 +14,9 @@ refused with outside_grid = "error").
 Constant speed (drive = false): W = Omega, W' = 0, any method. Driven (drive = true): the
 shaft's angle, speed and acceleration inputs, used over a step as W = phi_dot + phi_ddot tau,
 phi + phi_dot tau + phi_ddot tau^2 / 2 (a run-up or a coast-down; negative phi_dot: reverse
-rotation), stepped by the run-up scheme (midpoint; georotor.rotor.runup). Unbalance (ROSS's
+rotation), stepped by the run-up method: method = midpoint or runup-midpoint (the default
+scheme, order 2; georotor.rotor.runup) or runup-4 (order 4; georotor.rotor.runup_methods).
+Unbalance (ROSS's
 unbalance_force_over_time): Fx = me (W^2 cos th + W' sin th), Fy = me (W^2 sin th - W' cos th),
 th = the shaft angle + phase, at unbalance_node. External forces Fx, Fy act at force_node,
 held over each communication step. Nodes -1 (the start values): the model file's own
@@ -101,7 +103,11 @@ class FERotor(Slave):
     default_start, default_stop, default_step = 0.0, 1.0, 1e-3
     extra_methods = {"modal-strang": "the lowest `modes` undamped modes (M-orthonormal), "
                      "exp-strang on the modal coordinates: explicit geometric stepping with the "
-                     "reduced model's stability limit (see omega_max)"}
+                     "reduced model's stability limit (see omega_max)",
+                     "runup-midpoint": "drive = true: the run-up scheme kick o midpoint o kick, "
+                     "order 2 (what 'midpoint' selects in drive mode)",
+                     "runup-4": "drive = true: commutator-free Magnus CF4 with Pade (2,2) "
+                     "factors, order 4, A-stable, symmetric (georotor.rotor.runup_methods)"}
 
     _y_of = None  # the state _y was computed from
     # A variant with ports (with_ports): its model file (a name in its own package's
