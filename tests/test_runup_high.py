@@ -142,23 +142,32 @@ def test_the_table() -> None:
 
 
 # --- (1) order 4 against DOP853 ------------------------------------------------------------
+def _errors_against_dop853(path: Path, ref: dict | None = None) -> tuple[list[float],
+                                                                         fedata.FEModel, dict]:
+    """runup-4's probe errors (node 1, max / peak) at h = 2e-4 and 1e-4 over the ramp
+    40 -> 90 rad/s in 0.1 s (unbalance at node 0), against DOP853 at rtol 1e-12 (``ref``: the
+    reference made before); also the model and the reference."""
+    ramp = RR.Ramp((0.0, 0.1), (40.0, 90.0))
+    H, n = 2e-4, 500
+    if ref is None:
+        ref = RR.reference(path, ramp, np.arange(n + 1) * H, unbalance=0, rtol=1e-12,
+                           atol_q=1e-20)
+    fe = fedata.load(path)
+    dofs = (fe.dof(1, 0), fe.dof(1, 1))
+    want = ref["q"][1:][:, list(dofs)]
+    errs = []
+    for h in (2e-4, 1e-4):
+        y = _run(_core(fe, "runup-4", h, W0=40.0), ramp, H, n, dofs)
+        errs.append(float(np.abs(y - want).max() / np.abs(want).max()))
+    return errs, fe, ref
+
+
 def test_observed_order_is_four_against_dop853(small) -> None:
     """A run-up across the small model's first resonance (40 -> 90 rad/s in 0.1 s, constant
     acceleration 500 rad/s^2; the lowest undamped frequency is 60 rad/s) with the unbalance
     at node 0, probe node 1: the error against DOP853 (rtol 1e-12) falls by 2^4 (observed
     order log2(e_h / e_h/2) within 5 % of 4) from h = 2e-4 to 1e-4."""
-    ramp = RR.Ramp((0.0, 0.1), (40.0, 90.0))
-    H, n = 2e-4, 500
-    t = np.arange(n + 1) * H
-    ref = RR.reference(small["undamped"], ramp, t, unbalance=0, rtol=1e-12, atol_q=1e-20)
-    fe = fedata.load(small["undamped"])
-    dofs = (fe.dof(1, 0), fe.dof(1, 1))
-    want = ref["q"][1:][:, list(dofs)]
-    peak = np.abs(want).max()
-    errs = []
-    for h in (2e-4, 1e-4):
-        y = _run(_core(fe, "runup-4", h, W0=40.0), ramp, H, n, dofs)
-        errs.append(float(np.abs(y - want).max() / peak))
+    errs = _errors_against_dop853(small["undamped"])[0]
     order = math.log2(errs[0] / errs[1])
     assert abs(order - 4.0) <= 0.2, (errs, order)
     assert errs[1] < 1e-6, errs  # (well above DOP853's 1e-12: the order is the method's)
@@ -171,25 +180,13 @@ def test_across_grid_speeds_the_order_stays_four(small, monkeypatch) -> None:
     1e-12, on K(W), C(W) interpolated from the file's tables) stays within 5 % of 4 from
     h = 2e-4 to 1e-4, and the error is below half of what the same steps make uncut (the
     substeps across a kink with the affine law of one interval); at constant speed no cut."""
-    ramp = RR.Ramp((0.0, 0.1), (40.0, 90.0))
-    H, n = 2e-4, 500
-    t = np.arange(n + 1) * H
-    ref = RR.reference(small["grid"], ramp, t, unbalance=0, rtol=1e-12, atol_q=1e-20)
-    fe = fedata.load(small["grid"])
+    errs, fe, ref = _errors_against_dop853(small["grid"])
     assert np.array_equal(fe.speed_grid, GRID)
-    dofs = (fe.dof(1, 0), fe.dof(1, 1))
-    want = ref["q"][1:][:, list(dofs)]
-    peak = np.abs(want).max()
-    errs = []
-    for h in (2e-4, 1e-4):
-        y = _run(_core(fe, "runup-4", h, W0=40.0), ramp, H, n, dofs)
-        errs.append(float(np.abs(y - want).max() / peak))
     order = math.log2(errs[0] / errs[1])
     assert abs(order - 4.0) <= 0.2, (errs, order)
     monkeypatch.setattr(HighOrderRunup, "crossings", lambda self, *args: [])
-    for h, err in zip((2e-4, 1e-4), errs):
-        y = _run(_core(fe, "runup-4", h, W0=40.0), ramp, H, n, dofs)
-        assert err < 0.5 * float(np.abs(y - want).max() / peak), h
+    uncut = _errors_against_dop853(small["grid"], ref)[0]
+    assert errs[0] < 0.5 * uncut[0] and errs[1] < 0.5 * uncut[1], (errs, uncut)
     monkeypatch.undo()
     core = _core(fe, "runup-4", 1e-4, W0=40.0)
     assert core.crossings(0.0, 1e-3, 55.0, 500.0) == [pytest.approx(0.074e-3)]

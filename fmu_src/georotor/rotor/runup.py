@@ -655,10 +655,7 @@ class RunupModel(RotorModel):
         be finite (RotorModel.advance checks them). Atomic: nothing changes on an error."""
         a = phi_ddot
         if a != 0.0 and self.Ksdt is None:
-            raise GeorotorError("phi_ddot", f"phi_ddot = {a:g} rad/s2: a run-up needs the "
-                                "model's Ksdt (the stiffness multiplying the angular "
-                                "acceleration, key 'Ksdt' of the .npz), which this model does "
-                                "not have")
+            raise self.no_ksdt(a)
         W1 = phi_dot + a * H
         ja, jb = self._check_speeds(phi_dot, W1)
         last = self._last
@@ -735,6 +732,20 @@ class RunupModel(RotorModel):
         else:
             negative(held, out=x[n:])
         x[:n] = q
+        self.commit(x, F, H, W1)
+        self._synced, self._sign = x, sign
+        return x
+
+    def no_ksdt(self, a: float) -> GeorotorError:
+        """The error of a step with phi_ddot = a != 0 on a model without Ksdt."""
+        return GeorotorError("phi_ddot", f"phi_ddot = {a:g} rad/s2: a run-up needs the "
+                             "model's Ksdt (the stiffness multiplying the angular "
+                             "acceleration, key 'Ksdt' of the .npz), which this model does "
+                             "not have")
+
+    def commit(self, x: np.ndarray, F: list[float], H: float, W1: float) -> None:
+        """Make x the state at t + H (speed W1), the step before it kept for undo; refused
+        (nothing changes) when x is not finite."""
         norm = math.sqrt(float(x.dot(x)))  # (inf on overflow: not bounded)
         bounded = norm <= self._x_cert
         if not bounded and not np.all(np.isfinite(x)):
@@ -745,5 +756,3 @@ class RunupModel(RotorModel):
         self._F_prev, self._t_prev = F, self.t
         self.t += H
         self.W = W1
-        self._synced, self._sign = x, sign
-        return x

@@ -110,7 +110,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..core.cache import LRU, memory_budget
-from ..errors import GeorotorError, NonFiniteError
+from ..errors import GeorotorError
 from .model import CACHE_SIZE, STEP_MAP_SHARE
 from .runup import HOLD, PENCIL_COND_MAX, RunupModel, SpeedPieces
 from .sparse import DENSE_MAX_STATES
@@ -478,10 +478,7 @@ class HighOrderRunup(RunupModel):
         """One communication step H (RunupModel's contract: drive inputs at its start, atomic)."""
         a = phi_ddot
         if a != 0.0 and self.Ksdt is None:
-            raise GeorotorError("phi_ddot", f"phi_ddot = {a:g} rad/s2: a run-up needs the "
-                                "model's Ksdt (the stiffness multiplying the angular "
-                                "acceleration, key 'Ksdt' of the .npz), which this model does "
-                                "not have")
+            raise self.no_ksdt(a)
         W1 = phi_dot + a * H
         N, hs = self.substep_count(H)
         Wmax = max(abs(phi_dot), abs(W1))
@@ -512,16 +509,7 @@ class HighOrderRunup(RunupModel):
                 for ta, tb in zip(ends, ends[1:]):
                     u0, u1 = step(u0, u1, ta, tb - ta, phi_dot, a, Fv, dense=True)
         x = e[: 2 * n].copy()
-        norm = math.sqrt(float(x.dot(x)))
-        bounded = norm <= self._x_cert
-        if not bounded and not np.all(np.isfinite(x)):
-            raise NonFiniteError("state", "q, p would not be finite after this step")
-        self._undo = (self.x, self._xl, self.t, self._F_prev, self._t_prev, self.bounded,
-                      self.norm, self.W)
-        self.x, self._xl, self.bounded, self.norm = x, None, bounded, norm
-        self._F_prev, self._t_prev = F, self.t
-        self.t += H
-        self.W = W1
+        self.commit(x, F, H, W1)
         return x
 
 
