@@ -397,6 +397,30 @@ def test_ferotor_drive_mode_steps_runup4_by_its_method_parameter() -> None:
             inst.refused(inst.slave.exitInitializationMode, match=("method", "drive = true"))
 
 
+def test_the_built_fmu_steps_runup4(fmu_dir: Path) -> None:
+    """The same through the built FERotor.fmu (fmpy, the C layer, the FMU's own copy of the
+    package): method = 'runup-4' in drive mode gives the core's states (relative 1e-12 over
+    100 steps of a ramp through rotor_example's first critical speeds)."""
+    from fmuhelp import unzip_session
+
+    ramp = RR.Ramp((0.0, 0.01), (85.0, 95.0))
+    fe = fedata.load("rotor_example")
+    core = _core(fe, "runup-4", 1e-4, unb=2, probe=3, W0=85.0)
+    want = _run(core, ramp, 1e-4, 100, (fe.dof(3, 0), fe.dof(3, 1)))
+    for fmu in unzip_session(fmu_dir, "FERotor"):
+        with fmu.instance() as inst:
+            inst.init(model="rotor_example", drive=True, method="runup-4", h=1e-4,
+                      unbalance_me=1e-3, unbalance_node=2, probe_node=3)
+            rows = []
+            for k in range(100):
+                phi, W, a = ramp.state(k * 1e-4)
+                inst.set(phi=phi, phi_dot=W, phi_ddot=a)
+                inst.slave.doStep(k * 1e-4, 1e-4)
+                rows.append(inst.get("probe_x", "probe_y"))
+    y = np.asarray(rows)
+    assert np.abs(y - want).max() <= 1e-12 * np.abs(want).max()
+
+
 def test_the_memory_estimate_is_above_what_runup4_takes(tmp_path: Path) -> None:
     """fedata's estimate for a run-up with runup-4 (RUNUP_HIGH_WORK) against tracemalloc's
     peak over load, build and a first step of a 160-dof model (benchmarks/fe_memory.py's)."""
