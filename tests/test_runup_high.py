@@ -141,6 +141,30 @@ def test_the_table() -> None:
         assert abs(PADE22(z) - exact) <= 1e-14 * abs(exact)
 
 
+@pytest.mark.parametrize("name", ["rotor_example_with_damping", "compressor_example"])
+def test_the_complex_pencil_solve_is_exact_for_every_speed(name: str) -> None:
+    """S_tau(W)^-1 b from one complex eigen-decomposition per (tau, a, interval) equals a dense
+    LU solve of S0 + W B (relative 1e-10) at speeds across and beyond the interval, for the
+    Pade (2,2) pole's tau = (h/2)/c at h = 1e-4 and a run-up's acceleration (the null space of
+    B, G's and the slopes' zero rows, taken apart)."""
+    from georotor.rotor.runup_methods import make_complex_pencil
+
+    fe = fedata.load(name)
+    pc = SpeedPieces(fe)
+    tau = 0.5e-4 / PADE22.poles[0]
+    rng = np.random.default_rng(2)
+    b = rng.standard_normal(fe.ndof) + 1j * rng.standard_normal(fe.ndof)
+    for j in sorted({0, pc.count // 2, pc.count - 1}):
+        Kb, Ks, Cb, Cs = pc.piece(j)
+        S0 = fe.M + tau * Cb + tau * tau * (Kb + 500.0 * fe.Ksdt)
+        B = tau * (fe.G + Cs) + tau * tau * Ks
+        pl = make_complex_pencil(S0, B)
+        assert pl is not None and pl.cond < 1e4, (j, None if pl is None else pl.cond)
+        for W in (-300.0, 0.0, 150.0, 1000.0, 3000.0):
+            exact = np.linalg.solve(S0 + W * B, b)
+            assert np.abs(pl.solve(W, b) - exact).max() <= 1e-10 * np.abs(exact).max(), (j, W)
+
+
 # --- (1) order 4 against DOP853 ------------------------------------------------------------
 def _errors_against_dop853(path: Path, ref: dict | None = None) -> tuple[list[float],
                                                                          fedata.FEModel, dict]:
