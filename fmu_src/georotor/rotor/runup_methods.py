@@ -1,0 +1,526 @@
+"""Higher-order run-up methods: the commutator-free Magnus method of order 4 with the diagonal
+Pade (2,2) approximant of each exponential (issue 22), as data and one engine.
+
+The run-up equation is :mod:`georotor.rotor.runup`'s (read its module doc first):
+
+    M q'' + (C(W) + W G) q' + (K(W) + W' Ksdt) q = F(t),   x = (q, p), p = M q'
+
+a non-autonomous linear system x' = A(t) x + f(t), A(t) = A(W(t), W'(t)), the seed paper's
+setting. Within a communication step the drive is W(t) = phi_dot + a t, a = phi_ddot constant.
+
+The extended phase space (the forcing as states)
+------------------------------------------------
+The unbalance me (W^2 cos(phi + ph) + a sin(phi + ph), W^2 sin(phi + ph) - a cos(phi + ph)) is
+not a polynomial in t; with u = (cos(phi + ph), sin(phi + ph)), u' = W J u (J the rotation
+generator [[0, -1], [1, 0]]) it is F_u(W, a) u, a coupling linear in u. The held force inputs
+are a constant column times a state s = 1. The extended matrix
+
+    Aext(t) = [[A(W, a), F_u(W, a), F_ext], [0, W J, 0], [0, 0, 0]]
+
+is block upper triangular, and the run-up is the homogeneous linear system y' = Aext(t) y,
+y = (q, p, u, s). u is reset from the drive inputs (phi) at every communication point (the
+master's angle; within the step it is carried as a state).
+
+The methods (:data:`RUNUP_METHODS`: a row each)
+-----------------------------------------------
+``runup-midpoint`` (order 2): :class:`georotor.rotor.runup.RunupModel`'s kick o midpoint o
+kick, unchanged (the default).
+
+``runup-4`` (order 4): the commutator-free Magnus method CF4 of Blanes & Moan 2006 ("Fourth-
+and sixth-order commutator-free Magnus integrators for linear and non-linear dynamical
+systems", Appl. Numer. Math. 56 (2006), their fourth-order method of two exponentials):
+with the Gauss points
+t_1,2 = t_n + (1/2 -+ sqrt(3)/6) h and A_i = Aext(t_i),
+
+    Psi_h = exp(h (a1 A_1 + a2 A_2)) exp(h (a2 A_1 + a1 A_2)),  a1,2 = 1/4 -+ sqrt(3)/6,
+
+the right factor acting first (the order test, tests/test_runup_high.py, confirms 4 for this
+ordering). Within a substep A is affine in W and W affine in t, so each factor is
+exp((h/2) Aext) at an effective speed W_eff = 2 (w1 W_1 + w2 W_2) (w the factor's weights)
+with the W' Ksdt term inside A (a constant a: no kick, which limits runup-midpoint to order
+2) and the unbalance coupling's W^2 replaced by 2 (w1 W_1^2 + w2 W_2^2) (a matrix
+combination: it needs no pencil). Both factors have the positive length h/2 (a1 + a2 = 1/2):
+no step backwards in time, unlike compositions with negative substeps (triple jump, Suzuki)
+or Richardson extrapolation, whose implicit sub-steps have poles on the stiff overdamped modes
+(real eigenvalues to -7.3e6 1/s on rotor_example_with_damping).
+
+Each exponential is replaced by the diagonal Pade (2,2) approximant (:data:`PADE22`)
+
+    R(z) = (1 + z/2 + z^2/12) / (1 - z/2 + z^2/12) = 1 + 2 Re[rho (1 - z/c)^-1],
+    c = 3 + i sqrt(3), rho = 2 sqrt(3) i
+
+(the denominator's roots are 3 +- i sqrt(3); partial fractions give the residue), so a factor
+costs ONE complex solve (I - tau Aext) y = x with tau = (h/2)/c; R(z) x = x + 2 Re(rho y)
+for real x. R is the stability function of the 2-stage Gauss-Legendre method: A-stable
+(|R(z)| < 1 for Re z < 0: damped modes never grow, however stiff), |R(iy)| = 1, R(-z) R(z)
+= 1, local error O(z^5). Not L-stable: R(z) -> 1 as z -> -inf, so a mode far stiffer than
+1/h decays slowly per step (the midpoint's R -> -1 likewise; neither damps it as the flow
+does); its share of a run-up's response is the quasi-static one, which both follow.
+
+The solve in second-order form, and the pencil
+-----------------------------------------------
+Block back substitution: s, then u: (I - tau W_eff J) y_u = u (2 x 2), then with
+K' = K(W_eff) + a Ksdt, g = F_u y_u + F_ext s, y_q = q + tau y_v, y_p = M y_v:
+
+    S_tau(W_eff) y_v = p - tau K' q + tau g,
+    S_tau(W) = M + tau (C(W) + W G) + tau^2 (K(W) + a Ksdt),
+
+runup.py's S(W) with hs/2 replaced by the complex tau. On grid interval j it is
+S0 + W B, S0 = M + tau Cb_j + tau^2 (Kb_j + a Ksdt), B = tau (G + Cs_j) + tau^2 Ks_j: one
+complex eigen-decomposition S0^-1 B = T Lambda T^-1 (:func:`make_complex_pencil`) per
+(substep, a, interval, factor), built once and cached, gives S_tau(W)^-1 = T (I + W
+Lambda)^-1 T^-1 S0^-1 for every W. The pencil depends on a (the W' Ksdt term is inside the
+solve; runup-midpoint's kicks keep it out): profiles of few accelerations (ramps,
+SpeedProfile's tables) make few pencils; a profile whose acceleration is new at every
+communication step makes two eigen-decompositions (O(n^3)) a step: there runup-midpoint, or
+communication steps of many substeps, are the cheaper choice. (The path never depends on
+the history: a state continues bit-identically in a fresh instance.)
+
+Grid speeds: K(W), C(W) have a kink at each grid speed, and a substep across one would lose
+the order (the quadrature of a kinked integrand). A substep that W crosses a grid speed in
+(exactly known for constant a: t = (g - W0)/a) is cut there (:meth:`HighOrderRunup.
+crossings`); each piece lies within one interval and is stepped by the reference form
+:meth:`HighOrderRunup._factor_dense` (dense complex solves: the pieces' odd lengths would each
+need pencils of their own, for a few substeps of a run).
+
+What runup-4 keeps (in exact arithmetic; tests/test_runup_high.py checks each from the states)
+---------------------------------------------------------------------------------------------
+1. The discrete energy balance to the method's order: E(x_n+1; W_n+1) - E(x_n; W_n) equals
+   the integral of dE/dt = v^T F - v^T Csym v - v^T Kskew q - a v^T Ksdt q
+   + (a/2) q^T (dKsym/dW) q along the step up to O(h^5) a step, O(h^4) over a run (not
+   term by term, as runup-midpoint keeps it).
+2. Symmetry: Psi_-h(t_n+1) Psi_h(t_n) = I on the extended state (the Gauss points swap under
+   h -> -h and R(-Z) R(Z) = I for each factor).
+3. At constant speed (a = 0) both factors are R(h/2 Aext(W)): Psi_h = R(h/2 A)^2, the
+   2-stage Gauss-Legendre method applied twice at h/2. It keeps every quadratic invariant of
+   the flow, so the energy of the undamped, symmetric-K gyroscopic rotor (the gyroscopic
+   term does no work) to rounding, and it is symplectic there.
+4. A-stability in every factor: the overdamped stiff modes decay at any h.
+Not kept: runup-midpoint's term-by-term energy identity (runup-4's balance has an O(h^5)
+defect a step), and no two-form during a run-up (runup.py: neither does the flow with ROSS's
+Ksdt).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..core.cache import LRU, memory_budget
+from ..errors import GeorotorError
+from .model import CACHE_SIZE, STEP_MAP_SHARE
+from .runup import HOLD, PENCIL_COND_MAX, RunupModel, SpeedPieces
+from .sparse import DENSE_MAX_STATES
+
+SQRT3 = math.sqrt(3.0)
+
+
+@dataclass(frozen=True)
+class RationalApproximant:
+    """R(z) = r0 + sum_k 2 Re[rho_k (1 - z/c_k)^-1] (a real rational function with complex
+    conjugate pole pairs c_k, cbar_k, written by one pole of each pair)."""
+
+    name: str
+    r0: float
+    poles: tuple[complex, ...]
+    residues: tuple[complex, ...]
+
+    def __call__(self, z: complex) -> complex:
+        """R(z) from the partial fractions (complex z)."""
+        return self.r0 + sum(r / (1 - z / c) + r.conjugate() / (1 - z / c.conjugate())
+                             for r, c in zip(self.residues, self.poles))
+
+
+# Pade (2,2): (1 + z/2 + z^2/12) / (1 - z/2 + z^2/12); denominator (1 - z/c)(1 - z/cbar),
+# c = 3 + i sqrt(3) (c cbar = 12, 1/c + 1/cbar = 1/2); R(z) - 1 = z / ((1 - z/c)(1 - z/cbar))
+# = rho/(1 - z/c) + rhobar/(1 - z/cbar) with rho = c cbar / (cbar - c) = 12 / (-2 sqrt(3) i)
+# = 2 sqrt(3) i (rho + rhobar = 0 = R(0) - 1).
+PADE22 = RationalApproximant("pade22", 1.0, (complex(3.0, SQRT3),), (complex(0.0, 2 * SQRT3),))
+
+
+@dataclass(frozen=True)
+class RunupMethod:
+    """A run-up method: ``nodes`` (fractions of the substep where A is sampled), ``factors``
+    (the weights of each factor over the nodes, in the order they act; each factor is
+    R(h * sum_i w_i A(t_i))), the approximant of exp, the claimed ``order`` and what the
+    method keeps (module doc)."""
+
+    name: str
+    order: int
+    nodes: tuple[float, ...]
+    factors: tuple[tuple[float, ...], ...]
+    approximant: RationalApproximant | None
+    keeps: str
+
+
+_A1, _A2 = 0.25 - SQRT3 / 6, 0.25 + SQRT3 / 6  # Blanes & Moan 2006, CF4
+RUNUP_METHODS: dict[str, RunupMethod] = {m.name: m for m in (
+    RunupMethod("runup-midpoint", 2, (0.5,), (), None,
+                "the discrete energy balance term by term (exactly); symmetric; at constant "
+                "speed the implicit midpoint (quadratic invariants, symplectic); A-stable"),
+    RunupMethod("runup-4", 4, (0.5 - SQRT3 / 6, 0.5 + SQRT3 / 6), ((_A2, _A1), (_A1, _A2)),
+                PADE22,
+                "the discrete energy balance to O(h^4); symmetric; at constant speed "
+                "2-stage Gauss-Legendre at h/2 twice (quadratic invariants, symplectic); "
+                "A-stable"),
+)}
+
+
+def get_runup_method(name: str) -> RunupMethod:
+    try:
+        return RUNUP_METHODS[name]
+    except KeyError:
+        raise GeorotorError("method", f"unknown run-up method {name!r}; known: "
+                            f"{', '.join(RUNUP_METHODS)}") from None
+
+
+# --- the complex pencil ----------------------------------------------------------------------
+class ComplexPencil:
+    """S(W)^-1 = T (I + W Lambda)^-1 Y, Y = T^-1 S0^-1 (complex S0, B)."""
+
+    def __init__(self, T: np.ndarray, Y: np.ndarray, lam: np.ndarray, cond: float) -> None:
+        self.T, self.Y, self.lam, self.cond = T, Y, lam, cond
+
+    def solve(self, W: float, b: np.ndarray) -> np.ndarray:
+        return self.T @ ((self.Y @ b) / (1.0 + W * self.lam))
+
+
+def make_complex_pencil(S0: np.ndarray, B: np.ndarray) -> ComplexPencil | None:
+    """The decomposition of S0^-1 B (complex), or None when it cannot be used (defective or ill
+    conditioned: cond(T) > PENCIL_COND_MAX, runup.py's limit). B's null space (eigenvalue 0,
+    a multiple one: G and the speed slopes act on few dofs) is taken as an orthonormal basis
+    from B's SVD, as runup.make_pencil does (eig's vectors of a multiple eigenvalue may be
+    nearly dependent)."""
+    n = S0.shape[0]
+    lu = sla.lu_factor(S0)
+    A = sla.lu_solve(lu, B)
+    _, s, Vh = np.linalg.svd(B)
+    smax = float(s.max()) if s.size else 0.0
+    null = Vh[s <= n * np.finfo(float).eps * smax].conj().T if smax > 0 else np.eye(n)
+    n0 = null.shape[1]
+    lam, V = np.linalg.eig(A)
+    keep = np.sort(np.argsort(np.abs(lam), kind="stable")[n0:])
+    T = np.column_stack([V[:, keep], null]) if n0 else V
+    lam = np.concatenate([lam[keep], np.zeros(n0)])
+    cond = float(np.linalg.cond(T))
+    if not cond <= PENCIL_COND_MAX:
+        return None
+    Y = np.linalg.solve(T, sla.lu_solve(lu, np.eye(n, dtype=complex)))
+    return ComplexPencil(T, Y, lam, cond)
+
+
+# --- the engine --------------------------------------------------------------------------------
+class _Factor:
+    """One factor R(hf Aext(W_eff)) on grid interval j for (substep, a), folded into real
+    operators on the buffer e = [q, p, Re g_x, Im g_x, Re g_y, Im g_y, F, W q] (g the
+    unbalance coupling F_u y_u, complex; W q used only when the interval has a slope Ks):
+
+        z = Yr e (z complex, stored interleaved),  z[:nk] /= (1/lam + W),  (q, p) += Tr z
+
+    Yr: the real form of Lambda^-1 Y [-tau K', I, tau b_x, i tau b_x, tau b_y, i tau b_y,
+    tau B_F, -tau Ks] (rows of the nk nonzero eigenvalues scaled by 1/lam: the null space's
+    rows are not divided), Tr: the real form of Re(2 rho [tau T; M T] .). ``ceff``: W_eff =
+    W(t0 + ceff hs); ``wts``: the node weights of the W^2 combination (sum 1)."""
+
+    def __init__(self, hf: float, ap: RationalApproximant, ceff: float, wts: tuple[float, ...],
+                 pencil: ComplexPencil | None, M: np.ndarray, Kb: np.ndarray,
+                 Ks: np.ndarray | None, Bq: np.ndarray) -> None:
+        tau, rho = hf / ap.poles[0], ap.residues[0]
+        self.tau, self.rho, self.r0, self.ceff, self.wts = tau, rho, ap.r0, ceff, wts
+        self.pencil = pencil
+        self.nbytes = 0
+        if pencil is None:
+            return
+        n = M.shape[0]
+        Y, T, lam = pencil.Y, pencil.T, pencil.lam
+        nk = int(np.count_nonzero(lam))  # make_complex_pencil puts the null space last
+        bx, by, BF = Bq[:, 0], Bq[:, 1], Bq[:, 2:]
+        cols = [-tau * (Y @ Kb), Y, tau * (Y @ bx)[:, None], 1j * tau * (Y @ bx)[:, None],
+                tau * (Y @ by)[:, None], 1j * tau * (Y @ by)[:, None], tau * (Y @ BF)]
+        cols += [] if Ks is None else [-tau * (Y @ Ks)]
+        Yc = np.hstack(cols)
+        Yc[:nk] /= lam[:nk, None]
+        self.Yr = np.empty((2 * n, Yc.shape[1]))
+        self.Yr[0::2], self.Yr[1::2] = Yc.real, Yc.imag
+        Tc = 2 * rho * np.vstack([tau * T, M @ T])
+        self.Tr = np.empty((2 * n, 2 * n))
+        self.Tr[:, 0::2], self.Tr[:, 1::2] = Tc.real, -Tc.imag
+        self.ilam = 1.0 / lam[:nk]
+        self.nk = nk
+        self.slope = Ks is not None
+        self.nbytes = self.Yr.nbytes + self.Tr.nbytes
+
+    def kernel(self, z: np.ndarray, tc: np.ndarray) -> tuple:
+        """What the stepper's loop reads, with views of the model's buffers z and tc."""
+        return (self.Yr, self.Tr, self.ilam, z[: self.nk], tc[: self.nk], self.tau,
+                2 * self.rho, self.ceff, self.wts, self.slope)
+
+
+class HighOrderRunup(RunupModel):
+    """The run-up equation stepped by a :data:`RUNUP_METHODS` row with an approximant
+    (runup-4): RunupModel's interface, state, checks and limits; only the substep differs.
+    ``method``: the row's name. Dense n x n operators (two real products a factor): for models
+    up to runup.choose_solver's pencil size; :meth:`_factor_dense` is the reference form of a
+    factor (a dense complex solve)."""
+
+    def __init__(self, system, pieces: SpeedPieces, Ksdt: np.ndarray | None, h: float,
+                 unbalance: tuple[int, int], force: tuple[int, ...], me: float = 0.0,
+                 phase: float = 0.0, outside_grid: str = HOLD, W0: float = 0.0,
+                 grid_text: str = "", method: str = "runup-4") -> None:
+        m = get_runup_method(method)
+        if m.approximant is None:
+            raise GeorotorError("method", f"{method!r} is RunupModel's own scheme; "
+                                "HighOrderRunup steps the rows with an approximant")
+        if 2 * system.ndof > DENSE_MAX_STATES:
+            raise GeorotorError("method", f"{method!r} keeps dense ndof x ndof operators, up "
+                                f"to {DENSE_MAX_STATES // 2} dofs; this model has "
+                                f"{system.ndof}: take 'midpoint' (runup-midpoint, banded)")
+        super().__init__(system, pieces, Ksdt, h, unbalance, force, me, phase, outside_grid,
+                         W0, grid_text)
+        self.runup_method = m
+        n = self.system.ndof
+        self._Ksdt = np.zeros((n, n)) if self.Ksdt is None else np.asarray(self.Ksdt, float)
+        nu = 2 + len(force)
+        self._Bq = np.zeros((n, nu))
+        self._Bq[unbalance[0], 0] = self._Bq[unbalance[1], 1] = 1.0
+        for j, dof in enumerate(force):
+            self._Bq[dof, 2 + j] = 1.0
+        self._factors: LRU = LRU(CACHE_SIZE, STEP_MAP_SHARE * memory_budget())
+        self._fcond = 1.0
+        # the buffers of the fast path: e = [q, p, g (4), F, W q], z (complex, interleaved)
+        self._e = np.zeros(3 * n + 4 + len(force))
+        self._nf = len(force)
+        self._zf = np.zeros(2 * n)
+        self._z = self._zf.view(complex)
+        self._dx = np.zeros(2 * n)
+        self._tc = np.zeros(n, complex)
+        self._ctx = None  # (RunupModel's fast-path buffers: not used here)
+        ap = m.approximant
+        # the loop below takes R(z) = 1 + 2 Re[rho (1 - z/c)^-1] with Re rho = 0 (Pade (2,2)):
+        # other approximants take the reference form (_factor_dense)
+        self._fast = ap.r0 == 1.0 and len(ap.poles) == 1 and ap.residues[0].real == 0.0
+        self._last_fs: tuple = (None, None)
+
+    def factors(self, hs: float, a: float, j: int) -> tuple[_Factor, ...]:
+        """The factors of a substep hs at acceleration a on interval j (cached)."""
+        key = (hs, a, j)
+        got = self._factors.get(key)
+        if got is None:
+            m = self.runup_method
+            Kb, Ks, Cb, Cs = self.pieces.piece(j)
+            sys = self.system
+            Kb = Kb + a * self._Ksdt
+            slope = Ks if np.any(Ks) else None
+            out = []
+            for wts in m.factors:
+                wsum = sum(wts)
+                hf = hs * wsum
+                tau = hf / m.approximant.poles[0]
+                S0 = sys.M + tau * Cb + tau * tau * Kb
+                B = tau * (sys.G + Cs) + tau * tau * Ks
+                pencil = make_complex_pencil(S0, B)
+                if pencil is not None:
+                    self._fcond = max(self._fcond, pencil.cond)
+                c = tuple(w / wsum for w in wts)
+                ceff = sum(ci * ti for ci, ti in zip(c, m.nodes))
+                out.append(_Factor(hf, m.approximant, ceff, c, pencil, sys.M, Kb, slope,
+                                   self._Bq))
+            got = self._factors.put(key, tuple(out))
+        return got
+
+    def _factor_dense(self, x: np.ndarray, u: np.ndarray, F: np.ndarray, hf: float,
+                      wts: tuple[float, ...], Ws: list[float], a: float) -> tuple[np.ndarray,
+                                                                                 np.ndarray]:
+        """One factor R(hf Aext_eff) by dense complex solves (the reference form; used when
+        the Gauss speeds lie on different grid intervals or T is ill conditioned), with
+        Aext_eff = sum_i (w_i / sum w) Aext(t_i): K, C, W and W^2 so combined."""
+        n = self.system.ndof
+        sys = self.system
+        ap = self.runup_method.approximant
+        wsum = sum(wts)
+        c = [w / wsum for w in wts]
+        Weff = sum(ci * W for ci, W in zip(c, Ws))
+        W2eff = sum(ci * W * W for ci, W in zip(c, Ws))
+        K = sum(ci * self.pieces.K(W) for ci, W in zip(c, Ws)) + a * self._Ksdt
+        C = sum(ci * self.pieces.C(W) for ci, W in zip(c, Ws))
+        q, p = x[:n], x[n:]
+        J = np.array([[0.0, -1.0], [1.0, 0.0]])
+        out_x, out_u = ap.r0 * x, ap.r0 * u
+        for rho, pole in zip(ap.residues, ap.poles):
+            tau = hf / pole
+            yu = np.linalg.solve(np.eye(2) - tau * Weff * J, u.astype(complex))
+            me = self.me
+            g = self._Bq @ np.concatenate([[me * (W2eff * yu[0] + a * yu[1]),
+                                            me * (W2eff * yu[1] - a * yu[0])], F])
+            S = sys.M + tau * (C + Weff * sys.G) + tau * tau * K
+            yv = np.linalg.solve(S, p - tau * (K @ q) + tau * g)
+            y = np.concatenate([q + tau * yv, sys.M @ yv])
+            out_x = out_x + 2 * (rho * y).real
+            out_u = out_u + 2 * (rho * yu).real
+        return out_x, out_u
+
+    def _substep(self, u0: float, u1: float, t0: float, hs: float, W0: float, a: float,
+                 F: np.ndarray, dense: bool = False) -> tuple[float, float]:
+        """One substep from local time t0 (speed W0 + a t) on the buffer e (q, p in e[:2n]
+        before and after); returns u. hs may be negative (the symmetry test steps back).
+        ``dense``: by the reference form (a piece of odd length, between grid crossings)."""
+        m = self.runup_method
+        n = self.system.ndof
+        e, zf, z, dx, tc = self._e, self._zf, self._z, self._dx, self._tc
+        Ws = [W0 + a * (t0 + ci * hs) for ci in m.nodes]
+        js = {self.pieces.locate(W) for W in Ws}
+        fs = self.factors(hs, a, js.pop()) if len(js) == 1 and not dense else None
+        me = self.me
+        for k, wts in enumerate(m.factors):
+            f = None if fs is None else fs[k]
+            if f is None or f.pencil is None:  # the reference form
+                x, u = self._factor_dense(e[: 2 * n].copy(), np.array([u0, u1]), F,
+                                          hs * sum(wts), wts, Ws, a)
+                e[: 2 * n] = x
+                u0, u1 = float(u[0]), float(u[1])
+                continue
+            W = W0 + a * (t0 + f.ceff * hs)
+            W2 = sum(c * Wi * Wi for c, Wi in zip(f.wts, Ws))
+            # (I - tau W J) y_u = u, J = [[0, -1], [1, 0]]
+            tw = f.tau * W
+            d = 1.0 + tw * tw
+            y0, y1 = (u0 - tw * u1) / d, (u1 + tw * u0) / d
+            gx, gy = me * (W2 * y0 + a * y1), me * (W2 * y1 - a * y0)
+            e[2 * n: 2 * n + 4] = (gx.real, gx.imag, gy.real, gy.imag)
+            if f.slope:
+                np.multiply(e[:n], W, out=e[e.size - n:])
+                np.dot(f.Yr, e, out=zf)
+            else:
+                np.dot(f.Yr, e[: e.size - n], out=zf)
+            zk = z[: f.nk]
+            np.divide(zk, np.add(f.ilam, W, out=tc[: f.nk]), out=zk)
+            np.dot(f.Tr, zf, out=dx)
+            if f.r0 != 1.0:
+                e[: 2 * n] *= f.r0
+            e[: 2 * n] += dx
+            if f.rho.real:  # (y_q = q + tau y_v: rho's real part takes q itself)
+                raise GeorotorError("method", "approximants with a real residue part are "
+                                    "stepped by the reference form only")
+            r = 2 * f.rho
+            u0, u1 = f.r0 * u0 + (r * y0).real, f.r0 * u1 + (r * y1).real
+        return u0, u1
+
+    def crossings(self, t0: float, hs: float, W0: float, a: float) -> list[float]:
+        """The local times inside (t0, t0 + hs) where W = W0 + a t meets a grid speed (K(W),
+        C(W) have a kink there: a substep across one would lose the order; the pieces
+        between them are stepped apart, each within one interval, in order)."""
+        g = self.pieces.grid
+        if a == 0.0 or g.size == 0:
+            return []
+        Wa, Wb = W0 + a * t0, W0 + a * (t0 + hs)
+        lo, hi = (Wa, Wb) if Wa <= Wb else (Wb, Wa)
+        ts = sorted((float(gi) - W0) / a for gi in g[(g > lo) & (g < hi)])
+        return [t for t in ts if t0 < t < t0 + hs]
+
+    def _run(self, fs: tuple[_Factor, ...], N: int, hs: float, W0: float, a: float, u0: float,
+             u1: float) -> tuple[float, float]:
+        """N substeps on one interval, every factor by its pencil: :meth:`_substep`'s
+        arithmetic in one loop (the hot path)."""
+        n = self.system.ndof
+        e, zf, dx = self._e, self._zf, self._dx
+        ex, eg, eq, ew, eh = e[: 2 * n], e[2 * n: 2 * n + 4], e[:n], e[e.size - n:], \
+            e[: e.size - n]
+        key = (hs, a, id(fs))
+        if self._last_fs[0] != key:
+            self._last_fs = (key, [f.kernel(self._z, self._tc) for f in fs])
+        plan = self._last_fs[1]
+        nodes = self.runup_method.nodes
+        me = self.me
+        dot, divide, add, multiply = np.dot, np.divide, np.add, np.multiply
+        for k in range(N):
+            t0 = k * hs
+            Ws = [W0 + a * (t0 + c * hs) for c in nodes]
+            for Yr, Tr, ilam, zk, tck, tau, r2, ceff, wts, slope in plan:
+                W = W0 + a * (t0 + ceff * hs)
+                W2 = 0.0
+                for c, Wi in zip(wts, Ws):
+                    W2 += c * Wi * Wi
+                tw = tau * W
+                d = 1.0 + tw * tw
+                y0, y1 = (u0 - tw * u1) / d, (u1 + tw * u0) / d
+                gx, gy = me * (W2 * y0 + a * y1), me * (W2 * y1 - a * y0)
+                eg[0], eg[1], eg[2], eg[3] = gx.real, gx.imag, gy.real, gy.imag
+                if slope:
+                    multiply(eq, W, out=ew)
+                    dot(Yr, e, out=zf)
+                else:
+                    dot(Yr, eh, out=zf)
+                divide(zk, add(ilam, W, out=tck), out=zk)
+                dot(Tr, zf, out=dx)
+                ex += dx
+                u0, u1 = u0 + (r2 * y0).real, u1 + (r2 * y1).real
+        return u0, u1
+
+    def substep(self, x: np.ndarray, u: np.ndarray, F: np.ndarray, t0: float, hs: float,
+                W0: float, a: float) -> tuple[np.ndarray, np.ndarray]:
+        """One substep of the method from local time t0 (speed W0 + a t) from (x, u), the
+        held forces F; hs may be negative. Returns (x, u) (the model's state is unchanged)."""
+        n = self.system.ndof
+        e = self._e
+        saved = e.copy()
+        e[: 2 * n] = x
+        e[2 * n + 4: 2 * n + 4 + F.size] = F
+        u0, u1 = self._substep(float(u[0]), float(u[1]), t0, hs, W0, a, np.asarray(F, float))
+        out = e[: 2 * n].copy()
+        e[:] = saved
+        return out, np.array([u0, u1])
+
+    def advance_valid(self, H: float, F: list[float], phi: float = 0.0, phi_dot: float = 0.0,
+                      phi_ddot: float = 0.0) -> np.ndarray:
+        """One communication step H (RunupModel's contract: drive inputs at its start, atomic)."""
+        a = phi_ddot
+        if a != 0.0 and self.Ksdt is None:
+            raise self.no_ksdt(a)
+        W1 = phi_dot + a * H
+        N, hs = self.substep_count(H)
+        Wmax = max(abs(phi_dot), abs(W1))
+        self.check_work(N, hs, Wmax, self.rate(Wmax, a), self._fcond)
+        ang = phi + self.phase
+        u0, u1 = math.cos(ang), math.sin(ang)
+        Fv = np.asarray(F, float)
+        n = self.system.ndof
+        e = self._e
+        e[: 2 * n] = self.x
+        e[2 * n + 4: 2 * n + 4 + Fv.size] = Fv
+        ja, jb = self._check_speeds(phi_dot, W1)
+        fs = self.factors(hs, a, ja) if ja == jb and self._fast else None
+        if fs is not None and all(f.pencil is not None for f in fs):
+            self._run(fs, N, hs, phi_dot, a, u0, u1)
+        elif ja == jb:  # no usable pencil (ill conditioned T) or another approximant
+            for k in range(N):
+                u0, u1 = self._substep(u0, u1, k * hs, hs, phi_dot, a, Fv, dense=True)
+        else:  # across grid speeds: each substep on its interval, cut where W meets the grid
+            step = self._substep
+            for k in range(N):
+                t0 = k * hs
+                cuts = self.crossings(t0, hs, phi_dot, a)
+                if not cuts:
+                    u0, u1 = step(u0, u1, t0, hs, phi_dot, a, Fv)
+                    continue
+                ends = [t0] + cuts + [t0 + hs]
+                for ta, tb in zip(ends, ends[1:]):
+                    u0, u1 = step(u0, u1, ta, tb - ta, phi_dot, a, Fv, dense=True)
+        x = e[: 2 * n].copy()
+        self.commit(x, F, H, W1)
+        return x
+
+
+def make_runup(method: str, system, pieces: SpeedPieces, Ksdt: np.ndarray | None, h: float,
+               unbalance: tuple[int, int], force: tuple[int, ...], me: float = 0.0,
+               phase: float = 0.0, outside_grid: str = HOLD, W0: float = 0.0,
+               grid_text: str = "") -> RunupModel:
+    """The run-up core of ``method`` (a :data:`RUNUP_METHODS` name): RunupModel for
+    runup-midpoint, HighOrderRunup for the rows with an approximant."""
+    m = get_runup_method(method)
+    args = (system, pieces, Ksdt, h, unbalance, force, me, phase, outside_grid, W0, grid_text)
+    if m.approximant is None:
+        return RunupModel(*args)
+    return HighOrderRunup(*args, method=method)
