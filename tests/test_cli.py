@@ -527,3 +527,18 @@ def test_build_fmu_bearings_on_a_model_without_bearings(tmp_path: Path) -> None:
     res = georotor("build-fmu", "--model", str(tmp_path / "bare.npz"), "--ports", "bearings",
                    "--out", str(tmp_path / "out"))
     one_line_error(res, 2, "ports", "'bearings'", "has no bearings")
+
+
+def test_the_ssp_writer_takes_a_folder_and_names_bad_input(fmu_dir: Path, tmp_path: Path) -> None:
+    """``python -m georotor.build.ssp SYSTEM --out DIR`` writes DIR/SYSTEM.ssp (a folder gave
+    IsADirectoryError, a traceback); a missing folder or missing FMUs are one line naming the
+    option, exit 2."""
+    cmd = "georotor.build.ssp"
+    res = georotor("BearingPorts", "--fmu-dir", str(fmu_dir), "--out", str(tmp_path), cmd=cmd)
+    assert res.returncode == 0, res.stderr
+    with zipfile.ZipFile(tmp_path / "BearingPorts.ssp") as z:
+        assert "SystemStructure.ssd" in z.namelist()
+    one_line_error(georotor("BearingPorts", "--fmu-dir", str(fmu_dir), "--out",
+                            str(tmp_path / "no" / "x.ssp"), cmd=cmd), 2, "--out", "does not exist")
+    one_line_error(georotor("BearingPorts", "--fmu-dir", str(tmp_path), cmd=cmd), 2,
+                   "--fmu-dir", "missing")

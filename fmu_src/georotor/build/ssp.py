@@ -196,19 +196,19 @@ def main(argv: list[str] | None = None) -> None:
     """``python -m georotor.build.ssp SYSTEM [--fmu-dir DIR] [--out FILE] [--write-ssd]``:
     write a system's .ssp from built FMUs; ``--write-ssd`` refreshes the committed copy of its
     SSD, models/<SYSTEM>/SystemStructure.ssd of the source tree."""
-    import argparse
-    import sys
 
+    from ..cli import _Parser  # the command lines' contract: a usage error is one line, exit 2
     from .fmu import TREE
     from .systems import SYSTEMS, system
 
     names = [s["name"] for s in SYSTEMS]
-    ap = argparse.ArgumentParser(prog="python -m georotor.build.ssp",
+    ap = _Parser(prog="python -m georotor.build.ssp",
                                  description="Write a system's .ssp from built FMUs")
     ap.add_argument("system", choices=names)
     ap.add_argument("--fmu-dir", type=Path, default=TREE / "models" if TREE else Path("."),
                     help="where the built FMUs are (georotor build-fmu)")
-    ap.add_argument("--out", type=Path, default=None, help="default: FMU-DIR/<SYSTEM>.ssp")
+    ap.add_argument("--out", type=Path, default=None, help="the .ssp file, or a folder for "
+                    "<SYSTEM>.ssp in it; default: FMU-DIR/<SYSTEM>.ssp")
     ap.add_argument("--write-ssd", action="store_true", help="also refresh the committed "
                     "copy models/<SYSTEM>/SystemStructure.ssd (in a source tree)")
     args = ap.parse_args(argv)
@@ -216,14 +216,19 @@ def main(argv: list[str] | None = None) -> None:
     missing = [m for m, _ in sysm["components"].values()
                if not (args.fmu_dir / f"{m}.fmu").is_file()]
     if missing:
-        sys.exit(f"georotor.build.ssp: build the FMUs first (georotor build-fmu): missing "
+        ap.error(f"--fmu-dir: build the FMUs first (georotor build-fmu): missing "
                  f"{', '.join(missing)} in {args.fmu_dir}")
-    out = build(args.fmu_dir, args.out, sysm)
+    out = args.out
+    if out is not None and out.is_dir():
+        out = out / f"{args.system}.ssp"
+    if out is not None and not out.parent.is_dir():
+        ap.error(f"--out: the folder {out.parent} does not exist")
+    out = build(args.fmu_dir, out, sysm)
     print(f"wrote {out}")
     if args.write_ssd:
         copy = reference_dir(args.system)
         if copy is None:
-            sys.exit("georotor.build.ssp: --write-ssd needs a source tree (models/<SYSTEM>/)")
+            ap.error("--write-ssd needs a source tree (models/<SYSTEM>/)")
         (copy / "SystemStructure.ssd").write_text(ssd_text(args.fmu_dir, sysm),
                                                   encoding="utf-8")
         print(f"wrote {copy / 'SystemStructure.ssd'}")
