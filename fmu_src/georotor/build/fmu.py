@@ -57,8 +57,17 @@ TREE = PKG.parent.parent if (PKG.parent.parent / "pyproject.toml").is_file() and
 SLAVES = PKG / "fmi" / "slaves"
 C_DIR = PKG / "fmi" / "c"
 LOADER, LAYER, HEADER = C_DIR / "fmi2_loader.c", C_DIR / "fmi2_python.c", C_DIR / "georotor_fmi2.h"
+LOADER3, LAYER3, HEADER3 = (C_DIR / "fmi3_loader.c", C_DIR / "fmi3_python.c",
+                            C_DIR / "georotor_fmi3.h")
+# the shared parts: the layer's core (both versions' entry layers sit on it), what loaders and
+# layers share, and the loaders' search for a Python
+CORE = (C_DIR / "georotor_core.c", C_DIR / "georotor_core.h", C_DIR / "georotor_common.h",
+        C_DIR / "georotor_loader.h")
 FACTS = C_DIR / "python_facts.py"
-C_SOURCES = (LOADER, LAYER, HEADER)
+C_SOURCES = (LOADER, LAYER, HEADER) + CORE
+C_SOURCES3 = (LOADER3, LAYER3, HEADER3) + CORE
+# where an FMI version's FMU keeps its binary (FMI 2.0 section 2.3, FMI 3.0 section 2.5.1.1)
+PLATFORM = {2: "linux64", 3: "x86_64-linux"}
 REQUIREMENTS = "numpy>=1.24\nscipy>=1.10\n"
 # What an FMU carries, relative to the package (the model's slave module is added per FMU).
 # (globs: a folder's files recursively; fmi/*.py: the shared FMI layer without the other
@@ -83,18 +92,23 @@ def _gcc(cmd: list[str]) -> None:
         raise BuildError(f"{' '.join(cmd)} failed:\n{r.stderr}")
 
 
-def compile_c(out_dir: Path) -> tuple[Path, Path]:
+def compile_c(out_dir: Path, fmi_version: int = 2) -> tuple[Path, Path]:
     """Compile the loader (no Python symbol may remain: any host can dlopen it) and the FMI
-    layer (limited API; its Python symbols bind to the interpreter the loader found)."""
+    layer (the shared core and the version's entry layer; limited API; its Python symbols bind
+    to the interpreter the loader found) of FMI version ``fmi_version`` (2 or 3)."""
     import fmpy
 
-    fmi_headers = Path(fmpy.__file__).parent / "c-code"  # the standard's fmi2Functions.h
+    # the standard's fmi2Functions.h and fmi3Functions.h
+    fmi_headers = Path(fmpy.__file__).parent / "c-code"
     inc = [f"-I{sysconfig.get_paths()['include']}", f"-I{fmi_headers}", f"-I{C_DIR}"]
     flags = ["gcc", "-shared", "-fPIC", "-O2", "-Wall", "-Wno-unused-parameter"]
+    loader_c, layer_c = (LOADER, LAYER) if fmi_version == 2 else (LOADER3, LAYER3)
+    out_dir = out_dir / f"fmi{fmi_version}"
+    out_dir.mkdir(exist_ok=True)
     loader, layer = out_dir / "loader.so", out_dir / "georotor_layer.so"
-    _gcc(flags + inc + [str(LOADER), "-o", str(loader), "-ldl", "-lpthread"])
-    _gcc(flags + ["-fvisibility=hidden"] + inc + [str(LAYER), "-o", str(layer), "-ldl",
-                                                    "-lpthread", "-lm"])
+    _gcc(flags + inc + [str(loader_c), "-o", str(loader), "-ldl", "-lpthread"])
+    _gcc(flags + ["-fvisibility=hidden"] + inc + [str(CORE[0]), str(layer_c), "-o", str(layer),
+                                                    "-ldl", "-lpthread", "-lm"])
     if shutil.which("nm") and shutil.which("readelf"):  # binutils: beside gcc as a rule
         undefined = subprocess.run(["nm", "-D", "--undefined-only", str(loader)],
                                    capture_output=True, text=True).stdout

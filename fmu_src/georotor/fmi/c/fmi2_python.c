@@ -1,741 +1,55 @@
 /*
- * fmi2_python.c: the FMI 2.0 co-simulation layer of a georotor FMU over its Python slave
- * (georotor.fmi.Slave), built into resources/georotor_layer.so. Loaded by the FMU's loader
- * (fmi2_loader.c, binaries/linux64/<Model>.so) once a CPython is in the process; its Python
- * symbols bind to that interpreter (the loader put it in the global scope, or the host is
- * Python). CPython limited API 3.10 (stable ABI): the same binary works in any CPython >= 3.10.
- *
- * Why not pythonfmu 0.7.0's own binary: it turns every Python exception into fmi2Fatal and
- * frees the Python instance (the next call dereferences it and crashes the host), its setters
- * can only return fmi2OK, and doStep can only return fmi2OK or fmi2Discard. Here every Python
- * method of the FMI layer returns an fmi2Status (0..4); an exception that still escapes is
- * logged and returned as fmi2Error, and the instance stays usable. The call sequence itself is
- * enforced on the Python side (georotor/fmi/sequence.py), in one place for every model.
- *
- * Besides:
- *  - instance and FMU-state pointers are tagged (magic number) and kept in a registry of live
- *    pointers; a pointer is looked up before it is ever dereferenced: double free, a call
- *    after free, a foreign or garbage FMU state give fmi2Error and a message (to the
- *    instance's logger where the instance is valid, to stderr where it is not);
- *  - every entry point checks that the interpreter is alive (Py_IsInitialized and not
- *    finalizing) before it touches Python: after the host's Python has shut down (C++ static
- *    destructors, atexit) calls return fmi2Error, fmi2FreeInstance frees the C side only;
- *  - log messages are taken off the slave's queue before they are delivered, with the GIL
- *    released, and a logger that calls back into the FMU gets each message exactly once
- *    (nested calls leave theirs in the queue; the outer delivery loop sends them);
- *  - KeyboardInterrupt inside the slave (Ctrl-C in a Python host) gives fmi2Error and is
- *    handed back to the host's interpreter with PyErr_SetInterrupt;
- *  - fmi2GetReal/Integer/Boolean are served from value buffers the slave keeps current
- *    (no GIL, no Python: Slave._fmi_buffers, Slave._publish), and fmi2SetReal of plain inputs
- *    is stored there directly: a co-simulation step enters Python once, in fmi2DoStep;
- *  - the FMU's Python package (resources/georotor_<hash>/, named after its content) is loaded
- *    through its own import spec, never through sys.path: the host's sys.path and modules stay
- *    as they were, and two FMUs (or two builds of one) never share modules.
+ * fmi2_python.c: the FMI 2.0 co-simulation entry layer of a georotor FMU: fmi2Functions over the
+ * shared core (georotor_core.c: the Python embedding, the registry, logging, the value buffers,
+ * FMU states), built with it into resources/georotor_layer.so of an FMI 2.0 FMU and reached
+ * through the loader (fmi2_loader.c, binaries/linux64/<Model>.so) by one function table. Only
+ * FMI 2.0's signatures, types and names are here; what a call does is the core's (and the
+ * Python slave's, georotor.fmi.Slave).
  */
-#define Py_LIMITED_API 0x030A0000
-#define PY_SSIZE_T_CLEAN
-#include <Python.h>
-
-#include <dlfcn.h>
-#include <math.h>
-#include <pthread.h>
-#include <stdint.h>
-
+#include "georotor_core.h"
 #include "georotor_fmi2.h"
 
 #define EXPORT __attribute__((visibility("default")))
-#define COMP_MAGIC 0x47524f54434f4d50ULL  /* "GROTCOMP" */
-#define STATE_MAGIC 0x47524f5453544154ULL /* "GROTSTAT" */
-#define DEAD_MAGIC 0xdeadbeefdeadbeefULL
 
-/* per-variable flags the slave keeps in its flags buffer */
-#define F_FRESH 1 /* the buffer holds the current value and a get is legal now */
-#define F_DIRECT_SET 2 /* a set may be stored in the buffer (finite Real / any Int/Bool) */
-/* control bytes */
-#define CTL_INPUTS_DIRTY 0 /* the C layer stored a set: the slave must pull before using values */
+static const GrNames N = {
+    2, fmi2Pending, "fmi2Error", "fmi2Instantiate", "fmi2FreeInstance", "fmi2Reset",
+    "fmi2Get", "fmi2Set", "fmi2Get: vr or value is NULL",
+    "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize",
+    "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate", "FMUstate",
+};
 
-typedef struct Component {
-    uint64_t magic;
-    PyObject *slave, *log_queue, *do_step, *get, *set, *strings;
-    PyObject *bufs[4], *views[4]; /* reals, ints, flags, ctl arrays and memoryviews (pins) */
-    double *reals;
-    int32_t *ints;
-    uint8_t *flags, *ctl;
-    const char *kinds; /* per value reference: 'R', 'I', 'B', 'S' (owned by kinds_obj) */
-    PyObject *kinds_obj;
-    PyObject *values_name; /* "values": slave.values, the dict of current values */
-    size_t n_out, n_lazy, n_in;
-    uint32_t *out_vr, *lazy_vr, *in_vr; /* copied after each OK doStep / stale after it / direct inputs */
-    PyObject **out_key, **in_key;
-    char *in_kind;
-    size_t nvars;
-    fmi2CallbackFunctions cb;
-    char *name;
-    int logging_on;
-    int ncats;
-    char **cats;
-    int delivering, depth, free_pending;
-} Component;
+#define ENTER(where) GR_ENTER(&N, where)
+#define LEAVE GR_LEAVE
 
-typedef struct {
-    uint64_t magic;
-    Component *owner;
-    PyObject *obj;
-} State;
-
-static GeorotorHostInfo host;
-static PyObject *kind_str[4]; /* "Real", "Integer", "Boolean", "String" */
-
-/* ---- registry of live pointers ---------------------------------------------------- */
-enum { K_FREE = 0, K_COMP = 1, K_STATE = 2, K_TOMB = 3 };
-typedef struct { void *p; int kind; } Slot;
-static Slot *slots = NULL;
-static size_t cap = 0, used = 0;
-static pthread_mutex_t reg_lock = PTHREAD_MUTEX_INITIALIZER;
-/* recently freed instances, to name them in a message */
-static struct { void *p; char name[64]; } freed_ring[64];
-static unsigned freed_next = 0;
-
-static size_t hash_ptr(void *p) { uintptr_t x = (uintptr_t)p; x ^= x >> 33; x *= 0xff51afd7ed558ccdULL; x ^= x >> 33; return (size_t)x; }
-
-static Slot *find_slot(void *p)
+static void emit(const Component *c, int status, const char *category, const char *msg)
 {
-    if (cap == 0) return NULL;
-    for (size_t i = hash_ptr(p) & (cap - 1), k = 0; k < cap; i = (i + 1) & (cap - 1), k++) {
-        if (slots[i].kind == K_FREE) return NULL;
-        if (slots[i].p == p && slots[i].kind != K_TOMB) return &slots[i];
-    }
-    return NULL;
+    ((fmi2CallbackLogger)c->log_fn)((fmi2ComponentEnvironment)c->log_env, c->name,
+                                    (fmi2Status)status, category, "%s", msg);
 }
 
-static int reg_add_locked(void *p, int kind)
-{
-    if ((used + 1) * 2 > cap) {
-        /* Rebuilt without its tombstones (freed pointers), at a size from the live pointers
-         * alone: 4 slots each, at least 64. Doubling instead grew the table without bound
-         * when freed pointers never came back (a master's states at ever new addresses), and
-         * fmi2FreeInstance scans it. Load at most 1/4 after, 1/2 before the next rebuild: at
-         * least cap/4 additions between rebuilds, O(1) each on average. */
-        size_t live = 0;
-        for (size_t i = 0; i < cap; i++) live += slots[i].kind == K_COMP || slots[i].kind == K_STATE;
-        size_t ncap = 64;
-        while (ncap < 4 * (live + 1)) ncap *= 2;
-        Slot *ns = (Slot *)calloc(ncap, sizeof(Slot));
-        if (!ns) return -1;
-        for (size_t i = 0; i < cap; i++)
-            if (slots[i].kind == K_COMP || slots[i].kind == K_STATE) {
-                size_t j = hash_ptr(slots[i].p) & (ncap - 1);
-                while (ns[j].kind != K_FREE) j = (j + 1) & (ncap - 1);
-                ns[j] = slots[i];
-            }
-        free(slots);
-        slots = ns;
-        cap = ncap;
-        used = 0;
-        for (size_t i = 0; i < cap; i++) used += slots[i].kind != K_FREE;
-    }
-    size_t j = hash_ptr(p) & (cap - 1);
-    while (slots[j].kind == K_COMP || slots[j].kind == K_STATE) j = (j + 1) & (cap - 1);
-    if (slots[j].kind == K_FREE) used++;
-    slots[j].p = p;
-    slots[j].kind = kind;
-    return 0;
-}
-
-static int reg_add(void *p, int kind)
-{
-    pthread_mutex_lock(&reg_lock);
-    int r = reg_add_locked(p, kind);
-    pthread_mutex_unlock(&reg_lock);
-    return r;
-}
-
-static void reg_remove(void *p)
-{
-    pthread_mutex_lock(&reg_lock);
-    Slot *s = find_slot(p);
-    if (s) s->kind = K_TOMB;
-    pthread_mutex_unlock(&reg_lock);
-}
-
-static int reg_is(void *p, int kind)
-{
-    pthread_mutex_lock(&reg_lock);
-    Slot *s = find_slot(p);
-    int r = s && s->kind == kind;
-    pthread_mutex_unlock(&reg_lock);
-    return r;
-}
-
-/* A live instance of this FMU, or NULL and a message on stderr (the pointer cannot be
- * trusted, so neither can its logger). */
-static Component *checked(fmi2Component comp, const char *where)
-{
-    if (comp == NULL) {
-        fprintf(stderr, "georotor FMU: %s: the instance is NULL (fmi2Error)\n", where);
-        return NULL;
-    }
-    if (reg_is(comp, K_COMP)) {
-        Component *c = (Component *)comp;
-        if (c->magic == COMP_MAGIC && !c->free_pending) return c;
-    }
-    const char *was = NULL;
-    pthread_mutex_lock(&reg_lock);
-    for (unsigned i = 0; i < 64; i++)
-        if (freed_ring[i].p == comp) was = freed_ring[i].name;
-    pthread_mutex_unlock(&reg_lock);
-    if (was)
-        fprintf(stderr, "georotor FMU: %s: instance %p ('%s') was already freed with "
-                "fmi2FreeInstance (fmi2Error; nothing done)\n", where, comp, was);
-    else
-        fprintf(stderr, "georotor FMU: %s: %p is not a live instance of this FMU (freed, or "
-                "never returned by its fmi2Instantiate) (fmi2Error; nothing done)\n", where, comp);
-    return NULL;
-}
-
-/* ---- is Python usable? ------------------------------------------------------------ */
-typedef int (*fn_int_void)(void);
-static fn_int_void is_finalizing = NULL; /* _Py_IsFinalizing / Py_IsFinalizing, when exported */
-static int python_gone = 0;
-
-static int py_alive(void)
-{
-    if (python_gone) return 0;
-    if (!Py_IsInitialized() || (is_finalizing && is_finalizing())) {
-        python_gone = 1; /* our objects belonged to that interpreter: never touch them again */
-        return 0;
-    }
-    return 1;
-}
-
-static void dead_note(const char *where)
-{
-    static int said = 0;
-    if (!said) {
-        said = 1;
-        fprintf(stderr, "georotor FMU: %s called after the Python interpreter shut down: "
-                "nothing done (fmi2Error); later such calls are not reported\n", where);
-    }
-}
-
-/* ---- logging ------------------------------------------------------------------------ */
-static void log_plain(const Component *c, fmi2Status status, const char *category, const char *msg)
-{
-    if (c->cb.logger != NULL)
-        c->cb.logger(c->cb.componentEnvironment, c->name, status, category, "%s", msg);
-}
-
-static int category_on(const Component *c, const char *cat)
-{
-    if (!c->logging_on) return 0;
-    if (c->ncats == 0) return 1;
-    for (int i = 0; i < c->ncats; i++)
-        if (strcmp(c->cats[i], cat) == 0 || strcmp(c->cats[i], "logAll") == 0) return 1;
-    return 0;
-}
-
-typedef struct { int status; char *cat, *msg; } Msg;
-
-static char *dup_utf8(PyObject *s, const char *fallback)
-{
-    const char *u = (s && PyUnicode_Check(s)) ? PyUnicode_AsUTF8AndSize(s, NULL) : NULL;
-    if (!u) { PyErr_Clear(); u = fallback; }
-    size_t n = strlen(u);
-    char *d = (char *)malloc(n + 1);
-    if (d) memcpy(d, u, n + 1);
-    return d;
-}
-
-/* Deliver the slave's queued messages: (status, category, msg) tuples (georotor.fmi.Message)
- * or objects with those attributes. Taken off the queue and copied first, delivered with the
- * GIL released; a nested call (the logger calling back into this instance) leaves its
- * messages queued for the loop below. Called with the GIL held. */
-static void drain_log(Component *c)
-{
-    if (c->log_queue == NULL || c->delivering) return;
-    c->delivering = 1;
-    for (;;) {
-        Py_ssize_t n = PyList_Size(c->log_queue);
-        if (n <= 0) { PyErr_Clear(); break; }
-        PyObject *batch = PyList_GetSlice(c->log_queue, 0, n);
-        if (!batch || PyList_SetSlice(c->log_queue, 0, n, NULL) != 0) { Py_XDECREF(batch); PyErr_Clear(); break; }
-        Msg *m = (Msg *)calloc((size_t)n, sizeof(Msg));
-        Py_ssize_t k = 0;
-        for (Py_ssize_t i = 0; m && i < n; i++) {
-            PyObject *e = PyList_GetItem(batch, i); /* borrowed */
-            PyObject *st, *cat, *msg;
-            if (PyTuple_Check(e) && PyTuple_Size(e) == 3) {
-                st = PyTuple_GetItem(e, 0); cat = PyTuple_GetItem(e, 1); msg = PyTuple_GetItem(e, 2);
-                Py_XINCREF(st); Py_XINCREF(cat); Py_XINCREF(msg);
-            } else {
-                st = PyObject_GetAttrString(e, "status");
-                cat = PyObject_GetAttrString(e, "category");
-                msg = PyObject_GetAttrString(e, "msg");
-            }
-            long status = st ? PyLong_AsLong(st) : 0;
-            if (PyErr_Occurred()) { PyErr_Clear(); status = 0; }
-            if (status < 0 || status > fmi2Pending) status = fmi2Error;
-            const char *cs = (cat && PyUnicode_Check(cat)) ? PyUnicode_AsUTF8AndSize(cat, NULL) : NULL;
-            if (!cs) { PyErr_Clear(); cs = "logAll"; }
-            if (status > fmi2OK || category_on(c, cs)) {
-                m[k].status = (int)status;
-                m[k].cat = dup_utf8(cat, "logAll");
-                m[k].msg = dup_utf8(msg, "(unprintable message)");
-                k++;
-            }
-            Py_XDECREF(st); Py_XDECREF(cat); Py_XDECREF(msg);
-        }
-        Py_DECREF(batch);
-        if (k > 0 && c->cb.logger) {
-            PyThreadState *ts = PyEval_SaveThread();
-            for (Py_ssize_t i = 0; i < k; i++)
-                log_plain(c, (fmi2Status)m[i].status, m[i].cat ? m[i].cat : "logAll",
-                          m[i].msg ? m[i].msg : "");
-            PyEval_RestoreThread(ts);
-        }
-        for (Py_ssize_t i = 0; m && i < k; i++) { free(m[i].cat); free(m[i].msg); }
-        free(m);
-    }
-    c->delivering = 0;
-}
-
-/* An exception escaped the Python layer: log it and answer fmi2Error (never fatal). */
-static fmi2Status py_error(Component *c, const char *where)
-{
-    if (PyErr_ExceptionMatches(PyExc_KeyboardInterrupt)) {
-        PyErr_Clear();
-        drain_log(c);
-        char buf[512];
-        snprintf(buf, sizeof buf, "%s: interrupted (KeyboardInterrupt)%s; the instance's state "
-                 "is undefined until fmi2Reset or fmi2FreeInstance", where,
-                 host.started_interpreter ? "" : ": the interrupt is handed back to the host");
-        log_plain(c, fmi2Error, "logStatusError", buf);
-        if (!host.started_interpreter) PyErr_SetInterrupt(); /* the host's Python raises it */
-        return fmi2Error;
-    }
-    PyObject *type, *value, *tb;
-    PyErr_Fetch(&type, &value, &tb);
-    const char *text = "unknown Python error";
-    PyObject *repr = value ? PyObject_Repr(value) : (type ? PyObject_Repr(type) : NULL);
-    if (repr) {
-        const char *s = PyUnicode_AsUTF8AndSize(repr, NULL);
-        if (s) text = s;
-    }
-    PyErr_Clear();
-    char buf[2048];
-    snprintf(buf, sizeof buf, "%s: %s", where, text);
-    drain_log(c);
-    log_plain(c, fmi2Error, "logStatusError", buf);
-    Py_XDECREF(repr); Py_XDECREF(type); Py_XDECREF(value); Py_XDECREF(tb);
-    return fmi2Error;
-}
-
-/* Convert a Python status result (an int) to fmi2Status. Steals the reference. */
-static fmi2Status status_of(Component *c, PyObject *r, const char *where)
-{
-    if (r == NULL) return py_error(c, where);
-    long s = PyLong_AsLong(r);
-    Py_DECREF(r);
-    if (PyErr_Occurred()) return py_error(c, where);
-    drain_log(c);
-    return (s < 0 || s > fmi2Pending) ? fmi2Error : (fmi2Status)s;
-}
-
-static void really_free(Component *c);
-
-/* Inputs stored directly by fmi2SetReal/... (fast path) into slave.values, in C, before any
- * Python code of the slave runs. */
-static void pull_inputs(Component *c)
-{
-    c->ctl[CTL_INPUTS_DIRTY] = 0;
-    PyObject *values = PyObject_GetAttr(c->slave, c->values_name);
-    if (values == NULL || !PyDict_Check(values)) { Py_XDECREF(values); PyErr_Clear(); return; }
-    for (size_t i = 0; i < c->n_in; i++) {
-        uint32_t vr = c->in_vr[i];
-        PyObject *x = c->in_kind[i] == 'R' ? PyFloat_FromDouble(c->reals[vr])
-                    : c->in_kind[i] == 'B' ? PyBool_FromLong(c->ints[vr]) : PyLong_FromLong(c->ints[vr]);
-        if (x) { PyDict_SetItem(values, c->in_key[i], x); Py_DECREF(x); }
-    }
-    Py_DECREF(values);
-    PyErr_Clear();
-}
-
-/* After an OK doStep: the slave's new outputs into the buffer (still F_FRESH), the lazy ones
- * not fresh any more. */
-static void publish_step(Component *c)
-{
-    PyObject *values = PyObject_GetAttr(c->slave, c->values_name);
-    if (values == NULL || !PyDict_Check(values)) {
-        Py_XDECREF(values);
-        PyErr_Clear();
-        for (size_t i = 0; i < c->nvars; i++) c->flags[i] &= (uint8_t)~F_FRESH; /* ask Python */
-        return;
-    }
-    for (size_t i = 0; i < c->n_out; i++) {
-        PyObject *x = PyDict_GetItem(values, c->out_key[i]); /* borrowed */
-        double d = x ? PyFloat_AsDouble(x) : -1.0;
-        if (x == NULL || (d == -1.0 && PyErr_Occurred())) {
-            PyErr_Clear();
-            c->flags[c->out_vr[i]] &= (uint8_t)~F_FRESH;
-        } else {
-            c->reals[c->out_vr[i]] = d;
-        }
-    }
-    for (size_t i = 0; i < c->n_lazy; i++) c->flags[c->lazy_vr[i]] &= (uint8_t)~F_FRESH;
-    Py_DECREF(values);
-}
-
-/* every entry point: a checked instance, a live interpreter, the GIL */
-#define ENTER(where)                                                                       \
-    Component *c = checked(comp, where);                                                   \
-    if (c == NULL) return fmi2Error;                                                       \
-    if (!py_alive()) { dead_note(where); return fmi2Error; }                               \
-    PyGILState_STATE gil_ = PyGILState_Ensure();                                           \
-    fmi2Status st_ = fmi2Error;                                                            \
-    c->depth++;                                                                            \
-    if (c->ctl && c->ctl[CTL_INPUTS_DIRTY]) pull_inputs(c);
-#define LEAVE                                                                              \
-    if (--c->depth == 0 && c->free_pending) really_free(c);                                \
-    PyGILState_Release(gil_);                                                              \
-    return st_;
-
-/* ---- importing the slave: its own import spec, sys.path untouched --------------------- */
-static char *read_first_line(const char *dir, const char *file)
-{
-    char path[4096];
-    snprintf(path, sizeof path, "%s/%s", dir, file);
-    FILE *f = fopen(path, "r");
-    if (!f) return NULL;
-    char line[512] = {0};
-    if (!fgets(line, sizeof line, f)) line[0] = 0;
-    fclose(f);
-    line[strcspn(line, "\r\n")] = 0;
-    char *out = (char *)malloc(strlen(line) + 1);
-    strcpy(out, line);
-    return out;
-}
-
-/* Python code that loads the slave class: resources/slavemodule.txt names
- * "<package>.fmi.slaves.<Model>", with the package in resources/<package>/. The package is
- * imported once per process under its content-derived name, through its own spec (not
- * sys.path), and every module of it is imported at once: a master may delete the extracted
- * folder of the first instance while later instances of the same build run. */
-static const char LOADER[] =
-    "def load(resources, module, cls):\n"
-    "    import importlib, importlib.util, os, pkgutil, sys\n"
-    "    pkg = module.split('.')[0]\n"
-    "    if pkg not in sys.modules:\n"
-    "        where = os.path.join(resources, pkg)\n"
-    "        spec = importlib.util.spec_from_file_location(\n"
-    "            pkg, os.path.join(where, '__init__.py'), submodule_search_locations=[where])\n"
-    "        if spec is None:\n"
-    "            raise ImportError(f'no Python package {pkg!r} in {resources!r}')\n"
-    "        mod = importlib.util.module_from_spec(spec)\n"
-    "        sys.modules[pkg] = mod\n"
-    "        try:\n"
-    "            spec.loader.exec_module(mod)\n"
-    "            for info in pkgutil.walk_packages(mod.__path__, pkg + '.'):\n"
-    "                importlib.import_module(info.name)\n"
-    "        except BaseException:\n"
-    "            for name in [n for n in sys.modules if n == pkg or n.startswith(pkg + '.')]:\n"
-    "                del sys.modules[name]\n"
-    "            raise\n"
-    "    return getattr(importlib.import_module(module), cls)\n";
-
-/* The loader function (created once per process). */
-static PyObject *loader_fn(void)
-{
-    static PyObject *fn = NULL;
-    if (fn != NULL) return fn;
-    PyObject *code = Py_CompileString(LOADER, "<georotor FMU loader>", Py_file_input);
-    if (code == NULL) return NULL;
-    PyObject *globals = PyDict_New();
-    if (globals != NULL && PyDict_SetItemString(globals, "__builtins__", PyEval_GetBuiltins()) == 0) {
-        PyObject *r = PyEval_EvalCode(code, globals, globals);
-        Py_XDECREF(r);
-        if (r != NULL) {
-            fn = PyDict_GetItemString(globals, "load"); /* borrowed */
-            Py_XINCREF(fn);
-        }
-    }
-    Py_DECREF(code);
-    Py_XDECREF(globals);
-    return fn;
-}
-
-/* ---- buffers ------------------------------------------------------------------------ */
-static void *array_address(PyObject *arr, size_t want_items, size_t itemsize)
-{
-    PyObject *is = PyObject_GetAttrString(arr, "itemsize");
-    long isz = is ? PyLong_AsLong(is) : -1;
-    Py_XDECREF(is);
-    PyObject *info = PyObject_CallMethod(arr, "buffer_info", NULL); /* array.array: (addr, n) */
-    void *p = NULL;
-    if (info && PyTuple_Check(info) && PyTuple_Size(info) == 2 && isz == (long)itemsize) {
-        p = PyLong_AsVoidPtr(PyTuple_GetItem(info, 0));
-        long n = PyLong_AsLong(PyTuple_GetItem(info, 1));
-        if (n < (long)want_items) p = NULL;
-    }
-    Py_XDECREF(info);
-    if (PyErr_Occurred()) return NULL;
-    if (!p) PyErr_SetString(PyExc_TypeError, "_fmi_buffers: arrays of the wrong type or size");
-    return p;
-}
-
-/* slave._fmi_buffers() -> (kinds: bytes, reals: array('d'), ints: array('i'), flags:
- * array('B'), ctl: array('B')). A memoryview of each is kept: while it lives the array cannot be
- * resized (BufferError), so the addresses stay valid; the arrays stay alive as long as we hold
- * them. */
-static int bind_buffers(Component *c)
-{
-    PyObject *r = PyObject_CallMethod(c->slave, "_fmi_buffers", NULL);
-    if (!r) return -1;
-    if (!PyTuple_Check(r) || PyTuple_Size(r) != 8 || !PyBytes_Check(PyTuple_GetItem(r, 0))) {
-        Py_DECREF(r);
-        PyErr_SetString(PyExc_TypeError, "_fmi_buffers must return (bytes, 4 arrays, 3 tuples)");
-        return -1;
-    }
-    /* (vr, name) of the outputs copied after a step; vrs of the lazy outputs; (vr, name, kind)
-     * of the inputs a set may store directly */
-    PyObject *outs = PyTuple_GetItem(r, 5), *lazy = PyTuple_GetItem(r, 6), *ins = PyTuple_GetItem(r, 7);
-    if (!PyTuple_Check(outs) || !PyTuple_Check(lazy) || !PyTuple_Check(ins)) {
-        Py_DECREF(r);
-        PyErr_SetString(PyExc_TypeError, "_fmi_buffers: items 5..7 must be tuples");
-        return -1;
-    }
-    c->n_out = (size_t)PyTuple_Size(outs);
-    c->n_lazy = (size_t)PyTuple_Size(lazy);
-    c->n_in = (size_t)PyTuple_Size(ins);
-    c->out_vr = (uint32_t *)calloc(c->n_out + 1, sizeof(uint32_t));
-    c->out_key = (PyObject **)calloc(c->n_out + 1, sizeof(PyObject *));
-    c->lazy_vr = (uint32_t *)calloc(c->n_lazy + 1, sizeof(uint32_t));
-    c->in_vr = (uint32_t *)calloc(c->n_in + 1, sizeof(uint32_t));
-    c->in_key = (PyObject **)calloc(c->n_in + 1, sizeof(PyObject *));
-    c->in_kind = (char *)calloc(c->n_in + 1, 1);
-    for (size_t i = 0; i < c->n_out; i++) {
-        PyObject *e = PyTuple_GetItem(outs, (Py_ssize_t)i);
-        c->out_vr[i] = (uint32_t)PyLong_AsUnsignedLong(PyTuple_GetItem(e, 0));
-        c->out_key[i] = PyTuple_GetItem(e, 1);
-        Py_XINCREF(c->out_key[i]);
-    }
-    for (size_t i = 0; i < c->n_lazy; i++)
-        c->lazy_vr[i] = (uint32_t)PyLong_AsUnsignedLong(PyTuple_GetItem(lazy, (Py_ssize_t)i));
-    for (size_t i = 0; i < c->n_in; i++) {
-        PyObject *e = PyTuple_GetItem(ins, (Py_ssize_t)i);
-        c->in_key[i] = PyTuple_GetItem(e, 0);
-        Py_XINCREF(c->in_key[i]);
-        c->in_vr[i] = (uint32_t)PyLong_AsUnsignedLong(PyTuple_GetItem(e, 1));
-        const char *k = PyUnicode_AsUTF8AndSize(PyTuple_GetItem(e, 2), NULL);
-        c->in_kind[i] = k ? k[0] : 'R';
-    }
-    c->values_name = PyUnicode_InternFromString("values");
-    if (PyErr_Occurred()) { Py_DECREF(r); return -1; }
-    c->kinds_obj = PyTuple_GetItem(r, 0);
-    Py_INCREF(c->kinds_obj);
-    c->nvars = (size_t)PyBytes_Size(c->kinds_obj);
-    c->kinds = PyBytes_AsString(c->kinds_obj);
-    size_t sizes[4] = {sizeof(double), sizeof(int32_t), 1, 1};
-    size_t counts[4] = {c->nvars, c->nvars, c->nvars, 4};
-    void *ptrs[4] = {0};
-    for (int i = 0; i < 4; i++) {
-        c->bufs[i] = PyTuple_GetItem(r, i + 1);
-        Py_INCREF(c->bufs[i]);
-        c->views[i] = PyMemoryView_FromObject(c->bufs[i]);
-        if (!c->views[i]) { Py_DECREF(r); return -1; }
-        ptrs[i] = array_address(c->bufs[i], counts[i], sizes[i]);
-        if (!ptrs[i]) { Py_DECREF(r); return -1; }
-    }
-    Py_DECREF(r);
-    for (size_t i = 0; i < c->n_out; i++)
-        if (c->out_vr[i] >= c->nvars) { PyErr_SetString(PyExc_ValueError, "_fmi_buffers: vr"); return -1; }
-    for (size_t i = 0; i < c->n_lazy; i++)
-        if (c->lazy_vr[i] >= c->nvars) { PyErr_SetString(PyExc_ValueError, "_fmi_buffers: vr"); return -1; }
-    for (size_t i = 0; i < c->n_in; i++)
-        if (c->in_vr[i] >= c->nvars) { PyErr_SetString(PyExc_ValueError, "_fmi_buffers: vr"); return -1; }
-    c->reals = (double *)ptrs[0];
-    c->ints = (int32_t *)ptrs[1];
-    c->flags = (uint8_t *)ptrs[2];
-    c->ctl = (uint8_t *)ptrs[3];
-    return 0;
-}
-
-static void release_buffers(Component *c)
-{
-    for (int i = 0; i < 4; i++) {
-        if (c->views[i]) {
-            PyObject *r = PyObject_CallMethod(c->views[i], "release", NULL);
-            if (!r) PyErr_Clear();
-            Py_XDECREF(r);
-        }
-        Py_CLEAR(c->views[i]);
-        Py_CLEAR(c->bufs[i]);
-    }
-    Py_CLEAR(c->kinds_obj);
-    for (size_t i = 0; c->out_key && i < c->n_out; i++) Py_XDECREF(c->out_key[i]);
-    for (size_t i = 0; c->in_key && i < c->n_in; i++) Py_XDECREF(c->in_key[i]);
-    free(c->out_vr); free(c->out_key); free(c->lazy_vr); free(c->in_vr); free(c->in_key); free(c->in_kind);
-    c->out_vr = c->lazy_vr = c->in_vr = NULL; c->out_key = c->in_key = NULL; c->in_kind = NULL;
-    c->n_out = c->n_lazy = c->n_in = 0;
-    Py_CLEAR(c->values_name);
-    c->reals = NULL; c->ints = NULL; c->flags = NULL; c->ctl = NULL; c->kinds = NULL; c->nvars = 0;
-}
-
-/* ---------------------------------------------------------------------------------- */
 static fmi2Component Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                                  fmi2String fmuResourceLocation,
                                  const fmi2CallbackFunctions *functions, fmi2Boolean visible,
                                  fmi2Boolean loggingOn)
 {
     /* the loader checked: functions, type, resources, GUID, a live interpreter */
-    if (!py_alive()) return NULL;
+    if (!gr_py_alive()) return NULL;
     char *res = gr_uri_to_path(fmuResourceLocation);
-    char *module = res ? read_first_line(res, "slavemodule.txt") : NULL;
-    char *klass = res ? read_first_line(res, "slaveclass.txt") : NULL;
-    Component *c = (Component *)calloc(1, sizeof(Component));
-    if (!res || !module || !klass || !c) {
-        if (res && (!module || !klass) && functions->logger)
-            functions->logger(functions->componentEnvironment, instanceName ? instanceName : "",
-                              fmi2Error, "logStatusError", "%s",
-                              "fmi2Instantiate: resources/slavemodule.txt or slaveclass.txt "
-                              "not found");
-        free(res); free(module); free(klass); free(c);
-        return NULL;
-    }
-    c->cb = *functions;
-    const char *nm = instanceName ? instanceName : "";
-    c->name = (char *)malloc(strlen(nm) + 1);
-    strcpy(c->name, nm);
-    c->logging_on = loggingOn ? 1 : 0;
-
-    PyGILState_STATE gil = PyGILState_Ensure();
-    if (kind_str[0] == NULL) {
-        const char *k[4] = {"Real", "Integer", "Boolean", "String"};
-        for (int i = 0; i < 4; i++) kind_str[i] = PyUnicode_InternFromString(k[i]);
-    }
-    if (c->logging_on) {
-        PyObject *sys = PyImport_ImportModule("sys");
-        PyObject *ver = sys ? PyObject_GetAttrString(sys, "version") : NULL;
-        PyObject *exe = sys ? PyObject_GetAttrString(sys, "executable") : NULL;
-        PyObject *pre = sys ? PyObject_GetAttrString(sys, "prefix") : NULL;
-        const char *v = ver ? PyUnicode_AsUTF8AndSize(ver, NULL) : "?";
-        const char *e = exe ? PyUnicode_AsUTF8AndSize(exe, NULL) : "?";
-        const char *p = pre ? PyUnicode_AsUTF8AndSize(pre, NULL) : "?";
-        PyErr_Clear();
-        char buf[2400];
-        snprintf(buf, sizeof buf, "fmi2Instantiate: Python %.80s (sys.executable %s, sys.prefix "
-                 "%s) from %s%s", v ? v : "?", e ? e : "?", p ? p : "?", host.python_source,
-                 host.started_interpreter ? ", started by this FMU" : "");
-        log_plain(c, fmi2OK, "logAll", buf);
-        Py_XDECREF(sys); Py_XDECREF(ver); Py_XDECREF(exe); Py_XDECREF(pre);
-    }
-    PyObject *load = loader_fn(); /* borrowed (kept for the process's life) */
-    PyObject *cls = load ? PyObject_CallFunction(load, "sss", res, module, klass) : NULL;
-    if (cls) {
-        PyObject *args = PyTuple_New(0);
-        PyObject *kw = Py_BuildValue("{s:s,s:s,s:O,s:s}", "instance_name", c->name, "resources",
-                                     res, "visible", visible ? Py_True : Py_False, "guid",
-                                     fmuGUID ? fmuGUID : "");
-        c->slave = (args && kw) ? PyObject_Call(cls, args, kw) : NULL;
-        Py_XDECREF(args); Py_XDECREF(kw);
-        Py_DECREF(cls);
-    }
-    const char *fail = NULL;
-    char failbuf[1800];
-    if (c->slave == NULL) {
-        snprintf(failbuf, sizeof failbuf, "fmi2Instantiate (the FMU needs Python with the "
-                 "packages in resources/requirements.txt; this process runs %s)",
-                 host.python_source);
-        fail = failbuf;
-    } else {
-        c->do_step = PyObject_GetAttrString(c->slave, "_fmi_do_step");
-        c->get = PyObject_GetAttrString(c->slave, "_fmi_get");
-        c->set = PyObject_GetAttrString(c->slave, "_fmi_set");
-        c->log_queue = PyObject_GetAttrString(c->slave, "log_queue");
-        if (!c->do_step || !c->get || !c->set || !c->log_queue || !PyList_Check(c->log_queue))
-            fail = "fmi2Instantiate (the slave lacks the georotor FMI interface)";
-        else if (bind_buffers(c) != 0)
-            fail = "fmi2Instantiate (the slave's value buffers)";
-    }
-    if (fail) {
-        if (!PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "bad slave");
-        py_error(c, fail);
-        release_buffers(c);
-        Py_XDECREF(c->do_step); Py_XDECREF(c->get); Py_XDECREF(c->set);
-        Py_XDECREF(c->log_queue); Py_XDECREF(c->slave);
-        PyGILState_Release(gil);
-        free(c->name); free(c); free(res); free(module); free(klass);
-        return NULL;
-    }
-    drain_log(c);
-    PyGILState_Release(gil);
-    c->magic = COMP_MAGIC;
-    reg_add(c, K_COMP);
-    free(res); free(module); free(klass);
+    Component *c = res ? gr_instantiate(&N, instanceName, fmuGUID, res, visible, loggingOn, emit,
+                                        functions->componentEnvironment,
+                                        (void (*)(void))functions->logger)
+                       : NULL;
+    free(res);
     return (fmi2Component)c;
 }
 
-static void free_states_of(Component *c, int with_python);
-
-static void really_free(Component *c)
-{
-    /* called with the GIL held and Python alive */
-    free_states_of(c, 1);
-    PyObject *r = PyObject_CallMethod(c->slave, "_fmi_free", NULL);
-    if (r == NULL) PyErr_Clear();
-    Py_XDECREF(r);
-    release_buffers(c);
-    Py_XDECREF(c->log_queue); Py_XDECREF(c->do_step); Py_XDECREF(c->get); Py_XDECREF(c->set);
-    Py_XDECREF(c->slave); Py_XDECREF(c->strings);
-    c->magic = DEAD_MAGIC;
-    for (int i = 0; i < c->ncats; i++) free(c->cats[i]);
-    free(c->cats);
-    free(c->name);
-    free(c);
-}
-
-static void FreeInstance(fmi2Component comp)
-{
-    Component *c = checked(comp, "fmi2FreeInstance");
-    if (c == NULL) return;
-    /* unregister first: from now on every call with this pointer is refused */
-    reg_remove(c);
-    pthread_mutex_lock(&reg_lock);
-    freed_ring[freed_next % 64].p = c;
-    gr_strlcpy(freed_ring[freed_next % 64].name, c->name, 64);
-    freed_next++;
-    pthread_mutex_unlock(&reg_lock);
-    if (!py_alive()) {
-        /* the interpreter is gone: its objects with it. Free our C memory only. */
-        free_states_of(c, 0);
-        c->magic = DEAD_MAGIC;
-        free(c->name);
-        free(c);
-        return;
-    }
-    PyGILState_STATE gil = PyGILState_Ensure();
-    if (c->depth > 0) c->free_pending = 1; /* freed from inside its own logger: later */
-    else really_free(c);
-    PyGILState_Release(gil);
-}
+static void FreeInstance(fmi2Component comp) { gr_free_instance(comp, &N); }
 
 static fmi2Status SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t nCategories,
                                   const fmi2String categories[])
 {
     ENTER("fmi2SetDebugLogging")
-    c->logging_on = loggingOn ? 1 : 0;
-    for (int i = 0; i < c->ncats; i++) free(c->cats[i]);
-    free(c->cats);
-    c->cats = NULL;
-    c->ncats = 0;
-    if (nCategories > 0 && categories != NULL) {
-        c->cats = (char **)calloc(nCategories, sizeof(char *));
-        for (size_t i = 0; c->cats && i < nCategories; i++)
-            if (categories[i]) {
-                c->cats[c->ncats] = (char *)malloc(strlen(categories[i]) + 1);
-                strcpy(c->cats[c->ncats++], categories[i]);
-            }
-    }
-    st_ = fmi2OK;
+    st_ = gr_set_debug_logging(c, loggingOn, nCategories, categories);
     LEAVE
 }
 
@@ -744,10 +58,10 @@ static fmi2Status SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefin
                                   fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
     ENTER("fmi2SetupExperiment")
-    st_ = status_of(c, PyObject_CallMethod(c->slave, "_fmi_setup_experiment", "(idd id)",
-                                           (int)toleranceDefined, tolerance, startTime,
-                                           (int)stopTimeDefined, stopTime),
-                    "fmi2SetupExperiment");
+    st_ = gr_status_of(c, PyObject_CallMethod(c->slave, "_fmi_setup_experiment", "(idd id)",
+                                              (int)toleranceDefined, tolerance, startTime,
+                                              (int)stopTimeDefined, stopTime),
+                       "fmi2SetupExperiment");
     LEAVE
 }
 
@@ -755,7 +69,7 @@ static fmi2Status SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefin
     static fmi2Status fname(fmi2Component comp)                                            \
     {                                                                                      \
         ENTER("fmi2" #fname)                                                               \
-        st_ = status_of(c, PyObject_CallMethod(c->slave, pyname, NULL), "fmi2" #fname);    \
+        st_ = gr_call0(c, pyname, "fmi2" #fname);                                          \
         LEAVE                                                                              \
     }
 
@@ -765,69 +79,8 @@ SIMPLE(Terminate, "_fmi_terminate")
 SIMPLE(Reset, "_fmi_reset")
 
 /* ---- getters and setters -------------------------------------------------------------- */
-static PyObject *vr_list(const fmi2ValueReference vr[], size_t nvr)
-{
-    PyObject *l = PyList_New((Py_ssize_t)nvr);
-    for (size_t i = 0; l && i < nvr; i++) PyList_SetItem(l, (Py_ssize_t)i, PyLong_FromUnsignedLong(vr[i]));
-    return l;
-}
-
-/* the slow path: slave._fmi_get(kind, vrs) -> (status, values) */
-static PyObject *call_get(Component *c, int kind, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Status *st)
-{
-    PyObject *vrs = vr_list(vr, nvr);
-    PyObject *r = vrs ? PyObject_CallFunctionObjArgs(c->get, kind_str[kind], vrs, NULL) : NULL;
-    Py_XDECREF(vrs);
-    if (r == NULL) { *st = py_error(c, "fmi2Get"); return NULL; }
-    PyObject *s = PyTuple_Check(r) ? PyTuple_GetItem(r, 0) : NULL;
-    PyObject *vals = PyTuple_Check(r) ? PyTuple_GetItem(r, 1) : NULL;
-    if (s == NULL || vals == NULL || !PyList_Check(vals)) {
-        Py_DECREF(r);
-        if (!PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "_fmi_get: bad result");
-        *st = py_error(c, "fmi2Get");
-        return NULL;
-    }
-    long sv = PyLong_AsLong(s);
-    *st = (sv < 0 || sv > 4) ? fmi2Error : (fmi2Status)sv;
-    drain_log(c);
-    if (*st > fmi2Warning || PyList_Size(vals) != (Py_ssize_t)nvr) {
-        if (*st <= fmi2Warning) *st = fmi2Error;
-        Py_DECREF(r);
-        return NULL;
-    }
-    Py_INCREF(vals);
-    Py_DECREF(r);
-    return vals;
-}
-
-/* The fast path: every vr of the right kind and fresh in the buffer; no Python, no GIL. The
- * buffers are written only by the slave inside calls of this same instance, which the master
- * does not overlap with this one (FMI: one instance, one thread at a time). */
-#define FAST_GET(KCHAR, SRC, CONV)                                                          \
-    Component *fc = checked(comp, where);                                                  \
-    if (fc == NULL) return fmi2Error;                                                      \
-    if (nvr > 0 && (vr == NULL || value == NULL)) {                                        \
-        if (!py_alive()) return fmi2Error;                                                 \
-        PyGILState_STATE g = PyGILState_Ensure();                                          \
-        log_plain(fc, fmi2Error, "logStatusError", "fmi2Get: vr or value is NULL");        \
-        PyGILState_Release(g);                                                             \
-        return fmi2Error;                                                                  \
-    }                                                                                      \
-    if (fc->flags && py_alive()) {                                                         \
-        size_t i = 0;                                                                      \
-        for (; i < nvr; i++) {                                                             \
-            fmi2ValueReference v = vr[i];                                                  \
-            if (v >= fc->nvars || fc->kinds[v] != KCHAR || !(fc->flags[v] & F_FRESH)) break; \
-            value[i] = CONV(fc->SRC[v]);                                                   \
-        }                                                                                  \
-        if (i == nvr) return fmi2OK;                                                       \
-    }
-
 #define AS_IS(x) (x)
 #define AS_BOOL(x) ((x) ? fmi2True : fmi2False)
-
-static fmi2Boolean py_as_boolean(PyObject *v) { return PyObject_IsTrue(v) > 0 ? fmi2True : fmi2False; }
 
 /* fmi2GetReal/Integer/Boolean: the fast path, else slave._fmi_get converted by conv */
 #define GETTER(fname, ctype, kind, KCHAR, SRC, FAST_CONV, conv)                             \
@@ -835,17 +88,19 @@ static fmi2Boolean py_as_boolean(PyObject *v) { return PyObject_IsTrue(v) > 0 ? 
                             ctype value[])                                                 \
     {                                                                                      \
         const char *where = "fmi2" #fname;                                                 \
-        FAST_GET(KCHAR, SRC, FAST_CONV)                                                    \
+        GR_FAST_GET(&N, KCHAR, SRC, FAST_CONV)                                             \
         ENTER("fmi2" #fname)                                                               \
-        PyObject *vals = call_get(c, kind, vr, nvr, &st_);                                 \
+        PyObject *vals = gr_call_get(c, kind, vr, nvr, &st_);                              \
         if (vals) {                                                                        \
             for (size_t i = 0; i < nvr; i++)                                               \
                 value[i] = (ctype)conv(PyList_GetItem(vals, (Py_ssize_t)i));               \
-            if (PyErr_Occurred()) st_ = py_error(c, "fmi2" #fname);                        \
+            if (PyErr_Occurred()) st_ = gr_py_error(c, "fmi2" #fname);                     \
             Py_DECREF(vals);                                                               \
         }                                                                                  \
         LEAVE                                                                              \
     }
+
+static fmi2Boolean py_as_boolean(PyObject *v) { return gr_py_as_boolean(v) ? fmi2True : fmi2False; }
 
 GETTER(GetReal, fmi2Real, 0, 'R', reals, AS_IS, PyFloat_AsDouble)
 GETTER(GetInteger, fmi2Integer, 1, 'I', ints, AS_IS, PyLong_AsLong)
@@ -854,58 +109,12 @@ GETTER(GetBoolean, fmi2Boolean, 2, 'B', ints, AS_BOOL, py_as_boolean)
 static fmi2Status GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
     ENTER("fmi2GetString")
-    if (nvr > 0 && (vr == NULL || value == NULL)) {
-        log_plain(c, fmi2Error, "logStatusError", "fmi2GetString: vr or value is NULL");
-    } else {
-        PyObject *vals = call_get(c, 3, vr, nvr, &st_);
-        if (vals) {
-            Py_XDECREF(c->strings);
-            c->strings = vals; /* the UTF-8 buffers live as long as these str objects */
-            for (size_t i = 0; i < nvr; i++) {
-                PyObject *s = PyList_GetItem(vals, (Py_ssize_t)i);
-                const char *u = PyUnicode_Check(s) ? PyUnicode_AsUTF8AndSize(s, NULL) : NULL;
-                if (u == NULL) {
-                    if (!PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "not a str");
-                    st_ = py_error(c, "fmi2GetString");
-                    break;
-                }
-                value[i] = u;
-            }
-        }
-    }
+    if (nvr > 0 && (vr == NULL || value == NULL))
+        gr_log(c, GR_ERROR, "logStatusError", "fmi2GetString: vr or value is NULL");
+    else
+        st_ = gr_get_strings(c, vr, nvr, value, "fmi2GetString");
     LEAVE
 }
-
-static fmi2Status call_set(Component *c, int kind, const fmi2ValueReference vr[], size_t nvr,
-                           PyObject *vals)
-{
-    if (vals == NULL) return py_error(c, "fmi2Set");
-    PyObject *vrs = vr_list(vr, nvr);
-    PyObject *r = vrs ? PyObject_CallFunctionObjArgs(c->set, kind_str[kind], vrs, vals, NULL) : NULL;
-    Py_XDECREF(vrs);
-    Py_DECREF(vals);
-    return status_of(c, r, "fmi2Set");
-}
-
-/* The fast path of a set: every vr directly settable now (the slave says so per variable),
- * every Real finite; all or nothing. The slave pulls the values before it next uses them. */
-#define FAST_SET(KCHAR, DST, OK_VALUE)                                                      \
-    Component *fc = checked(comp, where);                                                  \
-    if (fc == NULL) return fmi2Error;                                                      \
-    if (nvr > 0 && vr != NULL && value != NULL && fc->flags && py_alive()) {               \
-        size_t i = 0;                                                                      \
-        for (; i < nvr; i++) {                                                             \
-            fmi2ValueReference v = vr[i];                                                  \
-            if (v >= fc->nvars || fc->kinds[v] != KCHAR || !(fc->flags[v] & F_DIRECT_SET)  \
-                || !(OK_VALUE(value[i])))                                                  \
-                break;                                                                     \
-        }                                                                                  \
-        if (i == nvr) {                                                                    \
-            for (i = 0; i < nvr; i++) fc->DST[vr[i]] = value[i];                           \
-            fc->ctl[CTL_INPUTS_DIRTY] = 1;                                                 \
-            return fmi2OK;                                                                 \
-        }                                                                                  \
-    }
 
 #define FINITE(x) isfinite(x)
 #define ANY(x) 1
@@ -917,15 +126,15 @@ static fmi2Status call_set(Component *c, int kind, const fmi2ValueReference vr[]
                             const ctype value[])                                           \
     {                                                                                      \
         const char *where = "fmi2" #fname;                                                 \
-        FAST_SET(KCHAR, DST, OK_VALUE)                                                     \
+        GR_FAST_SET(&N, KCHAR, DST, OK_VALUE)                                              \
         ENTER("fmi2" #fname)                                                               \
         if (nvr > 0 && (vr == NULL || value == NULL)) {                                    \
-            log_plain(c, fmi2Error, "logStatusError", "fmi2" #fname ": vr or value is NULL"); \
+            gr_log(c, GR_ERROR, "logStatusError", "fmi2" #fname ": vr or value is NULL");  \
         } else {                                                                           \
             PyObject *vals = PyList_New((Py_ssize_t)nvr);                                  \
             for (size_t i = 0; vals && i < nvr; i++)                                       \
                 PyList_SetItem(vals, (Py_ssize_t)i, conv(value[i]));                       \
-            st_ = call_set(c, kind, vr, nvr, vals);                                        \
+            st_ = gr_call_set(c, kind, vr, nvr, vals);                                     \
         }                                                                                  \
         LEAVE                                                                              \
     }
@@ -937,168 +146,46 @@ SETTER(SetBoolean, fmi2Boolean, 2, 'B', ints, IS_BOOL, PyBool_FromLong)
 static fmi2Status SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
     ENTER("fmi2SetString")
-    if (nvr > 0 && (vr == NULL || value == NULL)) {
-        log_plain(c, fmi2Error, "logStatusError", "fmi2SetString: vr or value is NULL");
-    } else {
-        PyObject *vals = PyList_New((Py_ssize_t)nvr);
-        for (size_t i = 0; vals && i < nvr; i++) {
-            PyObject *s = value[i] ? PyUnicode_DecodeUTF8(value[i], (Py_ssize_t)strlen(value[i]), "replace")
-                                   : (Py_INCREF(Py_None), Py_None);
-            PyList_SetItem(vals, (Py_ssize_t)i, s);
-        }
-        st_ = call_set(c, 3, vr, nvr, vals);
-    }
+    if (nvr > 0 && (vr == NULL || value == NULL))
+        gr_log(c, GR_ERROR, "logStatusError", "fmi2SetString: vr or value is NULL");
+    else
+        st_ = gr_set_strings(c, vr, nvr, value);
     LEAVE
 }
 
-/* ---- FMU state: tagged, registered, owned by an instance ------------------------------- */
-static int state_ok(Component *c, fmi2FMUstate s, const char *where)
-{
-    if (s == NULL) {
-        char buf[256];
-        snprintf(buf, sizeof buf, "%s: the FMU state is NULL", where);
-        log_plain(c, fmi2Error, "logStatusError", buf);
-        return 0;
-    }
-    if (!reg_is(s, K_STATE) || ((State *)s)->magic != STATE_MAGIC) {
-        char buf[400];
-        snprintf(buf, sizeof buf, "%s: %p is not an FMU state of this FMU (never made by its "
-                 "fmi2GetFMUstate/fmi2DeSerializeFMUstate, or already freed)", where, (void *)s);
-        log_plain(c, fmi2Error, "logStatusError", buf);
-        return 0;
-    }
-    return 1;
-}
-
-static void free_state(State *s, int with_python)
-{
-    reg_remove(s);
-    s->magic = DEAD_MAGIC;
-    if (with_python) Py_XDECREF(s->obj);
-    free(s);
-}
-
-static void free_states_of(Component *c, int with_python)
-{
-    /* states die with their instance (the master must not use them after fmi2FreeInstance) */
-    for (;;) {
-        State *victim = NULL;
-        pthread_mutex_lock(&reg_lock);
-        for (size_t i = 0; i < cap && !victim; i++)
-            if (slots[i].kind == K_STATE && ((State *)slots[i].p)->owner == c) victim = (State *)slots[i].p;
-        pthread_mutex_unlock(&reg_lock);
-        if (!victim) break;
-        free_state(victim, with_python);
-    }
-}
-
-/* *state: NULL (make a new one) or a state of this instance to overwrite */
-static fmi2Status store_state(Component *c, fmi2FMUstate *state, PyObject *obj, const char *where)
-{
-    if (*state != NULL) {
-        if (!state_ok(c, *state, where)) { Py_DECREF(obj); return fmi2Error; }
-        State *s = (State *)*state;
-        Py_XDECREF(s->obj);
-        s->obj = obj;
-        s->owner = c;
-        return fmi2OK;
-    }
-    State *s = (State *)calloc(1, sizeof(State));
-    if (!s) { Py_DECREF(obj); return fmi2Error; }
-    s->magic = STATE_MAGIC;
-    s->owner = c;
-    s->obj = obj;
-    reg_add(s, K_STATE);
-    *state = (fmi2FMUstate)s;
-    return fmi2OK;
-}
-
+/* ---- FMU state ----------------------------------------------------------------------- */
 static fmi2Status GetFMUstate(fmi2Component comp, fmi2FMUstate *state)
 {
     ENTER("fmi2GetFMUstate")
-    if (state == NULL) {
-        log_plain(c, fmi2Error, "logStatusError", "fmi2GetFMUstate: FMUstate pointer is NULL");
-    } else if (*state != NULL && !state_ok(c, *state, "fmi2GetFMUstate (*FMUstate must be NULL "
-                                               "or a state to overwrite)")) {
-        /* refused before any Python work */
-    } else {
-        PyObject *r = PyObject_CallMethod(c->slave, "_fmi_get_state", NULL);
-        if (r == NULL) {
-            st_ = py_error(c, "fmi2GetFMUstate");
-        } else {
-            drain_log(c);
-            st_ = store_state(c, state, r, "fmi2GetFMUstate");
-        }
-    }
+    st_ = gr_get_state(c, state);
     LEAVE
 }
 
 static fmi2Status SetFMUstate(fmi2Component comp, fmi2FMUstate state)
 {
     ENTER("fmi2SetFMUstate")
-    if (state_ok(c, state, "fmi2SetFMUstate"))
-        st_ = status_of(c, PyObject_CallMethod(c->slave, "_fmi_set_state", "(O)",
-                                               ((State *)state)->obj), "fmi2SetFMUstate");
+    st_ = gr_set_state(c, state);
     LEAVE
 }
 
 static fmi2Status FreeFMUstate(fmi2Component comp, fmi2FMUstate *state)
 {
     ENTER("fmi2FreeFMUstate")
-    if (state == NULL || *state == NULL) {
-        st_ = fmi2OK; /* nothing to free */
-    } else if (state_ok(c, *state, "fmi2FreeFMUstate")) {
-        free_state((State *)*state, 1);
-        *state = NULL;
-        st_ = fmi2OK;
-    }
+    st_ = gr_free_state(c, state);
     LEAVE
-}
-
-static PyObject *serialize(Component *c, fmi2FMUstate state)
-{
-    return PyObject_CallMethod(c->slave, "_fmi_serialize", "(O)", ((State *)state)->obj);
 }
 
 static fmi2Status SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate state, size_t *size)
 {
     ENTER("fmi2SerializedFMUstateSize")
-    if (size == NULL) {
-        log_plain(c, fmi2Error, "logStatusError", "fmi2SerializedFMUstateSize: size is NULL");
-    } else if (state_ok(c, state, "fmi2SerializedFMUstateSize")) {
-        PyObject *b = serialize(c, state);
-        if (b == NULL || !PyBytes_Check(b)) {
-            if (b && !PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "not bytes");
-            Py_XDECREF(b);
-            st_ = py_error(c, "fmi2SerializedFMUstateSize");
-        } else {
-            *size = (size_t)PyBytes_Size(b);
-            Py_DECREF(b);
-            st_ = fmi2OK;
-        }
-    }
+    st_ = gr_state_size(c, state, size);
     LEAVE
 }
 
 static fmi2Status SerializeFMUstate(fmi2Component comp, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
 {
     ENTER("fmi2SerializeFMUstate")
-    if (bytes == NULL) {
-        log_plain(c, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: bytes is NULL");
-    } else if (state_ok(c, state, "fmi2SerializeFMUstate")) {
-        PyObject *b = serialize(c, state);
-        char *buf = NULL;
-        Py_ssize_t n = 0;
-        if (b == NULL || PyBytes_AsStringAndSize(b, &buf, &n) != 0) {
-            st_ = py_error(c, "fmi2SerializeFMUstate");
-        } else if ((size_t)n > size) {
-            log_plain(c, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: buffer too small");
-        } else {
-            memcpy(bytes, buf, (size_t)n);
-            st_ = fmi2OK;
-        }
-        Py_XDECREF(b);
-    }
+    st_ = gr_serialize(c, state, bytes, size);
     LEAVE
 }
 
@@ -1106,24 +193,7 @@ static fmi2Status DeSerializeFMUstate(fmi2Component comp, const fmi2Byte seriali
                                       fmi2FMUstate *state)
 {
     ENTER("fmi2DeSerializeFMUstate")
-    if (state == NULL || (serializedState == NULL && size > 0)) {
-        log_plain(c, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate: NULL argument");
-    } else if (*state != NULL && !state_ok(c, *state, "fmi2DeSerializeFMUstate (*FMUstate must "
-                                               "be NULL or a state to overwrite)")) {
-    } else {
-        PyObject *b = PyBytes_FromStringAndSize(serializedState, (Py_ssize_t)size);
-        PyObject *r = b ? PyObject_CallMethod(c->slave, "_fmi_deserialize", "(O)", b) : NULL;
-        Py_XDECREF(b);
-        if (r == NULL) {
-            st_ = py_error(c, "fmi2DeSerializeFMUstate");
-        } else if (r == Py_None) { /* the Python layer refused the blob (and logged why) */
-            Py_DECREF(r);
-            drain_log(c);
-        } else {
-            drain_log(c);
-            st_ = store_state(c, state, r, "fmi2DeSerializeFMUstate");
-        }
-    }
+    st_ = gr_deserialize(c, serializedState, size, state);
     LEAVE
 }
 
@@ -1131,7 +201,7 @@ static fmi2Status DeSerializeFMUstate(fmi2Component comp, const fmi2Byte seriali
 #define UNSUPPORTED(where, msg)                                                            \
     {                                                                                      \
         ENTER(where)                                                                       \
-        log_plain(c, fmi2Error, "logStatusError", msg);                                    \
+        gr_log(c, GR_ERROR, "logStatusError", msg);                                        \
         LEAVE                                                                              \
     }
 
@@ -1156,34 +226,22 @@ static fmi2Status DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
                          fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
     ENTER("fmi2DoStep")
-    PyObject *t = PyFloat_FromDouble(currentCommunicationPoint);
-    PyObject *H = PyFloat_FromDouble(communicationStepSize);
-    PyObject *nsp = noSetFMUStatePriorToCurrentPoint ? Py_True : Py_False;
-    PyObject *r = (t && H) ? PyObject_CallFunctionObjArgs(c->do_step, t, H, nsp, NULL) : NULL;
-    Py_XDECREF(t); Py_XDECREF(H);
-    if (r != NULL && PyLong_Check(r)) { /* the hot path: no log unless queued */
-        long s = PyLong_AsLong(r);
-        Py_DECREF(r);
-        if (s == fmi2OK || s == fmi2Warning) publish_step(c);
-        if (PyList_Size(c->log_queue) > 0) drain_log(c);
-        st_ = (s < 0 || s > fmi2Pending) ? fmi2Error : (fmi2Status)s;
-    } else {
-        st_ = status_of(c, r, "fmi2DoStep");
-    }
+    st_ = gr_do_step(c, currentCommunicationPoint, communicationStepSize,
+                     noSetFMUStatePriorToCurrentPoint, "fmi2DoStep");
     LEAVE
 }
 
 static fmi2Status status_query(Component *c, int kind, int which, PyObject **out)
 {
-    PyObject *r = PyObject_CallMethod(c->slave, "_fmi_status", "(Oi)", kind_str[kind], which);
-    if (r == NULL) return py_error(c, "fmi2GetStatus");
+    PyObject *r = PyObject_CallMethod(c->slave, "_fmi_status", "(Oi)", gr_kind_str[kind], which);
+    if (r == NULL) return gr_py_error(c, "fmi2GetStatus");
     PyObject *s = PyTuple_Check(r) ? PyTuple_GetItem(r, 0) : NULL;
     long sv = s ? PyLong_AsLong(s) : 3;
-    if (PyErr_Occurred()) { Py_DECREF(r); return py_error(c, "fmi2GetStatus"); }
+    if (PyErr_Occurred()) { Py_DECREF(r); return gr_py_error(c, "fmi2GetStatus"); }
     *out = PyTuple_GetItem(r, 1);
     Py_XINCREF(*out);
     Py_DECREF(r);
-    drain_log(c);
+    gr_drain_log(c);
     return (sv < 0 || sv > 4) ? fmi2Error : (fmi2Status)sv;
 }
 
@@ -1193,17 +251,17 @@ static fmi2Status GetStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Stat
     ENTER("fmi2GetStatus")
     PyObject *v = NULL;
     PyObject *r = value ? PyObject_CallMethod(c->slave, "_fmi_status", "(si)", "Status", (int)s) : NULL;
-    if (!value) log_plain(c, fmi2Error, "logStatusError", "fmi2GetStatus: value is NULL");
-    else if (!r) st_ = py_error(c, "fmi2GetStatus");
+    if (!value) gr_log(c, GR_ERROR, "logStatusError", "fmi2GetStatus: value is NULL");
+    else if (!r) st_ = gr_py_error(c, "fmi2GetStatus");
     else {
         PyObject *so = PyTuple_Check(r) ? PyTuple_GetItem(r, 0) : NULL;
         long sv = so ? PyLong_AsLong(so) : 3;
         v = PyTuple_Check(r) ? PyTuple_GetItem(r, 1) : NULL;
-        if (PyErr_Occurred()) st_ = py_error(c, "fmi2GetStatus");
+        if (PyErr_Occurred()) st_ = gr_py_error(c, "fmi2GetStatus");
         else {
             st_ = (sv < 0 || sv > 4) ? fmi2Error : (fmi2Status)sv;
             if (st_ <= fmi2Warning && v) *value = (fmi2Status)PyLong_AsLong(v);
-            drain_log(c);
+            gr_drain_log(c);
         }
         Py_DECREF(r);
     }
@@ -1232,7 +290,7 @@ static fmi2Status GetStringStatus(fmi2Component comp, const fmi2StatusKind s, fm
 {
     ENTER("fmi2GetStringStatus")
     (void)s; (void)value;
-    log_plain(c, fmi2Discard, "logStatusDiscard", "fmi2GetStringStatus: no string status (doStep is synchronous)");
+    gr_log(c, fmi2Discard, "logStatusDiscard", "fmi2GetStringStatus: no string status (doStep is synchronous)");
     st_ = fmi2Discard;
     LEAVE
 }
@@ -1248,8 +306,6 @@ static const GeorotorLayer table = {
 EXPORT const GeorotorLayer *georotor_fmi2_layer_v1(const GeorotorHostInfo *info)
 {
     if (info == NULL || info->abi != GEOROTOR_LAYER_ABI) return NULL;
-    host = *info;
-    is_finalizing = (fn_int_void)dlsym(RTLD_DEFAULT, "Py_IsFinalizing");
-    if (!is_finalizing) is_finalizing = (fn_int_void)dlsym(RTLD_DEFAULT, "_Py_IsFinalizing");
+    gr_layer_init(info);
     return &table;
 }
