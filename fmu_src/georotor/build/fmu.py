@@ -150,7 +150,8 @@ def slave_class(model: str) -> type:
     return getattr(mod, model)
 
 
-def documentation(cls: type, instance, reference_plot: bool = False) -> str:
+def documentation(cls: type, instance, reference_plot: bool = False, fmi_version: int = 2
+                  ) -> str:
     """documentation/index.html: equations, variables, methods, limits, host requirements,
     the reference plot (documentation/reference.png) and the license."""
     from georotor.core.methods import METHODS, stability_theta
@@ -191,7 +192,7 @@ limit (fmi2Error naming the largest stable h).</p>
 <p>The cross-check reference (<code>extra/{model}_ref.csv</code>, computed independently of the
 FMU: see <code>models/{model}/make_ref.py</code> in georotor's source tree):</p>
 <p><img src="reference.png" alt="reference results of {model}"></p>"""
-    return f"""<!DOCTYPE html>
+    page = f"""<!DOCTYPE html>
 <html><head><meta charset="utf-8"><title>{cls.__name__}</title>
 <style>body{{font-family:sans-serif;max-width:60em;margin:2em auto}}
 td,th{{border:1px solid #ccc;padding:2px 6px;vertical-align:top}}
@@ -227,6 +228,15 @@ blob is refused with fmi2Error.</li></ul>
 <p>MIT (<a href="LICENSE.txt">LICENSE.txt</a>).</p>
 </body></html>
 """
+    if fmi_version == 3:
+        from georotor.fmi.sequence import fmi3_text
+
+        page = fmi3_text(page.replace(
+            "FMI 2.0 co-simulation, linux64 binary only (no Model Exchange, no FMI 3).",
+            "FMI 3.0 co-simulation, x86_64-linux binary only (no Model Exchange, no Scheduled "
+            "Execution, no event mode, no early return; the same model is built as an FMI 2.0 "
+            "FMU too)."))
+    return page
 
 
 def stage_runtime(model: str, stage: Path, pkg: Path = PKG, variant: Variant | None = None
@@ -252,7 +262,9 @@ def stage_runtime(model: str, stage: Path, pkg: Path = PKG, variant: Variant | N
     digest = hashlib.sha256()
     for f in sorted(p for p in tmp.rglob("*") if p.is_file()):
         digest.update(f.relative_to(tmp).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
-    for f in C_SOURCES + (FACTS,):
+    # (both versions' C code: an FMI 2.0 and an FMI 3.0 FMU of the same sources share the
+    # package, which is the same code)
+    for f in C_SOURCES + C_SOURCES3[:3] + (FACTS,):
         digest.update(f.read_bytes() + b"\0")
     digest.update(REQUIREMENTS.encode())
     alias = f"georotor_{digest.hexdigest()[:12]}"
@@ -261,9 +273,11 @@ def stage_runtime(model: str, stage: Path, pkg: Path = PKG, variant: Variant | N
     return alias, final
 
 
-def guid_of(alias: str, model: str) -> str:
-    """A GUID from the runtime's content hash (the same sources give the same GUID)."""
-    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"georotor:{model}:{alias}"))
+def guid_of(alias: str, model: str, fmi_version: int = 2) -> str:
+    """A GUID from the runtime's content hash (the same sources give the same GUID; the FMI 3.0
+    build its own: the instantiation token of another FMU)."""
+    tail = "" if fmi_version == 2 else f":fmi{fmi_version}"
+    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"georotor:{model}:{alias}{tail}"))
 
 
 def python_cfg(guid: str, model: str, facts: str) -> str:
@@ -273,9 +287,26 @@ def python_cfg(guid: str, model: str, facts: str) -> str:
             f"guid={guid}\nmodel={model}\nlayer=georotor_layer.so\n" + facts)
 
 
-def build_description(model: str) -> str:
+def build_description(model: str, fmi_version: int = 2) -> str:
     """sources/buildDescription.xml (the FMI 3.0 format, which FMPy and the Reference-FMUs
     read for FMI 2.0 sources too): the loader is the FMU's binary; the layer beside it."""
+    if fmi_version == 3:
+        return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiBuildDescription fmiVersion="3.0">
+  <BuildConfiguration modelIdentifier="{model}" platform="x86_64-linux" description="The \
+binary binaries/x86_64-linux/{model}.so is the loader; the FMI layer (georotor_core.c with \
+fmi3_python.c) is built the same way (-fvisibility=hidden, CPython limited API) into \
+resources/georotor_layer.so. Both need the FMI 3.0 headers and CPython's headers (3.10 or newer; \
+the loader uses them for types only).">
+    <SourceFileSet name="loader" language="C99">
+      <SourceFile name="fmi3_loader.c"/>
+      <IncludeDirectory name="."/>
+    </SourceFileSet>
+    <Library name="dl"/>
+    <Library name="pthread"/>
+  </BuildConfiguration>
+</fmiBuildDescription>
+"""
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiBuildDescription fmiVersion="3.0">
   <BuildConfiguration modelIdentifier="{model}" platform="x86_64-linux" description="The \
@@ -367,18 +398,21 @@ def reference_plot(model: str, path: Path) -> bool:
 
 
 def build_one(model: str, out: Path, binaries: tuple[Path, Path], facts: str, tmp: Path,
-              pkg: Path = PKG, variant: Variant | None = None) -> Path:
+              pkg: Path = PKG, variant: Variant | None = None, fmi_version: int = 2) -> Path:
     """One FMU from the runtime in ``pkg`` (default: this package): the slave module
-    ``model``, or a ``variant`` with ports."""
+    ``model``, or a ``variant`` with ports; FMI 2.0, or FMI 3.0 with ``fmi_version`` 3 (and
+    ``binaries`` compiled for it)."""
     loader, layer = binaries
     cls = variant.slave_class() if variant is not None else slave_class(model)
     instance = cls(instance_name="build")
+    tmp = tmp / f"fmi{fmi_version}_{model}"
+    tmp.mkdir()
     stage = tmp / f"{model}_stage"
     stage.mkdir()
     alias, runtime = stage_runtime(model, stage, pkg, variant)
-    guid = guid_of(alias, model)
+    guid = guid_of(alias, model, fmi_version)
     now = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
-    xml = instance.to_xml(guid, now.replace("+00:00", "Z"))
+    xml = instance.to_xml(guid, now.replace("+00:00", "Z"), fmi_version)
     indent(xml)
     md = tmp / f"{model}_modelDescription.xml"
     ElementTree(xml).write(md, encoding="UTF-8", xml_declaration=True)
@@ -391,7 +425,7 @@ def build_one(model: str, out: Path, binaries: tuple[Path, Path], facts: str, tm
     with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as z:
         z.write(md, "modelDescription.xml")
         z.write(icon, "model.png")
-        z.write(loader, f"binaries/linux64/{model}.so")
+        z.write(loader, f"binaries/{PLATFORM[fmi_version]}/{model}.so")
         z.write(layer, "resources/georotor_layer.so")
         z.writestr("resources/georotor_python.cfg", python_cfg(f"{{{guid}}}", model, facts))
         z.write(FACTS, "resources/georotor_python_facts.py")
@@ -400,10 +434,11 @@ def build_one(model: str, out: Path, binaries: tuple[Path, Path], facts: str, tm
         z.writestr("resources/slavemodule.txt", f"{alias}.fmi.slaves.{model}\n")
         z.writestr("resources/slaveclass.txt", model + "\n")
         z.writestr("resources/requirements.txt", REQUIREMENTS)
-        for f in C_SOURCES:
+        for f in C_SOURCES if fmi_version == 2 else C_SOURCES3:
             z.write(f, f"sources/{f.name}")
-        z.writestr("sources/buildDescription.xml", build_description(model))
-        z.writestr("documentation/index.html", documentation(cls, instance, has_plot))
+        z.writestr("sources/buildDescription.xml", build_description(model, fmi_version))
+        z.writestr("documentation/index.html", documentation(cls, instance, has_plot,
+                                                             fmi_version))
         z.writestr("documentation/LICENSE.txt", license_text())
         if has_plot:
             z.write(plot, "documentation/reference.png")
@@ -422,21 +457,25 @@ def shown_path(p: Path) -> str:
 
 
 def build(out: Path, models: list[str] | None = None, variants: tuple[Variant, ...] = (),
-          quiet: bool = False) -> list[Path]:
-    """Build these slave models (default: every one) and variants into ``out``, each checked
-    by ``fmpy.validation.validate_fmu``."""
+          quiet: bool = False, fmi_version: int = 2) -> list[Path]:
+    """Build these slave models (default: every one) and variants into ``out`` as FMI
+    ``fmi_version`` (2 or 3) FMUs, each checked by ``fmpy.validation.validate_fmu`` (for FMI
+    3.0 against the FMI 3.0 schema)."""
     from fmpy.validation import validate_fmu
 
+    if fmi_version not in PLATFORM:
+        raise BuildError(f"FMI version {fmi_version!r}: only 2 and 3 are built")
     out.mkdir(parents=True, exist_ok=True)
     built = []
     with tempfile.TemporaryDirectory(prefix="georotor_build_") as td:
         tmp = Path(td)
-        binaries = compile_c(tmp)
+        binaries = compile_c(tmp, fmi_version)
         facts = python_facts()
         jobs = [(m, None) for m in (all_models() if models is None else models)]
         jobs += [(v.name, v) for v in variants]
         for model, variant in jobs:
-            fmu = build_one(model, out, binaries, facts, tmp, variant=variant)
+            fmu = build_one(model, out, binaries, facts, tmp, variant=variant,
+                            fmi_version=fmi_version)
             problems = validate_fmu(str(fmu))
             if problems:
                 raise BuildError(f"{fmu.name} does not validate:\n" + "\n".join(problems))
@@ -447,12 +486,19 @@ def build(out: Path, models: list[str] | None = None, variants: tuple[Variant, .
     return built
 
 
-def build_all(out: Path, quiet: bool = False) -> list[Path]:
+FMI3_DIR = "fmi3"  # where the FMI 3.0 FMUs go, beside the FMI 2.0 ones: <out>/fmi3/<Model>.fmu
+
+
+def build_all(out: Path, quiet: bool = False, fmi_version: int = 2) -> list[Path]:
     """Every FMU: the slave models, the variants the systems use, and the systems' SSPs
-    (:data:`georotor.build.systems.SYSTEMS`)."""
+    (:data:`georotor.build.systems.SYSTEMS`); with ``fmi_version`` 3 the same FMUs as FMI 3.0
+    into out/fmi3/ (same names and model identifiers) and no SSP: the systems' SSPs name the
+    FMI 2.0 FMUs, which stay the default."""
     from . import ssp
     from .systems import SYSTEMS, variants
 
+    if fmi_version == 3:
+        return build(out / FMI3_DIR, variants=tuple(variants()), quiet=quiet, fmi_version=3)
     built = build(out, variants=tuple(variants()), quiet=quiet)
     for system in SYSTEMS:
         path = ssp.build(out, system=system)

@@ -41,8 +41,10 @@ from .sequence import (
     INSTANTIATED,
     STEP_COMPLETE,
     TERMINATED,
+    fmi3_text,
     illegal_message,
     legal,
+    state_name,
 )
 from .variables import Description, Var, model_description
 
@@ -112,6 +114,7 @@ class Slave:
         self.visible = visible
         self.fmi_guid = guid
         self.modelName = type(self).__name__
+        self.fmi_version = 2  # the FMI version whose names the messages use (_fmi_use_version)
         self.log_queue: list[Message] = []
         self.fmi_vars: list[Var] = []
         self.by_name: dict[str, Var] = {}
@@ -355,6 +358,8 @@ class Slave:
 
     # --- logging ------------------------------------------------------------------------
     def log(self, msg: str, status: int = OK, category: str | None = None) -> None:
+        if self.fmi_version == 3:
+            msg = fmi3_text(msg)
         self.log_queue.append(Message(status, category or _CATEGORY.get(status, "logAll"), msg))
 
     def _error(self, message: str) -> int:
@@ -405,7 +410,7 @@ class Slave:
                 "method at its step h)")
 
     def _illegal(self, fn: str, name: str | None = None) -> int:
-        return self._error(illegal_message(fn, self.mode, name))
+        return self._error(illegal_message(fn, self.mode, name, self.fmi_version))
 
     def _ensure_core(self) -> None:
         """Build the core from the parameters if needed, its outputs checked; on failure the
@@ -434,6 +439,15 @@ class Slave:
         self.core.undo()
 
     # --- FMI functions --------------------------------------------------------------------
+    def _fmi_use_version(self, version: int) -> int:
+        """The C layer of an FMI ``version`` FMU (2 or 3) says which it is, once, after
+        instantiation: the calls (the same table, sequence.py) and the FMU states (the same
+        blobs) do not change; the messages name that version's calls, types and states."""
+        if version not in (2, 3):
+            return self._error(f"_fmi_use_version: FMI version {version!r} is not 2 or 3")
+        self.fmi_version = version
+        return OK
+
     def _fmi_setup_experiment(self, tol_defined: int, tol: float, start: float,
                               stop_defined: int, stop: float) -> int:
         if not legal("fmi2SetupExperiment", self.mode):
@@ -550,6 +564,8 @@ class Slave:
         try:
             names = [table[vr] for vr in vrs]
         except KeyError as e:
+            if e.args[0] == self.time_vr and kind == "Real" and self.fmi_version == 3:
+                return self._get_with_time(vrs)
             return self._error(f"fmi2Get{kind}: no {kind} variable has valueReference {e}"), []
         if self.mode == INITIALIZATION:
             status = self._guard(self._ensure_core, f"fmi2Get{kind}")
@@ -564,6 +580,21 @@ class Slave:
             self._publish_values(todo)  # computed: served from the buffer until the next step
         values = self.values
         return OK, [values[name] for name in names]
+
+    @property
+    def time_vr(self) -> int:
+        """The value reference of FMI 3.0's independent variable, time (after the model's)."""
+        return len(self.fmi_vars)
+
+    def _get_with_time(self, vrs: list[int]) -> tuple[int, list]:
+        """An FMI 3.0 get of Float64 values that include the independent variable: the others
+        as any get (the same checks), time where it was asked for."""
+        tvr = self.time_vr
+        status, others = self._fmi_get("Real", [vr for vr in vrs if vr != tvr])
+        if status > WARNING:
+            return status, []
+        rest = iter(others)
+        return status, [self.time if vr == tvr else next(rest) for vr in vrs]
 
     def _fmi_set(self, kind: str, vrs: list[int], values: list) -> int:
         if not legal("fmi2Set", self.mode):
@@ -580,8 +611,10 @@ class Slave:
                 what = f"{var.causality} {var.name!r} (variability {var.variability})"
                 if not allowed:
                     return self._error(f"fmi2Set{kind}: {what} cannot be set")
-                return self._error(f"fmi2Set{kind}: {what} cannot be set in state {self.mode!r}"
-                                   f" (allowed in: {', '.join(allowed)})")
+                v = self.fmi_version
+                return self._error(f"fmi2Set{kind}: {what} cannot be set in state "
+                                   f"{state_name(self.mode, v)!r} (allowed in: "
+                                   f"{', '.join(state_name(a, v) for a in allowed)})")
             try:
                 staged[var.name] = var.accept(value)
             except GeorotorError as e:
@@ -680,5 +713,6 @@ class Slave:
                                                self.default_step),
                            log_categories=dict(self.log_categories))
 
-    def to_xml(self, guid: str, generation_date: str = "") -> Element:
-        return model_description(self.description(guid, generation_date), self.fmi_vars)
+    def to_xml(self, guid: str, generation_date: str = "", fmi_version: int = 2) -> Element:
+        return model_description(self.description(guid, generation_date), self.fmi_vars,
+                                 fmi_version)

@@ -9,7 +9,7 @@ from typing import Any
 from xml.etree.ElementTree import Element, SubElement
 
 from ..errors import GeorotorError, Range
-from .sequence import settable_in
+from .sequence import fmi3_text, settable_in
 
 # SI base-unit exponents of every unit a georotor variable uses (FMI 2.0 BaseUnit; the SSP
 # files use the same table).
@@ -120,10 +120,14 @@ class Description:
     license: str = ""
 
 
-def model_description(d: Description, variables: Sequence[Var]) -> Element:
+def model_description(d: Description, variables: Sequence[Var], fmi_version: int = 2
+                      ) -> Element:
     """The whole model description: co-simulation capabilities, units with SI base units,
     variables with unit, min/max and start, and the model structure with the outputs'
-    dependencies on inputs (their direct feedthrough)."""
+    dependencies on inputs (their direct feedthrough); FMI 2.0's or (``fmi_version`` 3) FMI
+    3.0's, from the same declarations."""
+    if fmi_version == 3:
+        return model_description3(d, variables)
     attrs = {"fmiVersion": "2.0", "modelName": d.model_name, "guid": f"{{{d.guid}}}",
              "description": d.description, "generationTool": d.generation_tool,
              "variableNamingConvention": "flat", "numberOfEventIndicators": "0"}
@@ -191,4 +195,90 @@ def model_description(d: Description, variables: Sequence[Var]) -> Element:
         iu = SubElement(ms, "InitialUnknowns")
         for v in initial:
             SubElement(iu, "Unknown", {"index": str(index[v.name])})
+    return root
+
+
+# FMI 3.0's element of each variable type (FMI 2.0's Real and Integer: C double and int)
+FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
+
+
+def _units(root: Element, variables: Sequence[Var]) -> None:
+    units = sorted({v.unit for v in variables if v.unit})
+    if units:
+        ud = SubElement(root, "UnitDefinitions")
+        for u in units:
+            unit = SubElement(ud, "Unit", {"name": u})
+            SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[u].items()})
+
+
+def model_description3(d: Description, variables: Sequence[Var]) -> Element:
+    """The FMI 3.0 model description of the same variables: co-simulation without event mode,
+    early return or intermediate update; FMU state get, set and serialize as in FMI 2.0; the
+    variables typed Float64/Int32/Boolean/String with the same names, value references,
+    causalities, variabilities, units, ranges and starts; the model structure by value
+    reference (FMI 3.0's ModelStructure refers to value references, FMI 2.0's to indices);
+    and the independent variable, time in s."""
+    attrs = {"fmiVersion": "3.0", "modelName": d.model_name,
+             "instantiationToken": f"{{{d.guid}}}", "description": d.description,
+             "generationTool": d.generation_tool, "variableNamingConvention": "flat"}
+    if d.generation_date:
+        attrs["generationDateAndTime"] = d.generation_date
+    if d.version:
+        attrs["version"] = d.version
+    if d.license:
+        attrs["license"] = d.license
+    root = Element("fmiModelDescription", attrs)
+    SubElement(root, "CoSimulation", {
+        "modelIdentifier": d.model_name, "needsExecutionTool": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "true",
+        "canSerializeFMUState": "true", "providesDirectionalDerivatives": "false",
+        "providesAdjointDerivatives": "false", "providesPerElementDependencies": "false",
+        "maxOutputDerivativeOrder": "0", "providesIntermediateUpdate": "false",
+        "mightReturnEarlyFromDoStep": "false", "canReturnEarlyAfterIntermediateUpdate": "false",
+        "canHandleVariableCommunicationStepSize": "true", "hasEventMode": "false",
+    })
+    _units(root, variables)
+    cats = SubElement(root, "LogCategories")
+    for name, desc in d.log_categories.items():
+        SubElement(cats, "Category", {"name": name, "description": fmi3_text(desc)})
+    start, stop, step = d.default_experiment
+    SubElement(root, "DefaultExperiment", {"startTime": repr(start), "stopTime": repr(stop),
+                                           "stepSize": repr(step)})
+    mv = SubElement(root, "ModelVariables")
+    # FMI 3.0 wants the independent variable declared (fmpy's validation: "exactly one"): the
+    # FMU's time, at the value reference after the model's (Slave.time_vr)
+    SubElement(mv, "Float64", {"name": "time", "valueReference": str(len(variables)),
+                               "causality": "independent", "variability": "continuous",
+                               "description": "the FMU's time", "unit": "s"})
+    for var in variables:
+        a = {"name": var.name, "valueReference": str(var.vr), "causality": var.causality,
+             "variability": var.variability}
+        if var.description:
+            a["description"] = var.description
+        if var.initial:
+            a["initial"] = var.initial
+        if var.unit:
+            a["unit"] = var.unit
+        if var.range is not None and var.type in ("Real", "Integer"):
+            for k, bound in var.range.bounds().items():
+                a[k] = repr(float(bound)) if var.type == "Real" else str(int(bound))
+        has_start = var.initial != "calculated"
+        if has_start and var.type != "String":
+            a["start"] = _literal(var, var.start)
+        el = SubElement(mv, FMI3_TYPES[var.type], a)
+        if has_start and var.type == "String":
+            SubElement(el, "Start", {"value": str(var.start)})
+    ms = SubElement(root, "ModelStructure")
+    vrs = {v.name: v.vr for v in variables}
+    for v in variables:
+        if v.causality == "output":
+            a = {"valueReference": str(v.vr),
+                 "dependencies": " ".join(str(vrs[n]) for n in v.depends_on)}
+            if v.depends_on:
+                a["dependenciesKind"] = " ".join(v.depends_kind for _ in v.depends_on)
+            SubElement(ms, "Output", a)
+    for v in variables:
+        if (v.causality == "output" and v.initial != "exact") or (
+                v.causality == "calculatedParameter"):
+            SubElement(ms, "InitialUnknown", {"valueReference": str(v.vr)})
     return root
