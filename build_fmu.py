@@ -1,10 +1,11 @@
 """Build every georotor FMU and SSP from this source tree: ``python build_fmu.py [--out DIR]
-[--demo]``.
+[--fmi-version 2|3] [--demo]``.
 
 The same as ``georotor build-fmu --out DIR`` (:mod:`georotor.build.fmu`: what an FMU carries,
 how it is named, compiled, documented and validated); built here, the FMUs also carry the
-cross-check references of models/<Model>/ under extra/. ``--demo`` then runs the main demo
-(examples/demo.py).
+cross-check references of models/<Model>/ under extra/. ``--fmi-version 3`` builds the same FMUs as
+FMI 3.0 co-simulation FMUs into DIR/fmi3/ (FMI 2.0, into DIR, is the default; no SSP for FMI 3.0).
+``--demo`` then runs the main demo (examples/demo.py).
 """
 
 from __future__ import annotations
@@ -30,10 +31,12 @@ from georotor.build.fmu import (  # noqa: E402, F401  (the tests and benchmarks 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "models", help="where the FMUs go")
+    ap.add_argument("--fmi-version", type=int, choices=(2, 3), default=2,
+                    help="FMI 2.0 (default) or FMI 3.0 co-simulation FMUs (into OUT/fmi3/)")
     ap.add_argument("--demo", action="store_true", help="then run the main demo")
     args = ap.parse_args(argv)
     try:
-        build_all(args.out.resolve())
+        build_all(args.out.resolve(), fmi_version=args.fmi_version)
     except BuildError as e:
         sys.exit(f"build_fmu.py: {e}")
     if args.demo:

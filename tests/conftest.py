@@ -27,6 +27,16 @@ def fmu_dir(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.fixture(scope="session")
+def fmu3_dir(tmp_path_factory) -> Path:
+    """The same FMUs as FMI 3.0 (``build_fmu.py --fmi-version 3``: into <out>/fmi3/)."""
+    import build_fmu
+
+    out = tmp_path_factory.mktemp("fmus3")
+    build_fmu.build_all(out, fmi_version=3)
+    return out / "fmi3"
+
+
 # Hypothesis: the same examples on every run (CI included), derived from each test's name;
 # GEOROTOR_HYPOTHESIS=random draws new ones (and prints the seed to reproduce a failure).
 from hypothesis import settings  # noqa: E402

@@ -16,7 +16,7 @@
 ``georotor export-ross MODULE:OBJECT [--speeds a:b:n] [--speed W] [--probe N] [--unbalance N]
 --out FILE.npz``: a ROSS rotor as a model file (:func:`georotor.host.ross.from_ross`).
 
-``georotor build-fmu --out DIR [--no-ssp]``: every FMU and the systems' SSPs
+``georotor build-fmu --out DIR [--no-ssp] [--fmi-version 2|3]``: every FMU and the systems' SSPs
 (:mod:`georotor.build`); ``georotor build-fmu --model NAME|PATH.npz --ports bearings|N[,N...]
 [--name NAME] --out DIR``: one model's FERotor with ports (:mod:`georotor.build.variants`).
 
@@ -536,8 +536,9 @@ def _export_ross_command(ap: argparse.ArgumentParser, args: argparse.Namespace) 
 def _build_fmu_parser(sub: Any) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "build-fmu", help="build the FMUs and SSPs, or an FERotor with ports for one model",
-        description="Build georotor's FMUs (FMI 2.0 co-simulation, linux64; each validated "
-        "with fmpy.validation.validate_fmu) and the systems' SSP files into --out "
+        description="Build georotor's FMUs (FMI 2.0 co-simulation, linux64, or with "
+        "--fmi-version 3 FMI 3.0, x86_64-linux; each validated with "
+        "fmpy.validation.validate_fmu) and the systems' SSP files into --out "
         "(georotor.build). With --model and --ports: one FERotor FMU for that model with a "
         "port (displacement and velocity out; force and its linearization in) at each of "
         "the nodes. Needs gcc and this Python's headers.")
@@ -551,6 +552,9 @@ def _build_fmu_parser(sub: Any) -> argparse.ArgumentParser:
                    "supplies them); or node numbers: ports that add to K and C")
     p.add_argument("--name", default=None, help="the FMU's name (default FERotor_<model>)")
     p.add_argument("--no-ssp", action="store_true", help="the FMUs only, no SSP files")
+    p.add_argument("--fmi-version", type=int, choices=(2, 3), default=2,
+                   help="FMI 2.0 (default) or FMI 3.0 co-simulation FMUs; FMI 3.0 ones go "
+                   "into DIR/fmi3/ (the same names), without SSP files")
     return p
 
 
@@ -572,11 +576,13 @@ def _build_fmu_command(ap: argparse.ArgumentParser, args: argparse.Namespace) ->
             v = variant(args.model, args.ports, args.name, tuple(fmu.all_models()))
     except GeorotorError as e:
         return _fail(cmd, str(e), 2)
+    version = args.fmi_version
+    where = out / fmu.FMI3_DIR if version == 3 else out
     try:
         if args.model is not None:
-            fmu.build(out, models=[], variants=(v,))
-        elif args.no_ssp:
-            fmu.build(out, variants=tuple(variants()))
+            fmu.build(where, models=[], variants=(v,), fmi_version=version)
+        elif args.no_ssp or version == 3:
+            fmu.build(where, variants=tuple(variants()), fmi_version=version)
         else:
             fmu.build_all(out)
     except fmu.BuildError as e:

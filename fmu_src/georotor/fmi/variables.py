@@ -202,8 +202,8 @@ def model_description(d: Description, variables: Sequence[Var], fmi_version: int
 FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
 
 
-def _units(root: Element, variables: Sequence[Var]) -> None:
-    units = sorted({v.unit for v in variables if v.unit})
+def _units(root: Element, variables: Sequence[Var], also: tuple[str, ...] = ()) -> None:
+    units = sorted({v.unit for v in variables if v.unit} | set(also))
     if units:
         ud = SubElement(root, "UnitDefinitions")
         for u in units:
@@ -237,7 +237,7 @@ def model_description3(d: Description, variables: Sequence[Var]) -> Element:
         "mightReturnEarlyFromDoStep": "false", "canReturnEarlyAfterIntermediateUpdate": "false",
         "canHandleVariableCommunicationStepSize": "true", "hasEventMode": "false",
     })
-    _units(root, variables)
+    _units(root, variables, also=("s",))  # the independent variable's
     cats = SubElement(root, "LogCategories")
     for name, desc in d.log_categories.items():
         SubElement(cats, "Category", {"name": name, "description": fmi3_text(desc)})

@@ -69,7 +69,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (!res) return NULL;
     const GeorotorLayer *layer = (const GeorotorLayer *)gr_load_layer(
         "fmi2Instantiate", name, res, fmuResourceLocation, fmuGUID, "georotor_fmi2_layer_v1",
-        say_cb, functions);
+        say_cb, functions, "fmuResourceLocation", "GUID");
     fmi2Component comp = NULL;
     if (layer) {
         L = layer;

@@ -43,7 +43,7 @@ fmi3Instance fmi3InstantiateCoSimulation(
     while (n > 1 && res[n - 1] == '/') res[--n] = 0; /* FMI 3.0: resourcePath ends with '/' */
     const GeorotorLayer3 *layer = (const GeorotorLayer3 *)gr_load_layer(
         "fmi3InstantiateCoSimulation", name, res, resourcePath, instantiationToken,
-        "georotor_fmi3_layer_v1", say, &lg);
+        "georotor_fmi3_layer_v1", say, &lg, "resourcePath", "instantiationToken");
     fmi3Instance comp = NULL;
     if (layer) {
         L = layer;

@@ -318,10 +318,12 @@ typedef void gr_say_fn(const void *ctx, const char *name, int error, const char 
  * token the master read in modelDescription.xml; ``location``: the folder as the host named it),
  * loaded at the first call: the GUID checked
  * before any Python, a Python made sure of, the layer dlopened and its ``entry`` asked for
- * its table. NULL after a message through ``say`` naming ``where`` (the host's call). */
+ * its table. NULL after a message through ``say`` naming ``where`` (the host's call) and the
+ * version's words for the resources folder and the token. */
 static const void *gr_load_layer(const char *where, const char *name, const char *res,
                                  const char *location, const char *token,
-                                 const char *entry_name, gr_say_fn *say, const void *ctx)
+                                 const char *entry_name, gr_say_fn *say, const void *ctx,
+                                 const char *location_word, const char *token_word)
 {
     GeorotorCfg *cfg = (GeorotorCfg *)calloc(1, sizeof *cfg);
     Tried *t = (Tried *)calloc(1, sizeof *t);
@@ -331,16 +333,16 @@ static const void *gr_load_layer(const char *where, const char *name, const char
     snprintf(path, sizeof path, "%s/%s", res, GEOROTOR_CFG_FILE);
     if (gr_cfg_read_file(cfg, path) != 0) {
         snprintf(t->text, sizeof t->text, "%s: cannot read %s (%s): is "
-                 "fmuResourceLocation (%s) this FMU's resources folder?", where, path,
-                 strerror(errno), location);
+                 "%s (%s) this FMU's resources folder?", where, path,
+                 strerror(errno), location_word, location);
         say(ctx, name, 1, t->text);
         goto done;
     }
     if (token == NULL || strcmp(token, cfg->guid) != 0) {
-        snprintf(t->text, sizeof t->text, "%s: wrong GUID %s: this FMU (%s) has "
-                 "GUID %s; the master read another FMU's modelDescription.xml, or the "
-                 "resources belong to another build", where, token ? token : "(NULL)",
-                 cfg->model, cfg->guid);
+        snprintf(t->text, sizeof t->text, "%s: wrong %s %s: this FMU (%s) has "
+                 "%s %s; the master read another FMU's modelDescription.xml, or the "
+                 "resources belong to another build", where, token_word,
+                 token ? token : "(NULL)", cfg->model, token_word, cfg->guid);
         say(ctx, name, 1, t->text);
         goto done;
     }
