@@ -1,0 +1,65 @@
+"""The Reference-FMUs' fmusim (C; FMI 2.0 and 3.0) runs the FMI 3.0 build: each model's
+cross-check experiment (models/<Model>/: stop time, step, input file) under ``env -i``, FMI 3.0
+and FMI 2.0 alike. Its FMI 3.0 output file is its FMI 2.0 output file byte for byte; for the
+models without inputs it is fmpy's run of the same FMU to the digits fmusim prints (with inputs
+the two hosts interpolate them with their own arithmetic, and their clocks round differently:
+an output that cancels, such as a bearing force through zero, then differs beyond the printed
+digits). fmusim is not part of
+this project (build it as /work/shared/reference/hosts.md tells); these tests skip without it:
+GEOROTOR_FMUSIM=/path/to/fmusim, or fmusim on PATH."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import simulate_fmu
+from fmpy.util import read_csv
+from test_fmu_c_host import blas_env
+from test_fmu_fmi3 import run_options
+
+ROOT = Path(__file__).resolve().parent.parent
+MODELS = ("DCMotor", "FERotor", "JeffcottRotor", "LinearBearing", "SpeedProfile",
+          "UnbalanceForcing")
+FMUSIM = os.environ.get("GEOROTOR_FMUSIM") or shutil.which("fmusim")
+# fmusim writes a Float64 with "%.16g" (its FMIRecorder.c): 16 significant digits, a relative
+# error of at most 5e-16; reading it back rounds once more, by half an ulp (2^-53)
+PRINTED = 0.5e-15 + 2.0 ** -53
+
+pytestmark = pytest.mark.skipif(FMUSIM is None, reason="fmusim not found (GEOROTOR_FMUSIM)")
+
+
+def fmusim(fmu: Path, model: str, out: Path) -> Path:
+    kw = run_options(model, fmu)
+    args = [FMUSIM, "--interface-type", "cs", "--start-time", repr(kw["start_time"]),
+            "--stop-time", repr(kw["stop_time"]), "--output-interval", repr(kw["step_size"])]
+    inp = ROOT / "models" / model / f"{model}_in.csv"
+    if inp.is_file():
+        args += ["--input-file", str(inp)]
+    env = {"PATH": "/usr/bin:/bin", "HOME": str(out.parent), **blas_env()}
+    r = subprocess.run(["env", "-i", *[f"{k}={v}" for k, v in env.items()], *args,
+                        "--output-file", str(out), str(fmu)], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return out
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_fmusim_runs_fmi3_as_fmi2_and_as_fmpy(fmu_dir: Path, fmu3_dir: Path, model: str,
+                                              tmp_path: Path) -> None:
+    out3 = fmusim(fmu3_dir / f"{model}.fmu", model, tmp_path / "fmi3.csv")
+    out2 = fmusim(fmu_dir / f"{model}.fmu", model, tmp_path / "fmi2.csv")
+    assert out3.read_bytes() == out2.read_bytes()
+    if (ROOT / "models" / model / f"{model}_in.csv").is_file():
+        return
+    got = read_csv(str(out3))
+    ref = simulate_fmu(str(fmu3_dir / f"{model}.fmu"), **run_options(model, fmu3_dir /
+                                                                       f"{model}.fmu"))
+    assert len(got) == len(ref) > 10
+    for name in got.dtype.names:
+        a, b = got[name], ref[name]
+        assert np.all(np.abs(a - b) <= PRINTED * np.abs(b)), name
