@@ -188,3 +188,45 @@ def test_serialized_state_restores_the_run_exactly(rotor: Instance) -> None:
     assert last.value == t + 10 * h + h and not any(f.value for f in flags)
     assert s.getFloat64([vr["q1"], len(rotor.md.modelVariables) - 1]) == [
         s.getFloat64([vr["q1"]])[0], last.value]
+
+
+# --- the cross-check tree's FMI 3.0 branch -----------------------------------------------
+CROSSCHECK = ("DCMotor", "FERotor", "JeffcottRotor", "LinearBearing", "SpeedProfile",
+              "UnbalanceForcing")
+
+
+@pytest.fixture(scope="module")
+def vendor3(fmu3_dir: Path, tmp_path_factory) -> Path:
+    """fmus/3.0/cs/x86_64-linux/georotor/<version>/<Model>/: the FMI 3.0 FMU beside the same
+    reference files and ReadMe.md as the 2.0 branch (tests/test_crosscheck.py)."""
+    import shutil
+
+    import georotor
+
+    root = tmp_path_factory.mktemp("crosscheck3")
+    tree = root / "fmus" / "3.0" / "cs" / "x86_64-linux" / "georotor" / georotor.__version__
+    for m in CROSSCHECK:
+        d = tree / m
+        d.mkdir(parents=True)
+        shutil.copy(fmu3_dir / f"{m}.fmu", d)
+        for f in (ROOT / "models" / m).glob(f"{m}_*"):
+            shutil.copy(f, d)
+        shutil.copy(ROOT / "models" / m / "README.md", d / "ReadMe.md")
+    return tree
+
+
+@pytest.mark.parametrize("model", CROSSCHECK)
+def test_the_fmi3_branch_passes_the_cross_check_rules(vendor3: Path, model: str) -> None:
+    """fmpy's validate_test_fmu finds no problem, and the run passes as fmpy's cross-check
+    runner judges one (validate_result 0: no sample outside the reference's band; the runner
+    itself skips FMI 3.0 folders, so its criterion is applied here)."""
+    from fmpy.cross_check.validate_vendor_repo import validate_test_fmu
+    from fmpy.util import validate_result
+
+    d = vendor3 / model
+    assert validate_test_fmu(str(d)) == []
+    fmu = d / f"{model}.fmu"
+    ref = read_csv(str(d / f"{model}_ref.csv"))
+    kw = run_options(model, fmu)
+    res = simulate_fmu(str(fmu), output=list(ref.dtype.names[1:]), **kw)
+    assert validate_result(result=res, reference=ref) == 0
