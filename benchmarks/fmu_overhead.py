@@ -18,6 +18,15 @@ and two instruments that bound what the Python step could still give (see
 ``layer_free_step``): the same FMU with an empty Python step (the C layer's own cost) and with
 a layer-free step of the same numerics (checked bit-identical to the real one).
 
+FMI 3.0 (issue 21), in the same run: the FMI 3.0 build of ``JeffcottRotor.fmu`` through fmpy's
+``FMU3Slave`` (doStep + getFloat64), beside a **minimal pythonfmu3** slave (pythonfmu3 0.3.4 and
+its stock binary; the same scalar Stormer-Verlet) and the **C FMU** as an FMI 3.0 FMU (the same C
+step; the functions it does not need answer fmi3Error, generated from fmpy's fmi3FunctionTypes.h).
+Then the plain C hosts (tests/c_host/fmi2_host.c and fmi3_host.c, ``speed`` mode, no Python
+master) time doStep of the FMI 2.0 and the FMI 3.0 build, interleaved. Goals: the FMI 3.0
+JeffcottRotor at most 1.2 times the minimal pythonfmu3 slave through fmpy; in the C host its
+doStep at most the FMI 2.0 doStep + 5 %.
+
 All configurations are measured side by side in one run, in interleaved repetitions (the
 machine is shared and noisy); each repetition times a batch of calls and the minimum over the
 repetitions of the per-call mean is reported (the least disturbed estimate of the cost), for
@@ -47,6 +56,7 @@ sys.path.insert(0, str(ROOT))
 
 H = 0.01  # communication step [s]
 GOAL_MINIMAL, GOAL_C, GOAL_1000 = 1.0, 2.0, 0.2
+GOAL_MINIMAL3, GOAL_C_HOST3 = 1.2, 1.05  # issue 21
 
 # The minimal slave: pythonfmu's documented pattern, variables as attributes, plain floats.
 MINIMAL_SOURCE = '''
@@ -87,6 +97,18 @@ class MinimalRotor(Fmi2Slave):
         self.q1, self.q2, self.p1, self.p2 = q1, q2, p1, p2
         return True
 '''
+
+
+# The minimal slave with pythonfmu3 (FMI 3.0): the same class, its API's names.
+MINIMAL3_SOURCE = MINIMAL_SOURCE.replace(
+    "from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real",
+    "from pythonfmu3 import Fmi3Causality, Fmi3Slave, Fmi3Variability, Float64").replace(
+    "class MinimalRotor(Fmi2Slave)", "class MinimalRotor3(Fmi3Slave)").replace(
+    "Fmi2", "Fmi3").replace("Real(name", "Float64(name").replace(
+    "        super().__init__(**kwargs)\n",
+    "        super().__init__(**kwargs)\n        self.time = 0.0\n"
+    "        self.register_variable(Float64('time', causality=Fmi3Causality.independent,\n"
+    "                                       variability=Fmi3Variability.continuous))\n")
 
 
 # The C FMU: the same model and method as the minimal slave; vr 0..4 m, k, Omega, epsilon, h
@@ -229,6 +251,149 @@ def build_c(out: Path) -> Path:
     return fmu
 
 
+C3_SOURCE = r"""
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include "fmi3Functions.h"
+
+typedef struct { double v[10]; } Model; /* v[9]: time (the independent variable) */
+const char *fmi3GetVersion(void) { return fmi3Version; }
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String n, fmi3String t, fmi3String r,
+    fmi3Boolean vis, fmi3Boolean lo, fmi3Boolean ev, fmi3Boolean er,
+    const fmi3ValueReference req[], size_t nreq, fmi3InstanceEnvironment env,
+    fmi3LogMessageCallback log, fmi3IntermediateUpdateCallback iu)
+{
+    Model *m = calloc(1, sizeof(Model));
+    double start[10] = {1.0, 1.0, 1.02, 0.1, 0.01, 0, 0, 0, 0, 0};
+    memcpy(m->v, start, sizeof start);
+    return m;
+}
+fmi3Instance fmi3InstantiateModelExchange(fmi3String n, fmi3String t, fmi3String r,
+    fmi3Boolean vis, fmi3Boolean lo, fmi3InstanceEnvironment env, fmi3LogMessageCallback log)
+{ return NULL; }
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String n, fmi3String t, fmi3String r,
+    fmi3Boolean vis, fmi3Boolean lo, fmi3InstanceEnvironment env, fmi3LogMessageCallback log,
+    fmi3ClockUpdateCallback cu, fmi3LockPreemptionCallback lp, fmi3UnlockPreemptionCallback up)
+{ return NULL; }
+void fmi3FreeInstance(fmi3Instance c) { free(c); }
+fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean a, fmi3Float64 b,
+    fmi3Float64 t0, fmi3Boolean d, fmi3Float64 e) { return fmi3OK; }
+fmi3Status fmi3ExitInitializationMode(fmi3Instance c) { return fmi3OK; }
+fmi3Status fmi3Terminate(fmi3Instance c) { return fmi3OK; }
+fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                          fmi3Float64 v[], size_t nv)
+{
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] > 9) return fmi3Error;
+        v[i] = ((Model *)c)->v[vr[i]];
+    }
+    return fmi3OK;
+}
+fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                          const fmi3Float64 v[], size_t nv)
+{
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] > 8) return fmi3Error;
+        ((Model *)c)->v[vr[i]] = v[i];
+    }
+    return fmi3OK;
+}
+fmi3Status fmi3DoStep(fmi3Instance comp, fmi3Float64 t, fmi3Float64 H, fmi3Boolean nsp,
+                      fmi3Boolean *ev, fmi3Boolean *term, fmi3Boolean *early, fmi3Float64 *last)
+{
+    double *v = ((Model *)comp)->v, m = v[0], k = v[1], Om = v[2], a = v[3] * Om * Om;
+    int n = (int)ceil(H / v[4] * (1.0 - 1e-12));
+    if (n < 1) n = 1;
+    double dt = H / n, q1 = v[5], q2 = v[6], p1 = v[7], p2 = v[8], t0 = t;
+    for (int i = 0; i < n; i++) {
+        double c = cos(Om * t), s = sin(Om * t);
+        p1 += 0.5 * dt * (-k * q1 - a * c);
+        p2 += 0.5 * dt * (-k * q2 + a * s);
+        q1 += dt * p1 / m;
+        q2 += dt * p2 / m;
+        t += dt;
+        c = cos(Om * t);
+        s = sin(Om * t);
+        p1 += 0.5 * dt * (-k * q1 - a * c);
+        p2 += 0.5 * dt * (-k * q2 + a * s);
+    }
+    v[5] = q1; v[6] = q2; v[7] = p1; v[8] = p2; v[9] = t0 + H;
+    *ev = *term = *early = fmi3False;
+    *last = t0 + H;
+    return fmi3OK;
+}
+"""
+
+C3_MODEL_DESCRIPTION = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="MinimalRotorC3"
+  instantiationToken="{5e1f0c4a-0000-4000-8000-000000000003}"
+  generationTool="benchmarks/fmu_overhead.py" variableNamingConvention="flat">
+  <CoSimulation modelIdentifier="MinimalRotorC3" canHandleVariableCommunicationStepSize="true"/>
+  <DefaultExperiment startTime="0" stopTime="10" stepSize="0.01"/>
+  <ModelVariables>
+    <Float64 name="time" valueReference="9" causality="independent" variability="continuous"/>
+    <Float64 name="m" valueReference="0" causality="parameter" variability="tunable" start="1"/>
+    <Float64 name="k" valueReference="1" causality="parameter" variability="tunable" start="1"/>
+    <Float64 name="Omega" valueReference="2" causality="parameter" variability="tunable"
+      start="1.02"/>
+    <Float64 name="epsilon" valueReference="3" causality="parameter" variability="tunable"
+      start="0.1"/>
+    <Float64 name="h" valueReference="4" causality="parameter" variability="tunable"
+      start="0.01"/>
+    <Float64 name="q1" valueReference="5" causality="output"/>
+    <Float64 name="q2" valueReference="6" causality="output"/>
+    <Float64 name="p1" valueReference="7" causality="output"/>
+    <Float64 name="p2" valueReference="8" causality="output"/>
+  </ModelVariables>
+  <ModelStructure>
+    <Output valueReference="5"/><Output valueReference="6"/>
+    <Output valueReference="7"/><Output valueReference="8"/>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def fmi3_stubs(defined: str, headers: Path) -> str:
+    """C definitions answering fmi3Error for every function of fmi3FunctionTypes.h that returns
+    an fmi3Status and is not in ``defined`` (an FMI 3.0 binary exports them all; fmpy looks
+    each up when it loads one)."""
+    import re
+
+    text = re.sub(r"/\*.*?\*/", "", (headers / "fmi3FunctionTypes.h").read_text(), flags=re.S)
+    out = []
+    for m in re.finditer(r"typedef\s+fmi3Status\s+fmi3(\w+)TYPE\s*\((.*?)\);", text, re.S):
+        if f"fmi3{m.group(1)}(" not in defined:
+            out.append(f"fmi3Status fmi3{m.group(1)}({' '.join(m.group(2).split())}) "
+                       "{ return fmi3Error; }")
+    return "\n".join(out) + "\n"
+
+
+def build_c3(out: Path) -> Path:
+    """MinimalRotorC3.fmu: the C FMU's step as an FMI 3.0 FMU."""
+    import fmpy
+
+    headers = Path(fmpy.__file__).parent / "c-code"
+    src, so = out / "MinimalRotorC3.c", out / "MinimalRotorC3.so"
+    src.write_text(C3_SOURCE + fmi3_stubs(C3_SOURCE, headers), encoding="utf-8")
+    subprocess.run(["gcc", "-shared", "-fPIC", "-O2", f"-I{headers}", str(src), "-o", str(so),
+                    "-lm"], check=True)
+    fmu = out / "MinimalRotorC3.fmu"
+    with zipfile.ZipFile(fmu, "w") as z:
+        z.writestr("modelDescription.xml", C3_MODEL_DESCRIPTION)
+        z.write(so, "binaries/x86_64-linux/MinimalRotorC3.so")
+    return fmu
+
+
+def build_minimal3(out: Path) -> Path:
+    """MinimalRotor3.fmu with pythonfmu3's stock binary (as a user builds it)."""
+    from pythonfmu3.builder import FmuBuilder
+
+    src = out / "MinimalRotor3.py"
+    src.write_text(MINIMAL3_SOURCE, encoding="utf-8")
+    return Path(FmuBuilder.build_FMU(src, dest=out))
+
+
 def build_minimal(out: Path) -> Path:
     """MinimalRotor.fmu with pythonfmu's stock binary (as a user builds it)."""
     from pythonfmu.builder import FmuBuilder
@@ -331,26 +496,35 @@ class Runner:
     def __init__(self, fmu: Path, start: dict[str, float | str], tag: str) -> None:
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
+        from fmpy.fmi3 import FMU3Slave
 
         md = read_model_description(str(fmu))
         self.unzip = extract(str(fmu))
         self.vr = vr = {v.name: v.valueReference for v in md.modelVariables}
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzip,
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=tag)
+        fmi3 = md.fmiVersion.startswith("3")
+        self.fmu = (FMU3Slave if fmi3 else FMU2Slave)(
+            guid=md.guid, unzipDirectory=self.unzip,
+            modelIdentifier=md.coSimulation.modelIdentifier, instanceName=tag)
         self.fmu.instantiate()
-        self.fmu.setupExperiment(startTime=0.0)
-        self.fmu.enterInitializationMode()
+        if fmi3:
+            self.fmu.enterInitializationMode(startTime=0.0)
+        else:
+            self.fmu.setupExperiment(startTime=0.0)
+            self.fmu.enterInitializationMode()
         for name, value in start.items():
             if isinstance(value, str):
                 self.fmu.setString([vr[name]], [value])
+            elif fmi3:
+                self.fmu.setFloat64([vr[name]], [value])
             else:
                 self.fmu.setReal([vr[name]], [value])
         self.fmu.exitInitializationMode()
         self.out = [vr["q1"]]
         self.t = 0.0
+        self.get = self.fmu.getFloat64 if fmi3 else self.fmu.getReal
 
     def batch(self, n: int, what: str = "both") -> float:
-        do_step, get_real, out = self.fmu.doStep, self.fmu.getReal, self.out
+        do_step, get_real, out = self.fmu.doStep, self.get, self.out
         t = self.t
         t0 = time.perf_counter()
         if what == "both":
@@ -385,10 +559,15 @@ def measure(fmu_dir: Path, reps: int, baseline: Path | None = None
     minimal = build_minimal(fmu_dir)
     c_fmu = build_c(fmu_dir)
     ours = fmu_dir / "JeffcottRotor.fmu"
+    minimal3, c3 = build_minimal3(fmu_dir), build_c3(fmu_dir)
+    ours3 = fmu_dir / "fmi3" / "JeffcottRotor.fmu"
     configs = {  # name: (fmu, start values, calls per batch)
         "C FMU, 1 substep": (c_fmu, {"h": H}, 2000),
         "minimal, 1 substep": (minimal, {"h": H}, 2000),
         "georotor, 1 substep": (ours, {"method": "verlet", "h": H}, 2000),
+        "C FMU 3, 1 substep": (c3, {"h": H}, 2000),
+        "minimal3, 1 substep": (minimal3, {"h": H}, 2000),
+        "georotor 3, 1 substep": (ours3, {"method": "verlet", "h": H}, 2000),
         "georotor, 1000 substeps": (ours, {"method": "verlet", "h": H / 1000}, 2000),
         "minimal, 1000 substeps": (minimal, {"h": H / 1000}, 20),
     }
@@ -414,6 +593,32 @@ def measure(fmu_dir: Path, reps: int, baseline: Path | None = None
         for r in runners.values():
             r.close()
     return best
+
+
+def c_host_speed(fmu_dir: Path, reps: int, n: int = 20000) -> tuple[float, float]:
+    """doStep per call of JeffcottRotor's FMI 2.0 and FMI 3.0 builds in the plain C hosts
+    (tests/c_host, ``speed`` mode: the min of 7 batches of n each), the two run alternately
+    ``reps`` times; the minimum of each (seconds)."""
+    import fmpy
+
+    headers = Path(fmpy.__file__).parent / "c-code"
+    exe, where = {}, {}
+    for v in (2, 3):
+        exe[v] = fmu_dir / f"fmi{v}_host"
+        subprocess.run(["gcc", "-O1", f"-I{headers}", str(ROOT / "tests" / "c_host" /
+                                                            f"fmi{v}_host.c"),
+                        "-o", str(exe[v]), "-ldl", "-lpthread"], check=True)
+        fmu = fmu_dir / ("fmi3" if v == 3 else "") / "JeffcottRotor.fmu"
+        where[v] = fmu_dir / f"x{v}"
+        fmpy.extract(str(fmu), unzipdir=str(where[v]))
+    best = {2: math.inf, 3: math.inf}
+    for _ in range(max(1, reps // 3)):
+        for v in (2, 3):
+            r = subprocess.run([str(exe[v]), "speed", str(where[v]), str(n)], check=True,
+                               capture_output=True, text=True)
+            line = [ln for ln in r.stdout.splitlines() if ln.startswith("C master")][0]
+            best[v] = min(best[v], float(line.split("doStep ")[1].split()[0]) * 1e-6)
+    return best[2], best[3]
 
 
 def in_process(reps: int, n: int = 20000) -> dict[str, float]:
@@ -489,11 +694,15 @@ def main(argv: list[str] | None = None) -> None:
             import build_fmu
 
             build_fmu.build_all(out)
+            build_fmu.build_all(out, fmi_version=3)
         else:
             shutil.copy(args.fmu_dir / "JeffcottRotor.fmu", out)
+            (out / "fmi3").mkdir()
+            shutil.copy(args.fmu_dir / "fmi3" / "JeffcottRotor.fmu", out / "fmi3")
         best = measure(out, args.reps, args.baseline)
-    print(f"\nper call through fmpy FMU2Slave, H = {H} s, verlet, min over {args.reps} "
-          "interleaved repetitions (us)")
+        c_host = c_host_speed(out, args.reps)
+    print(f"\nper call through fmpy FMU2Slave (the '3' rows: FMU3Slave, getFloat64), H = {H} s, "
+          f"verlet, min over {args.reps} interleaved repetitions (us)")
     print(f"{'configuration':26s} {'doStep+getReal':>15s} {'doStep':>9s} {'getReal':>9s}")
     names = sorted({n for n, _ in best}, key=list(dict.fromkeys(n for n, _ in best)).index)
     for name in names:
@@ -517,6 +726,17 @@ def main(argv: list[str] | None = None) -> None:
     floor, flat = (best[n, "both"] for n in ("georotor, empty step", "georotor, layer-free"))
     print(f"bounds: the C layer with an empty Python step / C FMU: {floor / c:6.3f}; "
           f"layer-free step / minimal: {flat / minimal:6.3f}, / C FMU: {flat / c:6.3f}")
+    ours3, minimal3, c3 = (best[n, "both"] for n in ("georotor 3, 1 substep",
+                                                     "minimal3, 1 substep", "C FMU 3, 1 substep"))
+    r3 = ours3 / minimal3
+    print(f"FMI 3.0, 1 substep, georotor / minimal pythonfmu3: {r3:6.3f}  (goal <= "
+          f"{GOAL_MINIMAL3}: {'met' if r3 <= GOAL_MINIMAL3 else 'NOT met'})")
+    print(f"FMI 3.0, 1 substep, georotor / C FMU 3: {ours3 / c3:6.3f}; FMI 3.0 / FMI 2.0 "
+          f"georotor through fmpy: {ours3 / ours:6.3f}")
+    s2, s3 = c_host
+    print(f"plain C host, JeffcottRotor doStep: FMI 2.0 {s2 * 1e6:.3f} us, FMI 3.0 "
+          f"{s3 * 1e6:.3f} us, ratio {s3 / s2:6.3f}  (goal <= {GOAL_C_HOST3}: "
+          f"{'met' if s3 / s2 <= GOAL_C_HOST3 else 'NOT met'})")
     if args.baseline is not None:
         for n in ("1 substep", "1000 substeps"):
             ratio = best[f"georotor, {n}", "both"] / best[f"baseline, {n}", "both"]

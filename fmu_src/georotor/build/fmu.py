@@ -15,8 +15,10 @@ For each slave module ``georotor/fmi/slaves/<Model>.py`` (class ``<Model>``, a
    (the same sources give the same GUID);
 3. georotor's FMI C code (``georotor/fmi/c/``) is compiled against this Python's headers
    (linux64): the loader ``fmi2_loader.c`` (binaries/linux64/<Model>.so, no Python symbol:
-   checked) and the FMI layer ``fmi2_python.c`` (resources/georotor_layer.so, CPython limited
-   API); the build Python is recorded in resources/georotor_python.cfg (what
+   checked) and the FMI layer, the shared core ``georotor_core.c`` with the FMI 2.0 entry layer
+   ``fmi2_python.c`` (resources/georotor_layer.so, CPython limited API); for FMI 3.0
+   (``fmi_version=3``) ``fmi3_loader.c`` (binaries/x86_64-linux/<Model>.so) and the same core
+   with ``fmi3_python.c``; the build Python is recorded in resources/georotor_python.cfg (what
    ``python -I c/python_facts.py`` prints), so a host without Python starts that one;
    modelDescription.xml comes from the slave's declarations;
 4. the FMU is zipped: modelDescription.xml, model.png, binaries/linux64/<Model>.so, resources/
@@ -66,7 +68,8 @@ CORE = (C_DIR / "georotor_core.c", C_DIR / "georotor_core.h", C_DIR / "georotor_
 FACTS = C_DIR / "python_facts.py"
 C_SOURCES = (LOADER, LAYER, HEADER) + CORE
 C_SOURCES3 = (LOADER3, LAYER3, HEADER3) + CORE
-# where an FMI version's FMU keeps its binary (FMI 2.0 section 2.3, FMI 3.0 section 2.5.1.1)
+# where an FMI version's FMU keeps its binary (FMI 2.0's platform name, FMI 3.0's platform
+# tuple)
 PLATFORM = {2: "linux64", 3: "x86_64-linux"}
 REQUIREMENTS = "numpy>=1.24\nscipy>=1.10\n"
 # What an FMU carries, relative to the package (the model's slave module is added per FMU).

@@ -6,7 +6,7 @@ declarations with units and ranges (:mod:`.variables`, which also writes the
 modelDescription.xml), checks that answer fmi2Error with a message naming the variable and
 its allowed range, and FMU state blobs that are plain data (:mod:`.state`).
 
-Each ``_fmi_*`` method is called by the FMU's C layer (``fmi/c/fmi2_python.c``) and returns an
+Each ``_fmi_*`` method is called by the FMU's C layer (``fmi/c/georotor_core.c``) and returns an
 fmi2Status; nothing may raise through it. A rejected call has no effect: the instance keeps
 the state it had, so a master may correct the call and go on.
 
@@ -58,7 +58,7 @@ CATEGORIES = {
 }
 _CATEGORY = {WARNING: "logStatusWarning", DISCARD: "logStatusDiscard", ERROR: "logStatusError",
              FATAL: "logStatusFatal"}
-# The value buffers shared with the C layer (c/fmi2_python.c, bind_buffers): per-variable flags
+# The value buffers shared with the C layer (c/georotor_core.c, bind_buffers): per-variable flags
 F_FRESH = 1  # the buffer holds the current value and a get of it is legal now
 F_DIRECT_SET = 2  # the C layer may store a set of this variable into the buffer itself
 CTL_INPUTS_DIRTY = 0  # control byte: the C layer stored a set (it writes it into self.values)
@@ -140,7 +140,7 @@ class Slave:
     # --- value buffers read by the C layer ------------------------------------------------
     def _init_buffers(self) -> None:
         """The C layer serves fmi2GetReal/Integer/Boolean from these without calling Python
-        and stores fmi2SetReal/... of plain inputs into them (c/fmi2_python.c)."""
+        and stores fmi2SetReal/... of plain inputs into them (c/georotor_core.c)."""
         n = len(self.fmi_vars)
         self._kinds = b"".join(_KIND[v.type] for v in self.fmi_vars)
         self._rbuf = array("d", bytes(8 * n))

@@ -11,7 +11,7 @@
  *    order (the Python slave's same two calls);
  *  - Float64/Int32/Boolean/String are FMI 2.0's Real/Integer/Boolean/String; fmi3Boolean is a
  *    C bool (fmi2Boolean an int): converted here. Every variable is a scalar, so nValues must
- *    equal nValueReferences (FMI 3.0 section 2.2.6.2);
+ *    equal nValueReferences (FMI 3.0: nValues counts the array elements);
  *  - fmi3DoStep's extra results: no event handling is ever needed, no early return, no request
  *    to terminate; lastSuccessfulTime is the slave's time after the call (the end of the step,
  *    or the time it had if the step was refused);

@@ -2,7 +2,7 @@
  * georotor_fmi3.h: the FMI 3.0 layer's function table (one exported symbol,
  * georotor_fmi3_layer_v1), shared by the FMI 3.0 loader (fmi3_loader.c) and the FMI 3.0 entry
  * layer (fmi3_python.c); the rest they share is in georotor_common.h. FMI 3.0 has every
- * function exported by every FMU (FMI 3.0 section 2.2.1), so the lists below name all 70
+ * function exported by every FMU (fmpy, for one, looks each up when it loads an FMU), so the lists below name all 70
  * functions of fmi3FunctionTypes.h that return an fmi3Status (their parameters as there), in
  * three groups: what the layer does, the getters and setters of types no georotor variable has,
  * and what a co-simulation FMU without event mode, clocks or configuration does not do (each
