@@ -23,9 +23,11 @@ FMI 3.0 (issue 21), in the same run: the FMI 3.0 build of ``JeffcottRotor.fmu`` 
 its stock binary; the same scalar Stormer-Verlet) and the **C FMU** as an FMI 3.0 FMU (the same C
 step; the functions it does not need answer fmi3Error, generated from fmpy's fmi3FunctionTypes.h).
 Then the plain C hosts (tests/c_host/fmi2_host.c and fmi3_host.c, ``speed`` mode, no Python
-master) time doStep of the FMI 2.0 and the FMI 3.0 build, interleaved. Goals: the FMI 3.0
-JeffcottRotor at most 1.2 times the minimal pythonfmu3 slave through fmpy; in the C host its
-doStep at most the FMI 2.0 doStep + 5 %.
+master) time doStep of the FMI 2.0 and the FMI 3.0 build, interleaved, and (``getspeed``) one
+fmi3GetFloat64 of FERotor_rotor_example_with_damping's q (its 136 nodal displacements) against
+one scalar fmi2GetReal of the FMI 2.0 build. Goals: the FMI 3.0 JeffcottRotor at most 1.2 times
+the minimal pythonfmu3 slave through fmpy; in the C host its doStep at most the FMI 2.0 doStep
++ 5 %; the get of q at most two scalar getReal calls.
 
 All configurations are measured side by side in one run, in interleaved repetitions (the
 machine is shared and noisy); each repetition times a batch of calls and the minimum over the
@@ -56,7 +58,8 @@ sys.path.insert(0, str(ROOT))
 
 H = 0.01  # communication step [s]
 GOAL_MINIMAL, GOAL_C, GOAL_1000 = 1.0, 2.0, 0.2
-GOAL_MINIMAL3, GOAL_C_HOST3 = 1.2, 1.05  # issue 21
+GOAL_MINIMAL3, GOAL_C_HOST3, GOAL_Q = 1.2, 1.05, 1.0  # issue 21
+Q_FMU = "FERotor_rotor_example_with_damping"  # its q: 136 nodal displacements
 
 # The minimal slave: pythonfmu's documented pattern, variables as attributes, plain floats.
 MINIMAL_SOURCE = '''
@@ -595,10 +598,13 @@ def measure(fmu_dir: Path, reps: int, baseline: Path | None = None
     return best
 
 
-def c_host_speed(fmu_dir: Path, reps: int, n: int = 20000) -> tuple[float, float]:
+def c_host_speed(fmu_dir: Path, reps: int, n: int = 20000
+                 ) -> tuple[float, float, float, float]:
     """doStep per call of JeffcottRotor's FMI 2.0 and FMI 3.0 builds in the plain C hosts
-    (tests/c_host, ``speed`` mode: the min of 7 batches of n each), the two run alternately
-    ``reps`` times; the minimum of each (seconds)."""
+    (tests/c_host, ``speed`` mode: the min of 7 batches of n each), and a get per call of
+    Q_FMU's scalar probe_x (FMI 2.0) and array q (FMI 3.0) (``getspeed``), each run
+    alternately ``reps`` / 3 times; the minimum of each (seconds): (doStep 2, doStep 3,
+    getReal 2, getFloat64 of q)."""
     import fmpy
 
     headers = Path(fmpy.__file__).parent / "c-code"
@@ -608,17 +614,23 @@ def c_host_speed(fmu_dir: Path, reps: int, n: int = 20000) -> tuple[float, float
         subprocess.run(["gcc", "-O1", f"-I{headers}", str(ROOT / "tests" / "c_host" /
                                                             f"fmi{v}_host.c"),
                         "-o", str(exe[v]), "-ldl", "-lpthread"], check=True)
-        fmu = fmu_dir / ("fmi3" if v == 3 else "") / "JeffcottRotor.fmu"
-        where[v] = fmu_dir / f"x{v}"
-        fmpy.extract(str(fmu), unzipdir=str(where[v]))
-    best = {2: math.inf, 3: math.inf}
+        for name in ("JeffcottRotor", Q_FMU):
+            fmu = fmu_dir / ("fmi3" if v == 3 else "") / f"{name}.fmu"
+            where[v, name] = fmu_dir / f"x{v}_{name}"
+            fmpy.extract(str(fmu), unzipdir=str(where[v, name]))
+    runs = {"step2": (2, "JeffcottRotor", ["speed"], "doStep "),
+            "step3": (3, "JeffcottRotor", ["speed"], "doStep "),
+            "get2": (2, Q_FMU, ["getspeed", "probe_x"], ") "),
+            "getq": (3, Q_FMU, ["getspeed", "q"], ") ")}
+    best = dict.fromkeys(runs, math.inf)
     for _ in range(max(1, reps // 3)):
-        for v in (2, 3):
-            r = subprocess.run([str(exe[v]), "speed", str(where[v]), str(n)], check=True,
-                               capture_output=True, text=True)
+        for key, (v, name, mode, tag) in runs.items():
+            calls = n * 10 if mode[0] == "getspeed" else n  # (a get is far cheaper than a step)
+            args = [str(exe[v]), mode[0], str(where[v, name]), str(calls), *mode[1:]]
+            r = subprocess.run(args, check=True, capture_output=True, text=True)
             line = [ln for ln in r.stdout.splitlines() if ln.startswith("C master")][0]
-            best[v] = min(best[v], float(line.split("doStep ")[1].split()[0]) * 1e-6)
-    return best[2], best[3]
+            best[key] = min(best[key], float(line.rsplit(tag, 1)[1].split()[0]) * 1e-6)
+    return best["step2"], best["step3"], best["get2"], best["getq"]
 
 
 def in_process(reps: int, n: int = 20000) -> dict[str, float]:
@@ -696,9 +708,10 @@ def main(argv: list[str] | None = None) -> None:
             build_fmu.build_all(out)
             build_fmu.build_all(out, fmi_version=3)
         else:
-            shutil.copy(args.fmu_dir / "JeffcottRotor.fmu", out)
             (out / "fmi3").mkdir()
-            shutil.copy(args.fmu_dir / "fmi3" / "JeffcottRotor.fmu", out / "fmi3")
+            for name in ("JeffcottRotor", Q_FMU):
+                shutil.copy(args.fmu_dir / f"{name}.fmu", out)
+                shutil.copy(args.fmu_dir / "fmi3" / f"{name}.fmu", out / "fmi3")
         best = measure(out, args.reps, args.baseline)
         c_host = c_host_speed(out, args.reps)
     print(f"\nper call through fmpy FMU2Slave (the '3' rows: FMU3Slave, getFloat64), H = {H} s, "
@@ -733,10 +746,14 @@ def main(argv: list[str] | None = None) -> None:
           f"{GOAL_MINIMAL3}: {'met' if r3 <= GOAL_MINIMAL3 else 'NOT met'})")
     print(f"FMI 3.0, 1 substep, georotor / C FMU 3: {ours3 / c3:6.3f}; FMI 3.0 / FMI 2.0 "
           f"georotor through fmpy: {ours3 / ours:6.3f}")
-    s2, s3 = c_host
+    s2, s3, g2, gq = c_host
     print(f"plain C host, JeffcottRotor doStep: FMI 2.0 {s2 * 1e6:.3f} us, FMI 3.0 "
           f"{s3 * 1e6:.3f} us, ratio {s3 / s2:6.3f}  (goal <= {GOAL_C_HOST3}: "
           f"{'met' if s3 / s2 <= GOAL_C_HOST3 else 'NOT met'})")
+    rq = gq / (2 * g2)
+    print(f"plain C host, {Q_FMU}: fmi3GetFloat64(q, 136 values) {gq * 1e9:.1f} ns, "
+          f"fmi2GetReal(probe_x) {g2 * 1e9:.1f} ns; q / two getReal: {rq:6.3f}  (goal <= "
+          f"{GOAL_Q}: {'met' if rq <= GOAL_Q else 'NOT met'})")
     if args.baseline is not None:
         for n in ("1 substep", "1000 substeps"):
             ratio = best[f"georotor, {n}", "both"] / best[f"baseline, {n}", "both"]

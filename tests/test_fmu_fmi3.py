@@ -60,11 +60,15 @@ def test_every_fmu_is_built_as_fmi3(fmu_dir: Path, fmu3_dir: Path) -> None:
         with zipfile.ZipFile(fmu) as z:
             assert f"binaries/x86_64-linux/{name}.so" in z.namelist()
         md2 = read_model_description(str(fmu_dir / f"{name}.fmu"))
-        # the same variables: names, value references, causalities, starts
+        # the same variables: names, value references, causalities, starts (and FMI 3.0's
+        # own: time, the array outputs)
         same = [(v.name, v.valueReference, v.causality, v.variability, v.start)
                 for v in md2.modelVariables]
         assert [(v.name, v.valueReference, v.causality, v.variability, v.start)
-                for v in md.modelVariables if v.causality != "independent"] == same
+                for v in md.modelVariables
+                if v.causality != "independent" and not v.dimensions] == same
+        arrays = [v.name for v in md.modelVariables if v.dimensions]
+        assert arrays == (["q"] if name.startswith("FERotor") else [])
         assert md.guid != md2.guid  # another FMU: its own instantiation token
 
 
@@ -74,7 +78,9 @@ def test_outputs_bit_identical_to_fmi2(fmu_dir: Path, fmu3_dir: Path, model: str
     kw = run_options(model, f2)
     r2 = simulate_fmu(str(f2), fmi_type="CoSimulation", **kw)
     r3 = simulate_fmu(str(f3), fmi_type="CoSimulation", **kw)
-    assert r2.dtype.names == r3.dtype.names and len(r2) == len(r3) > 10
+    # the FMI 3.0 build's own outputs besides (FERotor's array q)
+    extra = ("q",) if model.startswith("FERotor") else ()
+    assert r3.dtype.names == r2.dtype.names + extra and len(r2) == len(r3) > 10
     for name in r2.dtype.names:
         assert np.array_equal(r2[name], r3[name]), name
     # and the run did something: some output moved
@@ -132,9 +138,6 @@ def test_messages_name_fmi3_calls_and_states(rotor: Instance) -> None:
     # a get of a Float64 in Instantiated
     assert rotor.status("fmi3GetFloat64", _vrs(rotor.vr["q1"]), 1, out, 1) == 3
     assert rotor.log[-1][1].startswith("fmi3GetFloat64 is not allowed in state 'Instantiated'")
-    # nValues must match: every variable is a scalar
-    assert rotor.status("fmi3GetFloat64", _vrs(rotor.vr["q1"]), 1, out, 2) == 3
-    assert "nValues is 2" in rotor.log[-1][1]
     # types no variable has, and what the FMU does not do
     assert rotor.status("fmi3GetInt8", _vrs(0), 1, (ctypes.c_int8 * 1)(), 1) == 3
     assert rotor.log[-1][1] == "fmi3GetInt8: this FMU has no Int8 variables (valueReference 0)"
@@ -156,6 +159,11 @@ def test_a_refused_set_has_no_effect_and_names_the_variable(rotor: Instance) -> 
     assert rotor.status("fmi3SetFloat64", _vrs(vr["m"]), 1, (ctypes.c_double * 1)(2.0), 1) == 3
     assert "cannot be set in state 'Step Mode' (allowed in: Instantiated, Initialization " \
            "Mode)" in rotor.log[-1][1]
+    # nValues must be the referenced variables' count of values (here scalars: one each)
+    out = (ctypes.c_double * 2)()
+    assert rotor.status("fmi3GetFloat64", _vrs(vr["q1"]), 1, out, 2) == 3
+    assert rotor.log[-1][1] == ("fmi3GetFloat64: nValues is 2, but the 1 variables referenced "
+                                "have 1 values")
 
 
 def test_serialized_state_restores_the_run_exactly(rotor: Instance) -> None:
@@ -230,3 +238,49 @@ def test_the_fmi3_branch_passes_the_cross_check_rules(vendor3: Path, model: str)
     kw = run_options(model, fmu)
     res = simulate_fmu(str(fmu), output=list(ref.dtype.names[1:]), **kw)
     assert validate_result(result=res, reference=ref) == 0
+
+
+# --- arrays: FERotor's q -------------------------------------------------------------------
+PROBE_NODE = 1
+
+
+@pytest.mark.parametrize("model", ["FERotor", "FERotor_rotor_example_with_damping"])
+def test_q_holds_every_nodal_displacement(fmu_dir: Path, fmu3_dir: Path, model: str,
+                                          tmp_path: Path) -> None:
+    """FERotor's FMI 3.0 array output q: ndof elements (a Dimension of the model's ndof), the
+    state's generalized coordinates: at the probe node, x and y are the probe outputs bit for
+    bit (x of node k is dof dpn k, y dof dpn k + 1; dpn 4 or 6 dofs per node); in one call
+    with scalars around it; refused as a set and with a wrong nValues; the FMI 2.0 build has
+    no q."""
+    assert "q" not in {v.name for v in read_model_description(
+        str(fmu_dir / f"{model}.fmu")).modelVariables}
+    inst = Instance(fmu3_dir / f"{model}.fmu", tmp_path)
+    try:
+        (q,) = [v for v in inst.md.modelVariables if v.name == "q"]
+        (dim,) = q.dimensions
+        ndof = int(dim.start)
+        (dpn,) = [d for d in (4, 6) if ndof % d == 0]
+        s, vr = inst.s, inst.vr
+        s.enterInitializationMode(startTime=0.0)
+        s.setInt32([vr["probe_node"]], [PROBE_NODE])
+        s.exitInitializationMode()
+        assert s.getInt32([vr["ndof"]]) == [ndof]
+        t, h = 0.0, 0.001
+        for _ in range(20):
+            s.doStep(t, h)
+            t += h
+        values = s.getFloat64([q.valueReference], ndof)
+        assert len(values) == ndof and max(abs(x) for x in values) > 0
+        px, py = s.getFloat64([vr["probe_x"], vr["probe_y"]])
+        assert [px, py] == values[dpn * PROBE_NODE:dpn * PROBE_NODE + 2]
+        both = s.getFloat64([vr["probe_x"], q.valueReference, vr["probe_y"]], ndof + 2)
+        assert both == [px, *values, py]
+        out = (ctypes.c_double * (ndof + 1))()
+        assert inst.status("fmi3GetFloat64", _vrs(q.valueReference), 1, out, ndof + 1) == 3
+        assert inst.log[-1][1] == (f"fmi3GetFloat64: nValues is {ndof + 1}, but the 1 variables "
+                                   f"referenced have {ndof} values")
+        vals = (ctypes.c_double * ndof)()
+        assert inst.status("fmi3SetFloat64", _vrs(q.valueReference), 1, vals, ndof) == 3
+        assert inst.log[-1][1] == "fmi3SetFloat64: 'q' cannot be set (an output)"
+    finally:
+        inst.close()

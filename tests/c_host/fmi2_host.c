@@ -18,6 +18,7 @@
  *                                         fresh process, then N steps each
  *   fmi2_host preload  LIBPYTHON DIR      another libpython loaded first (must be refused)
  *   fmi2_host speed    DIR N              doStep + getReal per call, no Python master at all
+ *   fmi2_host getspeed DIR N VAR          after one step: one getReal of VAR, per call
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -474,6 +475,28 @@ static int mode_speed(int argc, char **argv)
     return 0;
 }
 
+static int mode_getspeed(int argc, char **argv)
+{
+    Fmu f;
+    load(&f, argv[2]);
+    long n = atol(argv[3]);
+    fmi2ValueReference vr = vr_of(&f, argv[4]);
+    fmi2Component c = start(&f, "getspeed");
+    init(&f, c);
+    f.DoStep(c, 0.0, 0.001, fmi2True);
+    double y, best = 1e9;
+    for (int rep = 0; rep < 7; rep++) {
+        double t0 = now();
+        for (long k = 0; k < n; k++)
+            if (f.GetReal(c, &vr, 1, &y) != fmi2OK) { printf("get failed\n"); return 1; }
+        double t1 = now();
+        if ((t1 - t0) / n < best) best = (t1 - t0) / n;
+    }
+    printf("C master, %s: getReal(%s) %.4f us (min of 7 x %ld)\n", f.id, argv[4], best * 1e6, n);
+    f.FreeInstance(c);
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     setvbuf(stdout, NULL, _IOLBF, 0);
@@ -490,6 +513,7 @@ int main(int argc, char **argv)
     if (!strcmp(m, "parallel")) return mode_parallel(argc, argv);
     if (!strcmp(m, "preload")) return mode_preload(argc, argv);
     if (!strcmp(m, "speed")) return mode_speed(argc, argv);
+    if (!strcmp(m, "getspeed")) return mode_getspeed(argc, argv);
     printf("unknown mode %s\n", m);
     return 2;
 }

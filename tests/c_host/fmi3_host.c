@@ -10,6 +10,8 @@
  *   fmi3_host exitopen DIR            exit with the instance open
  *   fmi3_host all      DIR1 DIR2 ...  every FMU instantiated and stepped in one process
  *   fmi3_host speed    DIR N          doStep + getFloat64 per call, no Python master at all
+ *   fmi3_host getspeed DIR N VAR      after one step: one getFloat64 of VAR (all its elements,
+ *                                     an array's Dimension start), per call
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -277,6 +279,37 @@ static int mode_speed(int argc, char **argv)
     return 0;
 }
 
+static int mode_getspeed(int argc, char **argv)
+{
+    Fmu f;
+    load(&f, argv[2]);
+    long n = atol(argv[3]);
+    fmi3ValueReference vr = vr_of(&f, argv[4]);
+    /* the variable's element count: its Dimension start, else a scalar */
+    char pat[256], buf[32];
+    snprintf(pat, sizeof pat, "name=\"%s\" valueReference=", argv[4]);
+    const char *p = strstr(f.md, pat), *end = p ? strstr(p, "/>") : NULL;
+    const char *dim = p ? strstr(p, "<Dimension") : NULL;
+    size_t count = 1;
+    if (dim && end && dim < end && attr(dim, "start", buf, sizeof buf) == 0) /* not self-closed */
+        count = (size_t)strtoul(buf, NULL, 10);
+    fmi3Instance c = start(&f, "getspeed");
+    init(&f, c);
+    step(&f, c, 0.0, 0.001, NULL);
+    double *y = (double *)calloc(count, sizeof(double)), best = 1e9;
+    for (int rep = 0; rep < 7; rep++) {
+        double t0 = now();
+        for (long k = 0; k < n; k++)
+            if (f.GetFloat64(c, &vr, 1, y, count) != fmi3OK) { printf("get failed\n"); return 1; }
+        double t1 = now();
+        if ((t1 - t0) / n < best) best = (t1 - t0) / n;
+    }
+    printf("C master, %s: getFloat64(%s, %zu values) %.4f us (min of 7 x %ld)\n", f.id, argv[4],
+           count, best * 1e6, n);
+    f.FreeInstance(c);
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     setvbuf(stdout, NULL, _IOLBF, 0);
@@ -288,6 +321,7 @@ int main(int argc, char **argv)
     if (!strcmp(m, "exitopen")) return mode_exitopen(argc, argv);
     if (!strcmp(m, "all")) return mode_all(argc, argv);
     if (!strcmp(m, "speed")) return mode_speed(argc, argv);
+    if (!strcmp(m, "getspeed")) return mode_getspeed(argc, argv);
     printf("unknown mode %s\n", m);
     return 2;
 }

@@ -34,6 +34,8 @@ from pathlib import Path
 from typing import Any, NamedTuple
 from xml.etree.ElementTree import Element
 
+import numpy as np
+
 from ..errors import GeorotorError, NonFiniteError, Range, shown
 from . import state as blobs
 from .sequence import (
@@ -130,6 +132,12 @@ class Slave:
         self._stale: frozenset[str] = frozenset()
         self._certificates: list[tuple[Callable[[Any], bool], tuple[str, ...]]] = []
         self._timed = False  # the core has a time t that follows the master's clock
+        # FMI 3.0's array outputs (declare3): not in fmi_vars, so the FMI 2.0 FMU, the value
+        # buffers and the state blobs never see them; computed from the core when read
+        self.fmi3_arrays: list[Var] = []
+        self._array_fns: dict[int, Callable[[], Any]] = {}
+        # their value buffers for the C layer (_fmi_arrays): elements and a freshness byte each
+        self._abufs: dict[int, tuple[array, array]] = {}
         self.declare()
         self._starts = dict(self.values)
         self._names = {kind: {v.vr: v.name for v in self.fmi_vars if v.type == kind}
@@ -172,7 +180,9 @@ class Slave:
     def _publish(self) -> None:
         """Every Real, Integer and Boolean value into the buffers, flagged as the mode allows:
         fresh (served by C) in stepComplete and terminated unless a lazy output is stale;
-        direct sets of plain inputs where an input may be set."""
+        direct sets of plain inputs where an input may be set; and the array outputs."""
+        if self._abufs:
+            self._publish_arrays()
         v, rb, ib, fl = self.values, self._rbuf, self._ibuf, self._flags
         readable = self.mode in (STEP_COMPLETE, TERMINATED)
         direct = self.mode in (INSTANTIATED, INITIALIZATION, STEP_COMPLETE)
@@ -205,6 +215,54 @@ class Slave:
     # --- declarations (subclasses) -----------------------------------------------------
     def declare(self) -> None:
         raise NotImplementedError
+
+    def declare3(self) -> None:
+        """FMI 3.0's extra variables (:meth:`array_output`), declared when an FMU says it is
+        FMI 3.0 (:meth:`_fmi_use_version`); none by default."""
+
+    def array_output(self, name: str, size: int, description: str,
+                     value: Callable[[], Any]) -> Var:
+        """An FMI 3.0 array output of ``size`` Float64 elements (a Dimension of that start),
+        ``value()``: its elements from the core (a sequence of that length). Its value
+        reference follows the FMI 3.0 time's (:attr:`time_vr`)."""
+        vr = self.time_vr + 1 + len(self.fmi3_arrays)
+        var = Var(name, "Real", "output", "continuous", 0.0, description, None, "calculated",
+                  None, None, vr)
+        var.size = size
+        self.fmi3_arrays.append(var)
+        self._array_fns[vr] = value
+        self._abufs[vr] = (array("d", bytes(8 * size)), array("B", bytes(1)))
+        return var
+
+    def _fmi_arrays(self) -> tuple:
+        """For the C layer, once per instance: (vr, elements, fresh) of each array output;
+        the C layer serves a get from ``elements`` while ``fresh[0]`` is 1 (after a step, or
+        once a get computed them), else asks Python."""
+        return tuple((vr, *bufs) for vr, bufs in self._abufs.items())
+
+    def _publish_arrays(self) -> None:
+        """Each array output into its buffer, fresh if the mode lets a get read it and every
+        element is finite (else a get asks Python, which names what is wrong)."""
+        readable = self.mode in (STEP_COMPLETE, TERMINATED)
+        for var in self.fmi3_arrays:
+            elements, fresh = self._abufs[var.vr]
+            fresh[0] = 0
+            if readable and self.core is not None:
+                got = np.asarray(self._array_fns[var.vr](), dtype=float)
+                if got.shape == (var.size,) and np.isfinite(got).all():
+                    np.frombuffer(elements, dtype=float)[:] = got
+                    fresh[0] = 1
+
+    def _array_values(self, var: Var) -> list[float]:
+        """An array output's elements, checked: as many as declared, finite."""
+        got = [float(x) for x in self._array_fns[var.vr]()]
+        if len(got) != var.size:
+            raise GeorotorError(var.name, f"this FMU declares {var.size} elements (its FMI 3.0 "
+                                f"Dimension), the model gives {len(got)}: choose a model of "
+                                f"{var.size} or build the FMU for this one")
+        if not all(math.isfinite(x) for x in got):
+            raise NonFiniteError(var.name, "an element is not a finite number")
+        return got
 
     def build(self) -> Any:
         """The core object from the current parameters (raise GeorotorError if bad)."""
@@ -433,6 +491,8 @@ class Slave:
         self._dirty = False
         self._read()
         self._check_outputs(calculated=True)
+        for var in self.fmi3_arrays:  # as many elements as the FMU declares, finite
+            self._array_values(var)
 
     def undo_step(self) -> None:
         """Take back the last step of the core (it keeps one step to undo)."""
@@ -445,6 +505,8 @@ class Slave:
         blobs) do not change; the messages name that version's calls, types and states."""
         if version not in (2, 3):
             return self._error(f"_fmi_use_version: FMI version {version!r} is not 2 or 3")
+        if version == 3 and self.fmi_version != 3:
+            self.declare3()
         self.fmi_version = version
         return OK
 
@@ -529,6 +591,8 @@ class Slave:
         # the master's clock, not a sum of H: a master computing t = t0 + n H would otherwise
         # drift away from the FMU's sum by ~n eps t and be refused
         self.time = end
+        if self._abufs:  # (FMI 3.0 array outputs)
+            self._publish_arrays()
         return OK  # the C layer copies the step outputs into its buffer (_fmi_buffers)
 
     def _bad_step(self, H: float) -> int:
@@ -564,7 +628,8 @@ class Slave:
         try:
             names = [table[vr] for vr in vrs]
         except KeyError as e:
-            if e.args[0] == self.time_vr and kind == "Real" and self.fmi_version == 3:
+            if kind == "Real" and self.fmi_version == 3 and (
+                    e.args[0] == self.time_vr or e.args[0] in self._array_fns):
                 return self._get_with_time(vrs)
             return self._error(f"fmi2Get{kind}: no {kind} variable has valueReference {e}"), []
         if self.mode == INITIALIZATION:
@@ -587,18 +652,37 @@ class Slave:
         return len(self.fmi_vars)
 
     def _get_with_time(self, vrs: list[int]) -> tuple[int, list]:
-        """An FMI 3.0 get of Float64 values that include the independent variable: the others
-        as any get (the same checks), time where it was asked for."""
-        tvr = self.time_vr
-        status, others = self._fmi_get("Real", [vr for vr in vrs if vr != tvr])
+        """An FMI 3.0 get of Float64 values that include the independent variable or array
+        outputs: the scalars as any get (the same checks, the core built in initialization
+        mode), time where it was asked for, each array's elements in its place (the values
+        flattened, as FMI 3.0 passes them)."""
+        tvr, fns = self.time_vr, self._array_fns
+        status, others = self._fmi_get("Real", [vr for vr in vrs if vr != tvr and vr not in fns])
         if status > WARNING:
             return status, []
         rest = iter(others)
-        return status, [self.time if vr == tvr else next(rest) for vr in vrs]
+        arrays = {a.vr: a for a in self.fmi3_arrays}
+        out: list = []
+        try:
+            for vr in vrs:
+                if vr == tvr:
+                    out.append(self.time)
+                elif vr in fns:
+                    out.extend(self._array_values(arrays[vr]))
+                else:
+                    out.append(next(rest))
+        except Exception as e:
+            return self._refuse("fmi2GetReal", e), []
+        return status, out
 
     def _fmi_set(self, kind: str, vrs: list[int], values: list) -> int:
         if not legal("fmi2Set", self.mode):
             return self._illegal("fmi2Set", f"fmi2Set{kind}")
+        for vr in vrs:
+            if vr in self._array_fns or (vr == self.time_vr and self.fmi_version == 3):
+                name = "time" if vr == self.time_vr else next(
+                    a.name for a in self.fmi3_arrays if a.vr == vr)
+                return self._error(f"fmi2Set{kind}: {name!r} cannot be set (an output)")
         if len(vrs) != len(values):
             return self._error(f"fmi2Set{kind}: {len(vrs)} references but {len(values)} values")
         staged: dict[str, Any] = {}
@@ -714,5 +798,7 @@ class Slave:
                            log_categories=dict(self.log_categories))
 
     def to_xml(self, guid: str, generation_date: str = "", fmi_version: int = 2) -> Element:
+        if fmi_version == 3:
+            self._fmi_use_version(3)  # its extra variables (declare3)
         return model_description(self.description(guid, generation_date), self.fmi_vars,
-                                 fmi_version)
+                                 fmi_version, self.fmi3_arrays)

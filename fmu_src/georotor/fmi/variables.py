@@ -52,6 +52,8 @@ class Var:
     # String values: the longest accepted (a model path, a method name; a speed table sets
     # its own). A bound on what a set or a state blob may hold (fmi.state.bytes_limit).
     max_length: int = MAX_STRING
+    # FMI 3.0 array outputs (Slave.array_output): the number of elements (one dimension)
+    size: int = 1
 
     def __post_init__(self) -> None:
         if self.type not in TYPES:
@@ -120,14 +122,14 @@ class Description:
     license: str = ""
 
 
-def model_description(d: Description, variables: Sequence[Var], fmi_version: int = 2
-                      ) -> Element:
+def model_description(d: Description, variables: Sequence[Var], fmi_version: int = 2,
+                      arrays: Sequence[Var] = ()) -> Element:
     """The whole model description: co-simulation capabilities, units with SI base units,
     variables with unit, min/max and start, and the model structure with the outputs'
     dependencies on inputs (their direct feedthrough); FMI 2.0's or (``fmi_version`` 3) FMI
     3.0's, from the same declarations."""
     if fmi_version == 3:
-        return model_description3(d, variables)
+        return model_description3(d, variables, arrays)
     attrs = {"fmiVersion": "2.0", "modelName": d.model_name, "guid": f"{{{d.guid}}}",
              "description": d.description, "generationTool": d.generation_tool,
              "variableNamingConvention": "flat", "numberOfEventIndicators": "0"}
@@ -211,13 +213,15 @@ def _units(root: Element, variables: Sequence[Var], also: tuple[str, ...] = ()) 
             SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[u].items()})
 
 
-def model_description3(d: Description, variables: Sequence[Var]) -> Element:
+def model_description3(d: Description, variables: Sequence[Var], arrays: Sequence[Var] = ()
+                       ) -> Element:
     """The FMI 3.0 model description of the same variables: co-simulation without event mode,
     early return or intermediate update; FMU state get, set and serialize as in FMI 2.0; the
     variables typed Float64/Int32/Boolean/String with the same names, value references,
     causalities, variabilities, units, ranges and starts; the model structure by value
     reference (FMI 3.0's ModelStructure refers to value references, FMI 2.0's to indices);
-    and the independent variable, time in s."""
+    and the independent variable, time in s; ``arrays``: FMI 3.0 array outputs (Float64 with
+    a Dimension), after time."""
     attrs = {"fmiVersion": "3.0", "modelName": d.model_name,
              "instantiationToken": f"{{{d.guid}}}", "description": d.description,
              "generationTool": d.generation_tool, "variableNamingConvention": "flat"}
@@ -268,6 +272,13 @@ def model_description3(d: Description, variables: Sequence[Var]) -> Element:
         el = SubElement(mv, FMI3_TYPES[var.type], a)
         if has_start and var.type == "String":
             SubElement(el, "Start", {"value": str(var.start)})
+    for var in arrays:
+        a = {"name": var.name, "valueReference": str(var.vr), "causality": "output",
+             "variability": "continuous", "initial": "calculated"}
+        if var.description:
+            a["description"] = var.description
+        el = SubElement(mv, "Float64", a)
+        SubElement(el, "Dimension", {"start": str(var.size)})
     ms = SubElement(root, "ModelStructure")
     vrs = {v.name: v.vr for v in variables}
     for v in variables:
@@ -277,8 +288,12 @@ def model_description3(d: Description, variables: Sequence[Var]) -> Element:
             if v.depends_on:
                 a["dependenciesKind"] = " ".join(v.depends_kind for _ in v.depends_on)
             SubElement(ms, "Output", a)
+    for v in arrays:  # the core's state: no input feeds through
+        SubElement(ms, "Output", {"valueReference": str(v.vr), "dependencies": ""})
     for v in variables:
         if (v.causality == "output" and v.initial != "exact") or (
                 v.causality == "calculatedParameter"):
             SubElement(ms, "InitialUnknown", {"valueReference": str(v.vr)})
+    for v in arrays:
+        SubElement(ms, "InitialUnknown", {"valueReference": str(v.vr)})
     return root

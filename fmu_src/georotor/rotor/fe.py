@@ -452,6 +452,15 @@ class FERotorModel:
         """x, y, vx, vy of each port at the current state, port after port."""
         return (self._port_rows @ self.core.x).tolist()
 
+    def displacements(self) -> np.ndarray:
+        """Every nodal displacement: the model's ndof generalized coordinates q (in its dof
+        order, dofs_per_node per node) at the current state: x[:ndof] of the full model, Phi
+        eta of the modal one (the rows of _reaction_rows)."""
+        x = self.core.x
+        if self.Phi is None:
+            return x[:self.fe.ndof].copy()
+        return self.Phi @ x[:self.Phi.shape[1]]
+
     def probe(self) -> tuple[float, float]:
         """(probe_x, probe_y) at the current state (the hot path of a step)."""
         x = self.core.x

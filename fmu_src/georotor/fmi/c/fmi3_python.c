@@ -10,8 +10,9 @@
  *  - fmi3EnterInitializationMode carries FMI 2.0's fmi2SetupExperiment: both are done, in that
  *    order (the Python slave's same two calls);
  *  - Float64/Int32/Boolean/String are FMI 2.0's Real/Integer/Boolean/String; fmi3Boolean is a
- *    C bool (fmi2Boolean an int): converted here. Every variable is a scalar, so nValues must
- *    equal nValueReferences (FMI 3.0: nValues counts the array elements);
+ *    C bool (fmi2Boolean an int): converted here. nValues counts array elements (FMI 3.0):
+ *    the Float64 array outputs (Slave.array_output, FMI 3.0 only) are served by the slave,
+ *    which flattens them; every other variable is a scalar, one value a reference;
  *  - fmi3DoStep's extra results: no event handling is ever needed, no early return, no request
  *    to terminate; lastSuccessfulTime is the slave's time after the call (the end of the step,
  *    or the time it had if the step was refused);
@@ -152,7 +153,61 @@ SIMPLE(Reset, "_fmi_reset")
         LEAVE                                                                              \
     }
 
-GETTER(GetFloat64, fmi3Float64, 0, 'R', reals, AS_IS, PyFloat_AsDouble)
+/* The fast path of a get with array outputs: every vr a fresh scalar Real or a fresh array,
+ * their values exactly nValues; no Python, no GIL (as GR_FAST_GET). 1: served. */
+static int gr_fast_get_arrays(void *comp, const fmi3ValueReference vr[], size_t nvr,
+                              fmi3Float64 value[], size_t nValues)
+{
+    Component *fc = gr_checked(comp, "fmi3GetFloat64", &N);
+    if (fc == NULL || vr == NULL || value == NULL || !fc->flags || fc->n_arr == 0
+        || !gr_py_alive())
+        return 0;
+    /* one pass, checking and copying: a refusal leaves values written in part, which the
+     * slow path then writes whole (or, on an error, leaves undefined, as FMI 3.0 allows) */
+    size_t k = 0;
+    for (size_t i = 0; i < nvr; i++) {
+        uint32_t v = vr[i];
+        if (v < fc->nvars) {
+            if (fc->kinds[v] != 'R' || !(fc->flags[v] & F_FRESH) || k >= nValues) return 0;
+            value[k++] = fc->reals[v];
+            continue;
+        }
+        size_t a = 0;
+        while (a < fc->n_arr && fc->arr_vr[a] != v) a++;
+        if (a == fc->n_arr || !fc->arr_fresh[a][0] || fc->arr_len[a] > nValues - k) return 0;
+        memcpy(value + k, fc->arr_ptr[a], fc->arr_len[a] * sizeof(double));
+        k += fc->arr_len[a];
+    }
+    if (k != nValues) return 0;
+    return 1;
+}
+
+/* fmi3GetFloat64: scalars (the fast path, else the slave) and the FMI 3.0 array outputs
+ * (Slave.array_output; nValues counts their elements: the slave's answer, checked against it) */
+static fmi3Status GetFloat64(fmi3Instance comp, const fmi3ValueReference vr[], size_t nvr,
+                             fmi3Float64 value[], size_t nValues)
+{
+    const char *where = "fmi3GetFloat64";
+    if (nValues == nvr) {
+        GR_FAST_GET(&N, 'R', reals, AS_IS)
+    } else if (gr_fast_get_arrays(comp, vr, nvr, value, nValues)) {
+        return fmi3OK;
+    }
+    ENTER(where)
+    if ((nvr > 0 || nValues > 0) && (vr == NULL || value == NULL)) {
+        gr_log(c, GR_ERROR, "logStatusError", N.get_null);
+    } else {
+        PyObject *vals = gr_call_get_n(c, 0, vr, nvr, nValues, &st_, where);
+        if (vals) {
+            for (size_t i = 0; i < nValues; i++)
+                value[i] = PyFloat_AsDouble(PyList_GetItem(vals, (Py_ssize_t)i));
+            if (PyErr_Occurred()) st_ = gr_py_error(c, where);
+            Py_DECREF(vals);
+        }
+    }
+    LEAVE
+}
+
 GETTER(GetInt32, fmi3Int32, 1, 'I', ints, AS_IS, PyLong_AsLong)
 GETTER(GetBoolean, fmi3Boolean, 2, 'B', ints, AS_BOOL, gr_py_as_boolean)
 
@@ -193,7 +248,27 @@ static fmi3Status GetString(fmi3Instance comp, const fmi3ValueReference vr[], si
         LEAVE                                                                              \
     }
 
-SETTER(SetFloat64, fmi3Float64, 0, 'R', reals, FINITE, PyFloat_FromDouble)
+/* fmi3SetFloat64: the fast path, else the slave (which refuses the array outputs and a count
+ * of values that is not one a reference) */
+static fmi3Status SetFloat64(fmi3Instance comp, const fmi3ValueReference vr[], size_t nvr,
+                             const fmi3Float64 value[], size_t nValues)
+{
+    const char *where = "fmi3SetFloat64";
+    if (nValues == nvr) {
+        GR_FAST_SET(&N, 'R', reals, FINITE)
+    }
+    ENTER(where)
+    if ((nvr > 0 || nValues > 0) && (vr == NULL || value == NULL)) {
+        gr_log(c, GR_ERROR, "logStatusError", "fmi3SetFloat64: valueReferences or values is NULL");
+    } else {
+        PyObject *vals = PyList_New((Py_ssize_t)nValues);
+        for (size_t i = 0; vals && i < nValues; i++)
+            PyList_SetItem(vals, (Py_ssize_t)i, PyFloat_FromDouble(value[i]));
+        st_ = gr_call_set(c, 0, vr, nvr, vals);
+    }
+    LEAVE
+}
+
 SETTER(SetInt32, fmi3Int32, 1, 'I', ints, ANY, PyLong_FromLong)
 SETTER(SetBoolean, fmi3Boolean, 2, 'B', ints, ANY, PyBool_FromLong)
 

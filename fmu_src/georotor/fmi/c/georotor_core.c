@@ -513,8 +513,79 @@ static int bind_buffers(Component *c)
     return 0;
 }
 
+/* slave._fmi_arrays() -> ((vr, elements: array('d'), fresh: array('B')), ...) (FMI 3.0's array
+ * outputs; none for FMI 2.0), pinned as bind_buffers pins its arrays */
+static int bind_arrays(Component *c)
+{
+    PyObject *r = PyObject_CallMethod(c->slave, "_fmi_arrays", NULL);
+    if (!r) return -1;
+    if (!PyTuple_Check(r)) {
+        Py_DECREF(r);
+        PyErr_SetString(PyExc_TypeError, "_fmi_arrays must return a tuple");
+        return -1;
+    }
+    size_t n = (size_t)PyTuple_Size(r);
+    c->arr_vr = (uint32_t *)calloc(n + 1, sizeof(uint32_t));
+    c->arr_ptr = (double **)calloc(n + 1, sizeof(double *));
+    c->arr_len = (size_t *)calloc(n + 1, sizeof(size_t));
+    c->arr_fresh = (uint8_t **)calloc(n + 1, sizeof(uint8_t *));
+    c->arr_pins = (PyObject **)calloc(4 * n + 1, sizeof(PyObject *));
+    if (!c->arr_vr || !c->arr_ptr || !c->arr_len || !c->arr_fresh || !c->arr_pins) {
+        Py_DECREF(r);
+        PyErr_NoMemory();
+        return -1;
+    }
+    for (size_t i = 0; i < n; i++) {
+        PyObject *e = PyTuple_GetItem(r, (Py_ssize_t)i);
+        if (!PyTuple_Check(e) || PyTuple_Size(e) != 3) {
+            Py_DECREF(r);
+            PyErr_SetString(PyExc_TypeError, "_fmi_arrays: (vr, elements, fresh) each");
+            return -1;
+        }
+        PyObject *elements = PyTuple_GetItem(e, 1), *fresh = PyTuple_GetItem(e, 2);
+        PyObject *len = PyObject_CallMethod(elements, "__len__", NULL);
+        size_t k = len ? (size_t)PyLong_AsSsize_t(len) : 0;
+        Py_XDECREF(len);
+        c->arr_pins[4 * i] = elements; Py_INCREF(elements);
+        c->arr_pins[4 * i + 1] = fresh; Py_INCREF(fresh);
+        c->arr_pins[4 * i + 2] = PyMemoryView_FromObject(elements);
+        c->arr_pins[4 * i + 3] = PyMemoryView_FromObject(fresh);
+        c->n_arr = i + 1; /* (what is pinned is released, whatever fails next) */
+        c->arr_vr[i] = (uint32_t)PyLong_AsUnsignedLong(PyTuple_GetItem(e, 0));
+        c->arr_len[i] = k;
+        c->arr_ptr[i] = (double *)array_address(elements, k, sizeof(double));
+        c->arr_fresh[i] = c->arr_ptr[i] ? (uint8_t *)array_address(fresh, 1, 1) : NULL;
+        if (PyErr_Occurred() || !c->arr_pins[4 * i + 2] || !c->arr_pins[4 * i + 3]
+            || !c->arr_ptr[i] || !c->arr_fresh[i]) {
+            Py_DECREF(r);
+            if (!PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "_fmi_arrays: buffers");
+            return -1;
+        }
+    }
+    Py_DECREF(r);
+    return 0;
+}
+
+static void release_arrays(Component *c)
+{
+    for (size_t i = 0; c->arr_pins && i < c->n_arr; i++) {
+        for (int j = 2; j < 4; j++) {
+            if (c->arr_pins[4 * i + j]) {
+                PyObject *r = PyObject_CallMethod(c->arr_pins[4 * i + j], "release", NULL);
+                if (!r) PyErr_Clear();
+                Py_XDECREF(r);
+            }
+        }
+        for (int j = 0; j < 4; j++) Py_CLEAR(c->arr_pins[4 * i + j]);
+    }
+    free(c->arr_vr); free(c->arr_ptr); free(c->arr_len); free(c->arr_fresh); free(c->arr_pins);
+    c->arr_vr = NULL; c->arr_ptr = NULL; c->arr_len = NULL; c->arr_fresh = NULL;
+    c->arr_pins = NULL; c->n_arr = 0;
+}
+
 static void release_buffers(Component *c)
 {
+    release_arrays(c);
     for (int i = 0; i < 4; i++) {
         if (c->views[i]) {
             PyObject *r = PyObject_CallMethod(c->views[i], "release", NULL);
@@ -619,7 +690,7 @@ Component *gr_instantiate(const GrNames *nm, const char *instanceName, const cha
             snprintf(what, sizeof what, "%s (the slave lacks the georotor FMI interface)",
                      nm->instantiate);
             fail = what;
-        } else if (bind_buffers(c) != 0) {
+        } else if (bind_buffers(c) != 0 || (nm->version == 3 && bind_arrays(c) != 0)) {
             snprintf(what, sizeof what, "%s (the slave's value buffers)", nm->instantiate);
             fail = what;
         }
@@ -723,6 +794,14 @@ PyObject *gr_vr_list(const uint32_t vr[], size_t nvr)
 /* the slow path: slave._fmi_get(kind, vrs) -> (status, values) */
 PyObject *gr_call_get(Component *c, int kind, const uint32_t vr[], size_t nvr, int *st)
 {
+    return gr_call_get_n(c, kind, vr, nvr, nvr, st, NULL);
+}
+
+/* the same with ``nvalues`` values expected (FMI 3.0: arrays count their elements); another
+ * count is refused with a message naming ``where`` (NULL: refused without one) */
+PyObject *gr_call_get_n(Component *c, int kind, const uint32_t vr[], size_t nvr,
+                        size_t nvalues, int *st, const char *where)
+{
     PyObject *vrs = gr_vr_list(vr, nvr);
     PyObject *r = vrs ? PyObject_CallFunctionObjArgs(c->get, gr_kind_str[kind], vrs, NULL) : NULL;
     Py_XDECREF(vrs);
@@ -738,8 +817,16 @@ PyObject *gr_call_get(Component *c, int kind, const uint32_t vr[], size_t nvr, i
     long sv = PyLong_AsLong(s);
     *st = (sv < 0 || sv > 4) ? GR_ERROR : (int)sv;
     gr_drain_log(c);
-    if (*st > GR_WARNING || PyList_Size(vals) != (Py_ssize_t)nvr) {
-        if (*st <= GR_WARNING) *st = GR_ERROR;
+    if (*st > GR_WARNING || PyList_Size(vals) != (Py_ssize_t)nvalues) {
+        if (*st <= GR_WARNING) {
+            *st = GR_ERROR;
+            if (where) {
+                char buf[300];
+                snprintf(buf, sizeof buf, "%s: nValues is %zu, but the %zu variables referenced "
+                         "have %zd values", where, nvalues, nvr, PyList_Size(vals));
+                gr_log(c, GR_ERROR, "logStatusError", buf);
+            }
+        }
         Py_DECREF(r);
         return NULL;
     }

@@ -70,6 +70,14 @@ typedef struct Component {
     PyObject **out_key, **in_key;
     char *in_kind;
     size_t nvars;
+    /* FMI 3.0 array outputs (Slave._fmi_arrays): vr, elements, length, freshness byte; the
+     * arrays and a memoryview of each are held (pins) */
+    size_t n_arr;
+    uint32_t *arr_vr;
+    double **arr_ptr;
+    size_t *arr_len;
+    uint8_t **arr_fresh;
+    PyObject **arr_pins;
     const GrNames *nm;
     gr_emit_fn *emit;  /* NULL: no logger */
     void *log_env;     /* the host's componentEnvironment / instanceEnvironment */
@@ -109,6 +117,8 @@ void gr_pull_inputs(Component *c);
 void gr_publish_step(Component *c);
 PyObject *gr_vr_list(const uint32_t vr[], size_t nvr);
 PyObject *gr_call_get(Component *c, int kind, const uint32_t vr[], size_t nvr, int *st);
+PyObject *gr_call_get_n(Component *c, int kind, const uint32_t vr[], size_t nvr,
+                        size_t nvalues, int *st, const char *where);
 int gr_call_set(Component *c, int kind, const uint32_t vr[], size_t nvr, PyObject *vals);
 int gr_py_as_boolean(PyObject *v);
 int gr_get_strings(Component *c, const uint32_t vr[], size_t nvr, const char *value[],

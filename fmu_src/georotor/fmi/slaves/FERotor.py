@@ -75,7 +75,7 @@ from ...rotor.fe import (
     check_shaft,
     fe_method,
 )
-from ...rotor.fedata import BUNDLED, MEMORY_BUDGET, load
+from ...rotor.fedata import BUNDLED, MEMORY_BUDGET, load, memory_need
 from ...rotor.model import check_input_mode
 from ...rotor.runup import HOLD, check_outside_grid
 from ..slave import WARNING, Slave
@@ -203,6 +203,17 @@ class FERotor(Slave):
                                   "rad/s")
         for k in range(1, len(self.port_nodes) + 1):
             C(f"port{k}_node", f"node of port {k}", type="Integer")
+
+    def declare3(self) -> None:
+        """FMI 3.0: q, every nodal displacement, one array of the model's ndof elements (the
+        model this FMU is built with: its Dimension is fixed, so another model of a different
+        ndof is refused; FMI 3.0 sizes an array from a structural parameter, which the
+        importer sets, while ndof follows from the model file)."""
+        ndof = memory_need(self._model(), self.package_path("rotor", "fe_models"))[1]
+        self.array_output("q", ndof, "every nodal displacement: the model's generalized "
+                          "coordinates in its dof order (x, y and the rotations of each node, "
+                          "dofs_per_node per node; m and rad)",
+                          lambda: self.core.displacements())
 
     def _reactions(self):
         """The outputs with the reactions, computed once per state (they are lazy)."""
