@@ -284,3 +284,23 @@ def test_q_holds_every_nodal_displacement(fmu_dir: Path, fmu3_dir: Path, model: 
         assert inst.log[-1][1] == "fmi3SetFloat64: 'q' cannot be set (an output)"
     finally:
         inst.close()
+
+
+def test_a_model_of_another_size_is_refused(fmu3_dir: Path, tmp_path: Path) -> None:
+    """q's Dimension is fixed at build: FERotor with a model of another ndof is refused at
+    exitInitializationMode, naming q and both sizes, and stays in Initialization Mode."""
+    inst = Instance(fmu3_dir / "FERotor.fmu", tmp_path)
+    try:
+        (q,) = [v for v in inst.md.modelVariables if v.name == "q"]
+        ndof = int(q.dimensions[0].start)
+        s, vr = inst.s, inst.vr
+        s.enterInitializationMode(startTime=0.0)
+        s.setString([vr["model"]], ["compressor_example"])
+        assert inst.status("fmi3ExitInitializationMode") == 3
+        msg = inst.log[-1][1]
+        assert msg.startswith(f"fmi3ExitInitializationMode: q: this FMU declares {ndof} "
+                              "elements") and "the model gives" in msg
+        s.setString([vr["model"]], ["rotor_example"])  # still in Initialization Mode
+        s.exitInitializationMode()
+    finally:
+        inst.close()

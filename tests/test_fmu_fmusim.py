@@ -1,6 +1,7 @@
 """The Reference-FMUs' fmusim (C; FMI 2.0 and 3.0) runs the FMI 3.0 build: each model's
 cross-check experiment (models/<Model>/: stop time, step, input file) under ``env -i``, FMI 3.0
-and FMI 2.0 alike. Its FMI 3.0 output file is its FMI 2.0 output file byte for byte; for the
+and FMI 2.0 alike. Its FMI 3.0 output file is its FMI 2.0 output file character for character
+(FERotor's with the FMI 3.0 array q after the same columns); for the
 models without inputs it is fmpy's run of the same FMU to the digits fmusim prints (with inputs
 the two hosts interpolate them with their own arithmetic, and their clocks round differently:
 an output that cancels, such as a bearing force through zero, then differs beyond the printed
@@ -17,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import simulate_fmu
+from fmpy import read_model_description, simulate_fmu
 from fmpy.util import read_csv
 from test_fmu_c_host import blas_env
 from test_fmu_fmi3 import run_options
@@ -53,7 +54,17 @@ def test_fmusim_runs_fmi3_as_fmi2_and_as_fmpy(fmu_dir: Path, fmu3_dir: Path, mod
                                               tmp_path: Path) -> None:
     out3 = fmusim(fmu3_dir / f"{model}.fmu", model, tmp_path / "fmi3.csv")
     out2 = fmusim(fmu_dir / f"{model}.fmu", model, tmp_path / "fmi2.csv")
-    assert out3.read_bytes() == out2.read_bytes()
+    # the FMI 2.0 file's columns, as printed, and FMI 3.0's array q after them (FERotor)
+    rows2 = out2.read_text().splitlines()
+    rows3 = out3.read_text().splitlines()
+    assert len(rows3) == len(rows2)
+    if model.startswith("FERotor"):  # fmusim prints an array as one column, space-separated
+        ndof = int(read_model_description(str(fmu3_dir / f"{model}.fmu")).modelVariables[
+            -1].dimensions[0].start)
+        assert rows3[0] == rows2[0] + ',"q"'
+        assert all(len(r.rsplit(",", 1)[1].split()) == ndof for r in rows3[1:])
+        rows3 = [r.rsplit(",", 1)[0] for r in rows3]
+    assert rows3 == rows2
     if (ROOT / "models" / model / f"{model}_in.csv").is_file():
         return
     got = read_csv(str(out3))
