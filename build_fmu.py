@@ -28,7 +28,9 @@ from georotor.build.fmu import (  # noqa: E402, F401  (the tests and benchmarks 
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from georotor.host.console import first_sentence
+
+    ap = argparse.ArgumentParser(description=first_sentence(__doc__))
     ap.add_argument("--out", type=Path, default=ROOT / "models", help="where the FMUs go")
     ap.add_argument("--demo", action="store_true", help="then run the main demo")
     args = ap.parse_args(argv)

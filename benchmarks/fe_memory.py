@@ -63,7 +63,9 @@ def measure(path: str, method: str, H: float, h: float) -> tuple[float, str]:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from georotor.host.console import first_sentence
+
+    ap = argparse.ArgumentParser(description=first_sentence(__doc__))
     ap.add_argument("--ndof", type=int, nargs="+", default=[160, 400])
     ap.add_argument("--methods", nargs="+", default=None, help="only these methods")
     args = ap.parse_args()

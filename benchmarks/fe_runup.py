@@ -251,7 +251,9 @@ def ferotor_fmu(fmu_dir: Path | None) -> FMU | None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from georotor.host.console import first_sentence
+
+    ap = argparse.ArgumentParser(description=first_sentence(__doc__))
     ap.add_argument("--repeats", type=int, default=5, help="runs of each (the minimum counts)")
     ap.add_argument("--fmu-dir", type=Path, default=None,
                     help="where FERotor.fmu is (default: built now into a temporary folder)")

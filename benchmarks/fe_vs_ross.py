@@ -536,7 +536,9 @@ def stacked(m: fedata.FEModel, copies: int) -> fedata.FEModel:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from georotor.host.console import first_sentence
+
+    ap = argparse.ArgumentParser(description=first_sentence(__doc__))
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--fmu-dir", type=Path, default=None, help="built FMUs (default: build now)")
     ap.add_argument("--quick", action="store_true", help="fewer sizes in the scaling part")

@@ -474,7 +474,9 @@ def in_process(reps: int, n: int = 20000) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from georotor.host.console import first_sentence
+
+    ap = argparse.ArgumentParser(description=first_sentence(__doc__))
     ap.add_argument("--reps", type=int, default=15, help="interleaved repetitions")
     ap.add_argument("--fmu-dir", type=Path, default=None,
                     help="folder with a built JeffcottRotor.fmu (default: build one fresh)")

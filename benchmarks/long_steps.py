@@ -132,7 +132,9 @@ def cases() -> dict[str, tuple[RotorModel, str, float]]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args(argv)
+    from georotor.host.console import first_sentence
+
+    argparse.ArgumentParser(description=first_sentence(__doc__)).parse_args(argv)
     for label, (model, method, h) in cases().items():
         print(label)
         worst = 0.0

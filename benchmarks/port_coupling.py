@@ -141,7 +141,9 @@ def motor_table(quick: bool) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from georotor.host.console import first_sentence
+
+    ap = argparse.ArgumentParser(description=first_sentence(__doc__))
     ap.add_argument("--quick", action="store_true", help="fewer step sizes")
     args = ap.parse_args(argv)
     ports_table(args.quick)

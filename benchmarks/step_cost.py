@@ -78,7 +78,9 @@ def run_tree(src: Path) -> dict[str, float]:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from georotor.host.console import first_sentence
+
+    ap = argparse.ArgumentParser(description=first_sentence(__doc__))
     ap.add_argument("--baseline", type=Path, help="root of the tree to compare with")
     ap.add_argument("--reps", type=int, default=7)
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)

@@ -106,7 +106,9 @@ def run(fmu: str, t_end: float, step: float, repeat: int) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from georotor.host.console import first_sentence
+
+    ap = argparse.ArgumentParser(description=first_sentence(__doc__))
     ap.add_argument("--fmu", default=str(ROOT / "models" / "JeffcottRotor.fmu"))
     ap.add_argument("--t-end", type=float, default=2000.0)
     ap.add_argument("--step", type=float, default=0.1)

@@ -221,7 +221,9 @@ def plot(rows: list[dict], summary: dict, path: str, T: float) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    from georotor.host.console import first_sentence
+
+    p = argparse.ArgumentParser(description=first_sentence(__doc__))
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--quick", action="store_true", help="T = 2000 s, few settings (smoke run)")
     args = p.parse_args(argv)

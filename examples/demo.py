@@ -66,15 +66,18 @@ def main(argv: list[str] | None = None) -> None:
     from georotor.core.exact import exact_solution
     from georotor.core.forcing import unbalance
     from georotor.core.systems import jeffcott
+    from georotor.host.console import add_run_options, first_sentence, set_blas_threads
     from georotor.host.cosim import System, simulate
     from georotor.host.progress import Progress
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=first_sentence(__doc__))
     ap.add_argument("--fmu-dir", type=Path, default=ROOT / "models",
                     help="where the built FMUs are (python build_fmu.py)")
     ap.add_argument("--out", type=Path, default=ROOT / "demo")
     ap.add_argument("--t-end", type=float, default=2000.0)
+    add_run_options(ap)
     args = ap.parse_args(argv)
+    set_blas_threads(args.blas_threads)
     args.out.mkdir(parents=True, exist_ok=True)
 
     results, walls = {}, {}
@@ -87,7 +90,7 @@ def main(argv: list[str] | None = None) -> None:
         print(f"co-simulating: {label} (H = {H} s, h = {H_INT} s, T = {args.t_end:g} s)",
               flush=True)
         t0 = time.perf_counter()
-        bar = Progress(args.t_end, label=f"  {name}", lines=4)
+        bar = Progress(args.t_end, label=f"  {name}", enabled=not args.no_progress, unit="s")
         results[name] = simulate(s, args.t_end, H, outputs=["rotor.q1"], progress=bar)
         bar.close()
         walls[name] = time.perf_counter() - t0

@@ -31,9 +31,18 @@ sys.path.insert(0, str(ROOT / "fmu_src"))
 from georotor.analysis import campbell, unbalance_response  # noqa: E402
 from georotor.analysis.campbell import ZETA_MAX  # noqa: E402
 from georotor.analysis.plot import plot_campbell, plot_unbalance  # noqa: E402
+from georotor.host.console import add_run_options, progress, set_blas_threads  # noqa: E402
 from georotor.rotor import fedata  # noqa: E402
 
 REF = json.loads((ROOT / "models" / "fe" / "ross_reference.json").read_text())["models"]
+SHOW_PROGRESS = [True]  # --no-progress
+
+
+def bar(total: int, desc: str):
+    """A progress bar on a terminal (georotor.host.console.progress), none in a pipe."""
+    return progress(total, desc, SHOW_PROGRESS[0])
+
+
 MIDPOINT = {"midpoint": lambda z: (1 + z / 2) / (1 - z / 2),
             "gauss4": lambda z: (1 + z / 2 + z * z / 12) / (1 - z / 2 + z * z / 12)}
 
@@ -45,7 +54,7 @@ def lam_of(table) -> np.ndarray:
 
 def ross_figures() -> None:
     print("against ROSS 2.3.0 (stored references):")
-    for name in fedata.BUNDLED:
+    for name in bar_over(fedata.BUNDLED, "ROSS's eigenvalues and responses"):
         fe = fedata.load(name)
         ref = REF[name]["campbell"]
         worst = 0.0
@@ -76,7 +85,7 @@ def ross_figures() -> None:
 
 def closed_form_figures() -> None:
     print("numerical frequencies against R(h lambda) (max |w_h - closed| h):")
-    for name in fedata.BUNDLED:
+    for name in bar_over(fedata.BUNDLED, "the closed forms"):
         fe = fedata.load(name)
         speeds = [fe.speed_grid[0], fe.speed] if fe.has_speed_grid else [0.0, fe.speed]
         for method, R in MIDPOINT.items():
@@ -98,9 +107,9 @@ def fmu_figures(fmu_dir: Path) -> None:
 
     print("against FERotor.fmu's steady state (midpoint, h = 2.5e-5, harmonic fitted over 10 "
           "periods after the transient):")
-    for name, W in (("rotor_example_with_damping", 100.0), ("rotor_example_with_damping", 181.0),
-                    ("rotor_example_with_damping", 700.0),
-                    ("compressor_example", 1047.1975511965977)):
+    cases = (("rotor_example_with_damping", 100.0), ("rotor_example_with_damping", 181.0),
+             ("rotor_example_with_damping", 700.0), ("compressor_example", 1047.1975511965977))
+    for name, W in bar_over(cases, "FERotor.fmu's steady states"):
         fe = fedata.load(name)
         u = REF[name]["unbalance_response"]
         node, probe = u["unbalance_node"], u["probe_node"]
@@ -140,18 +149,38 @@ def cost() -> None:
               f"{(time.perf_counter() - t0) / 5:.2f} s a speed")
 
 
+def bar_over(items, desc: str):
+    """``items`` with a bar over them; the bar is closed before the caller prints its line
+    (tqdm.write would keep it, but a line printed after the loop is enough here)."""
+    b = bar(len(items), desc)
+    try:
+        for item in items:
+            yield item
+            b.update()
+    finally:
+        b.close()
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from georotor.host.console import first_sentence
+
+    ap = argparse.ArgumentParser(description=first_sentence(__doc__))
     ap.add_argument("--out", type=Path, default=ROOT / "docs", help="where the pictures go")
     ap.add_argument("--fmu-dir", type=Path, default=None, help="with FERotor.fmu: also the "
                     "comparison with its steady state")
+    add_run_options(ap)
     args = ap.parse_args(argv)
+    set_blas_threads(args.blas_threads)
+    SHOW_PROGRESS[0] = not args.no_progress
     args.out.mkdir(parents=True, exist_ok=True)
+    pictures = bar(41 + 400, "the pictures' speeds")
     t = campbell("rotor_example", np.linspace(0.0, 1000.0, 41), modes=6, method="midpoint",
-                 h=2e-3)
+                 h=2e-3, on_rows=lambda rows: pictures.update())
     plot_campbell(t, args.out / "campbell.png")
     u = unbalance_response("rotor_example_with_damping", 12, 1e-3,
-                           np.linspace(10.0, 1200.0, 400), 18)
+                           np.linspace(10.0, 1200.0, 400), 18,
+                           on_rows=lambda rows: pictures.update())
+    pictures.close()
     plot_unbalance(u, args.out / "unbalance.png")
     print(f"wrote {args.out / 'campbell.png'} and {args.out / 'unbalance.png'}")
     ross_figures()

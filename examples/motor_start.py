@@ -40,7 +40,9 @@ def envelope(angle: np.ndarray, r: np.ndarray, t: np.ndarray) -> tuple[np.ndarra
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from georotor.host.console import first_sentence
+
+    ap = argparse.ArgumentParser(description=first_sentence(__doc__))
     ap.add_argument("--fmu-dir", type=Path, default=ROOT / "models",
                     help="where the built FMUs are (python build_fmu.py)")
     ap.add_argument("--out", type=Path, default=Path("."), help="where motor_start.png goes")

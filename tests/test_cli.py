@@ -59,6 +59,23 @@ def read_csv(path: Path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
+def wait_for_rows(path: Path, n: int, proc: subprocess.Popen, timeout: float = 120) -> int:
+    """Wait until the CSV a running command appends to has ``n`` rows (the command's
+    journal flushes each row as it finishes; progress is shown on a terminal only); returns
+    how many it had. Fails if the command ends or the time runs out first."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists():
+            with open(path, "rb") as fh:
+                rows = fh.read().count(b"\n") - 1  # complete lines after the header
+            if rows >= n:
+                return rows
+        if proc.poll() is not None:
+            pytest.fail(f"the command ended (status {proc.returncode}) before {n} rows")
+        time.sleep(0.02)
+    pytest.fail(f"no {n} rows in {path} within {timeout} s")
+
+
 @pytest.fixture(scope="module")
 def jeffcott(fmu_dir: Path) -> str:
     return str(fmu_dir / "JeffcottRotor.fmu")
@@ -179,11 +196,7 @@ def test_a_scheduler_that_stops_answering_mid_sweep(jeffcott: str, tmp_path: Pat
                "--out", str(tmp_path)]
         p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              env=env)
-        lines = []
-        for line in p.stderr:
-            lines.append(line)
-            if "/40" in line and int(line.split("]")[1].split("/")[0]) >= 2:
-                break
+        wait_for_rows(tmp_path / "sweep.csv", 2, p)
         sched.send_signal(signal.SIGSTOP)
         t0 = time.monotonic()
         out, err = p.communicate(timeout=120)
@@ -252,14 +265,9 @@ def test_rows_reach_the_csv_as_they_finish(jeffcott: str, tmp_path: Path) -> Non
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          start_new_session=True,
                          env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})
-    done = 0
     try:
-        for line in p.stderr:  # not a tty: one progress line per tenth
-            if "/40" in line:
-                done = int(line.split("]")[1].split("/")[0])
-                if done >= 8:
-                    os.killpg(p.pid, signal.SIGKILL)
-                    break
+        done = wait_for_rows(tmp_path / "sweep.csv", 8, p)
+        os.killpg(p.pid, signal.SIGKILL)
         p.wait(timeout=60)
     finally:
         if p.poll() is None:

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from test_analysis import one_node
-from test_cli import georotor, one_line_error, read_csv
+from test_cli import georotor, one_line_error, read_csv, wait_for_rows
 
 from georotor import cli
 from georotor.analysis import unbalance_response
@@ -312,10 +312,6 @@ def test_an_all_zero_mass_matrix_is_called_so(tmp_path: Path) -> None:
 
 
 # --- Ctrl-C on georotor sweep --------------------------------------------------------------
-def _progress(line: str) -> bool:
-    return "/40" in line and line.startswith("[")
-
-
 def _workers(pid: int) -> list:
     """The dask worker processes (multiprocessing spawn children) of process ``pid``."""
     import psutil
@@ -351,7 +347,6 @@ def _interrupted_sweep(jeffcott: str, out: Path, how: str, delay: float
                          start_new_session=True,  # its own group, to signal like a terminal
                          env={**os.environ, "OPENBLAS_NUM_THREADS": "1"},
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    seen = []
     try:
         if how == "start":  # once both workers are spawned, while they start
             deadline = time.monotonic() + 120
@@ -361,16 +356,13 @@ def _interrupted_sweep(jeffcott: str, out: Path, how: str, delay: float
             assert all(_ignores_sigint(w.pid) for w in _workers(p.pid))
             os.killpg(p.pid, signal.SIGINT)
         else:
-            for line in p.stderr:  # not a tty: one progress line per tenth
-                seen.append(line)
-                if _progress(line) and int(line.split("]")[1].split("/")[0]) >= 4:
-                    if how == "pid":
-                        os.kill(p.pid, signal.SIGINT)
-                    else:
-                        os.killpg(p.pid, signal.SIGINT)
-                        time.sleep(delay)
-                        os.killpg(p.pid, signal.SIGINT)
-                    break
+            wait_for_rows(out / "sweep.csv", 4, p)
+            if how == "pid":
+                os.kill(p.pid, signal.SIGINT)
+            else:
+                os.killpg(p.pid, signal.SIGINT)
+                time.sleep(delay)
+                os.killpg(p.pid, signal.SIGINT)
         _, err = p.communicate(timeout=120)  # generous: only against a hang
     finally:
         if p.poll() is None:
@@ -384,7 +376,7 @@ def _interrupted_sweep(jeffcott: str, out: Path, how: str, delay: float
         time.sleep(0.2)
     else:
         pytest.fail("processes of the interrupted sweep are still alive")
-    lines = [line for line in ("".join(seen) + err).splitlines() if not _progress(line)]
+    lines = err.splitlines()  # (no progress bar: stderr is not a terminal)
     rows = read_csv(out / "sweep.csv") if (out / "sweep.csv").exists() else []
     return p.returncode, lines, rows
 

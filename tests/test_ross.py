@@ -225,17 +225,6 @@ def test_the_bundled_ip_is_the_gyroscopic_coupling_of_the_rigid_tilts(name: str)
     assert abs(float(Rb @ G @ Ra) + Ip) <= tol  # G skew: the other tilt's coupling is -Ip
 
 
-def test_export_ross_without_ross_is_one_line(tmp_path: Path) -> None:
-    if ROSS is not None:
-        pytest.skip("ROSS is installed here")
-    res = subprocess.run([sys.executable, "-m", "georotor.cli", "export-ross",
-                          "ross:rotor_example", "--out", str(tmp_path / "m.npz")],
-                         capture_output=True, text=True, timeout=120)
-    assert res.returncode == 2 and res.stdout == ""
-    lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1 and "ROSS is not importable" in lines[0] and "[ross]" in lines[0]
-
-
 # --- ROSS's run-up, stored ----------------------------------------------------------------
 RUNS = [(name, label) for name, m in REF.items() for label in m.get("runup", {})]
 

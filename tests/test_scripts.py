@@ -51,13 +51,23 @@ def test_georotor_names_exist(path: Path):
     assert not missing, f"{path.relative_to(ROOT)}: " + "; ".join(missing)
 
 
-RUNNABLE = sorted([*ROOT.glob("benchmarks/*.py"), *ROOT.glob("examples/*.py")])
+RUNNABLE = sorted([*ROOT.glob("benchmarks/*.py"), *ROOT.glob("examples/*.py"),
+                   ROOT / "build_fmu.py"])
+
+
+def help_description(text: str) -> str:
+    """The description argparse prints in --help: the paragraph after the usage."""
+    paragraphs = [" ".join(p.split()) for p in text.strip().split("\n\n")]
+    assert paragraphs[0].startswith("usage:") and len(paragraphs) > 2, text[:300]
+    return paragraphs[1]
 
 
 @pytest.mark.parametrize("path", RUNNABLE, ids=lambda p: str(p.relative_to(ROOT)))
 def test_help_runs_nothing_and_exits_0(path: Path):
     """``--help`` of every benchmark and example prints its usage and exits 0 (long_steps.py
-    ran its whole benchmark): module-level imports and the argument parser work."""
+    ran its whole benchmark): module-level imports and the argument parser work. Its
+    description is a whole sentence: four benchmarks' stopped mid-sentence ("...against
+    speed (the"), the docstring's first line where the sentence went on."""
     import subprocess
     import sys
 
@@ -65,3 +75,29 @@ def test_help_runs_nothing_and_exits_0(path: Path):
                        timeout=120, cwd=ROOT)
     assert r.returncode == 0, r.stderr[-2000:]
     assert r.stdout.lstrip().startswith("usage:"), r.stdout[:300]
+    description = help_description(r.stdout)
+    assert description[-1] in ".!?", description
+    assert description.count("(") == description.count(")"), description
+
+
+def test_the_paper_runs_help_describes_in_a_sentence():
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "georotor.paper", "--help"], capture_output=True,
+                       text=True, timeout=120, cwd=ROOT)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert help_description(r.stdout)[-1] in ".!?"
+
+
+def test_first_sentence():
+    from georotor.host.console import first_sentence
+
+    doc = """Run-ups: the envelope against speed (the
+    peak-hold curve), e.g. at two rates. Writes a picture.
+
+    More."""
+    assert first_sentence(doc) == ("Run-ups: the envelope against speed (the peak-hold "
+                                   "curve), e.g. at two rates.")
+    assert first_sentence("Modin, Sec. 5, reproduced. Then") == "Modin, Sec. 5, reproduced."
+    assert first_sentence("No full stop\n\nanother paragraph.") == "No full stop"

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import psutil
 import pytest
+from test_cli import wait_for_rows
 
 from georotor import cli, jeffcott, unbalance
 from georotor.core import bea
@@ -250,18 +251,13 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(fmu: str, tmp_path: Path) 
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          start_new_session=True,  # its own group, to signal like a terminal
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    seen = []
     try:
-        for line in p.stderr:  # not a tty: one progress line per tenth
-            seen.append(line)
-            if "/40" in line and int(line.split("]")[1].split("/")[0]) >= 4:
-                os.killpg(p.pid, signal.SIGINT)
-                break
+        wait_for_rows(tmp_path / "sweep.csv", 4, p)
+        os.killpg(p.pid, signal.SIGINT)
         out, err = p.communicate(timeout=60)
     finally:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
-    err = "".join(seen) + err
     assert p.returncode == 130, err
     assert "Traceback" not in err and "interrupted: " in err
     rows = _read_csv(tmp_path / "sweep.csv")

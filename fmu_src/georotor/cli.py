@@ -21,6 +21,13 @@
 [--name NAME] --out DIR``: one model's FERotor with ports (:mod:`georotor.build.variants`).
 
 A value spec is a range ``a:b:n`` (n points from a to b inclusive) or a list ``x,y,z``.
+``georotor --version`` prints the version; ``georotor`` alone lists the commands (status 2).
+
+sweep, campbell and unbalance show a progress bar on stderr when it is a terminal (none in a
+pipe or with ``--no-progress``) and compute with ``--blas-threads N`` BLAS threads (default
+georotor.host.console.BLAS_THREADS, 1; 0 keeps the library's own). A missing optional extra
+(dask.distributed for sweep, ROSS for export-ross) is bad input: status 2, naming the extra
+and its pip command.
 
 What every command guarantees: bad input is one line on stderr and exit status 2 (a usage
 error) before any work starts, including an output directory that cannot be written; a
@@ -48,6 +55,13 @@ from pathlib import Path
 from typing import Any
 
 from .errors import GeorotorError
+from .host.console import (
+    MissingExtra,
+    add_run_options,
+    blas_threads,
+    progress,
+    require_extra,
+)
 from .host.interrupt import fired as interrupt_fired
 from .host.interrupt import first_interrupt_only
 
@@ -149,7 +163,7 @@ def _sweep_parser(sub: Any) -> argparse.ArgumentParser:
     sp.add_argument("--max-points", type=_positive_int, default=None, metavar="N",
                     help="run sweeps of more points than the cap (default 100000)")
     sp.add_argument("--out", required=True, help="output directory")
-    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_run_options(sp)
     return sp
 
 
@@ -171,6 +185,10 @@ def _sweep_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int
     from .sweeps.run import check_stat_names, check_steps
 
     cmd = "sweep"
+    try:
+        require_extra("sweep", "georotor sweep")
+    except MissingExtra as e:
+        return _fail(cmd, str(e), 2)
     max_points = args.max_points or MAX_POINTS
     timeout = SCHEDULER_TIMEOUT if args.scheduler_timeout is None else args.scheduler_timeout
     try:
@@ -205,7 +223,8 @@ def _sweep_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int
                       scheduler=args.scheduler, rig=args.rig, progress=not args.no_progress,
                       outputs=outputs, stats=stats, t_steady=args.steady_from,
                       refine=not args.no_refine, max_points=max_points,
-                      on_row=lambda i, row: journal.append(row), timeout=timeout)
+                      on_row=lambda i, row: journal.append(row), timeout=timeout,
+                      blas_threads=args.blas_threads)
     except SweepInterrupted as e:
         table, status = e.table, 130
     except KeyboardInterrupt:  # before the first point was submitted: nothing to keep
@@ -268,6 +287,7 @@ def _model_parser(sub: Any, name: str, summary: str, description: str
     p.add_argument("--max-speeds", type=_positive_int, default=MAX_SPEEDS, metavar="N",
                    help=f"allow more speeds than the cap ({MAX_SPEEDS})")
     p.add_argument("--out", required=True, help="output directory")
+    add_run_options(p)
     return p
 
 
@@ -302,21 +322,26 @@ def _unbalance_parser(sub: Any) -> argparse.ArgumentParser:
 
 def _tabulate(cmd: str, out: Path, stem: str, columns: Sequence[str],
               compute: Callable[[Callable[[list[dict]], None]], Any],
-              plot: Callable[[Any, Path], None], describe: Callable[[Any], str]) -> int:
-    """Run ``compute(on_rows)`` with every row appended to DIR/<stem>.csv as it comes, then
-    write the table in order and its picture DIR/<stem>.png."""
+              plot: Callable[[Any, Path], None], describe: Callable[[Any], str],
+              args: argparse.Namespace, speeds: int) -> int:
+    """Run ``compute(on_rows)`` (``on_rows`` called once a speed) with every row appended to
+    DIR/<stem>.csv as it comes, a bar over the speeds on a terminal, then write the table in
+    order and its picture DIR/<stem>.png."""
     from .host.table import RowJournal
 
     csv_path, png_path = out / f"{stem}.csv", out / f"{stem}.png"
     journal = RowJournal(csv_path, columns)
+    bar = progress(speeds, cmd, not args.no_progress, "speed")
 
     def on_rows(rows: list[dict]) -> None:
         journal.extend(rows)
+        bar.update()
         if interrupt_fired():  # a first Ctrl-C that a callback swallowed: stop here
             raise KeyboardInterrupt
 
     try:
-        table = compute(on_rows)
+        with blas_threads(args.blas_threads):
+            table = compute(on_rows)
     except KeyboardInterrupt:
         print(f"interrupted: {journal.count} rows kept in {csv_path}; no picture",
               file=sys.stderr)
@@ -325,6 +350,7 @@ def _tabulate(cmd: str, out: Path, stem: str, columns: Sequence[str],
         kept = f" ({journal.count} rows kept in {csv_path})" if journal.count else ""
         return _fail(cmd, f"{e}{kept}", 1 if journal.count else 2)
     finally:
+        bar.close()
         journal.close()
     table.to_csv(csv_path)
     for w in table.meta.get("warnings", []):
@@ -383,7 +409,7 @@ def _campbell_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> 
     return _tabulate(cmd, out, "campbell", COLUMNS,
                      lambda on_rows: campbell(fe, speeds, args.modes, args.method, args.h,
                                               on_rows=on_rows),
-                     plot_campbell, describe)
+                     plot_campbell, describe, args, len(speeds))
 
 
 def _unbalance_command(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int:
@@ -423,7 +449,7 @@ def _unbalance_command(ap: argparse.ArgumentParser, args: argparse.Namespace) ->
                 f"{a[k]:.4g} m at {t['speed_rad_s'][k]:.5g} rad/s")
 
     return _tabulate(cmd, out, "unbalance", COLUMNS, compute,
-                     lambda t, png: plot_unbalance(t, png, grid), describe)
+                     lambda t, png: plot_unbalance(t, png, grid), describe, args, len(speeds))
 
 
 # --- export-ross ---------------------------------------------------------------------------
@@ -493,11 +519,10 @@ def _export_ross_command(ap: argparse.ArgumentParser, args: argparse.Namespace) 
 
     cmd = "export-ross"
     try:
-        with quiet():
-            import ross
-    except Exception as e:  # ROSS is optional
-        return _fail(cmd, f"ROSS is not importable here ({type(e).__name__}: {e}); install it "
-                     "with pip install 'georotor[ross]' (ross-rotordynamics 2.3.0)", 2)
+        with quiet():  # (ROSS prints a REFPROP banner while it is imported)
+            ross = require_extra("ross", "georotor export-ross")
+    except MissingExtra as e:
+        return _fail(cmd, str(e), 2)
     from .host.ross import from_ross
     from .host.table import writable_dir
     from .sweeps.spec import parse_values
@@ -598,9 +623,22 @@ COMMANDS: tuple[Command, ...] = (
 
 def _parsers() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
     """The top-level parser and its subcommands' parsers (usage errors name the command)."""
+    from . import __version__
+
     ap = _Parser(prog="georotor", description="georotor command line tools")
-    sub = ap.add_subparsers(dest="command", required=True)
+    ap.add_argument("--version", action="version", version=f"georotor {__version__}")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND")
     return ap, {name: add(sub) for name, add, _ in COMMANDS}
+
+
+def command_list(ap: argparse.ArgumentParser) -> str:
+    """The commands, one line each with its summary (what ``georotor`` alone prints)."""
+    sub = next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction))
+    rows = [(c.dest, c.help or "") for c in sub._choices_actions]
+    width = max(len(name) for name, _ in rows)
+    return "\n".join(["usage: georotor COMMAND [options]   (georotor COMMAND --help: its "
+                      "options; georotor --version)", "", "commands:"]
+                     + [f"  {name:<{width}}  {text}" for name, text in rows])
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -608,6 +646,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     one line too (GEOROTOR_TRACEBACK=1 shows the traceback, for a bug report)."""
     ap, parsers = _parsers()
     args = ap.parse_args(argv)
+    if args.command is None:  # a usage error whose message is what there is to run
+        print(command_list(ap), file=sys.stderr)
+        return 2
     run = {name: fn for name, _, fn in COMMANDS}[args.command]
     try:
         # the first Ctrl-C stops the work, later ones cannot break the writing of what

@@ -46,7 +46,7 @@ import csv
 import math
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -313,13 +313,22 @@ def plot_figure(runs: dict[str, PaperRun], rows: dict[str, dict], path: str) -> 
     plt.close(fig)
 
 
-def make_paper_outputs(out: str, h: float = DEFAULT_H, T: float = DEFAULT_T) -> list[dict]:
+PAPER_RUNS = tuple(dict.fromkeys(FIGURE_PANELS + TABLE_METHODS))  # one run each
+
+
+def make_paper_outputs(out: str, h: float = DEFAULT_H, T: float = DEFAULT_T,
+                       on_run: Callable[[], None] | None = None) -> list[dict]:
     """Write DIR/paper_figure.png and DIR/paper_table.csv; return the table rows
-    (GeorotorError when a run overflowed: nothing is written then)."""
+    (GeorotorError when a run overflowed: nothing is written then). ``on_run`` is called
+    after each method's run and row (PAPER_RUNS), e.g. a progress bar's update."""
     os.makedirs(out, exist_ok=True)
+    runs, by_name = {}, {}
     with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below
-        runs = {m: run_method(m, h, T) for m in dict.fromkeys(FIGURE_PANELS + TABLE_METHODS)}
-        by_name = {m: table_row(m, h, T, run) for m, run in runs.items()}
+        for m in PAPER_RUNS:
+            runs[m] = run_method(m, h, T)
+            by_name[m] = table_row(m, h, T, runs[m])
+            if on_run is not None:
+                on_run()
     rows = [by_name[m] for m in TABLE_METHODS]
     check_rows(rows)
     write_table(rows, os.path.join(out, "paper_table.csv"))
@@ -330,8 +339,10 @@ def make_paper_outputs(out: str, h: float = DEFAULT_H, T: float = DEFAULT_T) -> 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m georotor.paper``: one line and exit status 2 for bad --out, --h, --T
     (checked before any run), 1 for a run that overflows, never a traceback."""
+    from ..host.console import add_run_options, first_sentence, progress, set_blas_threads
+
     prog = "python -m georotor.paper"
-    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog=prog, description=first_sentence(__doc__))
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--h", type=float, default=DEFAULT_H,
                    help=f"step h [s] (default %(default)s; at most {h_max():.4g})")
@@ -342,6 +353,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="also draw DIR/resonance.png: peak |q1| over Omega in 0.9..1.1 per "
                         "method at the same h and T, with the backward-error prediction "
                         "(georotor.paper.resonance)")
+    add_run_options(p)
     args = p.parse_args(argv)
     from ..host.table import writable_dir
 
@@ -351,11 +363,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except GeorotorError as e:
         print(f"{prog}: error: {e}", file=sys.stderr)
         return 2
+    set_blas_threads(args.blas_threads)
+    bar = progress(len(PAPER_RUNS), "the paper's runs", not args.no_progress, "run")
     try:
-        rows = make_paper_outputs(out, args.h, args.T)
+        rows = make_paper_outputs(out, args.h, args.T, on_run=bar.update)
     except GeorotorError as e:
+        bar.close()
         print(f"{prog}: {e}", file=sys.stderr)
         return 1
+    bar.close()
     width = max(len(c) for c in COLUMNS)
     print("  ".join(f"{c:>{width}}" for c in COLUMNS))
     for row in rows:
@@ -363,9 +379,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"wrote {os.path.join(out, 'paper_figure.png')} and "
           f"{os.path.join(out, 'paper_table.csv')}")
     if args.sweep:
-        from .resonance import resonance_figure
+        from .resonance import DEFAULT_N, METHODS, resonance_figure
 
         png = os.path.join(out, "resonance.png")
-        resonance_figure(png, h=args.h, T=args.T)
+        bar = progress(DEFAULT_N * (1 + len(METHODS)), "resonance sweep", not args.no_progress,
+                       "run")
+        resonance_figure(png, h=args.h, T=args.T, on_point=bar.update)
+        bar.close()
         print(f"wrote {png} (h = {args.h:g} s, T = {args.T:g} s, as the table)")
     return 0

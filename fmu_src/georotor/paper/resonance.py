@@ -45,7 +45,7 @@ peak), and both move it.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -144,8 +144,10 @@ def resonance_curves(
     m: float = 1.0,
     k: float = 1.0,
     epsilon: float = 0.1,
+    on_point: Callable[[], None] | None = None,
 ) -> ResonanceCurves:
-    """Peak |q1| over Omega for "exact" and each method (one in-process run per point)."""
+    """Peak |q1| over Omega for "exact" and each method (one in-process run per point;
+    ``on_point`` is called after each, e.g. a progress bar's update)."""
     Om = np.linspace(0.9, 1.1, DEFAULT_N) if Omegas is None else np.asarray(Omegas, float)
     out = ResonanceCurves(Om, float(h), float(T), float(m), float(k), float(epsilon))
     r = jeffcott(m, k, 0.0)
@@ -153,7 +155,12 @@ def resonance_curves(
     for name in ("exact", *methods):
         if name != "exact":
             out.omega_h[name] = bea.omega_h(r, name, h)
-        out.peaks[name] = np.array([peak_abs_q1(name, h, T, O, m, k, epsilon) for O in Om])
+        peaks = []
+        for O in Om:
+            peaks.append(peak_abs_q1(name, h, T, O, m, k, epsilon))
+            if on_point is not None:
+                on_point()
+        out.peaks[name] = np.array(peaks)
     return out
 
 

@@ -196,11 +196,11 @@ def dask_client(workers: int | None = None, scheduler: str | None = None,
     """A Client on a running scheduler (probed first, connected within ``timeout``), or on
     a LocalCluster of single-threaded processes that is closed (workers ended) when the block
     exits."""
-    try:
-        from distributed import Client, LocalCluster
-    except ImportError:  # pragma: no cover
-        raise GeorotorError("scheduler", "sweeps need dask.distributed: "
-                            "pip install 'georotor[sweep]'") from None
+    from ..host.console import require_extra
+
+    require_extra("sweep", "a sweep")  # bad input, not a scheduler's failure
+    from distributed import Client, LocalCluster
+
     if scheduler is not None and workers is not None:
         raise GeorotorError("workers", "give either workers (a local cluster) or scheduler "
                             "(an existing one), not both")

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import GeorotorError
+from ..host.console import BLAS_THREADS
 from ..host.interrupt import fired as interrupt_fired
 from ..host.interrupt import first_interrupt_only
 from ..host.progress import Progress
@@ -123,6 +124,7 @@ def sweep(
     max_points: int = MAX_POINTS,
     on_row: Callable[[int, dict[str, Any]], None] | None = None,
     timeout: float = SCHEDULER_TIMEOUT,
+    blas_threads: int | None = BLAS_THREADS,
 ) -> SweepTable:
     """Run every point of the product of ``params`` (name -> values) through the FMU.
 
@@ -133,7 +135,9 @@ def sweep(
     on a file system the workers share) -> ``fmu`` (:func:`georotor.host.rig.sweep_point`).
     ``outputs``: the FMU outputs recorded (module doc); ``stats``: "rms" and/or "amplitude"
     (over t >= ``t_steady``, default the run's second half); ``refine``: add points near each
-    method's omega_h (:mod:`.refine`); at most ``max_points`` points (MAX_POINTS' reason).
+    method's omega_h (:mod:`.refine`); at most ``max_points`` points (MAX_POINTS' reason);
+    ``blas_threads``: each worker's BLAS threads (georotor.host.console.BLAS_THREADS' reason;
+    None or 0 leaves the workers' own).
     Returns the rows in input order; raises :class:`SweepInterrupted` on Ctrl-C.
     """
     timeout = check_timeout(timeout, "timeout")
@@ -203,7 +207,8 @@ def sweep(
                              key=[f"georotor-point-{token}-{i}" for i in range(len(points))],
                              fmu=info.path, digest=digest, t_end=float(t_end),
                              step=float(step), data=shipped, rig_run=rig, outputs=outs,
-                             stats=stats, omega=omega, t_steady=t_steady, pure=False)
+                             stats=stats, omega=omega, t_steady=t_steady,
+                             blas_threads=blas_threads, pure=False)
             index = {f.key: i for i, f in enumerate(futures)}
             done = as_completed(futures)
             beat = time.monotonic()

@@ -185,16 +185,32 @@ def summarize(t: np.ndarray, rec: np.ndarray, outputs: tuple[str, ...],
     return out
 
 
+_BLAS_SET: list[int] = []  # the BLAS threads this worker process was given
+
+
+def _worker_blas_threads(n: int | None) -> None:
+    """A worker's BLAS threads, set for the process on its first point (threadpoolctl walks
+    the loaded libraries: once, not per point)."""
+    if n and _BLAS_SET != [n]:
+        from ..host.console import set_blas_threads
+
+        set_blas_threads(n)
+        _BLAS_SET[:] = [n]
+
+
 def run_point(point: Mapping[str, Any], fmu: str, digest: str, t_end: float, step: float,
               data: bytes | None = None, rig_run: bool = False,
               outputs: tuple[str, ...] = DEFAULT_OUTPUTS, stats: tuple[str, ...] = (),
-              omega: float | None = None, t_steady: float | None = None) -> dict[str, Any]:
+              omega: float | None = None, t_steady: float | None = None,
+              blas_threads: int | None = None) -> dict[str, Any]:
     """Run one point in this process (the task every worker runs); never raises for a bad
-    point: its row carries the error. ``data``: the FMU's bytes (else ``fmu`` is read);
+    point: its row carries the error. ``blas_threads``: this worker's BLAS threads (set once
+    per worker process; None or 0 leaves them). ``data``: the FMU's bytes (else ``fmu`` is read);
     ``rig_run``: the point through the drive-coupled rig (georotor.host.rig); ``outputs``,
     ``stats``, ``t_steady``: what is recorded (:func:`summarize`) at the forcing frequency,
     the point's Omega or else ``omega`` (the FMU's start value)."""
     columns = result_columns(outputs, stats)
+    _worker_blas_threads(blas_threads)
     t_start = time.perf_counter()
     try:
         if rig_run:
