@@ -11,7 +11,9 @@ the bearing tables against georotor's linear interpolation on the 11-speed grid)
 
     python examples/ross_rotor.py [--fmu-dir models] [--out DIR]
 
-Needs ROSS (``pip install -e '.[ross]'``); without it the example says so and stops.
+Without --out the model file, and without --fmu-dir the FMUs built for the run, go to
+temporary folders removed at the end. Needs ROSS (``pip install -e '.[ross]'``); without it
+the example says so and stops.
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "fmu_src"))
+
+from georotor.host.console import add_run_options, set_blas_threads  # noqa: E402
 
 DT, T, W_END, ME = 1e-4, 0.5, 600.0, 1e-3
 
@@ -46,10 +50,15 @@ def rotor():
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from georotor.host.console import first_sentence
+
+    ap = argparse.ArgumentParser(description=first_sentence(__doc__))
     ap.add_argument("--fmu-dir", type=Path, default=None, help="built FMUs (default: build now)")
-    ap.add_argument("--out", type=Path, default=None, help="where the .npz goes (default: tmp)")
+    ap.add_argument("--out", type=Path, default=None, help="where the .npz goes (default: a "
+                    "temporary folder, removed at the end)")
+    add_run_options(ap)
     args = ap.parse_args(argv)
+    set_blas_threads(args.blas_threads)
     from georotor.host.ross import quiet
 
     try:
@@ -58,20 +67,33 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError:
         print("this example needs ROSS: pip install -e '.[ross]' (ross-rotordynamics 2.3.0)")
         return 0
+    with contextlib.ExitStack() as temporary:  # the temporary folders, removed at the end
+        return run(args, temporary)
+
+
+def run(args: argparse.Namespace, temporary: contextlib.ExitStack) -> int:
     from fmpy import simulate_fmu
 
-    from georotor.host.ross import from_ross
+    from georotor.host.progress import Progress
+    from georotor.host.ross import from_ross, quiet
     from georotor.rotor.fedata import load
 
-    out = args.out or Path(tempfile.mkdtemp(prefix="ross_rotor_"))
-    out.mkdir(parents=True, exist_ok=True)
+    def folder(given: Path | None, prefix: str) -> Path:
+        if given is not None:
+            given.mkdir(parents=True, exist_ok=True)
+            return given
+        return Path(temporary.enter_context(tempfile.TemporaryDirectory(prefix=prefix)))
+
+    show = not args.no_progress
+    out = folder(args.out, "ross_rotor_")
     path = out / "my_rotor.npz"
     with quiet():
         r = rotor()
         notes = from_ross(r, path, speeds=np.linspace(0.0, 1000.0, 11),
                           source="examples/ross_rotor.py:rotor")
     fe = load(path)
-    print(f"wrote {path}: {fe.ndof} dofs, bearings at nodes {list(fe.bearing_nodes)}, "
+    print(f"wrote {path}: {fe.ndof} dofs, bearings at nodes "
+          f"{', '.join(str(int(n)) for n in fe.bearing_nodes)}, "
           f"coefficient grid {fe.grid_text()}, default probe node {fe.defaults['probe_node']},"
           f" unbalance node {fe.defaults['unbalance_node']}" + "".join(f"; {n}" for n in notes))
 
@@ -79,22 +101,29 @@ def main(argv: list[str] | None = None) -> int:
     if fmu_dir is None:
         import build_fmu  # noqa: F401  (the repository root is on sys.path when run as a script)
 
-        fmu_dir = Path(tempfile.mkdtemp(prefix="ross_rotor_fmus_"))
+        fmu_dir = folder(None, "ross_rotor_fmus_")
+        stage = Progress(1, "building the FMUs", show, unit="build")
         with contextlib.redirect_stdout(io.StringIO()):
             build_fmu.build_all(fmu_dir)
+        stage.close()
     # the run-up: the shaft inputs a SpeedProfile.fmu would give, as an input table
     n = int(round(T / DT))
     t = np.arange(n + 1) * DT
     a = W_END / T
-    rows = np.array([(tk, 0.5 * a * tk * tk, a * tk, a, 0.0, 0.0) for tk in t],
+    # (every input of the FMU, the torque shaft's at 0: fmpy warns of an input left out)
+    rows = np.array([(tk, 0.5 * a * tk * tk, a * tk, a, 0.0, 0.0, 0.0, 0.0) for tk in t],
                     dtype=[(c, float) for c in ("time", "phi", "phi_dot", "phi_ddot", "Fx",
-                                                "Fy")])
+                                                "Fy", "torque", "torque_inertia")])
+    runup = Progress(T, "FERotor.fmu's run-up", show, unit="s")
     res = simulate_fmu(str(fmu_dir / "FERotor.fmu"), stop_time=T, output_interval=DT,
                        start_values={"model": str(path), "drive": True, "h": DT,
                                      "unbalance_me": ME},
-                       input=rows, output=["probe_x", "probe_y"])
+                       input=rows, output=["probe_x", "probe_y"],
+                       step_finished=lambda time, recorder: runup.update(time) or True)
+    runup.close()
     y_fmu = np.column_stack([res["probe_x"], res["probe_y"]])
 
+    stage = Progress(1, "ROSS's run-up", show, unit="run")
     with quiet():
         from ross.utils import convert_6dof_to_4dof
 
@@ -102,6 +131,7 @@ def main(argv: list[str] | None = None) -> int:
         speed = a * t
         F = r4.unbalance_force_over_time([fe.defaults["unbalance_node"]], [ME], [0.0], speed, t).T
         yr = np.asarray(r4.run_time_response(speed, F, t).yout)
+    stage.close()
     p = 4 * fe.defaults["probe_node"]
     y_ross = yr[:, p:p + 2]
     m = min(len(y_fmu), len(y_ross))

@@ -66,11 +66,36 @@ GRID_POINTS = 15
 @contextlib.contextmanager
 def quiet() -> Iterator[None]:
     """ROSS talks: its import and its runs print and warn (REFPROP, "Running direct method");
-    silenced around them."""
+    silenced around them, down to the file descriptor: CoolProp's C++ (imported by ROSS's
+    ccp) writes its REFPROP banner to the C library's stdout, which Python's redirection does
+    not see and which a pipe buffers until the process exits, so that buffer is flushed into
+    /dev/null before stdout's descriptor is given back."""
+    sys.stdout.flush()
     with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()), \
-            contextlib.redirect_stderr(io.StringIO()):
+            contextlib.redirect_stderr(io.StringIO()), _fd_to_devnull(1):
         warnings.simplefilter("ignore")
         yield
+
+
+@contextlib.contextmanager
+def _fd_to_devnull(fd: int) -> Iterator[None]:
+    """File descriptor ``fd`` on /dev/null inside the block, the C library's buffers flushed
+    before and after (what C and C++ code in this process writes there is dropped)."""
+    import ctypes
+    import os
+
+    libc = ctypes.CDLL(None)
+    libc.fflush(None)  # what C code wrote before belongs to the real stdout
+    saved = os.dup(fd)
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, fd)
+        yield
+    finally:
+        libc.fflush(None)
+        os.dup2(saved, fd)
+        os.close(saved)
+        os.close(null)
 
 
 def lateral_dofs(ndof6: int) -> np.ndarray:
