@@ -136,10 +136,21 @@ def test_an_installed_package_builds_its_fmus_from_another_folder(installed: Pat
         assert res.returncode == 0, res.stderr
     out = elsewhere / "fmus"
     fmus = sorted(p.name for p in out.glob("*.fmu"))
-    assert {f"{m}.fmu" for m in ("JeffcottRotor", "FERotor", "UnbalanceForcing", "SpeedProfile",
-                                 "LinearBearing", "FERotor_rotor_example_with_damping")} <= set(
-        fmus), fmus
-    assert {"RotorRig.ssp", "FERunup.ssp"} <= {p.name for p in out.glob("*.ssp")}
+    # every standard FMU (each slave of the source tree, the systems' variants) and SSP, as
+    # build_fmu.py builds them from the tree
+    from georotor.build.fmu import all_models
+    from georotor.build.systems import SYSTEMS, variants
+
+    assert set(fmus) == {f"{m}.fmu" for m in (*all_models(), *(v.name for v in variants()),
+                                              "FERotor_rotor_example_with_damping")}, fmus
+    assert {"DCMotor.fmu", "JeffcottRotor.fmu", "FERotor.fmu"} <= set(fmus)
+    ssps = {p.name for p in out.glob("*.ssp")}
+    assert ssps == {f"{s['name']}.ssp" for s in SYSTEMS}, ssps
+    assert {"RotorRig.ssp", "FERunup.ssp", "BearingPorts.ssp", "MotorStart.ssp"} <= ssps
+    for name in ssps:
+        with zipfile.ZipFile(out / name) as z:
+            inside = z.namelist()
+        assert "SystemStructure.ssd" in inside and any(n.endswith(".fmu") for n in inside), name
     for name in fmus:
         assert validate_fmu(str(out / name)) == [], name
         with zipfile.ZipFile(out / name) as z:
