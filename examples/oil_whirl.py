@@ -19,30 +19,31 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 from pathlib import Path
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-import numpy as np  # noqa: E402
+import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "fmu_src"))
 
 from georotor.analysis import oil_whirl as ow  # noqa: E402
+from georotor.host.console import add_run_options, first_sentence, set_blas_threads  # noqa: E402
 from georotor.host.cosim import simulate  # noqa: E402
+from georotor.host.progress import Progress  # noqa: E402
 
 H, T = 5e-4, 1.0  # communication (and midpoint) step, run [s]: as tests/test_oil_whirl.py
 LOW, HIGH = 600.0, 1200.0  # the onset lies between [rad/s]
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=first_sentence(__doc__))
+    add_run_options(ap)
     ap.add_argument("--fmu-dir", type=Path, default=ROOT / "models",
                     help="where FluidFilmBearing.fmu and FERotor_oil_whirl.fmu are")
     ap.add_argument("--out", type=Path, default=Path("."), help="where oil_whirl.png goes")
     args = ap.parse_args(argv)
+    set_blas_threads(args.blas_threads)
     w_lin = ow.onset_speed(LOW, HIGH)
     print(f"linear onset {w_lin:.6g} rad/s, whirl frequency ratio there "
           f"{ow.whirl_ratio(w_lin):.4f}")
@@ -50,7 +51,10 @@ def main(argv: list[str] | None = None) -> None:
     for f in (0.98, 1.02):
         omega = f * w_lin
         system, q_e = ow.rig_system(args.fmu_dir, omega, H)
-        res = simulate(system, stop_time=T, step=H, outputs=["rotor.port1_x", "rotor.port1_y"])
+        bar = Progress(T, f"{f:.2f} x onset", not args.no_progress, unit="s")
+        res = simulate(system, stop_time=T, step=H, outputs=["rotor.port1_x", "rotor.port1_y"],
+                       progress=bar)
+        bar.close()
         dx, dy = res["rotor.port1_x"] - q_e[0], res["rotor.port1_y"] - q_e[1]
         sigma = ow.envelope_growth(res["time"], np.hypot(dx, dy),
                                    2 * math.pi / (ow.whirl_ratio(omega) * omega))
