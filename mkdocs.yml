@@ -57,6 +57,7 @@ nav:
       - Ports and a torque-driven shaft: ports.md
   - Running:
       - Hosts: hosts.md
+      - FMI 3.0: fmi3.md
       - Sweeps: sweeps.md
       - Command lines: cli.md
       - Campbell and unbalance: analysis.md
