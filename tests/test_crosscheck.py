@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.cross_check.validate_vendor_repo import validate_test_fmu
-from fmpy.util import read_csv
+from fmpy.util import read_csv, read_ref_opt_file, validate_result
 
 import georotor
 from georotor.build.fmu import all_models
@@ -74,7 +74,7 @@ RUNNER = """
     import json, os, sys
     import fmpy
     from fmpy.cross_check import cross_check as cc
-    from fmpy.util import read_csv
+    from fmpy.util import read_csv, read_ref_opt_file, validate_result
     cc.plot_result = lambda *a, **k: None  # result.png needs plotly, not a test dependency
 
     def simulate(options):
@@ -130,6 +130,34 @@ def test_fe_reference_is_what_ross_stored(fe_ref: np.ndarray) -> None:
         peak = np.abs(exact).max()
         assert np.abs(ours - exact).max() <= 1e-12 * peak
         assert np.abs(ours - lsim).max() <= 1e-3 * peak
+
+
+# The issue's acceptance bound: the FMU at its defaults, every output within this fraction of
+# its peak of the exact reference (exact, the default at constant speed, is round-off: the
+# stored solution's 1e-12 and the exact flow's 2 W eps, tests/test_fmu_ferotor.py).
+DEFAULT_BOUND = 1e-6
+
+
+def test_the_default_run_is_the_fe_reference(fmu_dir: Path, fe_ref: np.ndarray) -> None:
+    """The cross-check run at the defaults (the DefaultExperiment of FERotor_ref.opt, the
+    inputs of FERotor_in.csv, no start value set): fmpy's validate_result finds no point
+    outside its band, and every output is within DEFAULT_BOUND of its peak."""
+    here = ROOT / "models" / "FERotor"
+    opt = read_ref_opt_file(str(here / "FERotor_ref.opt"))
+    md = read_model_description(str(fmu_dir / "FERotor.fmu"))
+    de = md.defaultExperiment
+    assert (opt["StartTime"], opt["StopTime"], opt["StepSize"]) == (
+        float(de.startTime), float(de.stopTime), float(de.stepSize))
+    names = list(fe_ref.dtype.names[1:])
+    res = simulate_fmu(str(fmu_dir / "FERotor.fmu"), validate=False,
+                       output_interval=opt["StepSize"], stop_time=opt["StopTime"],
+                       input=read_csv(str(here / "FERotor_in.csv")), output=names)
+    assert validate_result(res, fe_ref) == 0
+    idx = np.searchsorted(res["time"], fe_ref["time"] - 1e-12)
+    assert np.allclose(res["time"][idx], fe_ref["time"], rtol=0, atol=1e-9)
+    for n in names:
+        assert (np.abs(res[n][idx] - fe_ref[n]).max()
+                <= DEFAULT_BOUND * np.abs(fe_ref[n]).max()), n
 
 
 def test_the_fmu_converges_to_the_fe_reference(fmu_dir: Path, fe_ref: np.ndarray) -> None:

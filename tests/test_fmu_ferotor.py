@@ -70,7 +70,7 @@ def test_fmu_validates_and_has_the_interface(fmu_dir: Path) -> None:
              "Fx": "N", "probe_x": "m", "energy": "J", "bearing1_Fx": "N"}
     assert {n: v[n].unit for n in units} == units
     assert (v["model"].start, v["method"].start, float(v["h"].start)) == (
-        "rotor_example", "midpoint", 1e-4)
+        "rotor_example", "auto", 1e-4)
     de = md.defaultExperiment
     assert (float(de.startTime), float(de.stopTime), float(de.stepSize)) == (0.0, 1.0, 1e-3)
     with zipfile.ZipFile(path) as z:
@@ -103,6 +103,64 @@ def test_default_run_is_rosss_reference_case(ferotor_fmu: Unzipped, method: str,
         y = run(inst, 1e-3, 1000)
     err = np.abs(y - exact).max() / np.abs(exact).max()
     assert err < bound, err
+
+
+# --- the default method: auto -------------------------------------------------------------
+@pytest.mark.parametrize("values,resolved", [
+    ({}, "exact"),  # constant speed
+    ({"drive": True}, "runup-4"),
+    ({"shaft": "torque"}, "midpoint"),  # the torque shaft's only scheme
+    ({"model": "compressor_example", "Omega": 1047.2}, "exact"),
+    ({"method": "midpoint"}, "midpoint"),  # a name given: that method
+    ({"method": "runup-midpoint", "drive": True}, "runup-midpoint"),
+    ({"method": "gauss4"}, "gauss4"),
+])
+def test_the_default_method_resolves_per_mode(ferotor_fmu: Unzipped, values: dict,
+                                              resolved: str) -> None:
+    """method = auto (the start value) takes exact at constant speed, runup-4 with drive =
+    true, midpoint with the torque shaft; the calculated parameter resolved_method says so
+    after initialization, and every explicit name is itself. A step runs."""
+    with ferotor_fmu.instance() as inst:
+        inst.init(**values)
+        assert inst.get("resolved_method") == [resolved]
+        if values.get("drive"):
+            inst.set(phi_dot=10.0)
+        inst.slave.doStep(0.0, 1e-3)
+        assert all(math.isfinite(x) for x in inst.get("probe_x", "probe_y", "energy"))
+
+
+def test_the_default_method_of_the_ported_variant_is_exact(fmu_dir: Path) -> None:
+    """The variant with ports (build.systems' PORTED) at its defaults steps with exact too, and
+    a new port linearization (a new core) each step runs."""
+    from georotor.build.systems import BEARINGS, PORTED
+
+    for u in unzip_session(fmu_dir, PORTED):
+        with u.instance() as inst:
+            inst.init(Omega=400.0, unbalance_me=1e-3,
+                      **{f"port{p}_k{ij}": b[f"K{ij}"] for p, b in enumerate(BEARINGS, start=1)
+                         for ij in ("xx", "xy", "yx", "yy")})
+            assert inst.get("resolved_method") == ["exact"]
+            for k in range(3):
+                for p, b in enumerate(BEARINGS, start=1):
+                    inst.set(**{f"port{p}_k{ij}": b[f"K{ij}"] * (1 + 1e-3 * k)
+                                for ij in ("xx", "xy", "yx", "yy")})
+                inst.slave.doStep(k * 1e-3, 1e-3)
+            assert all(math.isfinite(x) for x in inst.get("port1_x", "port2_y", "energy"))
+
+
+def test_resolve_method_above_the_dense_size_takes_midpoint() -> None:
+    """Above sparse.DENSE_MAX_STATES states midpoint loops sparse substeps and one dense
+    exponential is no longer of its cost: auto takes midpoint there, exact up to it."""
+    from georotor.rotor.fe import AUTO, resolve_method
+    from georotor.rotor.sparse import DENSE_MAX_STATES
+
+    edge = DENSE_MAX_STATES // 2  # dofs: 2 ndof states
+    assert resolve_method(AUTO, ndof=edge) == "exact"
+    assert resolve_method(AUTO, ndof=edge + 1) == "midpoint"
+    assert resolve_method(AUTO, drive=True, ndof=edge + 1) == "runup-4"
+    assert resolve_method(AUTO, shaft="torque", ndof=edge) == "midpoint"
+    assert fedata.work_matrices(AUTO, edge) == fedata.work_matrices("exact", edge)
+    assert fedata.work_matrices(AUTO, edge + 1) == fedata.work_matrices("midpoint", edge + 1)
 
 
 # --- natural frequencies from the free response ------------------------------------------
@@ -138,8 +196,8 @@ def test_free_response_frequencies_equal_ross_run_modal(ferotor: InProcess, name
     chans = []
     for rel in ({"release_Fx": F}, {"release_Fy": F}):
         with ferotor.instance() as inst:
-            inst.init(model=name, Omega=W, h=H / 10, probe_node=probe, force_node=probe,
-                      unbalance_me=0.0, **rel)
+            inst.init(model=name, Omega=W, method="midpoint", h=H / 10, probe_node=probe,
+                      force_node=probe, unbalance_me=0.0, **rel)
             chans.append(run(inst, H, int(round(T / H))))
     Y = np.hstack(chans)
     lam = matrix_pencil(Y / np.abs(Y).max(axis=0), H, 24)
@@ -189,8 +247,8 @@ def test_steady_unbalance_amplitude_equals_harmonic_solution(ferotor: InProcess,
     X = X[[m.dof(probe, 0), m.dof(probe, 1)]]
     H, settle = (1e-3, 9.0) if name == "rotor_example_with_damping" else (2e-4, 0.3)
     with ferotor.instance() as inst:
-        inst.init(model=name, Omega=W, h=2.5e-5, probe_node=probe, unbalance_node=unb,
-                  force_node=probe, unbalance_me=1e-3)
+        inst.init(model=name, Omega=W, method="midpoint", h=2.5e-5, probe_node=probe,
+                  unbalance_node=unb, force_node=probe, unbalance_me=1e-3)
         Xs = steady_amplitude(inst, W, H, settle, 10 if W < 500 else 20)
     np.testing.assert_allclose(np.abs(Xs), np.abs(X), rtol=5e-3)
     np.testing.assert_allclose(np.angle(Xs / X), 0.0, atol=5e-3)  # the phase too [rad]
@@ -261,13 +319,13 @@ def test_bearing_reactions_balance_a_static_load(ferotor: InProcess, models, nam
 
 def test_drive_inputs_reproduce_the_internal_unbalance(ferotor: InProcess) -> None:
     """drive = true with phi = W t, phi_dot = W (exact for constant speed) gives the internal
-    unbalance's response to rounding."""
+    unbalance's response to rounding (midpoint: the run-up scheme at constant speed is it)."""
     W, H, n = 500.0, 1e-3, 50
     with ferotor.instance() as a:
-        a.init()
+        a.init(method="midpoint")
         ya = run(a, H, n)
     with ferotor.instance() as b:
-        b.init(drive=True)
+        b.init(drive=True, method="midpoint")
         rows = []
         for k in range(n):
             b.set(phi=W * k * H, phi_dot=W)
@@ -344,7 +402,8 @@ def test_bad_input_gives_fmi2error_and_a_message(ferotor: InProcess, tmp_path: P
         inst.slave.setupExperiment(startTime=0.0)
         inst.slave.enterInitializationMode()
         inst.refused(inst.slave.setString, [ferotor.vars["method"].valueReference], ["nope"],
-                     match=("unknown method 'nope'", "modal-strang"))
+                     match=("unknown method 'nope'", "auto", "exact", "modal-strang",
+                            "runup-4"))
         inst.refused(inst.slave.setInteger, [ferotor.vars["probe_node"].valueReference], [-2],
                      match="probe_node")
         inst.refused(inst.slave.setReal, [ferotor.vars["unbalance_me"].valueReference], [-1.0],

@@ -269,8 +269,8 @@ class Slave:
 
     def calculated_parameter(self, name: str, description: str, unit: str | None = None,
                              type: str = "Real") -> Var:
-        return self.add(name, type, "calculatedParameter", "fixed", 0, description, unit,
-                        "calculated")
+        return self.add(name, type, "calculatedParameter", "fixed",
+                        "" if type == "String" else 0, description, unit, "calculated")
 
     def package_path(self, *parts: str) -> Path | None:
         """A path inside this instance's own copy of the package (resources/<package>/...;

@@ -48,11 +48,14 @@ from .fedata import FEModel
 from .model import DERIVED_MAX, EXTRAPOLATE, HOLD, RotorModel
 from .runup import ERROR, SpeedPieces, check_outside_grid
 from .runup_methods import RUNUP_METHODS, make_runup
-from .sparse import MidpointModel
+from .sparse import DENSE_MAX_STATES, MidpointModel
 from .torque import TorqueModel
 
 MODAL = "modal-strang"
-FE_METHODS = tuple(sorted(METHODS)) + (MODAL,) + tuple(RUNUP_METHODS)
+# FERotor.fmu's default method: the most accurate one of the mode at the cost of midpoint
+# (resolve_method).
+AUTO = "auto"
+FE_METHODS = (AUTO,) + tuple(sorted(METHODS)) + (MODAL,) + tuple(RUNUP_METHODS)
 # A node parameter of this value takes the model file's own node (its probe_node or
 # unbalance_node; force_node: the probe's node).
 MODEL_DEFAULT = -1
@@ -65,6 +68,8 @@ FE = {"Omega": FINITE, "h": POSITIVE, "modes": Range(1, integer=True),
       "release_Fx": FINITE, "release_Fy": FINITE}
 # The method that steps a run-up (drive = true): the run-up scheme is the midpoint rule's.
 RUNUP_METHOD = "midpoint"
+# What ``auto`` takes in drive = true (resolve_method): the fourth-order run-up method.
+RUNUP_DEFAULT = "runup-4"
 # Each port's inputs, in this order (FERotorModel.advance's ``port``: ten floats a port) and
 # outputs. K = [[kxx, kxy], [kyx, kyy]] = -dF/dx, C alike = -dF/dv: ROSS's bearing convention.
 PORT_INPUTS = ("Fx", "Fy", "kxx", "kxy", "kyx", "kyy", "cxx", "cxy", "cyx", "cyy")
@@ -105,15 +110,40 @@ PORT_CORES = 2
 
 
 def fe_method(name: str) -> str:
-    """A method name for an FE rotor: every core method, plus ``modal-strang`` and the run-up
-    methods (:data:`georotor.rotor.runup_methods.RUNUP_METHODS`, drive = true)."""
-    if name == MODAL or name in RUNUP_METHODS:
+    """A method name for an FE rotor: every core method, plus ``modal-strang``, the run-up
+    methods (:data:`georotor.rotor.runup_methods.RUNUP_METHODS`, drive = true) and ``auto``
+    (:func:`resolve_method`)."""
+    if name in (AUTO, MODAL) or name in RUNUP_METHODS:
         return name
     try:
         return get_method(name).name
     except GeorotorError:
         raise GeorotorError("method", f"unknown method {name!r}; known methods: "
                             f"{', '.join(FE_METHODS)}") from None
+
+
+def resolve_method(method: str, drive: bool = False, shaft: str = PRESCRIBED,
+                   ndof: int = 0) -> str:
+    """The method ``auto`` stands for (any other name: itself), per mode:
+
+    * constant speed (drive = false, shaft prescribed): ``exact``, the exact flow, one
+      exponential per communication step length, of the same O(n^3) class as midpoint's dense
+      composed map (a few products and one solve) and exact to round-off where midpoint at
+      h = 1e-4 has the phase error of the unresolved high modes. Above
+      sparse.DENSE_MAX_STATES states (2 ndof), where midpoint stops building dense maps and
+      loops sparse LU substeps instead, one dense exponential is no longer of midpoint's cost
+      (nor memory): ``midpoint`` there;
+    * drive = true: ``runup-4`` (order 4; its work-precision against runup-midpoint:
+      benchmarks/runup_precision.py, docs/benchmarks.md);
+    * shaft = "torque": ``midpoint``, the torque shaft's only scheme (georotor.rotor.torque).
+    """
+    if method != AUTO:
+        return method
+    if shaft == TORQUE_SHAFT:
+        return RUNUP_METHOD
+    if drive:
+        return RUNUP_DEFAULT
+    return "exact" if 2 * ndof <= DENSE_MAX_STATES else "midpoint"
 
 
 def resolve_nodes(fe: FEModel, probe_node: int, unbalance_node: int, force_node: int
@@ -219,8 +249,9 @@ class FERotorModel:
                     release_Fy=release[1])
         self.Omega, self.h, me, phase = p["Omega"], p["h"], p["unbalance_me"], p["unbalance_phase"]
         self.modes = int(p["modes"])
-        self.method = fe_method(method)
         self.drive = bool(drive)
+        # (check_shaft below names a bad shaft; resolve_method only compares it)
+        self.method = resolve_method(fe_method(method), self.drive, shaft, fe.ndof)
         self.outside_grid = check_outside_grid(outside_grid)
         self.ports = check_ports(fe, tuple(ports), detach)
         self.port_delay = int(PORT_DELAY.check("port_delay", port_delay))

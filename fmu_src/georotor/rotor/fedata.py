@@ -474,10 +474,14 @@ def work_matrices(method: str = "midpoint", ndof: int = 0, drive: bool = False) 
     the 2 ndof + m extended state holds its argument, the balanced copy, five powers (the
     Pade terms of scipy's expm), the factors and the result, about 12 matrices of 4 ndof^2,
     next to the rotor's (A: 4 ndof^2, M^-1, D): 60, above its measurement too. ``drive``: a
-    run-up (RUNUP_WORK; RUNUP_HIGH_WORK with a higher-order run-up method)."""
+    run-up (RUNUP_WORK; RUNUP_HIGH_WORK with a higher-order run-up method). ``auto``: the
+    method it resolves to with a prescribed shaft (georotor.rotor.fe.resolve_method; with the
+    torque shaft it is midpoint, whose need is below exact's)."""
     from ..core.methods import METHODS
+    from .fe import resolve_method
     from .sparse import DENSE_MAX_STATES
 
+    method = resolve_method(method, drive, ndof=ndof)
     if drive:
         from .runup_methods import RUNUP_METHODS
 

@@ -14,15 +14,20 @@ refused with outside_grid = "error").
 Constant speed (drive = false): W = Omega, W' = 0, any method. Driven (drive = true): the
 shaft's angle, speed and acceleration inputs, used over a step as W = phi_dot + phi_ddot tau,
 phi + phi_dot tau + phi_ddot tau^2 / 2 (a run-up or a coast-down; negative phi_dot: reverse
-rotation), stepped by the run-up method: method = midpoint or runup-midpoint (the default
-scheme, order 2; georotor.rotor.runup) or runup-4 (order 4; georotor.rotor.runup_methods).
+rotation), stepped by the run-up method: method = midpoint or runup-midpoint (order 2;
+georotor.rotor.runup) or runup-4 (order 4, what auto takes; georotor.rotor.runup_methods).
 Unbalance (ROSS's
 unbalance_force_over_time): Fx = me (W^2 cos th + W' sin th), Fy = me (W^2 sin th - W' cos th),
 th = the shaft angle + phase, at unbalance_node. External forces Fx, Fy act at force_node,
 held over each communication step. Nodes -1 (the start values): the model file's own
 probe_node and unbalance_node (force_node: the probe's).
 
-Methods at constant speed: midpoint (default; implicit, unconditionally stable; the dense
+The default method, auto (the calculated parameter resolved_method says what it took): exact at
+constant speed (midpoint above sparse.DENSE_MAX_STATES states, where one dense exponential is
+no longer of midpoint's cost), runup-4 with drive = true, midpoint with shaft = "torque" (its
+only scheme); georotor.rotor.fe.resolve_method. Every method name selects that method.
+
+Methods at constant speed: midpoint (implicit, unconditionally stable; the dense
 composed map of a communication step or a sparse LU looped over the substeps, whichever costs
 fewer operations), exact (the exact flow with the unbalance and the held inputs as exosystem:
 one exponential exp(H [[A, E], [0, S]]) per communication step, exact to round-off, h unused),
@@ -63,6 +68,7 @@ from pathlib import Path
 import numpy as np
 
 from ...rotor.fe import (
+    AUTO,
     FE,
     FE_METHODS,
     J_FROM_MODEL,
@@ -125,12 +131,14 @@ class FERotor(Slave):
               "the host's working directory)", None, None, type="String")
         P("Omega", 500.0, "shaft speed at drive = false (gyroscopic term, K(W), C(W) and "
           "unbalance)", "rad/s", FE["Omega"])
-        P("method", "midpoint", "integrator: " + ", ".join(FE_METHODS), None, fe_method,
-          type="String")
+        P("method", AUTO, "integrator: " + ", ".join(FE_METHODS) + " (auto: exact at "
+          "constant speed, runup-4 with drive = true, midpoint with shaft = 'torque'; the "
+          "calculated parameter resolved_method says which)", None, fe_method, type="String")
         P("modes", 20, "number of modes kept by modal-strang", None, FE["modes"],
           type="Integer")
-        P("h", 1e-4, "largest internal step; a communication step H takes ceil(H/h) substeps",
-          "s", FE["h"])
+        P("h", 1e-4, "largest internal step of midpoint, the run-up methods and the torque "
+          "shaft (exact: unused); a communication step H takes ceil(H/h) substeps", "s",
+          FE["h"])
         P("probe_node", MODEL_DEFAULT, "node of the probe outputs (ROSS numbering, 0-based; "
           "-1: the model file's own probe_node)", None, FE["probe_node"], type="Integer")
         P("unbalance_node", MODEL_DEFAULT, "node of the unbalance (-1: the model file's own "
@@ -199,6 +207,8 @@ class FERotor(Slave):
         for i, name in enumerate(OUTPUTS[2:], start=2):
             self.lazy(name, lambda i=i: float(self._reactions()[i]))
         C = self.calculated_parameter
+        C("resolved_method", "the method stepping the model: method, or what auto stands "
+          "for in this mode", type="String")
         C("ndof", "degrees of freedom of the model", type="Integer")
         C("bearing1_node", "node of the first bearing (-1: none)", type="Integer")
         C("bearing2_node", "node of the second bearing (-1: none)", type="Integer")
@@ -240,6 +250,7 @@ class FERotor(Slave):
             outside_grid=v("outside_grid"), W0=v("phi_dot"), shaft=v("shaft"), J=v("J"),
             **ports)
         vals = self.values
+        vals["resolved_method"] = model.method
         vals["ndof"] = fe.ndof
         b = model.bearing_nodes_out + [-1, -1]
         vals["bearing1_node"], vals["bearing2_node"] = b[0], b[1]
