@@ -67,7 +67,8 @@ NON_FINITE = {
                                           ("Fx = -inf", "Kxx = 1e+308")),
     "JeffcottRotor q1 = 1e160": ("JeffcottRotor", {"q1": 1e160}, {}, "init",
                                  ("energy = inf", "q1 = 1e+160")),
-    "FERotor Fx = 1e160": ("FERotor", {}, {"Fx": 1e160}, "step", ("energy = nan", "Fx = 1e+160")),
+    "FERotor Fx = 1e160": ("FERotor", {"method": "midpoint"}, {"Fx": 1e160}, "step",
+                           ("energy = nan", "Fx = 1e+160")),
     "FERotor exact Fx = 1e160": ("FERotor", {"method": "exact"}, {"Fx": 1e160}, "step",
                                  ("energy = nan", "Fx = 1e+160")),
     "JeffcottRotor exact q1 = 1e160": ("JeffcottRotor", {"q1": 1e160, "method": "exact"}, {},
@@ -238,7 +239,7 @@ def test_the_memory_budget_is_half_the_available_memory_and_a_parameter_raises_i
     assert memory_budget(5e9) == 5e9
     path = tmp_path / "m400.npz"
     _sparse_model(path, 400)
-    need = fedata.memory_need(path)[0]
+    need = fedata.memory_need(path, method="auto")[0]  # the default method's
     fmu = fmus["FERotor"]
     for budget, ok in ((1e6, False), (2 * need, True)):
         with fmu.instance() as inst:

@@ -158,11 +158,14 @@ def test_an_accepted_step_starts_at_the_fmus_time_and_moves_it_forward(fmus, mod
 CORES = {
     "JeffcottRotor": ("JeffcottRotor", {}),
     "JeffcottRotor extrapolate": ("JeffcottRotor", {"input_mode": "extrapolate"}),
-    "FERotor prescribed": ("FERotor", {"input_mode": "extrapolate"}),
-    "FERotor drive": ("FERotor", {"drive": True}),
+    "FERotor prescribed": ("FERotor", {"method": "midpoint", "input_mode": "extrapolate"}),
+    "FERotor exact": ("FERotor", {}),  # the default at constant speed
+    "FERotor drive": ("FERotor", {"method": "midpoint", "drive": True}),
+    "FERotor drive runup-4": ("FERotor", {"drive": True}),  # the default in drive mode
     "FERotor torque": ("FERotor", {"shaft": "torque"}),
-    "ported": (PORTED, {}),
-    "ported drive": (PORTED, {"drive": True}),
+    "ported": (PORTED, {"method": "midpoint"}),
+    "ported exact": (PORTED, {}),
+    "ported drive": (PORTED, {"method": "midpoint", "drive": True}),
     "UnbalanceForcing": ("UnbalanceForcing", {}),
     "SpeedProfile": ("SpeedProfile", {}),
     "LinearBearing": ("LinearBearing", {}),

@@ -77,7 +77,8 @@ def test_the_built_fmu_against_dop853(fmu_dir: Path, short_reference) -> None:
     response equals DOP853's to the scheme's error (as in-process: 2.0e-4, measured 1.2e-4)."""
     for fmu in unzip_session(fmu_dir, "FERotor"):
         with fmu.instance() as inst:
-            inst.init(model="rotor_example", drive=True, h=1e-4, unbalance_me=1e-3)
+            inst.init(model="rotor_example", method="midpoint", drive=True, h=1e-4,
+                      unbalance_me=1e-3)
             y = drive_run(inst, SHORT, H_SHORT, N_SHORT)
     err = float(np.abs(y - short_reference).max() / np.abs(short_reference).max())
     assert err < 2e-4, err
@@ -91,7 +92,8 @@ def test_runup_against_dop853_and_second_order(ferotor: InProcess, short_referen
     errs = []
     for h in (1e-4, 5e-5):
         with ferotor.instance() as inst:
-            inst.init(model="rotor_example", drive=True, h=h, unbalance_me=1e-3)
+            inst.init(model="rotor_example", method="midpoint", drive=True, h=h,
+                      unbalance_me=1e-3)
             y = drive_run(inst, SHORT, H_SHORT, N_SHORT)
         errs.append(float(np.abs(y - short_reference).max() / np.abs(short_reference).max()))
     assert errs[0] < 2e-4, errs
@@ -260,7 +262,7 @@ def test_reverse_rotation_mirrors_the_response(ferotor: InProcess) -> None:
     out = []
     for sign in (1.0, -1.0):
         with ferotor.instance() as inst:
-            inst.init(model="rotor_example", drive=True, unbalance_me=1e-3)
+            inst.init(model="rotor_example", method="midpoint", drive=True, unbalance_me=1e-3)
             rows = []
             for k in range(500):
                 phi, W, a = ramp.state(k * 1e-4)
@@ -278,7 +280,7 @@ def test_reverse_rotation_mirrors_the_response(ferotor: InProcess) -> None:
 def test_a_runup_state_continues_bit_identically(ferotor: InProcess) -> None:
     ramp = RR.Ramp((0.0, 0.1), (900.0, 1100.0))  # the compressor, across its grid speeds
     with ferotor.instance() as inst:
-        inst.init(model="compressor_example", drive=True, unbalance_me=1e-3,
+        inst.init(model="compressor_example", method="midpoint", drive=True, unbalance_me=1e-3,
                   phi_dot=ramp.state(0.0)[1])
         for k in range(20):
             inst.set(**dict(zip(("phi", "phi_dot", "phi_ddot"), ramp.state(k * 1e-4))))
@@ -311,7 +313,7 @@ def test_a_model_without_ksdt_refuses_an_acceleration(ferotor: InProcess, tmp_pa
     np.savez(path, M=fe.M, K=fe.K, C=fe.C, G=fe.G, dofs_per_node=4,
              node_positions=fe.node_positions, probe_node=3, unbalance_node=2)
     with ferotor.instance() as inst:
-        inst.init(model=str(path), drive=True, unbalance_me=1e-3)
+        inst.init(model=str(path), method="midpoint", drive=True, unbalance_me=1e-3)
         inst.set(phi=0.0, phi_dot=100.0, phi_ddot=0.0)
         inst.slave.doStep(0.0, 1e-4)  # constant speed: no Ksdt needed
         inst.set(phi_ddot=500.0)
@@ -327,14 +329,15 @@ def test_a_speed_outside_the_grid_warns_once_or_is_refused(ferotor: InProcess) -
     speed the same at initialization."""
     ramp = RR.Ramp((0.0, 0.01), (430.0, 400.0))  # leaves the grid at t = 0.0037 s
     with ferotor.instance() as inst:
-        inst.init(model="compressor_example", drive=True, unbalance_me=1e-3, phi_dot=430.0)
+        inst.init(model="compressor_example", method="midpoint", drive=True,
+                  unbalance_me=1e-3, phi_dot=430.0)
         drive_run(inst, ramp, 1e-4, 100)
         warnings = [m for s, _, m in inst.log if s == 1]
         assert len(warnings) == 1 and "outside the model's bearing coefficient grid" in \
             warnings[0] and "418.879" in warnings[0], warnings
     with ferotor.instance() as inst:
-        inst.init(model="compressor_example", drive=True, unbalance_me=1e-3, phi_dot=430.0,
-                  outside_grid="error")
+        inst.init(model="compressor_example", method="midpoint", drive=True,
+                  unbalance_me=1e-3, phi_dot=430.0, outside_grid="error")
         y = drive_run(inst, ramp, 1e-4, 37)  # inside the grid (down to 418.9 rad/s)
         before = inst.get("probe_x", "probe_y")
         phi, W, a = ramp.state(37e-4)
