@@ -105,9 +105,9 @@ def core_run(name: str, r: dict) -> tuple[float, np.ndarray]:
 
 def fmu_run(fmu: FMU, name: str, r: dict) -> tuple[float, np.ndarray]:
     ins = inputs(r)
-    s = fmu.instance(model=name, drive=True, h=r["dt"], probe_node=r["probe_node"],
-                     unbalance_node=r["unbalance_node"], unbalance_me=r["unbalance_magnitude"],
-                     phi_dot=ins[0][1])
+    s = fmu.instance(model=name, method="midpoint", drive=True, h=r["dt"],
+                     probe_node=r["probe_node"], unbalance_node=r["unbalance_node"],
+                     unbalance_me=r["unbalance_magnitude"], phi_dot=ins[0][1])
     vin = [fmu.vr["phi"], fmu.vr["phi_dot"], fmu.vr["phi_ddot"]]
     vout = [fmu.vr["probe_x"], fmu.vr["probe_y"]]
     y = np.empty((len(ins) + 1, 2))

@@ -24,7 +24,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 CASES = {"JeffcottRotor verlet, 1 substep": ("JeffcottRotor", {"method": "verlet"}, 0.01,
                                               ("q1", "q2", "p1", "p2"), 20000),
-         "FERotor 28 dofs midpoint dense": ("FERotor", {}, 1e-4, ("probe_x", "probe_y"), 4000)}
+         "FERotor 28 dofs midpoint dense": ("FERotor", {"method": "midpoint"}, 1e-4,
+                                            ("probe_x", "probe_y"), 4000)}
 
 
 CORE = "RotorModel.advance alone (Jeffcott)"

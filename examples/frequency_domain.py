@@ -118,7 +118,8 @@ def fmu_figures(fmu_dir: Path) -> None:
         stop = (math.ceil(settle / H) + 400) * H
         res = simulate_fmu(str(fmu_dir / "FERotor.fmu"), stop_time=stop, output_interval=H,
                            output=["probe_x", "probe_y"],
-                           start_values={"model": name, "Omega": W, "h": 2.5e-5,
+                           start_values={"model": name, "Omega": W, "method": "midpoint",
+                                         "h": 2.5e-5,
                                          "probe_node": probe, "unbalance_node": node,
                                          "force_node": probe, "unbalance_me": 1e-3})
         tt = res["time"][-400:]

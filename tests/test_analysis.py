@@ -348,8 +348,8 @@ def test_unbalance_response_equals_the_fmus_steady_state(ferotor_fmu, models, na
     n0 = int(math.ceil(settle_time(fe, W, node, probe, 1e-3) / H))
     n = 400
     with ferotor_fmu.instance() as inst:
-        inst.init(model=name, Omega=W, h=2.5e-5, probe_node=probe, unbalance_node=node,
-                  force_node=probe, unbalance_me=1e-3)
+        inst.init(model=name, Omega=W, method="midpoint", h=2.5e-5, probe_node=probe,
+                  unbalance_node=node, force_node=probe, unbalance_me=1e-3)
         inst.run(H, n0, names=("probe_x",))
         y = np.asarray(inst.run(H, n, t0=n0 * H, names=("probe_x", "probe_y")))
     t = (n0 + 1 + np.arange(n)) * H
