@@ -150,17 +150,23 @@ def test_the_default_method_of_the_ported_variant_is_exact(fmu_dir: Path) -> Non
 
 def test_resolve_method_above_the_dense_size_takes_midpoint() -> None:
     """Above sparse.DENSE_MAX_STATES states midpoint loops sparse substeps and one dense
-    exponential is no longer of its cost: auto takes midpoint there, exact up to it."""
+    exponential is no longer of its cost, and runup-4 (dense operators) refuses the model:
+    auto takes midpoint there (runup-midpoint in drive mode), exact and runup-4 up to it."""
     from georotor.rotor.fe import AUTO, resolve_method
     from georotor.rotor.sparse import DENSE_MAX_STATES
 
     edge = DENSE_MAX_STATES // 2  # dofs: 2 ndof states
     assert resolve_method(AUTO, ndof=edge) == "exact"
     assert resolve_method(AUTO, ndof=edge + 1) == "midpoint"
-    assert resolve_method(AUTO, drive=True, ndof=edge + 1) == "runup-4"
+    assert resolve_method(AUTO, drive=True, ndof=edge) == "runup-4"
+    assert resolve_method(AUTO, drive=True, ndof=edge + 1) == "midpoint"
     assert resolve_method(AUTO, shaft="torque", ndof=edge) == "midpoint"
     assert fedata.work_matrices(AUTO, edge) == fedata.work_matrices("exact", edge)
     assert fedata.work_matrices(AUTO, edge + 1) == fedata.work_matrices("midpoint", edge + 1)
+    assert fedata.work_matrices(AUTO, edge, drive=True) == fedata.work_matrices(
+        "runup-4", edge, drive=True)
+    assert fedata.work_matrices(AUTO, edge + 1, drive=True) == fedata.work_matrices(
+        "midpoint", edge + 1, drive=True)
 
 
 # --- natural frequencies from the free response ------------------------------------------

@@ -134,16 +134,17 @@ def resolve_method(method: str, drive: bool = False, shaft: str = PRESCRIBED,
       loops sparse LU substeps instead, one dense exponential is no longer of midpoint's cost
       (nor memory): ``midpoint`` there;
     * drive = true: ``runup-4`` (order 4; its work-precision against runup-midpoint:
-      benchmarks/runup_precision.py, docs/benchmarks.md);
+      benchmarks/runup_precision.py, docs/benchmarks.md). It keeps dense operators and refuses
+      models above DENSE_MAX_STATES states: ``midpoint`` (runup-midpoint, whose banded LU path
+      serves them) there;
     * shaft = "torque": ``midpoint``, the torque shaft's only scheme (georotor.rotor.torque).
     """
     if method != AUTO:
         return method
-    if shaft == TORQUE_SHAFT:
+    dense = 2 * ndof <= DENSE_MAX_STATES
+    if shaft == TORQUE_SHAFT or not dense:
         return RUNUP_METHOD
-    if drive:
-        return RUNUP_DEFAULT
-    return "exact" if 2 * ndof <= DENSE_MAX_STATES else "midpoint"
+    return RUNUP_DEFAULT if drive else "exact"
 
 
 def resolve_nodes(fe: FEModel, probe_node: int, unbalance_node: int, force_node: int

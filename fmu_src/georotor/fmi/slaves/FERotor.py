@@ -23,9 +23,10 @@ held over each communication step. Nodes -1 (the start values): the model file's
 probe_node and unbalance_node (force_node: the probe's).
 
 The default method, auto (the calculated parameter resolved_method says what it took): exact at
-constant speed (midpoint above sparse.DENSE_MAX_STATES states, where one dense exponential is
-no longer of midpoint's cost), runup-4 with drive = true, midpoint with shaft = "torque" (its
-only scheme); georotor.rotor.fe.resolve_method. Every method name selects that method.
+constant speed, runup-4 with drive = true, midpoint with shaft = "torque" (its only scheme);
+above sparse.DENSE_MAX_STATES states (where one dense exponential is no longer of midpoint's
+cost and runup-4 refuses the model) midpoint in every mode; georotor.rotor.fe.resolve_method.
+Every method name selects that method.
 
 Methods at constant speed: midpoint (implicit, unconditionally stable; the dense
 composed map of a communication step or a sparse LU looped over the substeps, whichever costs
