@@ -23,6 +23,11 @@ UNITS: dict[str, dict[str, int]] = {
     "W": {"kg": 1, "m": 2, "s": -3}, "A": {"A": 1}, "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
     "Ohm": {"kg": 1, "m": 2, "s": -3, "A": -2}, "H": {"kg": 1, "m": 2, "s": -2, "A": -2},
     "N.m/A": {"kg": 1, "m": 2, "s": -2, "A": -1},
+    # an active magnetic bearing (MagneticBearing, AMBController): pole area, force per
+    # current, the sensor's and the amplifier's gains, the PID's integral gain
+    "m2": {"m": 2}, "N/A": {"kg": 1, "m": 1, "s": -2, "A": -1},
+    "V/m": {"kg": 1, "m": 1, "s": -3, "A": -1}, "A/V": {"kg": -1, "m": -2, "s": 3, "A": 2},
+    "1/s": {"s": -1},
 }
 TYPES = ("Real", "Integer", "Boolean", "String")
 # The default longest String value: PATH_MAX of Linux (a model path is the longest string a
