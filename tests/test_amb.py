@@ -161,6 +161,23 @@ def test_ross_linear_bearing_is_the_actuators_with_its_pid() -> None:
     assert np.allclose([e.cxx_interpolated(v) for v in w], m.ki * C.imag / w, rtol=1e-9)
 
 
+def test_centre_linearization_is_constant(actuator: InProcess) -> None:
+    """linearization = "centre": the Jacobian outputs are ks I at every input, the force still
+    the nonlinear law; a third value is refused by name."""
+    loc, cen = MagneticActuatorModel(**AMB), MagneticActuatorModel(**AMB, linearization="centre")
+    u = (3e-4, -1e-4, 0.2, -0.1)
+    assert cen.force(*u) == loc.force(*u)
+    assert cen.jacobians(*u)[0] == ((loc.ks, 0.0), (0.0, loc.ks)) != loc.jacobians(*u)[0]
+    with actuator.instance() as b:
+        b.init(linearization="centre")
+        b.set(**dict(zip(("x", "y", "ix", "iy"), u)))
+        assert b.get(*JACOBIANS) == [loc.ks, 0.0, 0.0, loc.ks, 0.0, 0.0, 0.0, 0.0]
+    with actuator.instance() as b:
+        b.slave.setupExperiment(startTime=0.0)
+        b.slave.enterInitializationMode()
+        b.refused(lambda: b.set(linearization="center"), match=("linearization", "'centre'"))
+
+
 def test_actuator_bad_input(actuator: InProcess) -> None:
     for bad, match in (({"g0": 0.0}, ("g0", "> 0")), ({"g0": -1e-3}, ("g0", "> 0")),
                        ({"nw": 0.5}, ("nw", ">= 1")), ({"i0": -1.0}, ("i0", ">= 0")),
@@ -187,6 +204,12 @@ def test_actuator_bad_input(actuator: InProcess) -> None:
 
 
 # --- the controller -------------------------------------------------------------------------
+def _now(c: AMBControllerModel, x: float, y: float) -> tuple[float, float]:
+    """The sample of new inputs (x, y) at this point (an FMU's set of the inputs)."""
+    c.sample()
+    return c.currents(x, y)
+
+
 def _pid(**kw) -> AMBControllerModel:
     p = dict(PID, sensors_axis_rotation=0.0, i_max=1e9)
     p.update(kw)
@@ -201,12 +224,12 @@ def test_step_response_is_the_recurrences_closed_form() -> None:
     kp, ki, kd, nf, T, ks, ka, E = 800.0, 3000.0, 4.0, 7000.0, 1e-4, 2.0, 1.5, 1e-5
     c = _pid(kp_pid=kp, ki_pid=ki, kd_pid=kd, n_f=nf, k_sense=ks, k_amp=ka)
     a, b = (2 - nf * T) / (2 + nf * T), 2 * kd * nf / (2 + nf * T)
-    assert c.currents(0.0, 0.0) == (0.0, 0.0)
+    assert _now(c, 0.0, 0.0) == (0.0, 0.0)
     c.advance(T, 0.0, 0.0)
     x = -E / ks
     for k in range(1, 40):
         u = ka * (kp * E + ki * T * E * (k - 0.5) + b * E * a ** (k - 1))
-        got = c.currents(x, 0.0)
+        got = _now(c, x, 0.0)
         assert got[0] == pytest.approx(u, rel=1e-12) and got[1] == 0.0
         c.advance(T, x, 0.0)
 
@@ -224,7 +247,7 @@ def test_controller_is_pythoncontrols_tustin() -> None:
     c = _pid(kp_pid=kp, ki_pid=ki, kd_pid=kd, n_f=nf)
     got, want, state = [], [], np.zeros((d.A.shape[0], 1))
     for xk in x:
-        got.append(c.currents(xk, 0.0)[0])
+        got.append(_now(c, xk, 0.0)[0])
         c.advance(T, xk, 0.0)
         want.append((d.C @ state + d.D * -xk).item())
         state = d.A @ state + d.B * -xk
@@ -240,25 +263,25 @@ def test_current_limit_and_anti_windup() -> None:
     c.advance(T, -E, 0.0)  # first sample at e = E: at rest there (I = 0)
     out = []
     for _ in range(10):
-        out.append(c.currents(-E, 0.0)[0])
+        out.append(_now(c, -E, 0.0)[0])
         c.advance(T, -E, 0.0)
     # I_k = k ki T E = k (1, 2, 3 ...) until the limit
     assert out[:3] == pytest.approx([1.0, 2.0, 3.0], rel=1e-14)
     assert out[3:] == [i_max] * 7
     assert c.I[0] == pytest.approx(3.0, rel=1e-14)  # held at its last unclipped value
     # the error back to zero: I = 3 + ki T / 2 (0 + E) = 3.5
-    assert c.currents(0.0, 0.0)[0] == pytest.approx(3.5, rel=1e-14)
+    assert _now(c, 0.0, 0.0)[0] == pytest.approx(3.5, rel=1e-14)
     neg = _pid(kp_pid=2e6, kd_pid=0.0, ki_pid=0.0, i_max=i_max)
-    assert neg.currents(1e-5, -1e-5) == (-i_max, i_max)
+    assert _now(neg, 1e-5, -1e-5) == (-i_max, i_max)
 
 
 def test_controller_axes() -> None:
     """x, y turned by the axis rotation: a displacement along v gives a current on v only."""
     th, d = 0.3, 2e-6
     c = _pid(sensors_axis_rotation=th)
-    iv, iw = c.currents(d * math.cos(th), d * math.sin(th))
+    iv, iw = _now(c, d * math.cos(th), d * math.sin(th))
     assert iv == pytest.approx(-1000.0 * d, rel=1e-14) and abs(iw) <= 1e-15
-    iv, iw = c.currents(-d * math.sin(th), d * math.cos(th))
+    iv, iw = _now(c, -d * math.sin(th), d * math.cos(th))
     assert iw == pytest.approx(-1000.0 * d, rel=1e-14) and abs(iv) <= 1e-15
 
 
@@ -282,6 +305,25 @@ def test_controller_fmu_state_and_feedthrough(controller: InProcess) -> None:
             again.append(c.get("ix", "iy"))
             c.slave.doStep(k * 1e-4, 1e-4)
         assert again == rows[10:]
+
+
+def test_controller_holds_its_sample_until_new_inputs(controller: InProcess) -> None:
+    """After a step the outputs are the committed sample's (the converter's hold) until an
+    input is set; a set, even of the same value, is the next sample (here the integral and
+    the derivative's filter move on: a constant error is not a constant current)."""
+    c = _pid(ki_pid=300.0, sensors_axis_rotation=PID["sensors_axis_rotation"], i_max=1.0)
+    with controller.instance() as b:
+        b.init(ki_pid=300.0)
+        x = 2e-6
+        for k in range(4):
+            b.set(x=x, y=0.0)
+            now = b.get("ix", "iy")
+            assert now == list(_now(c, x, 0.0))
+            b.slave.doStep(k * 1e-4, 1e-4)
+            c.advance(1e-4, x, 0.0)
+            assert b.get("ix", "iy") == now  # held
+        b.set(x=x)
+        assert b.get("ix", "iy") == list(_now(c, x, 0.0)) != now
 
 
 def test_controller_bad_input(controller: InProcess) -> None:
@@ -326,7 +368,7 @@ def test_through_the_built_fmus(fmus: Path) -> None:
             b.init(**PID)
             for k, x in enumerate((0.0, 1e-6, 3e-6, -2e-6)):
                 b.set(x=x, y=0.5 * x)
-                assert b.get("ix", "iy") == list(c.currents(x, 0.5 * x))
+                assert b.get("ix", "iy") == list(_now(c, x, 0.5 * x))
                 b.slave.doStep(k * 1e-4, 1e-4)
                 c.advance(1e-4, x, 0.5 * x)
         with fmu.instance() as b:

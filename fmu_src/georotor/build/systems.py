@@ -139,12 +139,56 @@ MOTOR_START: dict = {
                    "shaft_speed back to the motor",
 }
 
-SYSTEMS: tuple[dict, ...] = (ROTOR_RIG, FE_RUNUP, BEARING_PORTS, MOTOR_START)
+# ROSS's rotor_amb_example (the bundled rotor_amb_example.npz, 212 dofs) on its two active
+# magnetic bearings (nodes 12 and 43), each a MagneticBearing (the actuator) and an
+# AMBController (its digital PID) at a port of FERotor_rotor_amb_example (--ports bearings:
+# the bearings' linearized coefficients taken out of K and C): the port's x, y to the sensor and
+# the actuator, the controller's currents to the actuator, the actuator's force and Jacobians
+# to the port. Parameters: ROSS's (rotor_assembly.py, rotor_amb_example: g0 = 1e-3 m, i0 = 1 A,
+# ag = 1e-4 m2, nw = 200, alpha = 0.392 rad, Kp = 1000, Ki = 0, Kd = 5, k_amp = k_sense = 1;
+# MagneticBearingElement's defaults n_f = 10000 rad/s, sensors_axis_rotation = 0.78539816
+# rad), the current limit i_max = i0 = 1 A; 1e-6 kg.m of unbalance at the largest disk (node
+# 29, the file's default), the orbit then within a few percent of g0 up to the first bending
+# pair (ROSS's linear response: 27 um at 664 rad/s); 450 rad/s; H = 1e-4 s, the controller's
+# sampling period; port_delay = 1 (Jacobi masters, as BearingPorts). The actuators give the
+# ports their centre linearization (linearization = "centre", ROSS's ks I): with the local one
+# the rotor would rebuild its exact step map every step (georotor.components.amb).
+AMB_PORTED = "FERotor_rotor_amb_example"
+AMB_ACTUATOR = {"g0": 1e-3, "i0": 1.0, "ag": 1e-4, "nw": 200.0, "alpha": 0.392,
+                "sensors_axis_rotation": 0.78539816, "linearization": "centre"}
+AMB_PID = {"kp_pid": 1000.0, "ki_pid": 0.0, "kd_pid": 5.0, "k_amp": 1.0, "k_sense": 1.0,
+           "n_f": 10000.0, "sensors_axis_rotation": 0.78539816, "i_max": 1.0}
+AMB_RIG: dict = {
+    "components": {
+        "rotor": (AMB_PORTED, {"method": "exact", "Omega": 450.0, "unbalance_me": 1e-6,
+                               "port_delay": 1}),
+        "amb1": ("MagneticBearing", dict(AMB_ACTUATOR)),
+        "amb2": ("MagneticBearing", dict(AMB_ACTUATOR)),
+        "ctrl1": ("AMBController", dict(AMB_PID)),
+        "ctrl2": ("AMBController", dict(AMB_PID)),
+    },
+    "connections": [
+        *[(f"rotor.port{k}_{w}", f"{c}{k}.{w}") for k in (1, 2) for c in ("amb", "ctrl")
+          for w in ("x", "y")],
+        *[(f"ctrl{k}.{i}", f"amb{k}.{i}") for k in (1, 2) for i in ("ix", "iy")],
+        *[(f"amb{k}.{f}", f"rotor.port{k}_{f}") for k in (1, 2) for f in PORT_FORCES],
+    ],
+    "start": 0.0, "stop": 0.2, "step": 1e-4,
+    "step_size_hints": {},
+    "name": "AMBRig",
+    "description": "ROSS's rotor_amb_example on two active magnetic bearings: at each bearing's "
+                   "port a MagneticBearing actuator (nonlinear force, its Jacobians to the "
+                   "port) and an AMBController (digital PID: the port's x, y in, the currents "
+                   "to the actuator)",
+}
+
+SYSTEMS: tuple[dict, ...] = (ROTOR_RIG, FE_RUNUP, BEARING_PORTS, MOTOR_START, AMB_RIG)
 
 
 def variants() -> list[Variant]:
     """The FERotor variants with ports that the systems use (built with the standard FMUs)."""
-    return [variant("rotor_example_with_damping", "bearings", PORTED)]
+    return [variant("rotor_example_with_damping", "bearings", PORTED),
+            variant("rotor_amb_example", "bearings", AMB_PORTED)]
 
 
 def system(name: str) -> dict:
@@ -155,5 +199,5 @@ def system(name: str) -> dict:
     raise KeyError(f"no system {name!r}; systems: {', '.join(s['name'] for s in SYSTEMS)}")
 
 
-__all__ = ["BEARING_PORTS", "FE_RUNUP", "MOTOR_START", "ROTOR_RIG", "SYSTEMS", "Variant",
+__all__ = ["AMB_RIG", "BEARING_PORTS", "FE_RUNUP", "MOTOR_START", "ROTOR_RIG", "SYSTEMS", "Variant",
            "system", "variant", "variants"]

@@ -69,8 +69,11 @@ D (2 (z - 1) + n_f T (z + 1)) = 2 kd n_f (z - 1) e, that recurrence.) The curren
 over [t_k, t_(k+1)) (zero-order hold) and follows the sample at t_k at once: the output depends
 directly on the inputs x, y at t_k (direct feedthrough; a master that steps the rotor first
 gives the controller the rotor's displacement at t_k and the current reaches the actuator at
-the same point). Before the first sample the controller is at rest at the first error
-(e_(-1) = e_0, I = D = 0: no derivative kick at the start).
+the same point). After a step and until new inputs are set the output is the committed
+sample's (the converter's hold): a Jacobi master, which reads every output before it sets
+the inputs, gets at t_k the sample of the rotor's displacement at t_(k-1). Before the first
+sample the controller is at rest at the first error (e_(-1) = e_0, I = D = 0: no derivative
+kick at the start).
 
 The current limit i_max: the amplifier saturates; while the output is clipped and the
 integral's increment would drive it further into the limit, the integral keeps its value
@@ -105,6 +108,21 @@ CONTROLLER = {
 }
 
 Matrix2 = tuple[tuple[float, float], tuple[float, float]]
+
+# Which linearization the actuator gives a rotor's port (its Jacobian outputs): "local",
+# -dF/dx at the inputs (the coupling's error second order in a step's change of the state, but
+# new every step: a rotor rebuilds its step map for every new Kp, which for the 212-dof AMB
+# rotor's exact step is an expm a step); "centre", ROSS's ks I at every input (constant: the
+# rotor's step map is built once; the coupling stays consistent, its error first order in
+# the difference K_local - ks I, which is 3 (s / g0)^2 + (i / i0)^2 of ks for small s and i
+# (the Taylor expansion of dF/ds), so negligible on small orbits).
+LOCAL, CENTRE = "local", "centre"
+
+
+def check_linearization(mode: str) -> str:
+    if mode not in (LOCAL, CENTRE):
+        raise GeorotorError("linearization", f"must be {LOCAL!r} or {CENTRE!r}, got {mode!r}")
+    return mode
 
 
 def axes(theta: float, x: float, y: float) -> tuple[float, float]:
@@ -142,7 +160,8 @@ class MagneticActuatorModel:
     Jacobians. An algebraic element (no state)."""
 
     def __init__(self, g0: float, i0: float, ag: float, nw: float, alpha: float,
-                 sensors_axis_rotation: float) -> None:
+                 sensors_axis_rotation: float, linearization: str = LOCAL) -> None:
+        self.linearization = check_linearization(linearization)
         p = checked(ACTUATOR, g0=g0, i0=i0, ag=ag, nw=nw, alpha=alpha,
                     sensors_axis_rotation=sensors_axis_rotation)
         self.g0, self.i0, self.ag, self.nw = p["g0"], p["i0"], p["ag"], p["nw"]
@@ -173,8 +192,10 @@ class MagneticActuatorModel:
 
     def jacobians(self, x: float, y: float, ix: float, iy: float) -> tuple[Matrix2, Matrix2]:
         """(K, C) = (-dF/d[x, y], -dF/d[vx, vy]) at these inputs: K = -R^T diag(dFv/dv,
-        dFw/dw) R, C = 0."""
+        dFw/dw) R, C = 0 (``linearization = "centre"``: K = ks I, ROSS's, at every input)."""
         v, w = self._on_axes(x, y)
+        if self.linearization == CENTRE:
+            return ((self.ks, 0.0), (0.0, self.ks)), ((0.0, 0.0), (0.0, 0.0))
         args = self.k_m, self.g0, self.i0
         dv, dw = pair_stiffness(*args, v, ix), pair_stiffness(*args, w, iy)
         c, s = math.cos(self.theta), math.sin(self.theta)
@@ -228,6 +249,11 @@ class AMBControllerModel:
         self.D = [0.0, 0.0]
         self.e = [0.0, 0.0]
         self.T: float | None = None
+        # the last committed sample: ((x, y), (ix, iy)), None before the first
+        self.held: tuple[tuple[float, float], tuple[float, float]] | None = None
+        # whether the inputs were given since the last step (set by the FMU at every set of
+        # an input, by a direct caller with :meth:`sample`)
+        self.fresh = True
         self._undo: tuple | None = None
 
     def errors(self, x: float, y: float) -> tuple[float, float]:
@@ -258,24 +284,37 @@ class AMBControllerModel:
         return I, D, list(e), (out[0], out[1])
 
     def currents(self, x: float, y: float) -> tuple[float, float]:
-        """(ix, iy): the control currents of the pairs on the axes v, w at the sensed (x, y),
-        held until the next sample."""
+        """(ix, iy): the control currents of the pairs on the axes v, w. With ``fresh`` (the
+        inputs were given since the last step: this point's) a new sample; otherwise the last
+        committed sample's currents, which the converter holds (a master that reads the
+        outputs after a step and before it sets the new inputs, a Jacobi master, gets the held
+        sample, not a sample of stale inputs)."""
+        if not self.fresh and self.held is not None:
+            return self.held[1]
         return self._sample(x, y)[3]
+
+    def sample(self) -> None:
+        """New inputs at this point: the outputs are their sample (not the held one)."""
+        self.fresh = True
 
     def advance(self, H: float, x: float, y: float) -> None:
         """Commit the sample at the step's start (inputs x, y) and take H as the period to the
         next one."""
-        I, D, e, _ = self._sample(x, y)
-        self._undo = (self.I, self.D, self.e, self.T)
+        I, D, e, u = self._sample(x, y)
+        self._undo = (self.I, self.D, self.e, self.T, self.held, self.fresh)
         self.I, self.D, self.e, self.T = I, D, e, float(H)
+        self.held, self.fresh = ((x, y), u), False
 
     def undo(self) -> None:
         if self._undo is not None:
-            self.I, self.D, self.e, self.T = self._undo
+            self.I, self.D, self.e, self.T, self.held, self.fresh = self._undo
             self._undo = None
 
     def get_state(self) -> dict:
-        return {"I": list(self.I), "D": list(self.D), "e": list(self.e), "T": self.T}
+        # plain numbers and flat lists (georotor.fmi.state): held as [x, y, ix, iy]
+        held = None if self.held is None else [*self.held[0], *self.held[1]]
+        return {"I": list(self.I), "D": list(self.D), "e": list(self.e), "T": self.T,
+                "held": held, "fresh": float(self.fresh)}
 
     def set_state(self, state: dict) -> None:
         try:
@@ -289,6 +328,16 @@ class AMBControllerModel:
                                        and math.isfinite(T))):
             raise GeorotorError("FMUstate", "the controller's state must hold finite I, D, e "
                                 "(two each) and a period T > 0 or None")
+        held = state.get("held")
+        try:
+            held = None if held is None else [float(v) for v in held]
+        except (TypeError, ValueError):
+            held = []
+        if held is not None and (len(held) != 4 or not all(map(math.isfinite, held))):
+            raise GeorotorError("FMUstate", "the controller's held sample must be [x, y, ix, "
+                                "iy] (finite) or None")
         self.I, self.D, self.e = I, D, e
         self.T = None if T is None else float(T)
+        self.held = None if held is None else ((held[0], held[1]), (held[2], held[3]))
+        self.fresh = bool(state.get("fresh", 1.0))
         self._undo = None

@@ -68,6 +68,12 @@ BEARING_KEYS = ("bearing_nodes", "bearing_K", "bearing_C")
 # The bundled models: package data of georotor.rotor.fe_models, found from any install (and
 # from an FMU's own copy of the package).
 BUNDLED = ("rotor_example", "rotor_example_with_damping", "compressor_example")
+# Bundled too, for the systems with components at its bearings' ports only: ROSS's
+# rotor_amb_example (`georotor export-ross ross:rotor_amb_example --probe 29 --unbalance 29`),
+# whose magnetic bearings are frequency-dependent linearizations of an actuator and its
+# controller; its AMBRig (georotor.build.systems) puts MagneticBearing and AMBController FMUs at
+# those ports instead. Not among BUNDLED: alone, its K and C hold the bearings at one speed.
+PORTED_MODELS = ("rotor_amb_example",)
 # Symmetry/skewness tolerance relative to the largest entry: ROSS assembles M and G symmetric /
 # skew to the last bit (max |M - M^T| = 0 in the bundled files), so 1e-10 only absorbs a
 # user's rounding (e.g. matrices written with 12 significant digits).
@@ -334,15 +340,22 @@ class FEModel:
         gives no types."""
         idx = range(len(self.bearing_nodes))
         if self.bearing_types:
-            idx = [i for i in idx if self.bearing_types[i] == "BearingElement"]
+            idx = [i for i in idx if self.bearing_types[i] in BEARING_TYPES]
         return sorted(idx, key=lambda i: (int(self.bearing_nodes[i]), i))
+
+
+# The element types that are bearings (a port at "--ports bearings"), not seals: ROSS's
+# BearingElement and its active magnetic bearing, MagneticBearingElement (a BearingElement
+# subclass whose coefficients are the actuator's linearization with its controller's response:
+# at a port, MagneticBearing.fmu and AMBController.fmu supply the force instead).
+BEARING_TYPES = ("BearingElement", "MagneticBearingElement")
 
 
 # --- loading and validation ------------------------------------------------------------------
 def bundled_path(name: str, data_dir: Path | None = None) -> Path | None:
     """The file of a bundled model (in ``data_dir``, default this package's fe_models), or
     None."""
-    if name not in BUNDLED:
+    if name not in BUNDLED + PORTED_MODELS:
         return None
     if data_dir is not None:
         p = Path(data_dir) / f"{name}.npz"

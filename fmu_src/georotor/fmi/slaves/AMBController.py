@@ -13,7 +13,8 @@ Parameters as ROSS 2.3.0's MagneticBearingElement (kp_pid, ki_pid, kd_pid, k_amp
 n_f, sensors_axis_rotation) and the amplifier's current limit i_max. Inputs: the sensed x, y
 (a rotor port's x, y). Outputs: the control currents ix, iy of the magnet pairs on the axes v,
 w (to MagneticBearing.fmu's ix, iy), held over a step; they follow the inputs at the current
-point at once (direct feedthrough), and fmi2DoStep commits that sample.
+point at once (direct feedthrough), fmi2DoStep commits that sample, and until an input is set
+again the outputs are that held sample.
 
 This class only maps FMI variables to a :class:`georotor.components.amb.AMBControllerModel`
 (the derivation is there).
@@ -57,6 +58,19 @@ class AMBController(Slave):
     def _currents(self) -> tuple[float, float]:
         v = self.values
         return self.core.currents(v["x"], v["y"])
+
+    def _fmi_set(self, kind: str, vrs: list[int], values: list) -> int:
+        # a set of an input is a new sample at this point (the outputs are held from the
+        # step until then: georotor.components.amb); FMI bookkeeping, not numerics
+        core = self.core
+        fresh = core.fresh if core is not None else True
+        if core is not None and any(0 <= vr < len(self.fmi_vars)
+                                    and self.fmi_vars[vr].causality == "input" for vr in vrs):
+            core.sample()
+        status = super()._fmi_set(kind, vrs, values)
+        if status != 0 and core is not None:
+            core.fresh = fresh
+        return status
 
     def build(self) -> AMBControllerModel:
         v = self.v

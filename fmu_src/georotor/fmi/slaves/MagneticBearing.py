@@ -8,8 +8,9 @@ electromagnets, a component for a rotor's port.
 2.3.0's MagneticBearingElement: g0, i0, ag, nw, alpha, sensors_axis_rotation. Inputs: the
 port's x, y and the control currents ix, iy of the pairs on the axes v, w (from
 AMBController.fmu). Outputs: the force on the shaft Fx, Fy, nonlinear in gap and current, and
-its Jacobians kxx ... kyy = -dF/d[x, y] at the inputs (cxx ... cyy = 0: no velocity
-dependence) for the port's linearization inputs; calculated parameters ki, ks: ROSS's
+its Jacobians kxx ... kyy = -dF/d[x, y] at the inputs (``linearization = "local"``; "centre":
+ROSS's ks I, constant; cxx ... cyy = 0: no velocity dependence) for the port's linearization
+inputs; calculated parameters ki, ks: ROSS's
 linearization at the centre (ks in the bearing convention, negative).
 
 An algebraic element (no state, direct feedthrough from x, y, ix, iy). A displacement at or
@@ -21,7 +22,7 @@ This class only maps FMI variables to a
 
 from __future__ import annotations
 
-from ...components.amb import ACTUATOR, MagneticActuatorModel
+from ...components.amb import ACTUATOR, LOCAL, MagneticActuatorModel, check_linearization
 from ..slave import Slave
 
 INPUTS = ("x", "y", "ix", "iy")
@@ -49,6 +50,9 @@ class MagneticBearing(Slave):
         P("alpha", 0.392, "angle of a pole to its axis", "rad", ACTUATOR["alpha"])
         P("sensors_axis_rotation", 0.78539816, "angle of the bearing's axes v, w to x, y",
           "rad", ACTUATOR["sensors_axis_rotation"])
+        P("linearization", LOCAL, "the Jacobian outputs: 'local' (-dF/dx at the inputs) or "
+          "'centre' (ROSS's ks I at every input: constant, a rotor's step map built once)",
+          None, check_linearization, type="String")
         self.input("x", "horizontal journal displacement", "m")
         self.input("y", "vertical journal displacement", "m")
         self.input("ix", "control current of the magnet pair on the axis v", "A")
@@ -83,7 +87,7 @@ class MagneticBearing(Slave):
     def build(self) -> MagneticActuatorModel:
         v = self.v
         return MagneticActuatorModel(v("g0"), v("i0"), v("ag"), v("nw"), v("alpha"),
-                                     v("sensors_axis_rotation"))
+                                     v("sensors_axis_rotation"), v("linearization"))
 
     def step(self, t: float, H: float) -> None:
         pass  # no state: the force is a function of the inputs
