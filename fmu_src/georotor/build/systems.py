@@ -173,7 +173,7 @@ AMB_RIG: dict = {
         *[(f"ctrl{k}.{i}", f"amb{k}.{i}") for k in (1, 2) for i in ("ix", "iy")],
         *[(f"amb{k}.{f}", f"rotor.port{k}_{f}") for k in (1, 2) for f in PORT_FORCES],
     ],
-    "start": 0.0, "stop": 0.2, "step": 1e-4,
+    "start": 0.0, "stop": 0.01, "step": 1e-4,
     "step_size_hints": {},
     "name": "AMBRig",
     "description": "ROSS's rotor_amb_example on two active magnetic bearings: at each bearing's "
