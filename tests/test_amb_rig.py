@@ -220,3 +220,17 @@ def test_the_linear_model_is_rosss_unbalance_response() -> None:
             for j in (0, 1):
                 assert abs(X[4 * node + j]) == pytest.approx(abs(fr[6 * node + j, k]),
                                                              rel=1e-2), (w, node, j)
+
+
+def test_the_reference_is_the_jacobi_timing(fmu_dir: Path) -> None:
+    """The reference sees the chain's timing: the rig stepped Gauss-Seidel (rotor, then the
+    controllers, then the actuators: a sample acts at once, port_delay = 0) is a different
+    sampled-data system, far outside the bound from the Jacobi reference."""
+    s = System()
+    for name, (model, params) in AMB_RIG["components"].items():
+        p = dict(params, port_delay=0) if name == "rotor" else params
+        s.add(name, fmu_dir / f"{model}.fmu", p)
+    s.connect_all(AMB_RIG["connections"])
+    gs = simulate(s, AMB_RIG["stop"], AMB_RIG["step"], AMB_RIG["start"], outputs=OUT,
+                  ordering="gauss-seidel", order=["rotor", "ctrl1", "ctrl2", "amb1", "amb2"])
+    assert error(gs["time"], gs, OUT) > 1e3 * BOUND
