@@ -22,9 +22,12 @@ disk 29:
   Taylor expansion of dF/ds about the centre): where it reaches a few percent the nonlinear
   actuator departs from the linear model (at 1e-4 kg.m ROSS's orbit exceeds the gap g0).
 
-Not a co-simulation: the steady state of AMBRig needs seconds of simulated time (the rigid
-modes decay with c/m, the bending pair with its small damping), which this script does not
-run.
+With ``--cosim W --fmu-dir DIR`` (the built FMUs, ``python build_fmu.py``) also the AMBRig
+co-simulation itself at the speed W in our master (Jacobi, H = 1e-4 s, 1.5 s from rest) and its
+steady amplitude: a least-squares fit over the last 0.7 s of a constant, a drift, the
+synchronous harmonic and the free bending vibration (its frequency and decay fitted too), the
+harmonic's amplitude against ROSS's and against the first-harmonic prediction. The fit's own
+scatter (the slower rigid modes are not in it) is a few 1e-4 of the amplitude.
 """
 
 from __future__ import annotations
@@ -99,9 +102,56 @@ def ross(me: float) -> tuple[np.ndarray, float]:
     return np.array([[abs(fr[6 * p, k]) for p in PROBES] for k in range(len(SPEEDS))]), el
 
 
+def cosim(fmu_dir: Path, W: float, me: float, T: float = 1.5, fit_from: float = 0.8
+          ) -> tuple[list[float], float]:
+    """AMBRig at W from rest over T s in georotor.host.cosim; the synchronous amplitudes at
+    PROBES fitted over [fit_from, T] (module docstring) and the run's time."""
+    from scipy.optimize import minimize
+
+    from georotor.build.systems import AMB_RIG
+    from georotor.host.cosim import System, simulate
+
+    s = System()
+    for name, (model, params) in AMB_RIG["components"].items():
+        p = dict(params, Omega=W, unbalance_me=me) if name == "rotor" else params
+        s.add(name, fmu_dir / f"{model}.fmu", p)
+    s.connect_all(AMB_RIG["connections"])
+    names = ["rotor.port1_x", "rotor.port2_x", "rotor.probe_x"]  # nodes 12, 43, 29
+    t0 = time.perf_counter()
+    res = simulate(s, T, AMB_RIG["step"], 0.0, outputs=names)
+    el = time.perf_counter() - t0
+    m = res["time"] >= fit_from
+    tt = res["time"][m]
+    tc = tt - tt.mean()
+
+    def design(w2: float, sig: float) -> np.ndarray:
+        e = np.exp(-sig * tc)
+        return np.column_stack([np.ones_like(tt), tc, np.cos(W * tt), np.sin(W * tt),
+                                e * np.cos(w2 * tt), e * np.sin(w2 * tt)])
+
+    amps = []
+    for n in names:
+        x = res[n][m]
+
+        def cost(p: np.ndarray, x: np.ndarray = x) -> float:
+            A = design(*p)
+            c = np.linalg.lstsq(A, x, rcond=None)[0]
+            return float(np.sum((x - A @ c) ** 2))
+
+        start = min(((w2, sg) for w2 in np.arange(640.0, 690.0, 0.5) for sg in (0.0, 2.0, 4.0)),
+                    key=cost)
+        p = minimize(cost, start, method="Nelder-Mead", options={"xatol": 1e-4}).x
+        c = np.linalg.lstsq(design(*p), x, rcond=None)[0]
+        amps.append(float(np.hypot(c[2], c[3])))
+    return amps, el
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--me", type=float, default=1e-6, help="unbalance [kg.m]")
+    ap.add_argument("--cosim", type=float, nargs="*", default=[], metavar="W",
+                    help="also co-simulate AMBRig at these speeds (of SPEEDS)")
+    ap.add_argument("--fmu-dir", type=Path, default=ROOT / "models")
     a = ap.parse_args()
     R, el = ross(a.me)
     print(f"ROSS run_unbalance_response, {len(SPEEDS)} speeds: {el:.2f} s in-process")
@@ -117,6 +167,15 @@ def main() -> None:
         for w, r, row in zip(SPEEDS, R, m):
             print(f"{w:7.1f}  " + " ".join(f"{(abs(x) / y - 1):+.2e}" for x, y in
                                              zip(row[:3], r)))
+    for W in a.cosim:
+        k = int(np.argmin(np.abs(SPEEDS - W)))
+        pred = harmonic(a.me, lambda w: pid_sampled(w, 1e-4, 2))[k, :3]
+        amps, el = cosim(a.fmu_dir, float(SPEEDS[k]), a.me)
+        print(f"\nAMBRig co-simulated at {SPEEDS[k]:g} rad/s (1.5 s, {el:.1f} s): |x| / ROSS - 1 "
+              "at 12, 43, 29, and the first-harmonic prediction (H = 1e-4 s, Jacobi)")
+        print("  co-simulation " + " ".join(f"{v / r - 1:+.2e}" for v, r in zip(amps, R[k])))
+        print("  prediction    " + " ".join(f"{abs(v) / r - 1:+.2e}" for v, r in zip(pred,
+                                                                                      R[k])))
     print("\nnonlinear share 3 (s/g0)^2 + (i/i0)^2 of the actuator at ROSS's orbit (bearings)")
     for me in (a.me, 1e-5, 1e-4):
         m = harmonic(me, pid)

@@ -234,3 +234,24 @@ def test_the_reference_is_the_jacobi_timing(fmu_dir: Path) -> None:
     gs = simulate(s, AMB_RIG["stop"], AMB_RIG["step"], AMB_RIG["start"], outputs=OUT,
                   ordering="gauss-seidel", order=["rotor", "ctrl1", "ctrl2", "amb1", "amb2"])
     assert error(gs["time"], gs, OUT) > 1e3 * BOUND
+
+
+def test_the_cosimulation_against_ross(fmu_dir: Path) -> None:
+    """AMBRig co-simulated at 1000 rad/s (our master, Jacobi, H = 1e-4 s, 1.5 s from rest; the
+    steady amplitude fitted: benchmarks/amb_vs_ross.py) against ROSS 2.3.0's
+    run_unbalance_response at the AMB nodes and node 29: within 1 %, and within 1e-3 of what
+    the digital controller's first harmonic predicts (its deviation from ROSS's continuous
+    PID, a few 1e-3 here)."""
+    pytest.importorskip("ross")
+    spec = importlib.util.spec_from_file_location("amb_vs_ross",
+                                                  ROOT / "benchmarks" / "amb_vs_ross.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    k = int(np.argmin(np.abs(bench.SPEEDS - 1000.0)))
+    me = AMB_RIG["components"]["rotor"][1]["unbalance_me"]
+    ross, _ = bench.ross(me)
+    pred = np.abs(bench.harmonic(me, lambda w: bench.pid_sampled(w, AMB_RIG["step"], 2))[k, :3])
+    amps, _ = bench.cosim(fmu_dir, float(bench.SPEEDS[k]), me)
+    for a, r, p in zip(amps, ross[k], pred):
+        assert abs(a / r - 1) < 1e-2
+        assert abs(a / p - 1) < 1e-3
