@@ -375,3 +375,53 @@ def test_through_the_built_fmus(fmus: Path) -> None:
             b.slave.setupExperiment(startTime=0.0)
             b.slave.enterInitializationMode()
             b.refused(lambda: b.set(i_max=-1.0), match=("i_max", "> 0"))
+
+
+# --- extreme values: refused by name, never an internal error -------------------------------
+def test_extreme_parameters_are_refused_by_name(actuator: InProcess) -> None:
+    """(The issue: g0 = 5e-324 made g0 ** 3 underflow to 0, "internal error ZeroDivisionError"
+    at fmi2ExitInitializationMode; nw = 1e200 overflowed nw ** 2, an OverflowError.) A g0 too
+    small or an nw too large for the double range: refused naming them."""
+    for bad in ({"g0": 5e-324}, {"g0": 1e-110}, {"nw": 1e200}, {"i0": 1e300}):
+        with pytest.raises(GeorotorError, match="g0, i0, ag, nw.*not a finite number"):
+            MagneticActuatorModel(**dict(AMB, **bad))
+        with actuator.instance() as b:
+            b.slave.setupExperiment(startTime=0.0)
+            b.slave.enterInitializationMode()
+            b.set(**bad)
+            text = b.refused(b.slave.exitInitializationMode,
+                             match=("g0, i0, ag, nw", "not a finite number"))
+            assert "internal error" not in text
+
+
+def test_extreme_inputs_are_refused_by_name(actuator: InProcess, controller: InProcess
+                                            ) -> None:
+    """A current or a displacement whose force leaves the double range (ix = 1e200: (i0 + i)
+    ** 2 raised OverflowError; x a hair inside the gap) and a sensed displacement whose error
+    overflows (k_sense x = inf, which the limit clipped to i_max): refused naming the outputs
+    or x, y, the instance unchanged."""
+    m = MagneticActuatorModel(**AMB)
+    assert not all(map(math.isfinite, m.force(0.0, 0.0, 1e200, 0.0)))  # inf, not an exception
+    with actuator.instance() as b:
+        b.init()
+        b.set(x=1e-4)
+        before = b.get("Fx", "Fy", "kxx")
+        for bad in ({"ix": 1e200}, {"iy": -1e300}):
+            text = b.refused(lambda bad=bad: (b.set(**bad), b.get("Fx", "Fy", "kxx")),
+                             match=("not a finite number",))
+            assert "internal error" not in text
+            b.set(ix=0.0, iy=0.0)
+            assert b.get("Fx", "Fy", "kxx") == before
+    with pytest.raises(GeorotorError, match="x, y.*not a finite number"):
+        _now(_pid(k_sense=1e300), 1e10, 0.0)
+    with controller.instance() as c:
+        c.init(k_sense=1e300)
+        c.set(x=1e-6)
+        before = c.get("ix", "iy")
+        c.slave.doStep(0.0, 1e-4)
+        held = c.get("ix", "iy")  # after the step: the committed sample
+        text = c.refused(lambda: c.set(x=1e10), match=("x, y", "not a finite number"))
+        assert "internal error" not in text
+        assert c.get("ix", "iy") == held == before  # the held sample (at the limit), unchanged
+        c.slave.doStep(1e-4, 1e-4)
+

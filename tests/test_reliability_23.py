@@ -170,7 +170,7 @@ CORES = {
 }
 CORES.update({m: (m, {}) for m in MODELS if m not in CORES})  # every other FMU at its start
 # the FMUs whose core has no state (a state blob carries only the FMU's own variables)
-STATELESS = {"LinearBearing", "FluidFilmBearing"}
+STATELESS = {"LinearBearing", "FluidFilmBearing", "MagneticBearing", "Rub"}
 # what a forger may write instead of a number
 BAD_NUMBERS = {"a string": lambda v: repr(v), "a boolean": lambda v: True,
                "an integer beyond the double range": lambda v: 10 ** 400}

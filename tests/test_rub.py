@@ -201,3 +201,25 @@ def test_through_the_built_fmu(fmus: Path) -> None:
             b.slave.setupExperiment(startTime=0.0)
             b.slave.enterInitializationMode()
             b.refused(lambda: b.set(distance=-1.0), match=("distance", "> 0"))
+
+
+# --- extreme values: refused by name, never an internal error -------------------------------
+def test_extreme_displacements_are_not_internal_errors(rub: InProcess) -> None:
+    """(rho ** 3 raised OverflowError at rho = 1e200 and underflowed to 0, a division by
+    zero, at rho = 5e-324.) Far out of the double range the Jacobians are inf or finite, and
+    the FMU refuses a non-finite output naming it, never an internal error."""
+    m = RubModel(**RUB)
+    K, _ = m.jacobians(1e200, 0.0, 0.0, 0.0, 0.0)
+    assert K[0][0] == pytest.approx(RUB["contact_stiffness"], rel=1e-12)  # the radial k
+    tiny = RubModel(**dict(RUB, distance=5e-324))
+    K, _ = tiny.jacobians(5e-324, 0.0, 0.0, 0.0, 0.0)
+    assert not math.isfinite(K[0][0]) or K[0][0] >= 0.0  # inf, not an exception
+    with rub.instance() as b:
+        b.init(distance=5e-324)
+        b.set(vx=0.1)
+        before = b.get("Fx", "Fy", *JACOBIANS)
+        text = b.refused(lambda: b.set(x=5e-324), match=("kxx = inf", "not a finite number",
+                                                        "distance = 4.94066e-324"))
+        assert "internal error" not in text
+        assert b.get("Fx", "Fy", *JACOBIANS) == before
+

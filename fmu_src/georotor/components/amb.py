@@ -84,7 +84,7 @@ from __future__ import annotations
 
 import math
 
-from ..errors import FINITE, POSITIVE, GeorotorError, Range, checked
+from ..errors import FINITE, POSITIVE, GeorotorError, NonFiniteError, Range, checked
 
 # The vacuum permeability [H/m], 4 pi 1e-7 as ROSS writes it (MagneticBearingElement: the
 # "4.0 * np.pi * 1e-7" factor; CODATA 2018's mu0 differs from it by 5.5e-10 relative).
@@ -140,18 +140,22 @@ def from_axes(theta: float, fv: float, fw: float) -> tuple[float, float]:
 def pair_force(k_m: float, g0: float, i0: float, s: float, i: float) -> float:
     """F(s, i) = k_m ((i0 + i)^2 / (g0 - s)^2 - (i0 - i)^2 / (g0 + s)^2): the pull of an
     opposed pair of magnets on the shaft, towards +, along their axis."""
-    return k_m * ((i0 + i) ** 2 / (g0 - s) ** 2 - (i0 - i) ** 2 / (g0 + s) ** 2)
+    # as quotients squared, never x ** 2 (a float power raises OverflowError beyond the
+    # double range; a product gives inf, which the FMU refuses naming the outputs)
+    a, b = (i0 + i) / (g0 - s), (i0 - i) / (g0 + s)
+    return k_m * (a * a - b * b)
 
 
 def pair_stiffness(k_m: float, g0: float, i0: float, s: float, i: float) -> float:
     """dF/ds = 2 k_m ((i0 + i)^2 / (g0 - s)^3 + (i0 - i)^2 / (g0 + s)^3) (> 0: the pair pulls
     the shaft further the nearer it is)."""
-    return 2.0 * k_m * ((i0 + i) ** 2 / (g0 - s) ** 3 + (i0 - i) ** 2 / (g0 + s) ** 3)
+    a, b = (i0 + i) / (g0 - s), (i0 - i) / (g0 + s)
+    return 2.0 * k_m * (a * a / (g0 - s) + b * b / (g0 + s))
 
 
 def pair_current_gain(k_m: float, g0: float, i0: float, s: float, i: float) -> float:
     """dF/di = 2 k_m ((i0 + i) / (g0 - s)^2 + (i0 - i) / (g0 + s)^2)."""
-    return 2.0 * k_m * ((i0 + i) / (g0 - s) ** 2 + (i0 - i) / (g0 + s) ** 2)
+    return 2.0 * k_m * ((i0 + i) / (g0 - s) / (g0 - s) + (i0 - i) / (g0 + s) / (g0 + s))
 
 
 class MagneticActuatorModel:
@@ -166,14 +170,21 @@ class MagneticActuatorModel:
                     sensors_axis_rotation=sensors_axis_rotation)
         self.g0, self.i0, self.ag, self.nw = p["g0"], p["i0"], p["ag"], p["nw"]
         self.alpha, self.theta = p["alpha"], p["sensors_axis_rotation"]
-        self.k_m = MU0 * self.nw**2 * self.ag * math.cos(self.alpha) / 4.0
+        # products and quotients, never x ** n: a float power raises OverflowError (nw = 1e200)
+        # and g0 ** 3 underflows to 0 (g0 = 5e-324: a division by zero); one quotient at a
+        # time by g0 > 0 gives inf instead, refused below by name
+        self.k_m = MU0 * self.nw * self.nw * self.ag * math.cos(self.alpha) / 4.0
         # ROSS's linearization at the centre (module docstring)
-        self.ki = 4.0 * self.k_m * self.i0 / self.g0**2
-        self.ks = -4.0 * self.k_m * self.i0**2 / self.g0**3
+        self.ki = 4.0 * self.k_m * self.i0 / self.g0 / self.g0
+        self.ks = -4.0 * self.k_m * self.i0 * self.i0 / self.g0 / self.g0 / self.g0
         for name in ("k_m", "ki", "ks"):
             if not math.isfinite(getattr(self, name)):
-                raise GeorotorError("g0, ag, nw", f"the actuator's {name} = "
-                                    f"{getattr(self, name)!r} is not a finite number")
+                raise GeorotorError("g0, i0, ag, nw", f"the actuator's {name} = "
+                                    f"{getattr(self, name)!r} is not a finite number (k_m = "
+                                    f"mu0 nw^2 ag cos(alpha) / 4, ki = 4 k_m i0 / g0^2, ks = "
+                                    f"-4 k_m i0^2 / g0^3 at g0 = {self.g0!r}, i0 = "
+                                    f"{self.i0!r}, ag = {self.ag!r}, nw = {self.nw!r}): g0 "
+                                    f"too small or i0, ag, nw too large")
 
     def _on_axes(self, x: float, y: float) -> tuple[float, float]:
         v, w = axes(self.theta, x, y)
@@ -276,6 +287,12 @@ class AMBControllerModel:
         out = []
         for j in range(2):
             raw = self.k_amp * (kp * e[j] + I[j] + D[j])
+            if not all(map(math.isfinite, (e[j], I[j], D[j], raw))):
+                # an overflow (k_sense x beyond the double range, or a recurrence that grew
+                # without bound): refused, never clipped to the limit nor committed
+                raise NonFiniteError("x, y", f"the controller's sample at x = {x!r}, y = {y!r} "
+                                     f"(error {e[j]!r}, integral {I[j]!r}, derivative "
+                                     f"{D[j]!r} on axis {'vw'[j]}) is not a finite number")
             i = min(max(raw, -self.i_max), self.i_max)
             if i != raw and (I[j] - self.I[j]) * raw > 0.0:
                 # clamping anti-windup: the integral held while it drives into the limit

@@ -98,7 +98,10 @@ class RubModel:
             return ZERO, ZERO
         rho, Sx, Sy, sx, sy = self._parts(x, y, vx, vy, Omega)
         a = self.k * (1.0 - self.delta / rho)
-        b = self.k * self.delta / rho**3
+        # one quotient at a time, never rho ** 3 (a float power raises OverflowError at rho =
+        # 1e200 and underflows to 0 at rho = 5e-324): rho >= delta > 0, so inf at worst, which
+        # the FMU refuses naming the outputs
+        b = self.k * (self.delta / rho) / rho / rho
         # -dS/dq = a I + b q q^T (symmetric), -dS/dv = c I
         Kxx, Kxy, Kyy = a + b * x * x, b * x * y, a + b * y * y
         gx, gy = 1.0 + self.f * sx * _sgn(Sx), 1.0 + self.f * sy * _sgn(Sy)
