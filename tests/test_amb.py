@@ -8,16 +8,20 @@ rotation), its ki and ks against ROSS 2.3.0's MagneticBearingElement (skipped wi
 its Jacobians against central differences; the controller against the closed-form step
 response of the Tustin recurrence (solved by hand, below) and against python-control's own
 Tustin discretization of ROSS's C(s) (ROSS's build_controller; skipped without it), its
-current limit and anti-windup, its axes and FMU state; bad input refused by name, in-process
-and through the built FMUs."""
+current limit and anti-windup, its axes and FMU state; bad input and extreme values refused by
+name, in-process and through the built FMUs; the cross-check references of models/
+MagneticBearing/ and models/AMBController/ (each FMU read at every point, and fmpy's run one
+step late)."""
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from fmpy import read_csv, simulate_fmu
 from fmuhelp import InProcess, in_process_session, unzip_session
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -28,7 +32,9 @@ from georotor.components.amb import (
     MagneticActuatorModel,
 )
 from georotor.errors import GeorotorError
+from georotor.host import crosscheck
 
+ROOT = Path(__file__).resolve().parent.parent
 JACOBIANS = ("kxx", "kxy", "kyx", "kyy", "cxx", "cxy", "cyx", "cyy")
 # ROSS's rotor_amb_example (rotor_assembly.py): the actuator and its PID
 AMB = {"g0": 1e-3, "i0": 1.0, "ag": 1e-4, "nw": 200.0, "alpha": 0.392,
@@ -425,3 +431,71 @@ def test_extreme_inputs_are_refused_by_name(actuator: InProcess, controller: InP
         assert c.get("ix", "iy") == held == before  # the held sample (at the limit), unchanged
         c.slave.doStep(1e-4, 1e-4)
 
+
+# --- the cross-check references (models/MagneticBearing/, models/AMBController/) -----------
+def _make_ref(model: str):
+    spec = importlib.util.spec_from_file_location(f"make_ref_{model}",
+                                                  ROOT / "models" / model / "make_ref.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _reference_run(inst, model: str, outputs: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(What the FMU gives with the inputs set at every point of the reference's grid, then
+    read, then a step to the next point; the reference)."""
+    mod = _make_ref(model)
+    here = ROOT / "models" / model
+    assert crosscheck.differing(mod.files(), here, **mod.OPTIONS) == []
+    inp = read_csv(str(here / f"{model}_in.csv"))
+    ref = read_csv(str(here / f"{model}_ref.csv"))
+    assert ref.dtype.names[1:] == outputs
+    got = []
+    inst.init()
+    for i, t in enumerate(ref["time"]):
+        if i:
+            inst.slave.doStep(ref["time"][i - 1], t - ref["time"][i - 1])
+        inst.set(**{n: float(np.interp(t, inp["time"], inp[n])) for n in mod.INPUTS})
+        got.append(inst.get(*outputs))
+    return np.array(got), np.column_stack([ref[n] for n in outputs])
+
+
+def _fmpy_is_one_step_late(fmu: Path, model: str, outputs: tuple[str, ...], rows: int) -> None:
+    """fmpy's simulate_fmu of the reference's experiment: row k (k >= 1) is the reference's
+    row k - 1 (it reads the outputs after a step, before it applies the next input), to a few
+    roundings."""
+    here = ROOT / "models" / model
+    ref = read_csv(str(here / f"{model}_ref.csv"))
+    o = dict(line.split(",") for line in (here / f"{model}_ref.opt").read_text().splitlines())
+    res = simulate_fmu(str(fmu), stop_time=float(o["StopTime"]),
+                       output_interval=float(o["StepSize"]),
+                       input=read_csv(str(here / f"{model}_in.csv")), output=list(outputs))
+    assert len(res) == len(ref) == rows
+    for name in outputs:
+        scale = max(1.0, np.abs(ref[name]).max())
+        assert np.abs(res[name][1:] - ref[name][:-1]).max() <= 1e-12 * scale, name
+
+
+def test_actuator_reference_results(actuator: InProcess, fmus: Path) -> None:
+    """MagneticBearing_in.csv -> MagneticBearing_ref.csv (the force law written out in
+    make_ref.py): the FMU at every point to 1e-13 of the table's largest value (a few
+    roundings: the same law evaluated in another order); fmpy's run one step late."""
+    outputs = ("Fx", "Fy", *JACOBIANS)
+    with actuator.instance() as b:
+        got, want = _reference_run(b, "MagneticBearing", outputs)
+    assert np.abs(got - want).max() <= 1e-13 * np.abs(want).max()
+    _fmpy_is_one_step_late(fmus / "MagneticBearing.fmu", "MagneticBearing", outputs, 101)
+
+
+def test_controller_reference_results(controller: InProcess, fmus: Path) -> None:
+    """AMBController_in.csv -> AMBController_ref.csv (scipy's bilinear discretization of ROSS's
+    C(s) run as difference equations in make_ref.py, the current limit reached and left on
+    both axes): the FMU, its inputs set at every point, to 1e-12 A (roundings of the two
+    recurrences, which the derivative's pole 1/3 does not amplify); fmpy's run shows the held
+    sample, one step late."""
+    outputs = ("ix", "iy")
+    with controller.instance() as c:
+        got, want = _reference_run(c, "AMBController", outputs)
+    assert np.abs(got - want).max() <= 1e-12
+    assert (np.abs(want) == PID["i_max"]).any() and (np.abs(want) < PID["i_max"]).any()
+    _fmpy_is_one_step_late(fmus / "AMBController.fmu", "AMBController", outputs, 501)

@@ -1,7 +1,9 @@
 """Rub.fmu and its core (georotor.components.rub): ROSS 2.3.0's rub law (against ROSS's own
 Rubbing.compute_rubbing_force, skipped without ROSS, and against the law written out here),
 the force and the Jacobians at the contact switch, the Jacobians against central differences
-away from it, bad input refused by name, in-process and through the built FMU."""
+away from it, bad input and extreme values refused by name, in-process and through the built
+FMU; the cross-check reference of models/Rub/ (the FMU read at every point, and fmpy's run one
+step late)."""
 
 from __future__ import annotations
 
@@ -223,3 +225,44 @@ def test_extreme_displacements_are_not_internal_errors(rub: InProcess) -> None:
         assert "internal error" not in text
         assert b.get("Fx", "Fy", *JACOBIANS) == before
 
+
+# --- the cross-check reference (models/Rub/) -------------------------------------------------
+ROOT = Path(__file__).resolve().parent.parent
+REF_DIR = ROOT / "models" / "Rub"
+
+
+def test_reference_results(rub: InProcess, fmus: Path) -> None:
+    """Rub_in.csv -> Rub_ref.csv (ROSS's compute_rubbing_force transcribed in make_ref.py, the
+    contact entered and left three times, the friction both ways): the FMU, its inputs set at
+    every point, to 1e-13 of the table's largest value (the same law in another order); fmpy's
+    own run one step late (it reads the outputs before it applies the next input)."""
+    import importlib.util
+
+    from fmpy import read_csv, simulate_fmu
+
+    from georotor.host import crosscheck
+
+    spec = importlib.util.spec_from_file_location("make_ref_Rub", REF_DIR / "make_ref.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert crosscheck.differing(mod.files(), REF_DIR, **mod.OPTIONS) == []
+    inp, ref = read_csv(str(REF_DIR / "Rub_in.csv")), read_csv(str(REF_DIR / "Rub_ref.csv"))
+    outputs = ("Fx", "Fy", *JACOBIANS)
+    assert ref.dtype.names[1:] == outputs
+    with rub.instance() as b:
+        b.init()
+        got = []
+        for i, t in enumerate(ref["time"]):
+            if i:
+                b.slave.doStep(ref["time"][i - 1], t - ref["time"][i - 1])
+            b.set(**{n: float(np.interp(t, inp["time"], inp[n])) for n in mod.INPUTS})
+            got.append(b.get(*outputs))
+    want = np.column_stack([ref[n] for n in outputs])
+    assert np.abs(np.array(got) - want).max() <= 1e-13 * np.abs(want).max()
+    assert (want[:, 0] == 0.0).any() and (want[:, 0] != 0.0).any()  # out of and in contact
+    res = simulate_fmu(str(fmus / "Rub.fmu"), stop_time=1.0, output_interval=2e-3, input=inp,
+                       output=list(outputs))
+    assert len(res) == len(ref)
+    for name in outputs:
+        scale = max(1.0, np.abs(ref[name]).max())
+        assert np.abs(res[name][1:] - ref[name][:-1]).max() <= 1e-13 * scale, name
