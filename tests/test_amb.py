@@ -478,24 +478,24 @@ def _fmpy_is_one_step_late(fmu: Path, model: str, outputs: tuple[str, ...], rows
 
 def test_actuator_reference_results(actuator: InProcess, fmus: Path) -> None:
     """MagneticBearing_in.csv -> MagneticBearing_ref.csv (the force law written out in
-    make_ref.py): the FMU at every point to 1e-13 of the table's largest value (a few
-    roundings: the same law evaluated in another order); fmpy's run one step late."""
+    make_ref.py): the FMU at every point to 1e-14 of each column's largest value (some 50 u:
+    the same law evaluated in another order, a few roundings); fmpy's run one step late."""
     outputs = ("Fx", "Fy", *JACOBIANS)
     with actuator.instance() as b:
         got, want = _reference_run(b, "MagneticBearing", outputs)
-    assert np.abs(got - want).max() <= 1e-13 * np.abs(want).max()
+    assert (np.abs(got - want) <= 1e-14 * np.abs(want).max(axis=0)).all()
     _fmpy_is_one_step_late(fmus / "MagneticBearing.fmu", "MagneticBearing", outputs, 101)
 
 
 def test_controller_reference_results(controller: InProcess, fmus: Path) -> None:
     """AMBController_in.csv -> AMBController_ref.csv (scipy's bilinear discretization of ROSS's
     C(s) run as difference equations in make_ref.py, the current limit reached and left on
-    both axes): the FMU, its inputs set at every point, to 1e-12 A (roundings of the two
-    recurrences, which the derivative's pole 1/3 does not amplify); fmpy's run shows the held
-    sample, one step late."""
+    both axes): the FMU, its inputs set at every point, to 1e-13 A (some 1000 u of the 1 A
+    limit: roundings of two forms of the recurrence, which the derivative's pole 1/3 does not
+    amplify); fmpy's run shows the held sample, one step late."""
     outputs = ("ix", "iy")
     with controller.instance() as c:
         got, want = _reference_run(c, "AMBController", outputs)
-    assert np.abs(got - want).max() <= 1e-12
+    assert np.abs(got - want).max() <= 1e-13
     assert (np.abs(want) == PID["i_max"]).any() and (np.abs(want) < PID["i_max"]).any()
     _fmpy_is_one_step_late(fmus / "AMBController.fmu", "AMBController", outputs, 501)

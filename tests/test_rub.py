@@ -234,8 +234,9 @@ REF_DIR = ROOT / "models" / "Rub"
 def test_reference_results(rub: InProcess, fmus: Path) -> None:
     """Rub_in.csv -> Rub_ref.csv (ROSS's compute_rubbing_force transcribed in make_ref.py, the
     contact entered and left three times, the friction both ways): the FMU, its inputs set at
-    every point, to 1e-13 of the table's largest value (the same law in another order); fmpy's
-    own run one step late (it reads the outputs before it applies the next input)."""
+    every point, to 1e-14 of each column's largest value (some 50 u: the same law in another
+    order); fmpy's own run one step late (it reads the outputs before it applies the next
+    input)."""
     import importlib.util
 
     from fmpy import read_csv, simulate_fmu
@@ -258,7 +259,7 @@ def test_reference_results(rub: InProcess, fmus: Path) -> None:
             b.set(**{n: float(np.interp(t, inp["time"], inp[n])) for n in mod.INPUTS})
             got.append(b.get(*outputs))
     want = np.column_stack([ref[n] for n in outputs])
-    assert np.abs(np.array(got) - want).max() <= 1e-13 * np.abs(want).max()
+    assert (np.abs(np.array(got) - want) <= 1e-14 * np.abs(want).max(axis=0)).all()
     assert (want[:, 0] == 0.0).any() and (want[:, 0] != 0.0).any()  # out of and in contact
     res = simulate_fmu(str(fmus / "Rub.fmu"), stop_time=1.0, output_interval=2e-3, input=inp,
                        output=list(outputs))

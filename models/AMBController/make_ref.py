@@ -48,10 +48,10 @@ START, STOP, STEP = 0.0, 0.05, 1e-4  # 500 samples: within the cross-check's 100
 REL_TOL = 1e-6  # the cross-check layout's solver tolerance; unused by a sampled controller
 # the FMU's start values (ROSS's rotor_amb_example and the element's defaults)
 KP, KI, KD, K_AMP, K_SENSE, N_F, THETA, I_MAX = 1000.0, 0.0, 5.0, 1.0, 1.0, 1e4, 0.78539816, 1.0
-# scipy's bilinear coefficients against the FMU's term-by-term recurrence: the same rational
-# functions of T in another order, a few roundings apart; the derivative's pole
-# (2 - n_f T) / (2 + n_f T) = 1/3 at this T, so an error is not amplified over the steps.
-# Relative to the table's largest value (1 A, the limit)
+# --check: the stored and the fresh tables are this script's arithmetic (scipy's bilinear
+# coefficients, perhaps of another scipy version, a few roundings apart); the derivative's
+# pole -a_1 = (2 - n_f T) / (2 + n_f T) = 1/3 at this T does not amplify a difference over the
+# steps: 1e-12 relative to the table's largest value (1 A, the limit)
 CHECK_TOL = 1e-12
 # time, x, y [s, m, m]: the axis v = (x + y) / sqrt 2 beyond 1e-3 m (|kp k_sense v| > i_max)
 # near 37.5 ms, w beyond it near 25 ms

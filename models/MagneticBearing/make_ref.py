@@ -54,9 +54,9 @@ REL_TOL = 1e-6  # the cross-check layout's solver tolerance; unused by an algebr
 # the FMU's start values (ROSS's rotor_amb_example, rotor_assembly.py)
 G0, I0, AG, NW, ALPHA, THETA = 1e-3, 1.0, 1e-4, 200.0, 0.392, 0.78539816
 MU0 = 4e-7 * math.pi  # ROSS's vacuum permeability, 4 pi 1e-7 H/m
-# the stored and the fresh tables agree to a few roundings of the force's magnitude: the
-# force is a difference of two squares of size ~ 4 k_m i0^2 / g0^2, so relative to the
-# table's largest value, 1e-13 (some 500 u) bounds the reassociation of the same law
+# the stored and the fresh tables are the same arithmetic (numpy's, perhaps another BLAS for
+# the matrix products): 1e-13 relative to the table's largest value (some 900 u) bounds a
+# reassociation of the law's few operations
 CHECK_TOL = 1e-13
 # time, x, y, ix, iy [s, m, m, A, A]: in every quadrant, out to 0.6 g0, currents of either
 # sign; x, y, ix, iy linearly independent over the grid (rank 4, checked)

@@ -50,8 +50,9 @@ REL_TOL = 1e-6  # the cross-check layout's solver tolerance; unused by an algebr
 # the FMU's start values: ROSS's rubbing example (faults/rubbing.py, rubbing_example:
 # rotor_example_with_damping at shaft element 12, od 0.019 m)
 DELTA, K, C, F, R = 7.95e-5, 1.1e6, 40.0, 0.3, 0.0095
-# the same law in another order (ROSS's F_k as q times a quotient, the FMU's as a quotient
-# times q): a few roundings of the table's largest value (the stiffness k, 1.1e6)
+# --check: the stored and the fresh tables are this script's arithmetic (numpy's, perhaps
+# another libm for arctan2, cos, sin): 1e-13 relative to the table's largest value (the
+# stiffness k, 1.1e6; some 900 u) bounds a few roundings
 CHECK_TOL = 1e-13
 # central differences of ross_force: step 1e-7 of the scale (q ~ 1e-4 m, v ~ 0.3 m/s), the
 # truncation error ~ (1e-7)^2 and the rounding ~ u / 1e-7 = 1e-9 relative, so 1e-6 relative
