@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -461,10 +462,13 @@ def _reference_run(inst, model: str, outputs: tuple[str, ...]) -> tuple[np.ndarr
 
 
 def _fmpy_is_one_step_late(fmu: Path, model: str, outputs: tuple[str, ...], rows: int) -> None:
-    """fmpy's simulate_fmu of the reference's experiment: row k (k >= 1) is the reference's
-    row k - 1 (it reads the outputs after a step, before it applies the next input), to a few
-    roundings."""
+    """The reference files inside the FMU; fmpy's simulate_fmu of the reference's experiment:
+    row k (k >= 1) is the reference's row k - 1 (it reads the outputs after a step, before it
+    applies the next input), to a few roundings."""
     here = ROOT / "models" / model
+    with zipfile.ZipFile(fmu) as z:  # the FMU carries the stored files under extra/
+        for name in _make_ref(model).files():
+            assert z.read(f"extra/{name}") == (here / name).read_bytes()
     ref = read_csv(str(here / f"{model}_ref.csv"))
     o = dict(line.split(",") for line in (here / f"{model}_ref.opt").read_text().splitlines())
     res = simulate_fmu(str(fmu), stop_time=float(o["StopTime"]),

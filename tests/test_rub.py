@@ -8,6 +8,7 @@ step late)."""
 from __future__ import annotations
 
 import math
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -247,6 +248,9 @@ def test_reference_results(rub: InProcess, fmus: Path) -> None:
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     assert crosscheck.differing(mod.files(), REF_DIR, **mod.OPTIONS) == []
+    with zipfile.ZipFile(fmus / "Rub.fmu") as z:  # the FMU carries them under extra/
+        for name in mod.files():
+            assert z.read(f"extra/{name}") == (REF_DIR / name).read_bytes()
     inp, ref = read_csv(str(REF_DIR / "Rub_in.csv")), read_csv(str(REF_DIR / "Rub_ref.csv"))
     outputs = ("Fx", "Fy", *JACOBIANS)
     assert ref.dtype.names[1:] == outputs
