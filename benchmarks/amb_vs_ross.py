@@ -147,7 +147,9 @@ def cosim(fmu_dir: Path, W: float, me: float, T: float = 1.5, fit_from: float = 
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from georotor.host.console import first_sentence
+
+    ap = argparse.ArgumentParser(description=first_sentence(__doc__))
     ap.add_argument("--me", type=float, default=1e-6, help="unbalance [kg.m]")
     ap.add_argument("--cosim", type=float, nargs="*", default=[], metavar="W",
                     help="also co-simulate AMBRig at these speeds (of SPEEDS)")

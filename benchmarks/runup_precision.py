@@ -119,7 +119,9 @@ def run_scipy(c: dict, method: str, rtol: float) -> tuple[float, float, int]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from georotor.host.console import first_sentence
+
+    ap = argparse.ArgumentParser(description=first_sentence(__doc__))
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--damped", action="store_true", help="also rotor_example_with_damping")
     ap.add_argument("--quick", action="store_true")
