@@ -155,17 +155,29 @@ def main() -> None:
                     help="also co-simulate AMBRig at these speeds (of SPEEDS)")
     ap.add_argument("--fmu-dir", type=Path, default=ROOT / "models")
     a = ap.parse_args()
-    R, el = ross(a.me)
-    print(f"ROSS run_unbalance_response, {len(SPEEDS)} speeds: {el:.2f} s in-process")
     lin = harmonic(a.me, pid)
-    print("\n|x| [um] at nodes 12, 43, 29; ours (continuous PID) / ROSS - 1")
-    for w, r, m in zip(SPEEDS, R, lin):
-        dev = [f"{(abs(x) / y - 1):+.2e}" for x, y in zip(m[:3], r)]
-        print(f"{w:7.1f}  ROSS {r[0]*1e6:9.4f} {r[1]*1e6:9.4f} {r[2]*1e6:9.4f}   " + " ".join(dev))
+    try:
+        R, el = ross(a.me)
+    except ImportError:  # ROSS is optional: ours alone, the deviations against our linear model
+        print("ROSS (ross-rotordynamics 2.3.0) is not installed: ours alone, the digital "
+              "controller against our continuous PID (pip install 'georotor[ross]' for ROSS)")
+        R, who = np.abs(lin[:, :3]), "ours (continuous PID)"
+        print("\n|x| [um] at nodes 12, 43, 29, ours (continuous PID)")
+        for w, r in zip(SPEEDS, R):
+            print(f"{w:7.1f}  {r[0]*1e6:9.4f} {r[1]*1e6:9.4f} {r[2]*1e6:9.4f}")
+    else:
+        who = "ROSS"
+        print(f"ROSS run_unbalance_response, {len(SPEEDS)} speeds: {el:.2f} s in-process")
+        print("\n|x| [um] at nodes 12, 43, 29; ours (continuous PID) / ROSS - 1")
+        for w, r, m in zip(SPEEDS, R, lin):
+            dev = [f"{(abs(x) / y - 1):+.2e}" for x, y in zip(m[:3], r)]
+            print(f"{w:7.1f}  ROSS {r[0]*1e6:9.4f} {r[1]*1e6:9.4f} {r[2]*1e6:9.4f}   "
+                  + " ".join(dev))
     act = MagneticActuatorModel(**AMB_ACTUATOR)
     for H, d in ((1e-4, 2), (1e-4, 0), (1e-5, 2), (1e-6, 2)):
         m = harmonic(a.me, lambda w, H=H, d=d: pid_sampled(w, H, d))
-        print(f"\ndigital controller H = {H:g} s, delay {d} samples: |x| / ROSS - 1 at 12, 43, 29")
+        print(f"\ndigital controller H = {H:g} s, delay {d} samples: |x| / {who} - 1 at 12, 43, "
+              "29")
         for w, r, row in zip(SPEEDS, R, m):
             print(f"{w:7.1f}  " + " ".join(f"{(abs(x) / y - 1):+.2e}" for x, y in
                                              zip(row[:3], r)))
@@ -173,12 +185,13 @@ def main() -> None:
         k = int(np.argmin(np.abs(SPEEDS - W)))
         pred = harmonic(a.me, lambda w: pid_sampled(w, 1e-4, 2))[k, :3]
         amps, el = cosim(a.fmu_dir, float(SPEEDS[k]), a.me)
-        print(f"\nAMBRig co-simulated at {SPEEDS[k]:g} rad/s (1.5 s, {el:.1f} s): |x| / ROSS - 1 "
+        print(f"\nAMBRig co-simulated at {SPEEDS[k]:g} rad/s (1.5 s, {el:.1f} s): |x| / {who} - 1 "
               "at 12, 43, 29, and the first-harmonic prediction (H = 1e-4 s, Jacobi)")
         print("  co-simulation " + " ".join(f"{v / r - 1:+.2e}" for v, r in zip(amps, R[k])))
         print("  prediction    " + " ".join(f"{abs(v) / r - 1:+.2e}" for v, r in zip(pred,
                                                                                       R[k])))
-    print("\nnonlinear share 3 (s/g0)^2 + (i/i0)^2 of the actuator at ROSS's orbit (bearings)")
+    print("\nnonlinear share 3 (s/g0)^2 + (i/i0)^2 of the actuator at the linear model's orbit "
+          "(bearings)")
     for me in (a.me, 1e-5, 1e-4):
         m = harmonic(me, pid)
         gain = AMB_PID["k_amp"] * AMB_PID["k_sense"] * np.abs(pid(SPEEDS))
