@@ -26,6 +26,11 @@ ROOT = Path(__file__).resolve().parent.parent
 STEPS = 200
 
 
+# the ported variants' FMI 3.0 port arrays (tests/test_fmu_ports3.py), after q
+PORTED = {v.name for v in variants()}
+PORT_ARRAYS = ["port_x", "port_v", "port_F", "port_K", "port_C"]
+
+
 def fmus(d: Path) -> list[str]:
     return sorted(p.stem for p in d.glob("*.fmu"))
 
@@ -68,7 +73,8 @@ def test_every_fmu_is_built_as_fmi3(fmu_dir: Path, fmu3_dir: Path) -> None:
                 for v in md.modelVariables
                 if v.causality != "independent" and not v.dimensions] == same
         arrays = [v.name for v in md.modelVariables if v.dimensions]
-        assert arrays == (["q"] if name.startswith("FERotor") else [])
+        assert arrays == (["q"] if name.startswith("FERotor") else []) + (
+            PORT_ARRAYS if name in PORTED else [])
         assert md.guid != md2.guid  # another FMU: its own instantiation token
 
 
@@ -78,8 +84,9 @@ def test_outputs_bit_identical_to_fmi2(fmu_dir: Path, fmu3_dir: Path, model: str
     kw = run_options(model, f2)
     r2 = simulate_fmu(str(f2), fmi_type="CoSimulation", **kw)
     r3 = simulate_fmu(str(f3), fmi_type="CoSimulation", **kw)
-    # the FMI 3.0 build's own outputs besides (FERotor's array q)
-    extra = ("q",) if model.startswith("FERotor") else ()
+    # the FMI 3.0 build's own outputs besides (FERotor's array q, a variant's port arrays)
+    extra = (("q",) if model.startswith("FERotor") else ()) + (
+        ("port_x", "port_v") if model in PORTED else ())
     assert r3.dtype.names == r2.dtype.names + extra and len(r2) == len(r3) > 10
     for name in r2.dtype.names:
         assert np.array_equal(r2[name], r3[name]), name

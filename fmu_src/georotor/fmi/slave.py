@@ -28,7 +28,7 @@ from __future__ import annotations
 import copy
 import math
 from array import array
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from operator import attrgetter, itemgetter
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -138,6 +138,9 @@ class Slave:
         self._array_fns: dict[int, Callable[[], Any]] = {}
         # their value buffers for the C layer (_fmi_arrays): elements and a freshness byte each
         self._abufs: dict[int, tuple[array, array]] = {}
+        # FMI 3.0 array views (array_view): vr -> the scalar variables it holds, row-major
+        self._views: dict[int, tuple[str, ...]] = {}
+        self._array_inputs: frozenset[int] = frozenset()
         self.declare()
         self._starts = dict(self.values)
         self._names = {kind: {v.vr: v.name for v in self.fmi_vars if v.type == kind}
@@ -234,6 +237,67 @@ class Slave:
         self._abufs[vr] = (array("d", bytes(8 * size)), array("B", bytes(1)))
         return var
 
+    def array_view(self, name: str, shape: tuple[int, ...], elements: Sequence[str],
+                   description: str) -> Var:
+        """An FMI 3.0 array of the scalar variables ``elements`` (in row-major order of
+        ``shape``), all inputs or all outputs of one unit: the same storage seen whole, so a
+        get gives the scalars' values and a set of an input array sets the scalars (each
+        element with the scalar's checks; of two sets of one scalar the later wins, in call
+        order). Its value reference follows the FMI 3.0 time's (:attr:`time_vr`)."""
+        elements = tuple(elements)
+        vars_ = [self.by_name[n] for n in elements]
+        (causality,) = {v.causality for v in vars_}
+        (unit,) = {v.unit for v in vars_}
+        if math.prod(shape) != len(elements) or causality not in ("input", "output"):
+            raise ValueError(f"{name}: {len(elements)} {causality}s for the shape {shape}")
+        if causality == "output":
+            var = self.array_output(name, len(elements), description,
+                                    lambda: [self.values[n] for n in elements])
+        else:
+            vr = self.time_vr + 1 + len(self.fmi3_arrays)
+            var = Var(name, "Real", "input", "continuous", 0.0, description, None, None,
+                      None, None, vr)
+            var.size = len(elements)
+            self.fmi3_arrays.append(var)
+            self._array_fns[vr] = lambda: [self.values[n] for n in elements]
+            self._array_inputs = self._array_inputs | {vr}
+        var.unit, var.shape, var.start = unit, tuple(shape), [v.start for v in vars_]
+        self._views[var.vr] = elements
+        return var
+
+    def _expand_views(self, kind: str, vrs: list[int], values: list
+                      ) -> tuple[list[int], list] | str:
+        """An FMI 3.0 set that references input arrays (:meth:`array_view`) as one of their
+        scalars: (vrs, values) each element its own; or the message refusing it (a count of
+        values that is not the referenced variables' elements, a non-finite element)."""
+        sizes = [len(self._views[vr]) if vr in self._views else 1 for vr in vrs]
+        if len(values) != sum(sizes):
+            named = ", ".join(f"{self._view_name(vr)!r} {n}" for vr, n in zip(vrs, sizes)
+                              if vr in self._views)
+            return (f"fmi2Set{kind}: nValues is {len(values)}, but the {len(vrs)} variables "
+                    f"referenced have {sum(sizes)} values (elements: {named})")
+        out_vrs: list[int] = []
+        out_values: list = []
+        it = iter(values)
+        for vr in vrs:
+            if vr not in self._views:
+                out_vrs.append(vr)
+                out_values.append(next(it))
+                continue
+            for i, scalar in enumerate(self._views[vr]):
+                x = next(it)
+                if not _finite(x):
+                    var = next(a for a in self.fmi3_arrays if a.vr == vr)
+                    return (f"fmi2Set{kind}: {var.name}[{i}] (element {i} of {var.size}, "
+                            f"row-major from 0, shape {' x '.join(map(str, var.shape))}: "
+                            f"{scalar}) must be a finite number, got {x!r}")
+                out_vrs.append(self.by_name[scalar].vr)
+                out_values.append(x)
+        return out_vrs, out_values
+
+    def _view_name(self, vr: int) -> str:
+        return next(a.name for a in self.fmi3_arrays if a.vr == vr)
+
     def _fmi_arrays(self) -> tuple:
         """For the C layer, once per instance: (vr, elements, fresh) of each array output;
         the C layer serves a get from ``elements`` while ``fresh[0]`` is 1 (after a step, or
@@ -245,6 +309,8 @@ class Slave:
         element is finite (else a get asks Python, which names what is wrong)."""
         readable = self.mode in (STEP_COMPLETE, TERMINATED)
         for var in self.fmi3_arrays:
+            if var.vr not in self._abufs:  # an input view: served by Python (no buffer)
+                continue
             elements, fresh = self._abufs[var.vr]
             fresh[0] = 0
             if readable and self.core is not None:
@@ -679,10 +745,15 @@ class Slave:
         if not legal("fmi2Set", self.mode):
             return self._illegal("fmi2Set", f"fmi2Set{kind}")
         for vr in vrs:
-            if vr in self._array_fns or (vr == self.time_vr and self.fmi_version == 3):
-                name = "time" if vr == self.time_vr else next(
-                    a.name for a in self.fmi3_arrays if a.vr == vr)
+            if ((vr in self._array_fns and self._array_inputs.isdisjoint((vr,)))
+                    or (vr == self.time_vr and self.fmi_version == 3)):
+                name = "time" if vr == self.time_vr else self._view_name(vr)
                 return self._error(f"fmi2Set{kind}: {name!r} cannot be set (an output)")
+        if kind == "Real" and not self._array_inputs.isdisjoint(vrs):
+            got = self._expand_views(kind, vrs, values)
+            if isinstance(got, str):
+                return self._error(got)
+            vrs, values = got
         if len(vrs) != len(values):
             return self._error(f"fmi2Set{kind}: {len(vrs)} references but {len(values)} values")
         staged: dict[str, Any] = {}

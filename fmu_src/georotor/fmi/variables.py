@@ -60,6 +60,8 @@ class Var:
     max_length: int = MAX_STRING
     # FMI 3.0 array outputs (Slave.array_output): the number of elements (one dimension)
     size: int = 1
+    # its Dimensions (Slave.array_view: rows, columns, ...); () is one of size elements
+    shape: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         if self.type not in TYPES:
@@ -226,8 +228,8 @@ def model_description3(d: Description, variables: Sequence[Var], arrays: Sequenc
     variables typed Float64/Int32/Boolean/String with the same names, value references,
     causalities, variabilities, units, ranges and starts; the model structure by value
     reference (FMI 3.0's ModelStructure refers to value references, FMI 2.0's to indices);
-    and the independent variable, time in s; ``arrays``: FMI 3.0 array outputs (Float64 with
-    a Dimension), after time."""
+    and the independent variable, time in s; ``arrays``: FMI 3.0 arrays (Float64 with their
+    Dimensions: outputs, and inputs that view scalar inputs), after time."""
     attrs = {"fmiVersion": "3.0", "modelName": d.model_name,
              "instantiationToken": f"{{{d.guid}}}", "description": d.description,
              "generationTool": d.generation_tool, "variableNamingConvention": "flat"}
@@ -279,12 +281,19 @@ def model_description3(d: Description, variables: Sequence[Var], arrays: Sequenc
         if has_start and var.type == "String":
             SubElement(el, "Start", {"value": str(var.start)})
     for var in arrays:
-        a = {"name": var.name, "valueReference": str(var.vr), "causality": "output",
-             "variability": "continuous", "initial": "calculated"}
+        a = {"name": var.name, "valueReference": str(var.vr), "causality": var.causality,
+             "variability": "continuous"}
+        if var.causality == "output":
+            a["initial"] = "calculated"
         if var.description:
             a["description"] = var.description
+        if var.unit:
+            a["unit"] = var.unit
+        if var.causality == "input":  # FMI 3.0: an array's start lists its elements
+            a["start"] = " ".join(repr(float(x)) for x in var.start)
         el = SubElement(mv, "Float64", a)
-        SubElement(el, "Dimension", {"start": str(var.size)})
+        for n in var.shape or (var.size,):
+            SubElement(el, "Dimension", {"start": str(n)})
     ms = SubElement(root, "ModelStructure")
     vrs = {v.name: v.vr for v in variables}
     for v in variables:
@@ -294,12 +303,13 @@ def model_description3(d: Description, variables: Sequence[Var], arrays: Sequenc
             if v.depends_on:
                 a["dependenciesKind"] = " ".join(v.depends_kind for _ in v.depends_on)
             SubElement(ms, "Output", a)
-    for v in arrays:  # the core's state: no input feeds through
+    outputs = [v for v in arrays if v.causality == "output"]
+    for v in outputs:  # the core's state: no input feeds through
         SubElement(ms, "Output", {"valueReference": str(v.vr), "dependencies": ""})
     for v in variables:
         if (v.causality == "output" and v.initial != "exact") or (
                 v.causality == "calculatedParameter"):
             SubElement(ms, "InitialUnknown", {"valueReference": str(v.vr)})
-    for v in arrays:
+    for v in outputs:
         SubElement(ms, "InitialUnknown", {"valueReference": str(v.vr)})
     return root

@@ -225,12 +225,32 @@ class FERotor(Slave):
         """FMI 3.0: q, every nodal displacement, one array of the model's ndof elements (the
         model this FMU is built with: its Dimension is fixed, so another model of a different
         ndof is refused; FMI 3.0 sizes an array from a structural parameter, which the
-        importer sets, while ndof follows from the model file)."""
+        importer sets, while ndof follows from the model file); and, with ports, the port
+        variables as arrays of n_ports rows (fixed by the variant)."""
         ndof = memory_need(self._model(), self.package_path("rotor", "fe_models"))[1]
         self.array_output("q", ndof, "every nodal displacement: the model's generalized "
                           "coordinates in its dof order (x, y and the rotations of each node, "
                           "dofs_per_node per node; m and rad)",
                           lambda: self.core.displacements())
+        n = len(self.port_nodes)
+        if not n:
+            return
+        # the ports as arrays (row k: port k + 1), views of the scalars port<k>_*: the same
+        # values, checks and FMU state; either form may be set (the later set wins)
+        A = self.array_view
+        ports = range(1, n + 1)
+        A("port_x", (n, 2), [f"port{k}_{c}" for k in ports for c in ("x", "y")],
+          "displacement (x, y) of each port's node")
+        A("port_v", (n, 2), [f"port{k}_{c}" for k in ports for c in ("vx", "vy")],
+          "velocity (vx, vy) of each port's node")
+        A("port_F", (n, 2), [f"port{k}_{c}" for k in ports for c in ("Fx", "Fy")],
+          "force (Fx, Fy) of each port's component on the shaft at the port's node")
+        for m, what, unit in (("k", "stiffness", "d"), ("c", "damping", "dv")):
+            A(f"port_{m.upper()}", (n, 2, 2),
+              [f"port{k}_{m}{ij}" for k in ports for ij in ("xx", "xy", "yx", "yy")],
+              f"each port's component {what} linearization, row-major "
+              f"[[{m}xx, {m}xy], [{m}yx, {m}yy]]: {m}ij = -dFi/{unit}j (0: the force is held "
+              "over a step)")
 
     def _reactions(self):
         """The outputs with the reactions, computed once per state (they are lazy)."""
