@@ -267,12 +267,12 @@ class Slave:
 
     def _expand_views(self, kind: str, vrs: list[int], values: list
                       ) -> tuple[list[int], list] | str:
-        """An FMI 3.0 set that references input arrays (:meth:`array_view`) as one of their
-        scalars: (vrs, values) each element its own; or the message refusing it (a count of
-        values that is not the referenced variables' elements, a non-finite element)."""
+        """An FMI 3.0 set that references input arrays (:meth:`array_view`) as a set of their
+        scalars, (vrs, values) one an element; or the message refusing it (a count of values
+        that is not the referenced variables' elements, a non-finite element: nothing is set)."""
         sizes = [len(self._views[vr]) if vr in self._views else 1 for vr in vrs]
         if len(values) != sum(sizes):
-            named = ", ".join(f"{self._view_name(vr)!r} {n}" for vr, n in zip(vrs, sizes)
+            named = ", ".join(f"{self._array_name(vr)!r} {n}" for vr, n in zip(vrs, sizes)
                               if vr in self._views)
             return (f"fmi2Set{kind}: nValues is {len(values)}, but the {len(vrs)} variables "
                     f"referenced have {sum(sizes)} values (elements: {named})")
@@ -295,7 +295,8 @@ class Slave:
                 out_values.append(x)
         return out_vrs, out_values
 
-    def _view_name(self, vr: int) -> str:
+    def _array_name(self, vr: int) -> str:
+        """The name of the FMI 3.0 array of this value reference."""
         return next(a.name for a in self.fmi3_arrays if a.vr == vr)
 
     def _fmi_arrays(self) -> tuple:
@@ -745,9 +746,9 @@ class Slave:
         if not legal("fmi2Set", self.mode):
             return self._illegal("fmi2Set", f"fmi2Set{kind}")
         for vr in vrs:
-            if ((vr in self._array_fns and self._array_inputs.isdisjoint((vr,)))
+            if ((vr in self._array_fns and vr not in self._array_inputs)
                     or (vr == self.time_vr and self.fmi_version == 3)):
-                name = "time" if vr == self.time_vr else self._view_name(vr)
+                name = "time" if vr == self.time_vr else self._array_name(vr)
                 return self._error(f"fmi2Set{kind}: {name!r} cannot be set (an output)")
         if kind == "Real" and not self._array_inputs.isdisjoint(vrs):
             got = self._expand_views(kind, vrs, values)
