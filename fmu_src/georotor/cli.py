@@ -61,6 +61,7 @@ from .host.console import (
     blas_threads,
     progress,
     require_extra,
+    whole_number,
 )
 from .host.interrupt import fired as interrupt_fired
 from .host.interrupt import first_interrupt_only
@@ -99,14 +100,7 @@ def _warn(command: str, message: str) -> None:
     print(f"georotor {command}: warning: {message}", file=sys.stderr)
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
-    return v
+_positive_int = whole_number(1)
 
 
 def _real(text: str) -> float:

@@ -293,31 +293,17 @@ def python_cfg(guid: str, model: str, facts: str) -> str:
 def build_description(model: str, fmi_version: int = 2) -> str:
     """sources/buildDescription.xml (the FMI 3.0 format, which FMPy and the Reference-FMUs
     read for FMI 2.0 sources too): the loader is the FMU's binary; the layer beside it."""
-    if fmi_version == 3:
-        return f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiBuildDescription fmiVersion="3.0">
-  <BuildConfiguration modelIdentifier="{model}" platform="x86_64-linux" description="The \
-binary binaries/x86_64-linux/{model}.so is the loader; the FMI layer (georotor_core.c with \
-fmi3_python.c) is built the same way (-fvisibility=hidden, CPython limited API) into \
-resources/georotor_layer.so. Both need the FMI 3.0 headers and CPython's headers (3.10 or newer; \
-the loader uses them for types only).">
-    <SourceFileSet name="loader" language="C99">
-      <SourceFile name="fmi3_loader.c"/>
-      <IncludeDirectory name="."/>
-    </SourceFileSet>
-    <Library name="dl"/>
-    <Library name="pthread"/>
-  </BuildConfiguration>
-</fmiBuildDescription>
-"""
+    v, platform = ("3.0", "x86_64-linux") if fmi_version == 3 else ("2.0", "linux64")
+    n = 3 if fmi_version == 3 else 2
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiBuildDescription fmiVersion="3.0">
   <BuildConfiguration modelIdentifier="{model}" platform="x86_64-linux" description="The \
-binary binaries/linux64/{model}.so is the loader; the FMI layer fmi2_python.c is built the same \
-way (-fvisibility=hidden, CPython limited API) into resources/georotor_layer.so. Both need the \
-FMI 2.0 headers and CPython's headers (3.10 or newer; the loader uses them for types only).">
+binary binaries/{platform}/{model}.so is the loader; the FMI layer (georotor_core.c with \
+fmi{n}_python.c) is built the same way (-fvisibility=hidden, CPython limited API) into \
+resources/georotor_layer.so. Both need the FMI {v} headers and CPython's headers (3.10 or newer; \
+the loader uses them for types only).">
     <SourceFileSet name="loader" language="C99">
-      <SourceFile name="fmi2_loader.c"/>
+      <SourceFile name="fmi{n}_loader.c"/>
       <IncludeDirectory name="."/>
     </SourceFileSet>
     <Library name="dl"/>

@@ -85,6 +85,7 @@ from __future__ import annotations
 import math
 
 from ..errors import FINITE, POSITIVE, GeorotorError, NonFiniteError, Range, checked
+from .stateless import Stateless
 
 # The vacuum permeability [H/m], 4 pi 1e-7 as ROSS writes it (MagneticBearingElement: the
 # "4.0 * np.pi * 1e-7" factor; CODATA 2018's mu0 differs from it by 5.5e-10 relative).
@@ -158,7 +159,7 @@ def pair_current_gain(k_m: float, g0: float, i0: float, s: float, i: float) -> f
     return 2.0 * k_m * ((i0 + i) / (g0 - s) / (g0 - s) + (i0 - i) / (g0 + s) / (g0 + s))
 
 
-class MagneticActuatorModel:
+class MagneticActuatorModel(Stateless):
     """The actuator of an active magnetic bearing: two opposed pairs of electromagnets on the
     axes v, w (``sensors_axis_rotation`` from x, y), the nonlinear force on the shaft and its
     Jacobians. An algebraic element (no state)."""
@@ -221,15 +222,6 @@ class MagneticActuatorModel:
         v, w = self._on_axes(x, y)
         args = self.k_m, self.g0, self.i0
         return pair_current_gain(*args, v, ix), pair_current_gain(*args, w, iy)
-
-    def undo(self) -> None:
-        pass  # no state
-
-    def get_state(self) -> dict:
-        return {}
-
-    def set_state(self, state: dict) -> None:
-        pass
 
 
 def tustin_pid(kp: float, ki: float, kd: float, n_f: float, T: float

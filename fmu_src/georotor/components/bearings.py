@@ -32,6 +32,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from ..errors import FINITE, GeorotorError, checked, shown
+from .stateless import Stateless
 
 # The bearing's parameters (its FMU declares these): the entries of K and of C, any finite
 # value (see the module docstring), in ROSS's and georotor.rotor.fedata's layout.
@@ -68,7 +69,7 @@ def bearing_force(K: Matrix2, C: Matrix2, x: float, y: float, vx: float,
             -(kyx * x + kyy * y + cyx * vx + cyy * vy))
 
 
-class LinearBearingModel:
+class LinearBearingModel(Stateless):
     """Stiffness K and damping C, 2 x 2 each: an algebraic element (no state, output =
     f(inputs)).
 
@@ -86,12 +87,3 @@ class LinearBearingModel:
         """(-dF/d[x, y], -dF/d[vx, vy]) = (K, C): the port convention's linearization, the
         same at every input (a linear element)."""
         return self.K, self.C
-
-    def undo(self) -> None:
-        pass  # no state
-
-    def get_state(self) -> dict:
-        return {}
-
-    def set_state(self, state: dict) -> None:
-        pass

@@ -63,6 +63,7 @@ import math
 import numpy as np
 
 from ..errors import FINITE, POSITIVE, GeorotorError, checked
+from .stateless import Stateless
 
 # The bearing's parameters (its FMU declares these): journal radius R, length L, radial
 # clearance c, oil viscosity mu, each a positive finite number.
@@ -129,7 +130,7 @@ def check_inputs(x: float, y: float, vx: float, vy: float, phi_dot: float) -> No
     checked(INPUT, x=x, y=y, vx=vx, vy=vy, phi_dot=phi_dot)
 
 
-class FluidFilmBearingModel:
+class FluidFilmBearingModel(Stateless):
     """Short-bearing (Ocvirk) journal bearing with pi-film cavitation and squeeze (module
     docstring). ``R``, ``L``, ``c`` [m], ``mu`` [Pa.s]: positive and finite (GeorotorError
     naming the parameter otherwise)."""
@@ -236,15 +237,6 @@ class FluidFilmBearingModel:
                 return float(q[0]), float(q[1])
         raise GeorotorError("static_equilibrium", f"Newton did not converge in {max_iter} "
                             "steps")
-
-    def undo(self) -> None:
-        pass  # no state
-
-    def get_state(self) -> dict:
-        return {}
-
-    def set_state(self, state: dict) -> None:
-        pass
 
 
 def _pair(A: np.ndarray) -> Matrix2:

@@ -42,6 +42,7 @@ from __future__ import annotations
 import math
 
 from ..errors import NONNEGATIVE, POSITIVE, checked
+from .stateless import Stateless
 
 # The rub's parameters and their ranges (Rub.fmu declares these): a clearance and a radius
 # > 0; the contact's stiffness, damping and friction >= 0 (0 switches that part off).
@@ -56,7 +57,7 @@ def _sgn(a: float) -> float:
     return float(a > 0.0) - float(a < 0.0)
 
 
-class RubModel:
+class RubModel(Stateless):
     """ROSS's rub against a stator ring (module docstring). An algebraic element (no
     state); the shaft speed Omega enters the friction's direction only."""
 
@@ -108,12 +109,3 @@ class RubModel:
         # F_i = S_i (1 + f s_i sgn S_i) piecewise: each row of -dS scaled by g_i
         return ((gx * Kxx, gx * Kxy), (gy * Kxy, gy * Kyy)), ((gx * self.c, 0.0),
                                                                   (0.0, gy * self.c))
-
-    def undo(self) -> None:
-        pass  # no state
-
-    def get_state(self) -> dict:
-        return {}
-
-    def set_state(self, state: dict) -> None:
-        pass

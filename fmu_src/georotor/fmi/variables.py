@@ -141,13 +141,7 @@ def model_description(d: Description, variables: Sequence[Var], fmi_version: int
     attrs = {"fmiVersion": "2.0", "modelName": d.model_name, "guid": f"{{{d.guid}}}",
              "description": d.description, "generationTool": d.generation_tool,
              "variableNamingConvention": "flat", "numberOfEventIndicators": "0"}
-    if d.generation_date:
-        attrs["generationDateAndTime"] = d.generation_date
-    if d.version:
-        attrs["version"] = d.version
-    if d.license:
-        attrs["license"] = d.license
-    root = Element("fmiModelDescription", attrs)
+    root = Element("fmiModelDescription", _header(d, attrs))
     SubElement(root, "CoSimulation", {
         "modelIdentifier": d.model_name, "needsExecutionTool": "false",
         "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
@@ -156,12 +150,7 @@ def model_description(d: Description, variables: Sequence[Var], fmi_version: int
         "canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true",
         "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false",
     })
-    units = sorted({v.unit for v in variables if v.unit})
-    if units:
-        ud = SubElement(root, "UnitDefinitions")
-        for u in units:
-            unit = SubElement(ud, "Unit", {"name": u})
-            SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[u].items()})
+    _units(root, variables)
     cats = SubElement(root, "LogCategories")
     for name, desc in d.log_categories.items():
         SubElement(cats, "Category", {"name": name, "description": desc})
@@ -212,6 +201,13 @@ def model_description(d: Description, variables: Sequence[Var], fmi_version: int
 FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
 
 
+def _header(d: Description, attrs: dict[str, str]) -> dict[str, str]:
+    """The root element's attributes: ``attrs`` and those of ``d`` that are set."""
+    optional = {"generationDateAndTime": d.generation_date, "version": d.version,
+                "license": d.license}
+    return {**attrs, **{k: v for k, v in optional.items() if v}}
+
+
 def _units(root: Element, variables: Sequence[Var], also: tuple[str, ...] = ()) -> None:
     units = sorted({v.unit for v in variables if v.unit} | set(also))
     if units:
@@ -233,13 +229,7 @@ def model_description3(d: Description, variables: Sequence[Var], arrays: Sequenc
     attrs = {"fmiVersion": "3.0", "modelName": d.model_name,
              "instantiationToken": f"{{{d.guid}}}", "description": d.description,
              "generationTool": d.generation_tool, "variableNamingConvention": "flat"}
-    if d.generation_date:
-        attrs["generationDateAndTime"] = d.generation_date
-    if d.version:
-        attrs["version"] = d.version
-    if d.license:
-        attrs["license"] = d.license
-    root = Element("fmiModelDescription", attrs)
+    root = Element("fmiModelDescription", _header(d, attrs))
     SubElement(root, "CoSimulation", {
         "modelIdentifier": d.model_name, "needsExecutionTool": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "true",

@@ -12,7 +12,7 @@ import argparse
 import importlib
 import re
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any, TextIO
 
@@ -77,14 +77,22 @@ def add_run_options(ap: argparse.ArgumentParser, progress: bool = True) -> None:
                         help="no progress bar (there is none unless stderr is a terminal)")
 
 
-def _threads(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0 (0: the library's own), got {n}")
-    return n
+def whole_number(least: int, note: str = "") -> Callable[[str], int]:
+    """An argparse type: a whole number >= ``least`` (``note`` says what the least means)."""
+
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if n < least:
+            raise argparse.ArgumentTypeError(f"must be >= {least}{note}, got {n}")
+        return n
+
+    return parse
+
+
+_threads = whole_number(0, " (0: the library's own)")
 
 
 @contextmanager
