@@ -29,6 +29,8 @@ STEPS = 200
 # the ported variants' FMI 3.0 port arrays (tests/test_fmu_ports3.py), after q
 PORTED = {v.name for v in variants()}
 PORT_ARRAYS = ["port_x", "port_v", "port_F", "port_K", "port_C"]
+# FMI 3.0-only scalars (FERotor's early return)
+EVENT_INPUTS = {"event_speed", "event_radius"}
 
 
 def fmus(d: Path) -> list[str]:
@@ -66,12 +68,13 @@ def test_every_fmu_is_built_as_fmi3(fmu_dir: Path, fmu3_dir: Path) -> None:
             assert f"binaries/x86_64-linux/{name}.so" in z.namelist()
         md2 = read_model_description(str(fmu_dir / f"{name}.fmu"))
         # the same variables: names, value references, causalities, starts (and FMI 3.0's
-        # own: time, the array outputs)
+        # own: time, the array outputs, the early-return events, tests/test_early_return.py)
         same = [(v.name, v.valueReference, v.causality, v.variability, v.start)
                 for v in md2.modelVariables]
         assert [(v.name, v.valueReference, v.causality, v.variability, v.start)
                 for v in md.modelVariables
-                if v.causality != "independent" and not v.dimensions] == same
+                if v.causality != "independent" and not v.dimensions
+                and v.name not in EVENT_INPUTS] == same
         arrays = [v.name for v in md.modelVariables if v.dimensions]
         assert arrays == (["q"] if name.startswith("FERotor") else []) + (
             PORT_ARRAYS if name in PORTED else [])

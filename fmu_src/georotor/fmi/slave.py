@@ -64,6 +64,8 @@ _CATEGORY = {WARNING: "logStatusWarning", DISCARD: "logStatusDiscard", ERROR: "l
 F_FRESH = 1  # the buffer holds the current value and a get of it is legal now
 F_DIRECT_SET = 2  # the C layer may store a set of this variable into the buffer itself
 CTL_INPUTS_DIRTY = 0  # control byte: the C layer stored a set (it writes it into self.values)
+CTL_EARLY_RETURN_ALLOWED = 1  # control byte: the FMI 3.0 master allows early return (the C layer)
+CTL_RETURNED_EARLY = 2  # control byte: the last step ended before t + H (self.time)
 _KIND = {"Real": b"R", "Integer": b"I", "Boolean": b"B", "String": b"S"}
 
 # The master's currentCommunicationPoint is taken as the FMU's time when it is within TIME_ULPS
@@ -108,6 +110,13 @@ class Slave:
     description_text = ""
     default_start, default_stop, default_step = 0.0, 1.0, 0.01
     log_categories = CATEGORIES
+    # FMI 3.0: step() may end a step early when the master allows it (mightReturnEarlyFromDoStep)
+    might_return_early = False
+    _hidden: frozenset[int] = frozenset()  # FMI 2.0: the FMI 3.0-only variables' references
+
+    def early_return_allowed(self) -> bool:
+        """The FMI 3.0 master allowed early return at instantiation (the C layer's flag)."""
+        return bool(self._ctl[CTL_EARLY_RETURN_ALLOWED])
 
     def __init__(self, instance_name: str = "", resources: str | None = None,
                  visible: bool = False, guid: str = "") -> None:
@@ -143,10 +152,20 @@ class Slave:
         self._array_inputs: frozenset[int] = frozenset()
         self.declare()
         self._starts = dict(self.values)
-        self._names = {kind: {v.vr: v.name for v in self.fmi_vars if v.type == kind}
-                       for kind in ("Real", "Integer", "Boolean", "String")}
         self._plan_output_checks()
         self._init_buffers()
+        self._expose()
+
+    def _expose(self) -> None:
+        """The variables the FMU's version has: FMI 2.0 has no get, set or buffer of the FMI
+        3.0-only ones (FMI 2.0 is the default, until _fmi_use_version(3))."""
+        self._hidden = frozenset(v.vr for v in self.fmi_vars
+                                 if v.fmi3_only and self.fmi_version == 2)
+        self._names = {kind: {v.vr: v.name for v in self.fmi_vars
+                              if v.type == kind and v.vr not in self._hidden}
+                       for kind in ("Real", "Integer", "Boolean", "String")}
+        self._buffered = [v for v in self.fmi_vars
+                          if v.type != "String" and v.vr not in self._hidden]
 
     # --- value buffers read by the C layer ------------------------------------------------
     def _init_buffers(self) -> None:
@@ -158,7 +177,6 @@ class Slave:
         self._ibuf = array("i", bytes(4 * n))
         self._flags = array("B", bytes(n))
         self._ctl = array("B", bytes(4))
-        self._buffered = [v for v in self.fmi_vars if v.type != "String"]
         # inputs the C layer may store itself: no check beyond finiteness, and no output
         # depends on an input directly (a set must make such outputs stale: Python does that)
         self._direct = () if self._feedthrough else tuple(
@@ -335,7 +353,10 @@ class Slave:
         """The core object from the current parameters (raise GeorotorError if bad)."""
         raise NotImplementedError
 
-    def step(self, t: float, H: float) -> None:
+    def step(self, t: float, H: float) -> float | None:
+        """Advance the core from t over H with the current inputs. None: the step reached
+        t + H; or (FMI 3.0, might_return_early, the master allowing it) the time in (t, t + H)
+        where it ended early."""
         raise NotImplementedError
 
     def read(self) -> None:
@@ -575,6 +596,7 @@ class Slave:
         if version == 3 and self.fmi_version != 3:
             self.declare3()
         self.fmi_version = version
+        self._expose()
         return OK
 
     def _fmi_setup_experiment(self, tol_defined: int, tol: float, start: float,
@@ -637,7 +659,9 @@ class Slave:
         if timed:
             core.t = t  # the master's clock (the core's own sum may differ by rounding)
         try:
-            self.step(t, H)  # the core's step is atomic: a refused step has no effect
+            # the core's step is atomic: a refused step has no effect; a step returning early
+            # (FMI 3.0, step_until) gives the time it reached
+            reached = self.step(t, H)
         except Exception as e:  # never let Python errors escape into the host
             if timed:
                 core.t = time
@@ -657,7 +681,13 @@ class Slave:
             return self._refuse("fmi2DoStep", e)
         # the master's clock, not a sum of H: a master computing t = t0 + n H would otherwise
         # drift away from the FMU's sum by ~n eps t and be refused
-        self.time = end
+        if reached is None:
+            self.time = end
+            if self._ctl[CTL_RETURNED_EARLY]:
+                self._ctl[CTL_RETURNED_EARLY] = 0
+        else:
+            self.time = reached
+            self._ctl[CTL_RETURNED_EARLY] = 1
         if self._abufs:  # (FMI 3.0 array outputs)
             self._publish_arrays()
         return OK  # the C layer copies the step outputs into its buffer (_fmi_buffers)
@@ -759,7 +789,8 @@ class Slave:
             return self._error(f"fmi2Set{kind}: {len(vrs)} references but {len(values)} values")
         staged: dict[str, Any] = {}
         for vr, value in zip(vrs, values):
-            if not 0 <= vr < len(self.fmi_vars) or self.fmi_vars[vr].type != kind:
+            if (not 0 <= vr < len(self.fmi_vars) or self.fmi_vars[vr].type != kind
+                    or vr in self._hidden):
                 return self._error(f"fmi2Set{kind}: no {kind} variable has valueReference {vr}")
             var = self.fmi_vars[vr]
             allowed = var.settable_states
@@ -867,7 +898,8 @@ class Slave:
                            generation_date=generation_date,
                            default_experiment=(self.default_start, self.default_stop,
                                                self.default_step),
-                           log_categories=dict(self.log_categories))
+                           log_categories=dict(self.log_categories),
+                           might_return_early=self.might_return_early)
 
     def to_xml(self, guid: str, generation_date: str = "", fmi_version: int = 2) -> Element:
         if fmi_version == 3:

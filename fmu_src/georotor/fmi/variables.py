@@ -62,6 +62,8 @@ class Var:
     size: int = 1
     # its Dimensions (Slave.array_view: rows, columns, ...); () is one of size elements
     shape: tuple[int, ...] = ()
+    # declared in FMI 3.0 only (after every other scalar: FMI 2.0's indices are vr + 1)
+    fmi3_only: bool = False
 
     def __post_init__(self) -> None:
         if self.type not in TYPES:
@@ -128,6 +130,9 @@ class Description:
     log_categories: dict[str, str] = field(default_factory=dict)
     version: str = ""
     license: str = ""
+    # FMI 3.0: the FMU may end a doStep before its end when the master allows it
+    # (earlyReturnAllowed): Slave.might_return_early
+    might_return_early: bool = False
 
 
 def model_description(d: Description, variables: Sequence[Var], fmi_version: int = 2,
@@ -138,6 +143,9 @@ def model_description(d: Description, variables: Sequence[Var], fmi_version: int
     3.0's, from the same declarations."""
     if fmi_version == 3:
         return model_description3(d, variables, arrays)
+    variables = [v for v in variables if not v.fmi3_only]
+    if any(v.vr != i for i, v in enumerate(variables)):
+        raise ValueError("FMI 3.0-only variables must follow every other variable")
     attrs = {"fmiVersion": "2.0", "modelName": d.model_name, "guid": f"{{{d.guid}}}",
              "description": d.description, "generationTool": d.generation_tool,
              "variableNamingConvention": "flat", "numberOfEventIndicators": "0"}
@@ -219,8 +227,9 @@ def _units(root: Element, variables: Sequence[Var], also: tuple[str, ...] = ()) 
 
 def model_description3(d: Description, variables: Sequence[Var], arrays: Sequence[Var] = ()
                        ) -> Element:
-    """The FMI 3.0 model description of the same variables: co-simulation without event mode,
-    early return or intermediate update; FMU state get, set and serialize as in FMI 2.0; the
+    """The FMI 3.0 model description of the same variables: co-simulation without event mode
+    or intermediate update, early return where the slave declares it; FMU state get, set and
+    serialize as in FMI 2.0; the
     variables typed Float64/Int32/Boolean/String with the same names, value references,
     causalities, variabilities, units, ranges and starts; the model structure by value
     reference (FMI 3.0's ModelStructure refers to value references, FMI 2.0's to indices);
@@ -236,7 +245,8 @@ def model_description3(d: Description, variables: Sequence[Var], arrays: Sequenc
         "canSerializeFMUState": "true", "providesDirectionalDerivatives": "false",
         "providesAdjointDerivatives": "false", "providesPerElementDependencies": "false",
         "maxOutputDerivativeOrder": "0", "providesIntermediateUpdate": "false",
-        "mightReturnEarlyFromDoStep": "false", "canReturnEarlyAfterIntermediateUpdate": "false",
+        "mightReturnEarlyFromDoStep": str(d.might_return_early).lower(),
+        "canReturnEarlyAfterIntermediateUpdate": "false",
         "canHandleVariableCommunicationStepSize": "true", "hasEventMode": "false",
     })
     _units(root, variables, also=("s",))  # the independent variable's

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Callable
 
 import numpy as np
 import scipy.linalg as sla
@@ -44,6 +45,7 @@ import scipy.linalg as sla
 from ..core.cache import LRU
 from ..core.methods import METHODS, get_method, stability_theta
 from ..errors import FINITE, NONNEGATIVE, POSITIVE, GeorotorError, NonFiniteError, Range, checked
+from .events import crossed, locate, speed_crossing
 from .fedata import FEModel
 from .model import DERIVED_MAX, EXTRAPOLATE, HOLD, RotorModel
 from .runup import ERROR, SpeedPieces, check_outside_grid
@@ -628,6 +630,53 @@ class FERotorModel:
                 self._angle_undo, self._angle = self._angle, angle
         self._x_lin_undo, self._x_lin = self._x_lin, x0
         return x
+
+    def advance_until(self, H: float, event_speed: float, event_radius: float,
+                      resolution: float, F: list[float], phi: float = 0.0,
+                      phi_dot: float = 0.0, phi_ddot: float = 0.0,
+                      port: list[float] | None = None, torque: float = 0.0,
+                      torque_inertia: float = 0.0) -> float:
+        """:meth:`advance_valid` over at most H, ended early where the shaft speed reaches
+        ``event_speed`` (0: none) or a port's node the radius ``event_radius`` (0: none; a
+        variant with ports): :mod:`georotor.rotor.events`. Returns the length advanced (H:
+        no event in the step). ``resolution``: the shortest step the caller's clock resolves;
+        an event closer than that to either end of the step is taken at the end."""
+        args = (F, phi, phi_dot, phi_ddot, port, torque, torque_inertia)
+        s = H
+        if event_speed != 0.0 and self.drive and not self.torque:
+            s = speed_crossing(phi_dot, phi_ddot, event_speed, H) or H
+        elif (event_speed != 0.0 and self.torque) or (event_radius > 0.0 and self.ports):
+            g, scale = self._event_function(event_speed, event_radius)
+            g0 = g()
+            self.advance_valid(H, *args)
+            gH = g()
+            if not crossed(g0, gH, scale):
+                return H
+            self.undo()
+
+            def g_after(length: float) -> float:
+                self.advance_valid(length, *args)
+                value = g()
+                self.undo()
+                return value
+
+            s = locate(g_after, H, g0, gH, resolution)
+        if not resolution < s < H - resolution:
+            s = H
+        self.advance_valid(s, *args)
+        return s
+
+    def _event_function(self, event_speed: float, event_radius: float
+                        ) -> tuple[Callable[[], float], float]:
+        """g of the current state and its scale (events module): the speed's or the ports'."""
+        if event_speed != 0.0 and self.torque:
+            return (lambda: self.core.W - event_speed), abs(event_speed)
+
+        def radius() -> float:
+            p = np.asarray(self.port_values()).reshape(-1, 4)
+            return float(np.max(np.hypot(p[:, 0], p[:, 1]))) - event_radius
+
+        return radius, event_radius
 
     def undo(self) -> None:
         self.core.undo()

@@ -13,12 +13,15 @@
  *    C bool (fmi2Boolean an int): converted here. nValues counts array elements (FMI 3.0):
  *    the Float64 array outputs (Slave.array_output, FMI 3.0 only) are served by the slave,
  *    which flattens them; every other variable is a scalar, one value a reference;
- *  - fmi3DoStep's extra results: no event handling is ever needed, no early return, no request
- *    to terminate; lastSuccessfulTime is the slave's time after the call (the end of the step,
- *    or the time it had if the step was refused);
- *  - no event mode, no clocks, no intermediate update, no early return (the model's step is one
- *    atomic map of the core: there is no earlier point it could return at): instantiation with
- *    eventModeUsed or required intermediate variables is refused with a message.
+ *  - fmi3DoStep's extra results: no event handling is ever needed, no request to terminate;
+ *    earlyReturn is the slave's flag (a control byte: the step ended before its end, at an
+ *    event the model announces, Slave.might_return_early), only where the master allowed it
+ *    at instantiation (earlyReturnAllowed: the other control byte, which the slave reads);
+ *    lastSuccessfulTime is the slave's time after the call (the end of the step, where it
+ *    returned early, or the time it had if the step was refused);
+ *  - no event mode, no clocks, no intermediate update (a step is one atomic map of the core):
+ *    instantiation with eventModeUsed or required intermediate variables is refused with a
+ *    message.
  */
 #include "georotor_core.h"
 #include "georotor_fmi3.h"
@@ -66,7 +69,6 @@ static fmi3Instance InstantiateCoSimulation(
             "(providesIntermediateUpdate=false)");
         return NULL;
     }
-    /* earlyReturnAllowed: granted, never used (the FMU does not return early) */
     size_t n = strlen(resourcePath);
     char *res = (char *)malloc(n + 1);
     if (!res) return NULL;
@@ -75,6 +77,7 @@ static fmi3Instance InstantiateCoSimulation(
     Component *c = gr_instantiate(&N, instanceName, instantiationToken, res, visible, loggingOn,
                                   emit, instanceEnvironment, (void (*)(void))logMessage);
     free(res);
+    if (c != NULL && c->ctl != NULL) c->ctl[CTL_EARLY_RETURN_ALLOWED] = earlyReturnAllowed ? 1 : 0;
     return (fmi3Instance)c;
 }
 
@@ -342,7 +345,9 @@ static fmi3Status DoStep(fmi3Instance comp, fmi3Float64 currentCommunicationPoin
                      noSetFMUStatePriorToCurrentPoint, "fmi3DoStep");
     if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
     if (terminateSimulation) *terminateSimulation = fmi3False;
-    if (earlyReturn) *earlyReturn = fmi3False;
+    if (earlyReturn)
+        *earlyReturn = (st_ <= GR_WARNING && c->ctl != NULL && c->ctl[CTL_RETURNED_EARLY])
+                           ? fmi3True : fmi3False;
     if (lastSuccessfulTime) {
         PyObject *t = PyObject_GetAttr(c->slave, c->time_name);
         double d = t ? PyFloat_AsDouble(t) : -1.0;

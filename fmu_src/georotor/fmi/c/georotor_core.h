@@ -38,6 +38,8 @@
 #define F_DIRECT_SET 2 /* a set may be stored in the buffer (finite Real / any Int/Bool) */
 /* control bytes */
 #define CTL_INPUTS_DIRTY 0 /* the C layer stored a set: the slave must pull before using values */
+#define CTL_EARLY_RETURN_ALLOWED 1 /* FMI 3.0: the master allows early return (set here) */
+#define CTL_RETURNED_EARLY 2 /* the slave's last step ended before its end (slave.time) */
 
 /* How a version names what the core says (its messages name the host's calls). */
 typedef struct {

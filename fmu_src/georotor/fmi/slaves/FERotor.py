@@ -68,6 +68,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ...errors import FINITE, NONNEGATIVE
 from ...rotor.fe import (
     AUTO,
     FE,
@@ -87,7 +88,7 @@ from ...rotor.fe import (
 from ...rotor.fedata import BUNDLED, MEMORY_BUDGET, load, memory_need
 from ...rotor.model import check_input_mode
 from ...rotor.runup import HOLD, check_outside_grid
-from ..slave import WARNING, Slave
+from ..slave import MIN_STEP_ABS, MIN_STEP_REL, WARNING, Slave
 
 # What each port variable is (PORT_INPUTS, PORT_OUTPUTS): description and unit.
 PORT_VARIABLES = {
@@ -116,6 +117,8 @@ class FERotor(Slave):
                      "runup-4": "drive = true: commutator-free Magnus CF4 with Pade (2,2) "
                      "factors, order 4, A-stable, symmetric (georotor.rotor.runup_methods)"}
 
+    might_return_early = True  # at an event asked for (event_speed, event_radius)
+    _early = False  # early return allowed and meaningful (build)
     _y_of = None  # the state _y was computed from
     # A variant with ports (with_ports): its model file (a name in its own package's
     # rotor/fe_models/, or a path in-process), its port nodes and whether the model's bearings
@@ -220,6 +223,17 @@ class FERotor(Slave):
                                   "rad/s")
         for k in range(1, len(self.port_nodes) + 1):
             C(f"port{k}_node", f"node of port {k}", type="Integer")
+        # FMI 3.0 only (FMI 2.0 has no early return): georotor.rotor.events
+        self.add("event_speed", "Real", "input", "continuous", 0.0, "where the master "
+                 "allows early return (earlyReturnAllowed): a step ends early where the "
+                 "shaft speed reaches this, with drive = true or shaft = 'torque' (0: no "
+                 "speed event)", "rad/s", check=FINITE).fmi3_only = True
+        if self.port_nodes:
+            self.add("event_radius", "Real", "input", "continuous", 0.0, "where the master "
+                     "allows early return: a step ends early where a port's node reaches "
+                     "this radial displacement from the centre (a stator's clearance, where "
+                     "a rub starts; 0: no radius event)", "m", check=NONNEGATIVE
+                     ).fmi3_only = True
 
     def declare3(self) -> None:
         """FMI 3.0: q, every nodal displacement, one array of the model's ndof elements (the
@@ -295,12 +309,15 @@ class FERotor(Slave):
         self._advance = (model.advance_valid if self.port_nodes or model.torque else
                          model.core.advance_valid)
         self._torque = model.torque
+        self._early = self.fmi_version == 3 and self.early_return_allowed()
         for note in model.notes:
             self.log(f"model {fe.name!r}: {note}", WARNING)
         return model
 
-    def step(self, t: float, H: float) -> None:
+    def step(self, t: float, H: float) -> float | None:
         v = self.values
+        if self._early and (v["event_speed"] != 0.0 or v.get("event_radius", 0.0) > 0.0):
+            return self._step_until(t, H)
         # the inputs are valid: the FMI layer accepts finite Reals only
         if self.port_nodes or self._torque:
             self._advance(H, [v["Fx"], v["Fy"]], v["phi"], v["phi_dot"], v["phi_ddot"],
@@ -311,6 +328,24 @@ class FERotor(Slave):
             notes = self.core.core.notes
             while notes:  # a run-up's warning (outside the coefficient grid), once
                 self.log(f"fmi2DoStep: {notes.pop(0)}", WARNING)
+
+    def _step_until(self, t: float, H: float) -> float | None:
+        """A step that may end early at an event (FMI 3.0, early return allowed): the time
+        reached, or None at t + H."""
+        v = self.values
+        # the shortest step the clock resolves here, for this step and the master's rest
+        # of it (Slave._fmi_do_step's limit at the step's end)
+        resolution = (MIN_STEP_REL * (abs(t) + H) + MIN_STEP_REL * abs(self.start_time)
+                      + MIN_STEP_ABS)
+        s = self.core.advance_until(
+            H, v["event_speed"], v.get("event_radius", 0.0), resolution, [v["Fx"], v["Fy"]],
+            v["phi"], v["phi_dot"], v["phi_ddot"], [v[n] for n in self._port_in] or None,
+            v["torque"], v["torque_inertia"])
+        if v["drive"]:
+            notes = self.core.core.notes
+            while notes:
+                self.log(f"fmi3DoStep: {notes.pop(0)}", WARNING)
+        return None if s == H else t + s
 
     def read(self) -> None:
         vals = self.values
