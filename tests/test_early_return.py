@@ -18,8 +18,10 @@ import pytest
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
+from hypothesis import given
+from hypothesis import strategies as st
 
-from georotor.rotor.events import AT_EVENT_ULPS
+from georotor.rotor.events import AT_EVENT_ULPS, locate, speed_crossing
 from georotor.rotor.fedata import load
 
 PORTED = "FERotor_rotor_example_with_damping"  # ports at its bearings' nodes 4 and 31
@@ -245,3 +247,33 @@ def test_bad_event_input(fmu3_dir: Path, tmp_path: Path) -> None:
     assert status == 3
     assert any("event_radius" in m for m in r.log)
     r.close()
+
+
+@given(phi_dot=st.floats(-1e4, 1e4), a=st.floats(-1e5, 1e5).filter(lambda a: abs(a) > 1e-3),
+       frac=st.floats(0.0, 1.0), H=st.floats(1e-6, 1.0))
+def test_speed_crossing_is_the_first_double_past_the_root(phi_dot: float, a: float,
+                                                          frac: float, H: float) -> None:
+    target = phi_dot + a * frac * H  # a speed the step passes (or its ends)
+    tau = speed_crossing(phi_dot, a, target, H)
+    g0 = phi_dot - target
+    if tau is None:
+        return
+    assert 0.0 < tau < H
+    g = phi_dot + a * tau - target
+    before = phi_dot + a * math.nextafter(tau, 0.0) - target
+    assert g == 0.0 or (g > 0.0) != (g0 > 0.0)  # on (or past) the target
+    assert before != 0.0 and (before > 0.0) == (g0 > 0.0)  # the double before is not
+
+
+@given(root=st.floats(1e-3, 0.999), curve=st.floats(-0.9, 0.9), sign=st.sampled_from([-1, 1]))
+def test_locate_brackets_the_first_crossing(root: float, curve: float, sign: int) -> None:
+    """A monotone g with one root in (0, H): locate returns the bracket's far end, within
+    xtol past the root and on g's far side."""
+    H, xtol = 1.0, 1e-12
+
+    def g(s: float) -> float:
+        return sign * ((s - root) + curve * (s - root) ** 2 / 2)  # increasing on [0, 1]
+
+    b = locate(g, H, g(0.0), g(H), xtol)
+    assert root - 1e-15 <= b <= root + 2 * xtol
+    assert g(b) == 0.0 or (g(b) > 0.0) == (g(H) > 0.0)

@@ -11,6 +11,7 @@ GEOROTOR_FMUSIM=/path/to/fmusim, or fmusim on PATH."""
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import subprocess
@@ -22,6 +23,9 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.util import read_csv
 from test_fmu_c_host import blas_env
 from test_fmu_fmi3 import run_options
+
+from georotor.rotor.events import AT_EVENT_ULPS
+from georotor.rotor.fedata import load
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = ("DCMotor", "FERotor", "JeffcottRotor", "LinearBearing", "SpeedProfile",
@@ -74,3 +78,30 @@ def test_fmusim_runs_fmi3_as_fmi2_and_as_fmpy(fmu_dir: Path, fmu3_dir: Path, mod
     for name in got.dtype.names:
         a, b = got[name], ref[name]
         assert np.all(np.abs(a - b) <= PRINTED * np.abs(b)), name
+
+
+def test_fmusim_takes_the_early_return(fmu3_dir: Path, tmp_path: Path) -> None:
+    """--early-return-allowed: fmusim records the torque shaft's speed event (closed form:
+    W = W0 + T t / J) between its grid points, as fmpy does (tests/test_early_return.py)."""
+    W0, T, target = 100.0, 2.0, 100.4
+    J = float(load("rotor_example").Ip)
+    t_event = (target - W0) * J / T
+    out = tmp_path / "early.csv"
+    start = {"shaft": "torque", "Omega": W0, "unbalance_me": 0, "torque": T,
+             "event_speed": target}
+    args = [FMUSIM, "--interface-type", "cs", "--early-return-allowed", "--stop-time", "0.3",
+            "--output-interval", "0.01", "--output-variable", "shaft_speed"]
+    for name, value in start.items():
+        args += ["--start-value", name, str(value)]
+    env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), **blas_env()}
+    r = subprocess.run(["env", "-i", *[f"{k}={v}" for k, v in env.items()], *args,
+                        "--output-file", str(out), str(fmu3_dir / "FERotor.fmu")],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    got = read_csv(str(out))
+    assert len(got) == 32  # the 31 grid points and the event
+    i = int(np.argmin(abs(got["time"] - t_event)))
+    # test_early_return's bound (the speed's rounding over the substeps), and the printing
+    tol = math.ceil(0.01 / 1e-4) * AT_EVENT_ULPS * math.ulp(target) + PRINTED * target
+    assert got["time"][i] == pytest.approx(t_event, abs=tol * J / T + PRINTED * t_event)
+    assert got["shaft_speed"][i] == pytest.approx(target, abs=tol)

@@ -54,13 +54,31 @@ def speed_crossing(phi_dot: float, phi_ddot: float, target: float, H: float) -> 
     tau = -g0 / phi_ddot
     if not 0.0 < tau < H:
         return None
-    # the first double at or past the root, so that the end speed is on the far side: the
-    # next step does not see the same crossing again
-    g_end = phi_dot + phi_ddot * tau - target
-    while tau < H and g_end != 0.0 and (g_end > 0.0) == (g0 > 0.0):
-        tau = math.nextafter(tau, math.inf)
-        g_end = phi_dot + phi_ddot * tau - target
-    return tau if tau < H else None
+    # the first double at or past the root, so that the end speed is on the far side (the
+    # next step does not see the same crossing again) and no earlier double is. The rounded
+    # g can be zero, or on either side, over many doubles around the root (a slow drive at a
+    # high speed): bisect on the doubles, the common case in one test.
+    def past(t: float) -> bool:
+        g = phi_dot + phi_ddot * t - target
+        return g == 0.0 or (g > 0.0) != (g0 > 0.0)
+
+    if past(tau):
+        if not past(math.nextafter(tau, 0.0)):
+            return tau
+        lo, hi = 0.0, tau
+    elif past(H):
+        lo, hi = tau, H
+    else:
+        return None
+    while True:  # lo not past, hi past: at most ~1100 halvings of a double interval
+        mid = lo + 0.5 * (hi - lo)
+        if not lo < mid < hi:
+            break
+        if past(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi if hi < H else None
 
 
 def locate(g_after: Callable[[float], float], H: float, g0: float, gH: float,
@@ -68,7 +86,12 @@ def locate(g_after: Callable[[float], float], H: float, g0: float, gH: float,
     """The first step length in (0, H] after which g is on gH's side, to within xtol: a
     bracketing search (Illinois regula falsi with a bisection safeguard) on ``g_after(s)``,
     g at the end of a step of length s from the step's start state. g0: g at the start, gH:
-    after the whole step (they differ in sign). Returns the bracket's far end."""
+    after the whole step (on the other side, or zero). Returns the bracket's far end."""
+    far = g0 < 0.0  # the side g crosses to (gH may be 0: on the event)
+
+    def past(g: float) -> bool:
+        return g == 0.0 or (g > 0.0) == far
+
     a, b, ga, gb = 0.0, H, g0, gH
     side = 0
     n = 0
@@ -79,7 +102,9 @@ def locate(g_after: Callable[[float], float], H: float, g0: float, gH: float,
             s = 0.5 * (a + b)
         gs = g_after(s)
         n += 1
-        if gs == 0.0 or (gs > 0.0) == (gb > 0.0):
+        if gs == 0.0:
+            return s  # on the event
+        if past(gs):
             b, gb = s, gs
             if side == 1:
                 ga *= 0.5  # Illinois: the same end twice, halve the other's weight
@@ -93,7 +118,9 @@ def locate(g_after: Callable[[float], float], H: float, g0: float, gH: float,
             m = 0.5 * (a + b)
             gm = g_after(m)
             n += 1
-            if gm == 0.0 or (gm > 0.0) == (gb > 0.0):
+            if gm == 0.0:
+                return m
+            if past(gm):
                 b, gb = m, gm
             else:
                 a, ga = m, gm
