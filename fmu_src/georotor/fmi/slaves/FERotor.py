@@ -57,6 +57,11 @@ and port<k>_cxx, ... (-dF/dv), integrated implicitly inside the step
 (:mod:`georotor.rotor.fe`, "Ports"), and the calculated parameter port<k>_node; the parameter
 port_delay says which state the master's forces are of.
 
+FMI 3.0 early return (where the master allows it): a step ends where the shaft speed reaches
+the input event_speed (drive = true or shaft = "torque") or, with ports, a port's node the
+radius event_radius (georotor.rotor.events; FERotorModel.advance_until). FMI 2.0 does not
+declare these inputs.
+
 This class only maps FMI variables to a :class:`georotor.rotor.fe.FERotorModel`; the numerics and
 the checks live in the core.
 """
