@@ -519,10 +519,10 @@ def test_paper_reports_an_overflowing_run(tmp_path: Path) -> None:
     (["--model", "rotor_example", "--ports", "bearings", "--name", "FERotor"],
      ["name", "standard"]),
     (["--model", "no_such_model", "--ports", "1"], ["model", "no bundled model"]),
-    (["--model", "rotor_example"], ["--model and --ports go together"]),
+    (["--ports", "1"], ["--ports needs --model"]),
     (["--name", "X"], ["--name names a --model's FMU"]),
 ], ids=["repeated", "out of range", "not nodes", "bad name", "taken name", "no model",
-        "no ports", "name alone"])
+        "ports alone", "name alone"])
 def test_build_fmu_refuses_bad_ports(tmp_path: Path, args: list[str], words: list[str]) -> None:
     """Issue 19: one line naming the option and the allowed values, exit 2, nothing built."""
     res = georotor("build-fmu", *args, "--out", str(tmp_path / "out"))

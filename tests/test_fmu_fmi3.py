@@ -314,3 +314,29 @@ def test_a_model_of_another_size_is_refused(fmu3_dir: Path, tmp_path: Path) -> N
         s.exitInitializationMode()
     finally:
         inst.close()
+
+
+def test_a_model_of_its_own_has_q_of_its_size(tmp_path: Path) -> None:
+    """``georotor build-fmu --model M --fmi-version 3`` (no ports): the FERotor FMU carrying
+    M, its q of M's ndof elements (FMI 3.0 sizes an array at build here: see docs/fmi3.md), the
+    probe's x and y among them at the model's dof numbering (x of node k is dof dpn k)."""
+    from georotor.build import fmu as build
+    from georotor.build.variants import variant
+    from georotor.rotor.fedata import load
+
+    v = variant("rotor_example_with_damping", None, "RotorOwn")
+    build.build(tmp_path, models=[], variants=(v,), fmi_version=3)
+    path = tmp_path / "RotorOwn.fmu"
+    md = read_model_description(str(path))
+    names = {x.name: x for x in md.modelVariables}
+    fe = load("rotor_example_with_damping")
+    assert "model" not in names and "port1_x" not in names and "event_radius" not in names
+    assert int(names["q"].dimensions[0].start) == fe.ndof
+    res = simulate_fmu(str(path), stop_time=0.02, output_interval=1e-3, output=[
+        "probe_x", "probe_y", "q"])
+    dpn, node = fe.dofs_per_node, fe.defaults["probe_node"]
+    q = np.asarray(res["q"])
+    assert q.shape == (21, fe.ndof)
+    assert np.array_equal(q[:, dpn * node], res["probe_x"])
+    assert np.array_equal(q[:, dpn * node + 1], res["probe_y"])
+    assert np.max(np.abs(res["probe_x"])) > 0

@@ -558,13 +558,14 @@ def _build_fmu_parser(sub: Any) -> argparse.ArgumentParser:
         description="Build georotor's FMUs (FMI 2.0 co-simulation, linux64, or with "
         "--fmi-version 3 FMI 3.0, x86_64-linux; each validated with "
         "fmpy.validation.validate_fmu) and the systems' SSP files into --out "
-        "(georotor.build). With --model and --ports: one FERotor FMU for that model with a "
-        "port (displacement and velocity out; force and its linearization in) at each of "
-        "the nodes. Needs gcc and this Python's headers.")
+        "(georotor.build). With --model: one FERotor FMU carrying that model (FMI 3.0: its "
+        "array q sized by the model's dofs); with --ports also a port (displacement and "
+        "velocity out; force and its linearization in) at each of the nodes. Needs gcc and "
+        "this Python's headers.")
     p.add_argument("--out", required=True, metavar="DIR", help="where the FMUs go")
     p.add_argument("--model", default=None, metavar="NAME|PATH.npz",
                    help="a bundled model (rotor_example, rotor_example_with_damping, "
-                   "compressor_example) or a model file: build its FERotor with ports")
+                   "compressor_example) or a model file: build its FERotor (with --ports: with ports)")
     p.add_argument("--ports", default=None, metavar="bearings|N[,N...]",
                    help="'bearings': a port at each of the model's bearings, whose bearing "
                    "and seal coefficients are taken out of K and C (the port's component "
@@ -584,9 +585,9 @@ def _build_fmu_command(ap: argparse.ArgumentParser, args: argparse.Namespace) ->
     from .host.table import writable_dir
 
     cmd = "build-fmu"
-    if (args.model is None) != (args.ports is None):
-        return _fail(cmd, "--model and --ports go together (a model's FERotor with ports); "
-                     "without both every standard FMU is built", 2)
+    if args.ports is not None and args.model is None:
+        return _fail(cmd, "--ports needs --model (the model whose nodes they are); without "
+                     "--model every standard FMU is built", 2)
     if args.name is not None and args.model is None:
         return _fail(cmd, "--name names a --model's FMU", 2)
     try:
