@@ -160,10 +160,12 @@ def ecos() -> Path:
 
 def test_amb_rig_in_ecos(fmu_dir: Path, tmp_path: Path, ecos: Path) -> None:
     """ecos under env -i with the SSD's parameter set runs the rig to its end, every
-    parameter as the set gives it, the currents finite and of the reference's size. (Its
-    values are not the Jacobi reference's: they differ by a few percent of the currents'
-    peak, more than a one-step shift of its rows explains; its exchange order is not
-    established here. Its CSV's 6 decimals do not show the micrometre displacements.)"""
+    parameter as the set gives it, the currents finite and of the reference's size. Its
+    values are not the Jacobi reference's: they follow a Gauss-Seidel master's, each
+    component stepped after the ones before it in the SSD (rotor, amb1, amb2, ctrl1, ctrl2)
+    and seeing their new outputs: ecos's currents are several times closer to our master's
+    run in that order than to its Jacobi run. (Its CSV's 6 decimals do not show the
+    micrometre displacements.)"""
     import test_cosim_ecos as te
 
     s = AMB_RIG
@@ -181,6 +183,15 @@ def test_amb_rig_in_ecos(fmu_dir: Path, tmp_path: Path, ecos: Path) -> None:
         assert np.all(np.isfinite(got))
         peak = np.abs(REF[o]).max()
         assert 0.5 * peak <= np.abs(got).max() <= 2.0 * peak, o
+    t = np.asarray(cols["time"], float)
+    order = list(s["components"])
+    gauss_seidel = ours(fmu_dir, ordering="gauss-seidel", order=order)
+    jacobi = ours(fmu_dir)
+    for o in ("ctrl1.ix", "ctrl1.iy", "ctrl2.ix", "ctrl2.iy"):
+        got = np.asarray(cols[o], float)
+        far = np.abs(got - np.interp(t, jacobi["time"], jacobi[o])).max()
+        near = np.abs(got - np.interp(t, gauss_seidel["time"], gauss_seidel[o])).max()
+        assert near < far / 4, (o, near, far)
 
 
 def test_the_linear_model_is_rosss_unbalance_response() -> None:

@@ -565,7 +565,8 @@ def _build_fmu_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="where the FMUs go")
     p.add_argument("--model", default=None, metavar="NAME|PATH.npz",
                    help="a bundled model (rotor_example, rotor_example_with_damping, "
-                   "compressor_example) or a model file: build its FERotor (with --ports: with ports)")
+                   "compressor_example) or a model file: build its FERotor (with --ports: "
+                   "with ports)")
     p.add_argument("--ports", default=None, metavar="bearings|N[,N...]",
                    help="'bearings': a port at each of the model's bearings, whose bearing "
                    "and seal coefficients are taken out of K and C (the port's component "

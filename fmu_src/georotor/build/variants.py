@@ -2,12 +2,12 @@
 without (``--model M`` alone: the model file carried inside, its FMI 3.0 array q of the
 model's ndof elements).
 
-A variant fixes one model file and its port nodes (none without --ports): port k has the variables port<k>_* of
-:mod:`georotor.fmi.slaves.FERotor` (the node's displacement and velocity out, the component's
-force and its linearization in). ``--ports bearings`` takes the model's bearings (its
-BearingElements, in node order) and takes every bearing and seal at those nodes out of K and
-C: the components at the ports supply them. ``--ports N[,N...]`` keeps K and C whole: a port's
-force adds to what the model has there (a seal, a rub, a load).
+A variant fixes one model file and its port nodes (none without --ports): port k has the
+variables port<k>_* of :mod:`georotor.fmi.slaves.FERotor` (the node's displacement and velocity
+out, the component's force and its linearization in). ``--ports bearings`` takes the model's
+bearings (its BearingElements, in node order) and takes every bearing and seal at those nodes
+out of K and C: the components at the ports supply them. ``--ports N[,N...]`` keeps K and C
+whole: a port's force adds to what the model has there (a seal, a rub, a load).
 
 The variant's FMU carries the model file as ``rotor/fe_models/<name>.npz`` of its package and a
 generated slave module ``fmi/slaves/<name>.py`` of three lines (FERotor's class with the file
