@@ -30,9 +30,10 @@ long enough for several periods and for the lightly damped bending pair to settl
 digital deviation, co-sim / prediction - 1.
 
 ``--large``: at 664 rad/s, Jacobi H = 1e-4 s, unbalances 1e-6 .. 1e-4 kg.m (LARGE): the fitted
-amplitude per unbalance against ROSS's linear value, the largest orbit over g0 and the largest
-current over i_max in the last part, or where the actuator refused the displacement (at or
-beyond the gap); with ``--out DIR`` the figure amb_large_unbalance.png (matplotlib).
+amplitude per unbalance against ROSS's linear value, the rotor's offset (its mean position at
+the bearings), the orbit about it over g0 and the largest current over i_max in the last part,
+or when the actuator refused the displacement (at or beyond the gap); with ``--out DIR`` the
+figure amb_large_unbalance.png (matplotlib).
 
 ``--sensitivity``: the closed loop's sensitivity S = 1 / (1 + L) on each control axis at
 314.16 rad/s (the continuous PID and the digital controller, d = 0, 1, 2), its peak and ISO
@@ -61,7 +62,7 @@ SPEEDS = np.sort(np.concatenate([np.linspace(10.0, 1000.0, 10), [664.0]]))
 PROBES = (12, 43, 29)
 UNBALANCE_NODE = 29
 RESONANCE = 664.0
-LARGE = (1e-6, 1e-5, 3e-5, 1e-4)
+LARGE = (1e-6, 2e-6, 5e-6, 1e-5, 3e-5, 1e-4)
 SENSITIVITY_SPEED = 314.16  # ROSS's docstring example of run_amb_sensitivity
 GS_ORDER = ["rotor", "ctrl1", "ctrl2", "amb1", "amb2"]
 # (name, ordering, H, delay of the chain in samples: make_ref.py's DELAY for Jacobi)
@@ -121,7 +122,7 @@ OUTPUTS = ["rotor.port1_x", "rotor.port2_x", "rotor.probe_x", "rotor.port1_y", "
 
 
 def simulate(fmu_dir: Path, W: float, me: float, ordering: str = "jacobi", H: float = 1e-4,
-             T: float | None = None, fit_from: float | None = None):
+             T: float | None = None, fit_from: float | None = None, progress=None):
     """AMBRig at W from rest over T s in georotor.host.cosim (defaults :func:`run_length`):
     (the result, fit_from, the run's time)."""
     from georotor.host.cosim import simulate as cosimulate
@@ -130,7 +131,8 @@ def simulate(fmu_dir: Path, W: float, me: float, ordering: str = "jacobi", H: fl
     T, fit_from = T or T0, fit_from or f0
     opts = {"ordering": ordering, "order": GS_ORDER} if ordering != "jacobi" else {}
     t0 = time.perf_counter()
-    res = cosimulate(system(fmu_dir, W, me, ordering), T, H, 0.0, outputs=OUTPUTS, **opts)
+    res = cosimulate(system(fmu_dir, W, me, ordering), T, H, 0.0, outputs=OUTPUTS,
+                     progress=progress, **opts)
     return res, fit_from, time.perf_counter() - t0
 
 
@@ -221,23 +223,33 @@ def table_large(fmu_dir: Path, out: Path | None) -> None:
     print("  digital (linear):  " + " ".join(f"{v:9.4g}" for v in pred1))
     rows = []
     for me in LARGE:
+        last = [0.0]
+
+        def seen(t: float, stop: float, last: list = last) -> None:
+            last[0] = t
+
         try:
-            res, f0, el = simulate(fmu_dir, W, me)
+            res, f0, el = simulate(fmu_dir, W, me, progress=seen)
         except Exception as e:  # the actuator refuses a displacement at the gap (by name)
             msg = " ".join(str(e).split())
-            print(f"  me = {me:7.1e}: refused: {msg[:300]}", flush=True)
+            print(f"  me = {me:7.1e}: refused after t = {last[0]:.4f} s: {msg[:260]}", flush=True)
             rows.append((me, None, None, None))
             continue
         amps = np.array(fit(res, W, f0))
         m = res["time"] >= f0
-        orbit = max(float(np.max(np.hypot(res[f"rotor.port{j}_x"][m], res[f"rotor.port{j}_y"][m])))
-                    for j in (1, 2))
+        # the floating rotor's offset (ks + ki kp = 0: no static force at any position) and
+        # the orbit about it, at the bearings
+        offset, orbit = 0.0, 0.0
+        for j in (1, 2):
+            x, y = res[f"rotor.port{j}_x"][m], res[f"rotor.port{j}_y"][m]
+            offset = max(offset, float(np.hypot(x.mean(), y.mean())))
+            orbit = max(orbit, float(np.max(np.hypot(x - x.mean(), y - y.mean()))))
         cur = max(float(np.max(np.abs(res[c][m]))) for c in OUTPUTS[5:])
         rows.append((me, amps / me, orbit / act.g0, cur / AMB_PID["i_max"]))
         print(f"  me = {me:7.1e}: " + " ".join(f"{v:9.4g}" for v in amps / me)
               + f"   / {who} - 1: {rel(amps / me, R1)}   / digital - 1: {rel(amps / me, pred1)}"
-              + f"   orbit {orbit / act.g0:.3f} g0, |i| {cur / AMB_PID['i_max']:.3f} i_max"
-              + f"  ({el:.0f} s)", flush=True)
+              + f"   offset {offset / act.g0:.3f} g0, orbit {orbit / act.g0:.3f} g0, |i| "
+              f"{cur / AMB_PID['i_max']:.3f} i_max  ({el:.0f} s)", flush=True)
     if out is not None:
         import matplotlib
 
@@ -269,7 +281,7 @@ def table_sensitivity(run_ross: bool) -> None:
     r = rotor()
     # up to a third of the Nyquist frequency pi / H (31416 rad/s), where the first harmonic
     # describes the digital loop; ROSS's chirp reaches 150 Hz (942 rad/s)
-    w = np.geomspace(1.0, 1e4, 600)
+    w = np.geomspace(1.0, 1e4, 3000)  # the delayed loop's peak near 4900 rad/s is sharp
     print(f"\nSensitivity |S| = |1 / (1 + L)| at {SENSITIVITY_SPEED} rad/s, each control axis "
           "(node 12, 43; v and w alike): the peak over 1 .. 1e4 rad/s [at rad/s], its ISO "
           "14839-3 zone, and the peak above 100 rad/s")
