@@ -62,7 +62,7 @@ SPEEDS = np.sort(np.concatenate([np.linspace(10.0, 1000.0, 10), [664.0]]))
 PROBES = (12, 43, 29)
 UNBALANCE_NODE = 29
 RESONANCE = 664.0
-LARGE = (1e-6, 2e-6, 5e-6, 1e-5, 3e-5, 1e-4)
+LARGE = (1e-6, 2e-6, 5e-6, 1e-5, 1e-4)
 SENSITIVITY_SPEED = 314.16  # ROSS's docstring example of run_amb_sensitivity
 GS_ORDER = ["rotor", "ctrl1", "ctrl2", "amb1", "amb2"]
 # (name, ordering, H, delay of the chain in samples: make_ref.py's DELAY for Jacobi)
@@ -221,7 +221,7 @@ def table_large(fmu_dir: Path, out: Path | None) -> None:
           "the current's largest over the fit window")
     print(f"  {who} linear:       " + " ".join(f"{v:9.4g}" for v in R1))
     print("  digital (linear):  " + " ".join(f"{v:9.4g}" for v in pred1))
-    rows = []
+    rows, series = [], []
     for me in LARGE:
         last = [0.0]
 
@@ -234,7 +234,10 @@ def table_large(fmu_dir: Path, out: Path | None) -> None:
             msg = " ".join(str(e).split())
             print(f"  me = {me:7.1e}: refused after t = {last[0]:.4f} s: {msg[:260]}", flush=True)
             rows.append((me, None, None, None))
+            if out is not None and last[0] > 0.01:  # the run again up to just before it
+                series.append((me, simulate(fmu_dir, W, me, T=last[0] - 1e-3, fit_from=0.0)[0]))
             continue
+        series.append((me, res))
         amps = np.array(fit(res, W, f0))
         m = res["time"] >= f0
         # the floating rotor's offset (ks + ki kp = 0: no static force at any position) and
@@ -256,20 +259,22 @@ def table_large(fmu_dir: Path, out: Path | None) -> None:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        ok = [r for r in rows if r[1] is not None]
-        fig, ax = plt.subplots(figsize=(7, 4.2))
-        me = np.array([r[0] for r in ok])
-        for j, node in enumerate(PROBES):
-            ax.semilogx(me, [r[1][j] / R1[j] for r in ok], "o-", label=f"node {node}")
-        ax.axhline(1.0, color="k", lw=0.8, ls="--", label=f"{who} linear")
-        ax.axhline(pred1[2] / R1[2], color="grey", lw=0.8, ls=":",
-                   label="digital controller, linear (node 29)")
-        for r in rows:
-            if r[1] is None:
-                ax.axvline(r[0], color="r", lw=0.8)
-        ax.set_xlabel("unbalance me [kg m]")
-        ax.set_ylabel(f"co-simulated |x| / ({who} linear |x|)")
-        ax.set_title(f"AMBRig at {W:g} rad/s: the nonlinear actuator at large unbalance")
+        # the bearing at node 43 (port 2), where the orbit is largest: |(x, y)| / g0 and its
+        # mean over each revolution (the floating rotor's drift)
+        fig, ax = plt.subplots(figsize=(7.5, 4.2))
+        rev = round(2 * np.pi / W / 1e-4)
+        for me, res in series:
+            t = res["time"]
+            r = np.hypot(res["rotor.port2_x"], res["rotor.port2_y"]) / act.g0
+            line, = ax.plot(t, r, lw=0.4, alpha=0.5)
+            mean = np.convolve(r, np.ones(rev) / rev, mode="valid")
+            ax.plot(t[rev // 2:rev // 2 + len(mean)], mean, color=line.get_color(), lw=1.5,
+                    label=f"me = {me:g} kg m" + ("" if any(q[0] == me and q[1] is not None
+                                                          for q in rows) else ": refused"))
+        ax.axhline(1.0, color="k", lw=0.8, ls="--", label="air gap g0")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("|(x, y)| / g0 at node 43")
+        ax.set_title(f"AMBRig at {W:g} rad/s from rest: the floating rotor drifts to the poles")
         ax.legend(fontsize=8)
         fig.tight_layout()
         out.mkdir(parents=True, exist_ok=True)

@@ -236,22 +236,62 @@ def test_the_reference_is_the_jacobi_timing(fmu_dir: Path) -> None:
     assert error(gs["time"], gs, OUT) > 1e3 * BOUND
 
 
-def test_the_cosimulation_against_ross(fmu_dir: Path) -> None:
-    """AMBRig co-simulated at 1000 rad/s (our master, Jacobi, H = 1e-4 s, 1.5 s from rest; the
-    steady amplitude fitted: benchmarks/amb_vs_ross.py) against ROSS 2.3.0's
-    run_unbalance_response at the AMB nodes and node 29: within 1 %, and within 1e-3 of what
-    the digital controller's first harmonic predicts (its deviation from ROSS's continuous
-    PID, a few 1e-3 here)."""
-    pytest.importorskip("ross")
+def _bench():
     spec = importlib.util.spec_from_file_location("amb_vs_ross",
                                                   ROOT / "benchmarks" / "amb_vs_ross.py")
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
-    k = int(np.argmin(np.abs(bench.SPEEDS - 1000.0)))
+    return bench
+
+
+@pytest.fixture(scope="module")
+def at_1000(fmu_dir: Path):
+    """AMBRig at 1000 rad/s in our master (Jacobi, H = 1e-4 s, 1.5 s from rest), the steady
+    amplitudes fitted at nodes 12, 43, 29 (benchmarks/amb_vs_ross.py), and the benchmark."""
+    bench = _bench()
     me = AMB_RIG["components"]["rotor"][1]["unbalance_me"]
-    ross, _ = bench.ross(me)
-    pred = np.abs(bench.harmonic(me, lambda w: bench.pid_sampled(w, AMB_RIG["step"], 2))[k, :3])
-    amps, _ = bench.cosim(fmu_dir, float(bench.SPEEDS[k]), me)
-    for a, r, p in zip(amps, ross[k], pred):
-        assert abs(a / r - 1) < 1e-2
+    return bench, me, bench.cosim(fmu_dir, 1000.0, me)[0]
+
+
+def test_the_cosimulation_is_the_digital_linear_model(at_1000) -> None:
+    """No ROSS: the co-simulated amplitude at 1000 rad/s against georotor.analysis.amb's
+    harmonic solution with the digital controller's first harmonic (Tustin, hold, the Jacobi
+    chain's 2 samples of delay; from the model file and the components' formulas, not the
+    FMUs) within 1e-3 (what the first harmonic leaves out: the sampling's sidebands, which the
+    rotor filters, and the fit's scatter), and farther than 2e-3 from the continuous PID's at
+    node 43, where the predicted digital deviation exceeds that."""
+    from georotor.analysis.amb import pid, pid_sampled
+
+    bench, me, amps = at_1000
+    w = np.array([1000.0])
+    pred = bench.harmonic(me, pid_sampled(AMB_PID, AMB_RIG["step"], 2), w)[0]
+    cont = bench.harmonic(me, pid(AMB_PID), w)[0]
+    for a, p in zip(amps, pred):
         assert abs(a / p - 1) < 1e-3
+    assert abs(amps[1] / cont[1] - 1) > 2e-3
+
+
+def test_the_cosimulation_against_ross(fmu_dir: Path, at_1000) -> None:
+    """ROSS 2.3.0's run_unbalance_response at the AMB nodes and node 29: the co-simulation
+    within 1 % at 1000 rad/s (Jacobi, H = 1e-4 s: the digital deviation is a few 1e-3 there)
+    and at the resonance, 664 rad/s, stepped Gauss-Seidel (rotor, controllers, actuators: a
+    sample acts at once; 6 s from rest, the last 3 s fitted), where the Jacobi chain's two
+    samples of delay put the amplitude several percent above ROSS; there within 2e-3 of the
+    first-harmonic prediction of that controller (d = 0), whose own deviation from ROSS (more
+    than 5e-3) is the remaining gap. (2e-3: besides the sidebands and the fit, the linear
+    prediction leaves out the actuator's nonlinearity, its stiffness off ks by 3 (s/g0)^2 +
+    (i/i0)^2, up to 1e-2 on the resonance's orbit of 2.3 % of g0.)"""
+    pytest.importorskip("ross")
+    from georotor.analysis.amb import pid_sampled
+
+    bench, me, amps = at_1000
+    speeds = np.array([664.0, 1000.0])
+    ross, _ = bench.ross(me, speeds)
+    for a, r in zip(amps, ross[1]):
+        assert abs(a / r - 1) < 1e-2
+    gs, _ = bench.cosim(fmu_dir, 664.0, me, "gauss-seidel", AMB_RIG["step"])
+    pred = bench.harmonic(me, pid_sampled(AMB_PID, AMB_RIG["step"], 0), speeds[:1])[0]
+    for a, r, p in zip(gs, ross[0], pred):
+        assert abs(a / r - 1) < 1e-2
+        assert abs(a / p - 1) < 2e-3
+        assert abs(p / r - 1) > 5e-3  # the gap is the digital controller's, not nothing
