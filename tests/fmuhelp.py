@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 from xml.etree.ElementTree import ElementTree
 
+import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
@@ -339,3 +340,22 @@ def fmpy_ssp_with_strings(monkeypatch: Any) -> None:
             original(component, name, value)
 
     monkeypatch.setattr(sim, "set_value", set_value)
+
+
+def load_script(path: Path, name: str | None = None) -> Any:
+    """A script of the tree (a make_ref.py, a benchmark) as a module."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name or f"script_{path.parent.name}", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def reference_error(ref: np.ndarray, time: np.ndarray, values: Any, names: list[str]) -> float:
+    """max |run - reference| / max |reference| over the named columns of a cross-check
+    reference ``ref``, at its times (communication points of the run: checked)."""
+    idx = np.searchsorted(time, ref["time"] - 1e-12)
+    assert np.allclose(np.asarray(time)[idx], ref["time"], rtol=0, atol=1e-9)
+    return max(float(np.abs(np.asarray(values[n])[idx] - ref[n]).max() / np.abs(ref[n]).max())
+               for n in names)

@@ -7,18 +7,18 @@ out apart from the components, solved by Radau at rtol 1e-10; never a co-simulat
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy.util import read_csv
-from fmuhelp import fmpy_ssp_parameters, fmpy_ssp_with_strings
+from fmuhelp import fmpy_ssp_parameters, fmpy_ssp_with_strings, load_script, reference_error
 
 from georotor.build import ssp as sspmod
 from georotor.build.systems import AMB_ACTUATOR, AMB_PID, AMB_RIG
 from georotor.host import crosscheck
-from georotor.host.cosim import System, simulate
+from georotor.host.cosim import simulate
+from georotor.host.rig import described_system
 from georotor.rotor.fedata import load
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -34,28 +34,13 @@ OUT = [n for n in REF.dtype.names if n != "time"]
 BOUND = 1e-6
 
 
-def _make_ref():
-    spec = importlib.util.spec_from_file_location("make_ref_AMBRig", HERE / "make_ref.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def ours(fmu_dir: Path, **kw) -> np.ndarray:
-    s = System()
-    for name, (model, params) in AMB_RIG["components"].items():
-        s.add(name, fmu_dir / f"{model}.fmu", params)
-    s.connect_all(AMB_RIG["connections"])
-    return simulate(s, AMB_RIG["stop"], AMB_RIG["step"], AMB_RIG["start"], outputs=OUT, **kw)
+    return simulate(described_system(AMB_RIG, fmu_dir), AMB_RIG["stop"], AMB_RIG["step"],
+                    AMB_RIG["start"], outputs=OUT, **kw)
 
 
 def error(time: np.ndarray, values: dict[str, np.ndarray], names: list[str]) -> float:
-    """max |run - reference| / max |reference| over the named columns, at the reference's
-    times (communication points of the run)."""
-    idx = np.searchsorted(time, REF["time"] - 1e-12)
-    assert np.allclose(time[idx], REF["time"], rtol=0, atol=1e-9)
-    return max(float(np.abs(values[n][idx] - REF[n]).max() / np.abs(REF[n]).max())
-               for n in names)
+    return reference_error(REF, time, values, names)
 
 
 def test_the_reference_and_the_committed_ssd(fmu_dir: Path) -> None:
@@ -63,7 +48,7 @@ def test_the_reference_and_the_committed_ssd(fmu_dir: Path) -> None:
     columns and options (regenerating it, Radau over the 100 sampling intervals, takes
     minutes: ``python models/AMBRig/make_ref.py --check``), and the committed SSD is what the
     build writes."""
-    mod = _make_ref()
+    mod = load_script(HERE / "make_ref.py")
     assert REF.dtype.names == mod.COLUMNS
     every = round(mod.OUTPUT_STEP / AMB_RIG["step"])
     t = AMB_RIG["start"] + AMB_RIG["step"] * (every * np.arange(len(REF)))
@@ -226,11 +211,7 @@ def test_the_reference_is_the_jacobi_timing(fmu_dir: Path) -> None:
     """The reference sees the chain's timing: the rig stepped Gauss-Seidel (rotor, then the
     controllers, then the actuators: a sample acts at once, port_delay = 0) is a different
     sampled-data system, far outside the bound from the Jacobi reference."""
-    s = System()
-    for name, (model, params) in AMB_RIG["components"].items():
-        p = dict(params, port_delay=0) if name == "rotor" else params
-        s.add(name, fmu_dir / f"{model}.fmu", p)
-    s.connect_all(AMB_RIG["connections"])
+    s = described_system(AMB_RIG, fmu_dir, {"rotor": {"port_delay": 0}})
     gs = simulate(s, AMB_RIG["stop"], AMB_RIG["step"], AMB_RIG["start"], outputs=OUT,
                   ordering="gauss-seidel", order=["rotor", "ctrl1", "ctrl2", "amb1", "amb2"])
     assert error(gs["time"], gs, OUT) > 1e3 * BOUND
@@ -243,10 +224,7 @@ def test_the_cosimulation_against_ross(fmu_dir: Path) -> None:
     the digital controller's first harmonic predicts (its deviation from ROSS's continuous
     PID, a few 1e-3 here)."""
     pytest.importorskip("ross")
-    spec = importlib.util.spec_from_file_location("amb_vs_ross",
-                                                  ROOT / "benchmarks" / "amb_vs_ross.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_script(ROOT / "benchmarks" / "amb_vs_ross.py", "amb_vs_ross")
     k = int(np.argmin(np.abs(bench.SPEEDS - 1000.0)))
     me = AMB_RIG["components"]["rotor"][1]["unbalance_me"]
     ross, _ = bench.ross(me)

@@ -213,15 +213,53 @@ AMB_RIG: dict = {
                    "to the actuator)",
 }
 
+# ROSS 2.3.0's run_rubbing case on rotor_example (28 dofs, bundled; its bearings at nodes 0 and
+# 6 stay in K: the port adds the rub): a Rub at node 3, a port of FERotor_rotor_example
+# (--ports 3), the port's x, y, vx, vy and the shaft's speed to the rub, the rub's force and
+# Jacobians back (linear-implicit coupling; they switch with the contact: georotor.components.rub).
+# Parameters: the case run with ROSS in benchmarks/rub_vs_ross.py (distance 1e-5 m,
+# contact stiffness 1.1e6 N/m, damping 40 N.s/m, friction 0.3; the radius ROSS takes, the outer
+# radius odl / 2 = 0.025 m of rotor_example's shaft element 3), 1e-3 kg.m of unbalance at node 2
+# (phase 0), 500 rad/s, from rest, the probe at node 2; port_delay = 1 (Jacobi masters). The
+# rotor by midpoint at h = H (a new port linearization every step in contact makes a new step
+# map every step: one LU of midpoint's pencil costs less than exact's expm; its own error is
+# second order in h, as the coupling's). The run: the first contact (at about 2.5 ms) and the
+# first peak of the orbit in contact (about 10 ms), 0 .. 12 ms, H = 1e-5 s; the co-simulation's
+# error is second order in H here (models/RubRig/README.md).
+RUB_PORTED = "FERotor_rotor_example"
+RUB_NODE = 3
+RUB = {"distance": 1e-5, "contact_stiffness": 1.1e6, "contact_damping": 40.0,
+       "friction_coeff": 0.3, "radius": 0.025}
+RUB_RIG: dict = {
+    "components": {
+        "rotor": (RUB_PORTED, {"method": "midpoint", "h": 1e-5, "Omega": 500.0,
+                               "unbalance_me": 1e-3, "unbalance_node": 2,
+                               "unbalance_phase": 0.0, "probe_node": 2, "port_delay": 1}),
+        "rub": ("Rub", dict(RUB)),
+    },
+    "connections": [
+        ("rotor.shaft_speed", "rub.shaft_speed"),
+        *[(f"rotor.port1_{w}", f"rub.{w}") for w in PORT_WIRES],
+        *[(f"rub.{f}", f"rotor.port1_{f}") for f in PORT_FORCES],
+    ],
+    "start": 0.0, "stop": 0.012, "step": 1e-5,
+    "step_size_hints": {},
+    "name": "RubRig",
+    "description": "ROSS's run_rubbing case: rotor_example with a Rub at its node 3 (a port): "
+                   "the port's displacement and velocity and the shaft speed to the rub, the "
+                   "contact's force and Jacobians back (linear-implicit coupling)",
+}
+
 SYSTEMS: tuple[dict, ...] = (ROTOR_RIG, FE_RUNUP, BEARING_PORTS, MOTOR_START, OIL_WHIRL,
-                             AMB_RIG)
+                             AMB_RIG, RUB_RIG)
 
 
 def variants() -> list[Variant]:
     """The FERotor variants with ports that the systems use (built with the standard FMUs)."""
     return [variant("rotor_example_with_damping", "bearings", PORTED),
             variant(oil_whirl.MODEL_FILE, "0,2", oil_whirl.VARIANT),
-            variant("rotor_amb_example", "bearings", AMB_PORTED)]
+            variant("rotor_amb_example", "bearings", AMB_PORTED),
+            variant("rotor_example", str(RUB_NODE), RUB_PORTED)]
 
 
 def system(name: str) -> dict:
@@ -233,4 +271,4 @@ def system(name: str) -> dict:
 
 
 __all__ = ["AMB_RIG", "BEARING_PORTS", "FE_RUNUP", "MOTOR_START", "OIL_WHIRL", "ROTOR_RIG",
-           "SYSTEMS", "Variant", "system", "variant", "variants"]
+           "RUB_RIG", "SYSTEMS", "Variant", "system", "variant", "variants"]

@@ -2,6 +2,8 @@
 
 Used by ``georotor sweep --rig`` (one co-simulated rig per sweep point) and by anyone who wants
 the rig programmatically; georotor.build.systems.ROTOR_RIG describes the same rig as SSP.
+:func:`described_system` makes any system that georotor.build.systems describes (AMBRig,
+RubRig, ...) a :class:`georotor.host.cosim.System` of the built FMUs.
 """
 
 from __future__ import annotations
@@ -37,6 +39,22 @@ def rig_system(rotor_fmu: str | Path, point: Mapping[str, Any],
         for inst in targets:
             inst.start_values[name] = value
     return s.connect_all(RIG_DRIVE)
+
+
+def described_system(description: Mapping[str, Any], fmu_dir: str | Path,
+                     changes: Mapping[str, Mapping[str, Any]] | None = None) -> System:
+    """The system of a georotor.build.systems description (its components with their
+    parameters, its connections) from the FMUs in ``fmu_dir``; ``changes``: instance ->
+    parameters that replace or add to the description's."""
+    changes = changes or {}
+    unknown = set(changes) - set(description["components"])
+    if unknown:
+        raise CosimError(f"no component {', '.join(sorted(unknown))} in "
+                         f"{description['name']}")
+    s = System()
+    for name, (model, params) in description["components"].items():
+        s.add(name, Path(fmu_dir) / f"{model}.fmu", {**params, **changes.get(name, {})})
+    return s.connect_all(description["connections"])
 
 
 def sweep_point(fmu: str, point: Mapping[str, Any], t_end: float, step: float,
