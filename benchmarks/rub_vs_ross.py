@@ -27,6 +27,7 @@ by several percent from one dt to the next).
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import sys
 import time
 from pathlib import Path
@@ -90,8 +91,6 @@ def ours(fmu_dir: Path, H: float, T: float) -> tuple[np.ndarray, np.ndarray, np.
 
 def reference(T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """The monolithic reference over [0, T] (models/RubRig/make_ref.py's solve)."""
-    import importlib.util
-
     spec = importlib.util.spec_from_file_location("make_ref_RubRig",
                                                   ROOT / "models" / "RubRig" / "make_ref.py")
     mod = importlib.util.module_from_spec(spec)
@@ -108,8 +107,7 @@ def main() -> None:
     ap.add_argument("--fmu-dir", type=Path, default=ROOT / "models",
                     help="the built FMUs (python build_fmu.py)")
     ap.add_argument("--steps", type=float, nargs="+", default=list(STEPS), metavar="H",
-                    help="our communication steps [s] (multiples of 1e-5 s below 1e-5: the "
-                    "reference's output step divides them)")
+                    help="our communication steps [s]")
     ap.add_argument("--until", type=float, default=EARLY[1], metavar="T",
                     help="our runs' and the reference's span [s] (1 for the late window)")
     ap.add_argument("--no-reference", action="store_true",
@@ -126,9 +124,7 @@ def main() -> None:
         return "" if w is None or np.isnan(v) or np.isnan(w) else f"{v / w - 1:+.2e}"
 
     ross_early = None
-    try:
-        import ross  # noqa: F401
-    except ImportError:
+    if importlib.util.find_spec("ross") is None:
         print("ROSS (ross-rotordynamics 2.3.0) is not installed: ours alone "
               "(pip install 'georotor[ross]' for ROSS)")
     else:
