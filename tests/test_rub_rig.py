@@ -161,8 +161,8 @@ def ecos() -> Path:
 
 def test_rub_rig_in_ecos(fmu_dir: Path, tmp_path: Path, ecos: Path) -> None:
     """ecos under env -i with the SSD's parameter set: every parameter as the set gives it,
-    and the rub node's orbit the reference's within its CSV's 6 decimals (1 um on a 62 um
-    peak) plus the bound."""
+    and the rub node's displacement and velocity the reference's within its CSV's 6 decimals
+    (1 um on a 62 um peak) plus the bounds."""
     import test_cosim_ecos as te
 
     s = RUB_RIG
@@ -177,9 +177,10 @@ def test_rub_rig_in_ecos(fmu_dir: Path, tmp_path: Path, ecos: Path) -> None:
                 assert np.all(np.abs(got - float(value)) <= te.CSV_ROUNDING), (comp, name)
     idx = np.searchsorted(t, REF["time"] - 1e-12)
     assert np.allclose(t[idx], REF["time"], rtol=0, atol=1e-9)
-    for o in ("rotor.port1_x", "rotor.port1_y"):
+    for o in ("rotor.port1_x", "rotor.port1_y", "rotor.port1_vx", "rotor.port1_vy"):
+        bound = BOUND_V if o in VELOCITIES else BOUND_Q
         dev = np.abs(np.asarray(cols[o], float)[idx] - REF[o])
-        assert dev.max() <= te.CSV_ROUNDING + BOUND_Q * np.abs(REF[o]).max(), o
+        assert dev.max() <= te.CSV_ROUNDING + bound * np.abs(REF[o]).max(), o
 
 
 def test_the_first_peak_is_rosss(mine: np.ndarray) -> None:
