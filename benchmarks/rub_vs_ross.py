@@ -15,13 +15,13 @@ shaft still follows the unbalance) and in the late window [0.8, 1.0] s, and the 
   with the change of each peak from the previous dt (its convergence);
 * RubRig in our master (Jacobi, the rotor's midpoint at h = H) at the communication steps
   ``--steps`` (default 4e-5, 2e-5, 1e-5 s) up to ``--until`` (default 0.2 s: the early window;
-  1 s also gives the late one, at about 4 ms of wall time a step);
+  1 s also gives the late one, at five times the cost);
 * the monolithic reference (models/RubRig/make_ref.py's solver: scipy Radau at rtol 1e-10 with
   the contact's switches as events) over the same span, and each early peak's error against it.
 
 The model has no damping but the rub's: its free vibration, excited at every contact, never
-decays, and the orbit's later course is sensitive to small differences (ROSS's late peaks move
-by several percent from one dt to the next).
+decays, and the orbit's later course is sensitive to small differences: the late peaks' changes
+from one step to the next show whether a run has converged there.
 """
 
 from __future__ import annotations

@@ -55,7 +55,7 @@ def errors(time: np.ndarray, values) -> tuple[float, float]:
 
 def test_the_reference_and_the_committed_ssd(fmu_dir: Path) -> None:
     """The stored reference is on the experiment's communication points with make_ref.py's
-    columns and options (regenerating it takes about ten seconds: ``python
+    columns and options (regenerating it takes seconds: ``python
     models/RubRig/make_ref.py --check``), and the committed SSD is what the build writes."""
     mod = load_script(HERE / "make_ref.py")
     assert REF.dtype.names == mod.COLUMNS
@@ -162,7 +162,7 @@ def ecos() -> Path:
 def test_rub_rig_in_ecos(fmu_dir: Path, tmp_path: Path, ecos: Path) -> None:
     """ecos under env -i with the SSD's parameter set: every parameter as the set gives it,
     and the rub node's displacement and velocity the reference's within its CSV's 6 decimals
-    (1 um on a 62 um peak) plus the bounds."""
+    (1 um) plus the bounds."""
     import test_cosim_ecos as te
 
     s = RUB_RIG

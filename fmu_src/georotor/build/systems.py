@@ -223,9 +223,9 @@ AMB_RIG: dict = {
 # (phase 0), 500 rad/s, from rest, the probe at node 2; port_delay = 1 (Jacobi masters). The
 # rotor by midpoint at h = H (a new port linearization every step in contact makes a new step
 # map every step: one LU of midpoint's pencil costs less than exact's expm; its own error is
-# second order in h, as the coupling's). The run: the first contact (at about 2.5 ms) and the
-# first peak of the orbit in contact (about 10 ms), 0 .. 12 ms, H = 1e-5 s; the co-simulation's
-# error is second order in H here (models/RubRig/README.md).
+# second order in h, as the coupling's). The run, 0 .. 12 ms at H = 1e-5 s: the first contact
+# and the orbit in contact up to its first peak (models/RubRig/README.md: the coupling error
+# against H).
 RUB_PORTED = "FERotor_rotor_example"
 RUB_NODE = 3
 RUB = {"distance": 1e-5, "contact_stiffness": 1.1e6, "contact_damping": 40.0,
