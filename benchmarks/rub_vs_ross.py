@@ -20,8 +20,8 @@ shaft still follows the unbalance) and in the late window [0.8, 1.0] s, and the 
   the contact's switches as events) over the same span, and each early peak's error against it.
 
 The model has no damping but the rub's: its free vibration, excited at every contact, never
-decays, and the orbit's later course is sensitive to small differences: the late peaks' changes
-from one step to the next show whether a run has converged there.
+decays, so errors of the integration accumulate over the run; the late peaks' changes from one
+step to the next show whether a run has converged there.
 """
 
 from __future__ import annotations

@@ -18,6 +18,7 @@ from georotor.build import ssp as sspmod
 from georotor.build.systems import RUB, RUB_NODE, RUB_RIG
 from georotor.host import crosscheck
 from georotor.host.cosim import simulate
+from georotor.host.fmu import CosimError
 from georotor.host.rig import described_system
 from georotor.rotor.fedata import load
 
@@ -91,6 +92,12 @@ def test_the_rig_is_rosss_case() -> None:
     (elem,) = [e for e in rotor.shaft_elements if e.n == RUB_NODE]
     assert elem.n_l == RUB_NODE
     assert RUB["radius"] == elem.odl / 2
+
+
+def test_a_change_for_no_component_is_refused(fmu_dir: Path) -> None:
+    """described_system names a changed instance the system does not have."""
+    with pytest.raises(CosimError, match="no component bearing in RubRig"):
+        described_system(RUB_RIG, fmu_dir, {"bearing": {"Kxx": 1.0}})
 
 
 @pytest.fixture(scope="module")
