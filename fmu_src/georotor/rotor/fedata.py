@@ -469,6 +469,9 @@ RUNUP_WORK = 50.0
 # T^-1 S0^-1 (complex: 2 doubles an entry, about 12 matrices: 24, transient). 80 is above
 # what tracemalloc measures over load, build and a first step (tests/test_runup_high.py).
 RUNUP_HIGH_WORK = 80.0
+# ... and for each factor kept beyond runup-4's two (a composed row, runup-6: its stages of two
+# lengths keep four), its Yr and Tr: 10 more (tests/test_runup_six.py checks the sum).
+RUNUP_FACTOR_WORK = 10.0
 
 
 def work_matrices(method: str = "midpoint", ndof: int = 0, drive: bool = False) -> float:
@@ -499,7 +502,10 @@ def work_matrices(method: str = "midpoint", ndof: int = 0, drive: bool = False) 
         from .runup_methods import RUNUP_METHODS
 
         m = RUNUP_METHODS.get(method)
-        return RUNUP_HIGH_WORK if m is not None and m.approximant is not None else RUNUP_WORK
+        if m is None or m.approximant is None:
+            return RUNUP_WORK
+        kept = len(m.factors) * len(set(m.composition))
+        return RUNUP_HIGH_WORK + RUNUP_FACTOR_WORK * (kept - 2)
     if method == "midpoint" and 2 * ndof > DENSE_MAX_STATES:
         return 30.0
     m = METHODS.get(method)

@@ -103,6 +103,7 @@ Ksdt).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -154,7 +155,25 @@ class RunupMethod:
     factors: tuple[tuple[float, ...], ...]
     approximant: RationalApproximant | None
     keeps: str
+    composition: tuple[float, ...] = (1.0,)
 
+    @property
+    def stages(self) -> tuple[tuple[float, float], ...]:
+        """(offset, fraction) of each composed substep within the substep, in order."""
+        out, off = [], 0.0
+        for g in self.composition:
+            out.append((off, g))
+            off += g
+        return tuple(out)
+
+
+# Suzuki's fractal composition raising a symmetric method of even order p to p + 2 (Suzuki,
+# Phys. Lett. A 146 (1990) 319; Hairer, Lubich & Wanner, Geometric Numerical Integration,
+# Section II.4): five substeps g, g, 1 - 4 g, g, g with 4 g^(p+1) + (1 - 4 g)^(p+1) = 0 (the
+# leading error term of a symmetric method is odd, of degree p + 1: the five cancel it) and
+# 4 g + (1 - 4 g) = 1, so g = 1/(4 - 4^(1/(p+1))); p = 4 (runup-4) here.
+_SZ6 = 1.0 / (4.0 - 4.0 ** 0.2)
+SUZUKI6 = (_SZ6, _SZ6, 1.0 - 4.0 * _SZ6, _SZ6, _SZ6)
 
 _A1, _A2 = 0.25 - SQRT3 / 6, 0.25 + SQRT3 / 6  # Blanes & Moan 2006, CF4
 RUNUP_METHODS: dict[str, RunupMethod] = {m.name: m for m in (
@@ -166,6 +185,12 @@ RUNUP_METHODS: dict[str, RunupMethod] = {m.name: m for m in (
                 "the discrete energy balance to O(h^4); symmetric; at constant speed "
                 "2-stage Gauss-Legendre at h/2 twice (quadratic invariants, symplectic); "
                 "A-stable"),
+    RunupMethod("runup-6", 6, (0.5 - SQRT3 / 6, 0.5 + SQRT3 / 6), ((_A2, _A1), (_A1, _A2)),
+                PADE22,
+                "the discrete energy balance to O(h^6); symmetric; at constant speed a "
+                "composition of Gauss-Legendre steps (quadratic invariants, symplectic); "
+                "|R| <= 1 on the real axis and off a sliver of the left half-plane",
+                SUZUKI6),
 )}
 
 
@@ -331,6 +356,12 @@ class HighOrderRunup(RunupModel):
             got = self._factors.put(key, tuple(out))
         return got
 
+    def stage_factors(self, hs: float, a: float, j: int) -> list[tuple[_Factor, ...]]:
+        """The factors of each stage of a substep hs (one stage but for a composed row; the
+        stages of equal length share theirs: runup-6's five stages have two lengths, so four
+        pencils per (substep, a, interval), each built once)."""
+        return [self.factors(g * hs, a, j) for _, g in self.runup_method.stages]
+
     def _factor_dense(self, x: np.ndarray, u: np.ndarray, F: np.ndarray, hf: float,
                       wts: tuple[float, ...], Ws: list[float], a: float) -> tuple[np.ndarray,
                                                                                  np.ndarray]:
@@ -366,7 +397,15 @@ class HighOrderRunup(RunupModel):
                  F: np.ndarray, dense: bool = False) -> tuple[float, float]:
         """One substep from local time t0 (speed W0 + a t) on the buffer e (q, p in e[:2n]
         before and after); returns u. hs may be negative (the symmetry test steps back).
-        ``dense``: by the reference form (a piece of odd length, between grid crossings)."""
+        ``dense``: by the reference form (a piece of odd length, between grid crossings).
+        A composed row (runup-6) is its base substep at each stage's offset and length."""
+        for off, g in self.runup_method.stages:
+            u0, u1 = self._base_substep(u0, u1, t0 + off * hs, g * hs, W0, a, F, dense)
+        return u0, u1
+
+    def _base_substep(self, u0: float, u1: float, t0: float, hs: float, W0: float, a: float,
+                      F: np.ndarray, dense: bool = False) -> tuple[float, float]:
+        """One substep of the row's factors (CF4) from t0 over hs (:meth:`_substep`'s)."""
         m = self.runup_method
         n = self.system.ndof
         e, zf, z, dx, tc = self._e, self._zf, self._z, self._dx, self._tc
@@ -420,26 +459,28 @@ class HighOrderRunup(RunupModel):
         ts = sorted((float(gi) - W0) / a for gi in g[(g > lo) & (g < hi)])
         return [t for t in ts if t0 < t < t0 + hs]
 
-    def _run(self, fs: tuple[_Factor, ...], N: int, hs: float, W0: float, a: float, u0: float,
-             u1: float) -> tuple[float, float]:
-        """N substeps on one interval, every factor by its pencil: :meth:`_substep`'s
-        arithmetic in one loop (the hot path)."""
+    def _run(self, fss: list[tuple[_Factor, ...]], N: int, hs: float, W0: float, a: float,
+             u0: float, u1: float) -> tuple[float, float]:
+        """N substeps on one interval, every factor by its pencil (``fss``: the factors of
+        each stage, :meth:`stage_factors`): :meth:`_substep`'s arithmetic in one loop (the hot
+        path)."""
         n = self.system.ndof
         e, zf, dx = self._e, self._zf, self._dx
         ex, eg, eq, ew, eh = e[: 2 * n], e[2 * n: 2 * n + 4], e[:n], e[e.size - n:], \
             e[: e.size - n]
-        key = (hs, a, id(fs))
+        key = (hs, a, tuple(id(fs) for fs in fss))
         if self._last_fs[0] != key:
-            self._last_fs = (key, [f.kernel(self._z, self._tc) for f in fs])
-        plan = self._last_fs[1]
+            self._last_fs = (key, [(off * hs, g * hs, [f.kernel(self._z, self._tc) for f in fs])
+                                   for (off, g), fs in zip(self.runup_method.stages, fss)])
+        stages = self._last_fs[1]
         nodes = self.runup_method.nodes
         me = self.me
         dot, divide, add, multiply = np.dot, np.divide, np.add, np.multiply
-        for k in range(N):
-            t0 = k * hs
-            Ws = [W0 + a * (t0 + c * hs) for c in nodes]
+        for k, (toff, hg, plan) in itertools.product(range(N), stages):
+            t0 = k * hs + toff
+            Ws = [W0 + a * (t0 + c * hg) for c in nodes]
             for Yr, Tr, ilam, zk, tck, tau, r2, ceff, wts, slope in plan:
-                W = W0 + a * (t0 + ceff * hs)
+                W = W0 + a * (t0 + ceff * hg)
                 W2 = 0.0
                 for c, Wi in zip(wts, Ws):
                     W2 += c * Wi * Wi
@@ -491,9 +532,9 @@ class HighOrderRunup(RunupModel):
         e[: 2 * n] = self.x
         e[2 * n + 4: 2 * n + 4 + Fv.size] = Fv
         ja, jb = self._check_speeds(phi_dot, W1)
-        fs = self.factors(hs, a, ja) if ja == jb and self._fast else None
-        if fs is not None and all(f.pencil is not None for f in fs):
-            self._run(fs, N, hs, phi_dot, a, u0, u1)
+        fss = self.stage_factors(hs, a, ja) if ja == jb and self._fast else None
+        if fss is not None and all(f.pencil is not None for fs in fss for f in fs):
+            self._run(fss, N, hs, phi_dot, a, u0, u1)
         elif ja == jb:  # no usable pencil (ill conditioned T) or another approximant
             for k in range(N):
                 u0, u1 = self._substep(u0, u1, k * hs, hs, phi_dot, a, Fv, dense=True)

@@ -15,7 +15,8 @@ Constant speed (drive = false): W = Omega, W' = 0, any method. Driven (drive = t
 shaft's angle, speed and acceleration inputs, used over a step as W = phi_dot + phi_ddot tau,
 phi + phi_dot tau + phi_ddot tau^2 / 2 (a run-up or a coast-down; negative phi_dot: reverse
 rotation), stepped by the run-up method: method = midpoint or runup-midpoint (order 2;
-georotor.rotor.runup) or runup-4 (order 4, what auto takes; georotor.rotor.runup_methods).
+georotor.rotor.runup), runup-4 (order 4, what auto takes) or runup-6 (order 6: runup-4
+composed as Suzuki's five substeps; both georotor.rotor.runup_methods).
 Unbalance (ROSS's
 unbalance_force_over_time): Fx = me (W^2 cos th + W' sin th), Fy = me (W^2 sin th - W' cos th),
 th = the shaft angle + phase, at unbalance_node. External forces Fx, Fy act at force_node,
@@ -114,7 +115,10 @@ class FERotor(Slave):
                      "runup-midpoint": "drive = true: the run-up scheme kick o midpoint o kick, "
                      "order 2 (what 'midpoint' selects in drive mode)",
                      "runup-4": "drive = true: commutator-free Magnus CF4 with Pade (2,2) "
-                     "factors, order 4, A-stable, symmetric (georotor.rotor.runup_methods)"}
+                     "factors, order 4, A-stable, symmetric (georotor.rotor.runup_methods)",
+                     "runup-6": "drive = true: runup-4 composed as Suzuki's five substeps "
+                     "(one of negative length), order 6, symmetric, |R| <= 1 on the real axis "
+                     "(georotor.rotor.runup_methods)"}
 
     _y_of = None  # the state _y was computed from
     # A variant with ports (with_ports): its model file (a name in its own package's
