@@ -187,9 +187,10 @@ RUNUP_METHODS: dict[str, RunupMethod] = {m.name: m for m in (
                 "A-stable"),
     RunupMethod("runup-6", 6, (0.5 - SQRT3 / 6, 0.5 + SQRT3 / 6), ((_A2, _A1), (_A1, _A2)),
                 PADE22,
-                "the discrete energy balance to O(h^6); symmetric; at constant speed a "
-                "composition of Gauss-Legendre steps (quadratic invariants, symplectic); "
-                "|R| <= 1 on the real axis and off a sliver of the left half-plane",
+                "symmetric; at constant speed a composition of Gauss-Legendre steps "
+                "(quadratic invariants, symplectic); |R| <= 1 on the real axis and off a "
+                "sliver of the left half-plane (not A-stable); the energy balance only as "
+                "accurate as the states (O(h^6))",
                 SUZUKI6),
 )}
 
