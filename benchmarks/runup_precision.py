@@ -5,29 +5,38 @@ through its first critical speeds; with --damped also rotor_example_with_damping
 rad/s, 136 dofs), the probe (x, y) every 1 ms against the stored DOP853 reference (rtol 1e-10
 from the .npz, neither ROSS nor georotor), max error / max |reference|, computed by
 
-* **runup-midpoint** (today's kick o midpoint o kick, order 2) and **runup-4** (commutator-free
-  Magnus CF4 with Pade (2,2) factors, order 4): georotor.rotor.runup_methods in-process, the
-  drive inputs of each communication step as SpeedProfile.fmu hands them over (one substep a
-  communication step, outputs every 1 ms: H = h for h <= 1 ms sampled every 1 ms, else H = h
-  and the reference samples at the multiples of h);
+* **runup-midpoint** (today's kick o midpoint o kick, order 2), **runup-4** (commutator-free
+  Magnus CF4 with Pade (2,2) factors, order 4) and **runup-6** (runup-4 composed as Suzuki's
+  five substeps, order 6): georotor.rotor.runup_methods in-process, the
+  drive inputs of each communication step as SpeedProfile.fmu hands them over (outputs every
+  1 ms: for h <= 1 ms communication steps H = 1 ms of 1 ms / h substeps, else H = h, one
+  substep a communication step, and the reference sampled at the multiples of h);
 * **scipy DOP853 / Radau** in-process on the same equation (models/fe/runup_reference.py,
   Radau with the exact Jacobian) at several rtol (DOP853 on rotor_example only: the damped
   model's overdamped modes hold it to steps of 1e-7 s);
 * **ROSS** 2.3.0's Newmark at dt = 1e-4: its error and time as stored in ross_reference.json
-  (measured when the file was made, on this machine kind, 2 cores); live only with --ross and
-  ROSS installed (benchmarks/fe_runup.py runs it), else printed as stored.
+  (measured when the file was made, on this machine kind, 2 cores); with --ross and ROSS
+  installed also live at dt = 2e-4 .. 2.5e-5 (benchmarks/fe_runup.py's run, its probe every
+  1 ms), else printed as stored.
 
 Timings: minimum over --repeats runs, the pencils' set-up (once per substep length) outside;
 BLAS single-threaded (2-core shared machine). The ratios printed: runup-4 against ROSS at
 ROSS's accuracy and against DOP853 and Radau at 1e-6 (the fastest run of each at or below that
-error). Beyond h = 1 ms runup-4's outputs are every h, not every 1 ms (one substep a
-communication step): the error is then over fewer samples, and a master wanting outputs every
-1 ms pays the h = 1 ms run.
-A PNG of the diagram with --png FILE when matplotlib is installed.
+error); then the front: at each error 1e-2 .. 1e-10, the fastest run at or below it of ours
+(the best of the runup rows), of DOP853, of Radau and of ROSS, side by side. Beyond h = 1 ms
+our outputs are every h, not every 1 ms (one substep a communication step): the error is then
+over fewer samples, and a master wanting outputs every 1 ms pays the h = 1 ms run; the front
+is printed twice, with every h and with h <= 1 ms only (outputs every 1 ms, as the others').
 
-    python benchmarks/runup_precision.py [--repeats 3] [--damped] [--quick] [--json F] [--png F]
+The stored reference (DOP853 at rtol 1e-10) is good far below the front's 1e-10: DOP853 at rtol
+1e-13 on rotor_example is 1.7e-13 of the peak off it, and on both models DOP853 is
+stiffness-limited to steps far below what its rtol asks.
 
-Runs in about 2 minutes by default on the shared machine (--quick: fewer points).
+    python benchmarks/runup_precision.py [--repeats 3] [--damped | --models M ...] [--quick]
+        [--ross] [--json F] [--png F]
+
+Runs in about 5 minutes for rotor_example on the shared machine (Radau at rtol 1e-6 and DOP853
+at 1e-8 are most of it; --quick: fewer points; --ross adds a few seconds a dt).
 """
 
 from __future__ import annotations
@@ -69,7 +78,7 @@ def case(name: str) -> dict:
     ross = np.column_stack([r["ross"]["x"], r["ross"]["y"]])
     peak = float(np.abs(want).max())
     return dict(name=name, r=r, ramp=ramp, want=want, peak=peak,
-                ross_err=float(np.abs(ross - want).max() / peak),
+                ross=ross, ross_err=float(np.abs(ross - want).max() / peak),
                 ross_time=float(r["ross"]["wall_time_s_min"]),
                 dt_out=r["dt"] * r["decimation"], T=pts[-1][0])
 
@@ -118,24 +127,73 @@ def run_scipy(c: dict, method: str, rtol: float) -> tuple[float, float, int]:
     return float(np.abs(y - c["want"]).max() / c["peak"]), out["wall"], out["nfev"]
 
 
+MODELS = ("rotor_example", "rotor_example_with_damping")  # the stored run-ups
+DECADES = [10.0 ** -k for k in range(2, 11)]  # the front's error levels 1e-2 .. 1e-10
+
+
+def run_ross(c: dict, dt: float, repeats: int) -> tuple[float, float]:
+    """(error, min wall time) of ROSS's run-up at step dt (benchmarks/fe_runup.py's run)."""
+    from fe_runup import ross_run
+
+    r = {**c["r"], "dt": dt, "n_steps": int(round(c["T"] / dt))}
+    wall, y = ross_run(c["name"], r, repeats)
+    every = int(round(c["dt_out"] / dt))
+    y = y[::every][: len(c["want"])]
+    return float(np.abs(y - c["want"][: len(y)]).max() / c["peak"]), wall
+
+
+def front(rows: list[dict], name: str, hmax: float = np.inf) -> None:
+    """The fastest run at or below each error of DECADES, ours (any runup row, h <= hmax)
+    against each other family, side by side."""
+    rows = [r for r in rows if not r["method"].startswith("runup-") or r["param"] <= hmax]
+    fams = {"ours": lambda m: m.startswith("runup-"), "DOP853": lambda m: m == "scipy DOP853",
+            "Radau": lambda m: m == "scipy Radau", "ROSS": lambda m: m.startswith("ROSS")}
+    which = "" if hmax == np.inf else f", ours at h <= {hmax:g} s"
+    print(f"\nfront of {name}: the fastest run at or below each error [s] (ours: which row, "
+          f"h{which})")
+    print(f"{'error <=':>9s} {'ours':>34s} {'DOP853':>9s} {'Radau':>9s} {'ROSS':>9s}  ours faster")
+    for err in DECADES:
+        best = {}
+        for fam, pick in fams.items():
+            ok = [r for r in rows if pick(r["method"]) and r["error"] <= err]
+            best[fam] = min(ok, key=lambda r: r["time"]) if ok else None
+        o = best["ours"]
+        cell = (f"{o['time']:.4f} ({o['method']}, {o['param']:.1e})" if o else "-")
+        others = [f"{best[f]['time']:9.4f}" if best[f] else f"{'-':>9s}"
+                  for f in ("DOP853", "Radau", "ROSS")]
+        ratios = ", ".join(f"{f} {best[f]['time'] / o['time']:.1f}x" for f in
+                           ("DOP853", "Radau", "ROSS") if o and best[f])
+        print(f"{err:9.0e} {cell:>34s} {' '.join(others)}  {ratios}")
+
+
 def main(argv: list[str] | None = None) -> None:
     from georotor.host.console import first_sentence
 
     ap = argparse.ArgumentParser(description=first_sentence(__doc__))
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--damped", action="store_true", help="also rotor_example_with_damping")
+    ap.add_argument("--models", nargs="+", choices=MODELS,
+                    help="these stored run-ups only (instead of --damped)")
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--ross", action="store_true", help="(live ROSS: see benchmarks/fe_runup.py)")
+    ap.add_argument("--ross", action="store_true", help="ROSS live at several dt (needs ROSS)")
     ap.add_argument("--json")
     ap.add_argument("--png")
     args = ap.parse_args(argv)
-    names = ["rotor_example"] + (["rotor_example_with_damping"] if args.damped else [])
+    names = args.models or ["rotor_example"] + (["rotor_example_with_damping"] if args.damped
+                                                else [])
     hs = {"runup-midpoint": [1e-3, 5e-4, 2.5e-4, 1e-4, 5e-5],
-          "runup-4": [1e-2, 8e-3, 6e-3, 5e-3, 4e-3, 3e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1e-4]}
-    tols = {"DOP853": [1e-4, 1e-6, 1e-8], "Radau": [1e-3, 1e-4, 1e-5]}
+          "runup-4": [1e-2, 8e-3, 6e-3, 5e-3, 4e-3, 3e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1e-4],
+          "runup-6": [2e-2, 1.5e-2, 1e-2, 8e-3, 6e-3, 5e-3, 4e-3, 3e-3, 2e-3, 1e-3, 5e-4,
+                      1e-3 / 3, 2.5e-4, 2e-4, 1.25e-4]}  # (beyond 1 ms: multiples of 1 ms)
+    # (DOP853 is stiffness-limited on these models: rtol 1e-4 is already within 1e-10; Radau at
+    # rtol 1e-6 takes over a minute, beyond it several)
+    tols = {"DOP853": [1e-4, 1e-6, 1e-8], "Radau": [1e-3, 1e-4, 1e-5, 1e-6]}
+    ross_dts = [2e-4, 1e-4, 5e-5, 2.5e-5]
     if args.quick:
-        hs = {"runup-midpoint": [1e-3, 1e-4], "runup-4": [6e-3, 1e-3, 1e-4]}
+        hs = {"runup-midpoint": [1e-3, 1e-4], "runup-4": [6e-3, 1e-3, 1e-4],
+              "runup-6": [1e-2, 2e-3, 5e-4]}
         tols = {"DOP853": [1e-6], "Radau": []}
+        ross_dts = [1e-4]
     try:
         import ross  # noqa: F401
         have_ross = True
@@ -145,7 +203,7 @@ def main(argv: list[str] | None = None) -> None:
     for name in names:
         c = case(name)
         print(f"\n{name}: run-up {c['ramp'].speeds[0]:g} -> {c['ramp'].speeds[-1]:g} rad/s in "
-              f"{c['T']:g} s, probe error vs stored DOP853 (rtol 1e-10), max over x, y / peak")
+              f"{c['T']:g} s, probe error vs the reference, max over x, y / peak")
         print(f"{'method':16s} {'h or rtol':>10s} {'error':>10s} {'time [s]':>10s}")
         rows = []
         for method, hl in hs.items():
@@ -159,18 +217,23 @@ def main(argv: list[str] | None = None) -> None:
                 # 1e-7 s whatever rtol: the stored reference took 1.3e7 evaluations
                 print(f"{'scipy ' + method:16s} (skipped: stiff; the stored reference is it)")
                 continue
-            for tol in (tl if name == "rotor_example" else tl[:2]):
+            for tol in (tl if name == "rotor_example" else tl[:3]):
                 e, w, nfev = run_scipy(c, method, tol)
                 rows.append(dict(model=name, method=f"scipy {method}", param=tol, error=e,
                                  time=w, nfev=nfev))
                 print(f"{'scipy ' + method:16s} {tol:10.1e} {e:10.2e} {w:10.4f}  (nfev {nfev})",
                       flush=True)
-        live = ("installed: live figures in benchmarks/fe_runup.py" if have_ross else
-                "absent here")
         print(f"{'ROSS Newmark':16s} {c['r']['dt']:10.1e} {c['ross_err']:10.2e} "
-              f"{c['ross_time']:10.4f}  (stored; ROSS {live})")
+              f"{c['ross_time']:10.4f}  (stored)")
         rows.append(dict(model=name, method="ROSS (stored)", param=c["r"]["dt"],
                          error=c["ross_err"], time=c["ross_time"]))
+        if args.ross and have_ross:
+            for dt in ross_dts:
+                e, w = run_ross(c, dt, args.repeats)
+                rows.append(dict(model=name, method="ROSS (live)", param=dt, error=e, time=w))
+                print(f"{'ROSS Newmark':16s} {dt:10.1e} {e:10.2e} {w:10.4f}  (live)", flush=True)
+        elif args.ross:
+            print("ROSS absent: its stored figure only")
 
         def fastest(method: str, err: float, rows: list = rows) -> float:
             ok = [r["time"] for r in rows if r["method"] == method and r["error"] <= err]
@@ -186,6 +249,8 @@ def main(argv: list[str] | None = None) -> None:
             what = (f"{td:.4f} s: {td / t4:.1f}x faster" if np.isfinite(td) else
                     "no run at or below 1e-6")
             print(f"at 1e-6: runup-4 {t4:.4f} s, {other} {what}")
+        front(rows, name)
+        front(rows, name, c["dt_out"] * (1 + 1e-12))
         results += rows
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))

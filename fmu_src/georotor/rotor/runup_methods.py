@@ -1,5 +1,6 @@
 """Higher-order run-up methods: the commutator-free Magnus method of order 4 with the diagonal
-Pade (2,2) approximant of each exponential (issue 22), as data and one engine.
+Pade (2,2) approximant of each exponential, and its sixth-order composition (issue 22), as
+data and one engine.
 
 The run-up equation is :mod:`georotor.rotor.runup`'s (read its module doc first):
 
@@ -99,6 +100,56 @@ What runup-4 keeps (in exact arithmetic; tests/test_runup_high.py checks each fr
 Not kept: runup-midpoint's term-by-term energy identity (runup-4's balance has an O(h^5)
 defect a step), and no two-form during a run-up (runup.py: neither does the flow with ROSS's
 Ksdt).
+
+runup-6 (order 6): runup-4 composed, Suzuki's five substeps
+------------------------------------------------------------
+``runup-6`` is runup-4's substep Psi at the stages g h, g h, (1 - 4 g) h, g h, g h (from t_n
+on, each from where the last ended), g = 1/(4 - 4^(1/5)) = 0.3731, 1 - 4 g = -0.4923
+(:data:`SUZUKI6`: Suzuki 1990's fractal step for a symmetric method of order 4). The two
+routes to order 6 the issue names, and why this one:
+
+* Blanes & Moan 2006's sixth-order commutator-free method (their six exponentials at the
+  three Gauss points; the row sums of its coefficients, checked in the public tables that
+  copy it, are 0.16, -0.2274, 0.5674, 0.5674, -0.2274, 0.16) has two factors of NEGATIVE
+  length -0.2274 h too, as do the other known sixth-order commutator-free methods (Alvermann
+  & Fehske 2011's CF6:5 has -0.095 h); each factor then needs an order-6 approximant of
+  exp, the Pade (3,3) R33(z) = P(z)/P(-z), P(z) = 1 + z/2 + z^2/10 + z^3/120, whose
+  denominator has the real root z = 4.6444 (and 3.6778 +- 3.5088 i). On a factor of length
+  -0.2274 h, R33(-0.2274 h lambda) has its pole at h lambda = -4.6444 / 0.2274 = -20.4: on the
+  negative real axis, so on rotor_example_with_damping's overdamped modes (real eigenvalues
+  from -7.3e6 1/s up) the solve is singular at some h (h = 2.8e-6 s for the stiffest), and
+  near it the step amplifies without bound.
+* The composition of runup-4 (this row): Pade (2,2)'s poles are complex (3 +- i sqrt(3)), so
+  the negative stage is never singular on a real eigenvalue; the map at constant speed,
+  R6(z) = prod_stages R22(g z / 2)^2, has |R6(x)| <= 1 on the whole negative real axis (the
+  positive stages' damping outweighs the negative stage's growth, at most R22(sqrt(12)) =
+  13.9 per factor), so overdamped modes never grow. Its poles z = 2 c / (1 - 4 g) = -12.19 +-
+  7.04 i lie on the rays of damping ratio sqrt(3)/2 = 0.86603: |R6| > 1 only in a sliver
+  around them, about 1e-4 wide in damping ratio and 0.1 % in |h lambda| about 14.07 (none
+  on the rays of damping ratio 0.8659 and 0.8662 nor on the real axis: tests/
+  test_runup_six.py): NOT A-stable, and a mode in the sliver grows at that h. The stored
+  models' modes are not there: rotor_example_with_damping's complex eigenvalues stay at
+  least 0.06 in damping ratio away (25 speeds across its grid), compressor_example's come
+  within 0.003 (30 times the sliver's width).
+  Suzuki's stages stay inside the substep (0, 0.373, 0.746, 0.254, 0.627, 1 of it): the
+  speed goes back within the step (from 0.746 to 0.254) but never leaves [W_n, W_n+1], so
+  the grid-speed cuts carry over (a cut piece is composed as a whole, its stages inside it)
+  and W stays in the range the step's inputs checked. Yoshida's triple jump (g = 1/(2 -
+  2^(1/5)) = 1.175, -1.349) leaves the step (to 1.175 h and back to -0.175 h), through
+  speeds below W_n (below zero at a start from rest), and its sliver of growth is 100 times
+  wider (damping ratios 0.863 to 0.869).
+
+Each stage length gets its own pencils (two lengths: g h and (1 - 4 g) h, of two factors each:
+four complex eigen-decompositions per (substep, a, interval), built once and cached); a
+substep costs five of runup-4's. What runup-6 keeps (in exact arithmetic; tests/
+test_runup_six.py checks each from the states): symmetry (a palindrome of symmetric stages:
+Psi_-h(t_n+1) Psi_h(t_n) = I); at constant speed a product of Gauss-Legendre steps, so the
+undamped rotor's energy to rounding and symplecticity; |R6| <= 1 on the real axis (the stiff
+overdamped modes decay at any h) and off the sliver above; order 6, also across grid speeds.
+Not kept: A-stability (the sliver), algebraic stability (it needs positive weights: no
+energy inequality a step with damping), and runup-4's energy balance to O(h^4) becomes one to O(h^6)
+only as the states are accurate (no separate identity; a sixth-order quadrature of dE/dt
+over the states errs as much as the method on the tested runs, so it is not tested apart).
 """
 
 from __future__ import annotations
