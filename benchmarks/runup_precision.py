@@ -28,9 +28,11 @@ our outputs are every h, not every 1 ms (one substep a communication step): the 
 over fewer samples, and a master wanting outputs every 1 ms pays the h = 1 ms run; the front
 is printed twice, with every h and with h <= 1 ms only (outputs every 1 ms, as the others').
 
-The stored reference (DOP853 at rtol 1e-10) is good far below the front's 1e-10: DOP853 at rtol
-1e-13 on rotor_example is 1.7e-13 of the peak off it, and on both models DOP853 is
-stiffness-limited to steps far below what its rtol asks.
+The stored reference is DOP853 at rtol 1e-10. On rotor_example it is good far below the front's
+1e-10 (DOP853 at rtol 1e-13 is 1.7e-13 of the peak off it); on rotor_example_with_damping our
+errors level off near 2e-10 against it: --tight measures against DOP853 at rtol 1e-12
+computed here (the damped model: about 10 minutes, its overdamped modes holding DOP853 to
+steps of 1e-7 s).
 
     python benchmarks/runup_precision.py [--repeats 3] [--damped | --models M ...] [--quick]
         [--ross] [--json F] [--png F]
@@ -131,6 +133,28 @@ MODELS = ("rotor_example", "rotor_example_with_damping")  # the stored run-ups
 DECADES = [10.0 ** -k for k in range(2, 11)]  # the front's error levels 1e-2 .. 1e-10
 
 
+TIGHT_RTOL = 1e-12  # --tight: DOP853's rtol for the reference
+
+
+def tighten(c: dict) -> float:
+    """Measure against DOP853 at TIGHT_RTOL instead of the stored reference (its stored
+    figures re-measured too); say how far apart the two are and return that."""
+    r = c["r"]
+    t0 = time.perf_counter()
+    out = reference(FE_DIR / f"{c['name']}.npz", c["ramp"],
+                    np.arange(len(c["want"])) * c["dt_out"], unbalance=r["unbalance_node"],
+                    me=r["unbalance_magnitude"], rtol=TIGHT_RTOL, atol_q=1e-22)
+    p = r["probe_node"]
+    y = out["q"][:, 4 * p: 4 * p + 2]
+    c["peak"] = float(np.abs(y).max())
+    print(f"reference: DOP853 at rtol {TIGHT_RTOL:g} ({time.perf_counter() - t0:.0f} s); the "
+          f"stored one is {np.abs(c['want'] - y).max() / c['peak']:.2e} of the peak off it")
+    stored = float(np.abs(c["want"] - y).max() / c["peak"])
+    c["want"] = y
+    c["ross_err"] = float(np.abs(c["ross"] - y).max() / c["peak"])
+    return stored
+
+
 def run_ross(c: dict, dt: float, repeats: int) -> tuple[float, float]:
     """(error, min wall time) of ROSS's run-up at step dt (benchmarks/fe_runup.py's run)."""
     from fe_runup import ross_run
@@ -176,6 +200,8 @@ def main(argv: list[str] | None = None) -> None:
                     help="these stored run-ups only (instead of --damped)")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--ross", action="store_true", help="ROSS live at several dt (needs ROSS)")
+    ap.add_argument("--tight", action="store_true",
+                    help=f"against DOP853 at rtol {TIGHT_RTOL:g} (minutes), not the stored one")
     ap.add_argument("--json")
     ap.add_argument("--png")
     args = ap.parse_args(argv)
@@ -185,9 +211,10 @@ def main(argv: list[str] | None = None) -> None:
           "runup-4": [1e-2, 8e-3, 6e-3, 5e-3, 4e-3, 3e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1e-4],
           "runup-6": [2e-2, 1.5e-2, 1e-2, 8e-3, 6e-3, 5e-3, 4e-3, 3e-3, 2e-3, 1e-3, 5e-4,
                       1e-3 / 3, 2.5e-4, 2e-4, 1.25e-4]}  # (beyond 1 ms: multiples of 1 ms)
-    # (DOP853 is stiffness-limited on these models: rtol 1e-4 is already within 1e-10; Radau at
-    # rtol 1e-6 takes over a minute, beyond it several)
-    tols = {"DOP853": [1e-4, 1e-6, 1e-8], "Radau": [1e-3, 1e-4, 1e-5, 1e-6]}
+    # (DOP853 is stiffness-limited on these models: rtol 1e-4 is already within 1e-10 on
+    # rotor_example; Radau there at rtol 1e-6 takes a minute, beyond it several; on the damped
+    # model Radau's steps are accuracy-limited: 1e-8 within a few minutes)
+    tols = {"DOP853": [1e-4, 1e-6, 1e-8], "Radau": [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8]}
     ross_dts = [2e-4, 1e-4, 5e-5, 2.5e-5]
     if args.quick:
         hs = {"runup-midpoint": [1e-3, 1e-4], "runup-4": [6e-3, 1e-3, 1e-4],
@@ -206,6 +233,14 @@ def main(argv: list[str] | None = None) -> None:
               f"{c['T']:g} s, probe error vs the reference, max over x, y / peak")
         print(f"{'method':16s} {'h or rtol':>10s} {'error':>10s} {'time [s]':>10s}")
         rows = []
+        if args.tight:
+            # the stored reference is then a DOP853 point too, at its stored time
+            ref = c["r"]["reference"]
+            e = tighten(c)
+            rows.append(dict(model=name, method="scipy DOP853", param=ref["rtol"], error=e,
+                             time=ref["wall_time_s"], nfev=ref["nfev"]))
+            print(f"{'scipy DOP853':16s} {ref['rtol']:10.1e} {e:10.2e} {ref['wall_time_s']:10.4f}"
+                  f"  (the stored reference, its stored time)")
         for method, hl in hs.items():
             for h in hl:
                 e, w = run_ours(c, method, h, args.repeats)
@@ -217,7 +252,7 @@ def main(argv: list[str] | None = None) -> None:
                 # 1e-7 s whatever rtol: the stored reference took 1.3e7 evaluations
                 print(f"{'scipy ' + method:16s} (skipped: stiff; the stored reference is it)")
                 continue
-            for tol in (tl if name == "rotor_example" else tl[:3]):
+            for tol in (tl[:4] if name == "rotor_example" else tl):
                 e, w, nfev = run_scipy(c, method, tol)
                 rows.append(dict(model=name, method=f"scipy {method}", param=tol, error=e,
                                  time=w, nfev=nfev))
