@@ -31,8 +31,8 @@ is printed twice, with every h and with h <= 1 ms only (outputs every 1 ms, as t
 The stored reference is DOP853 at rtol 1e-10. On rotor_example it is good far below the front's
 1e-10 (DOP853 at rtol 1e-13 is 1.7e-13 of the peak off it); on rotor_example_with_damping our
 errors level off near 2e-10 against it: --tight measures against DOP853 at rtol 1e-12
-computed here (the damped model: about 10 minutes, its overdamped modes holding DOP853 to
-steps of 1e-7 s).
+computed here (the damped model: more than 30 CPU minutes on a loaded machine, its
+overdamped modes holding DOP853 to steps of 1e-7 s).
 
     python benchmarks/runup_precision.py [--repeats 3] [--damped | --models M ...] [--quick]
         [--ross] [--json F] [--png F]
