@@ -1,5 +1,6 @@
 """Higher-order run-up methods: the commutator-free Magnus method of order 4 with the diagonal
-Pade (2,2) approximant of each exponential (issue 22), as data and one engine.
+Pade (2,2) approximant of each exponential, and its sixth-order composition (issue 22), as
+data and one engine.
 
 The run-up equation is :mod:`georotor.rotor.runup`'s (read its module doc first):
 
@@ -99,10 +100,61 @@ What runup-4 keeps (in exact arithmetic; tests/test_runup_high.py checks each fr
 Not kept: runup-midpoint's term-by-term energy identity (runup-4's balance has an O(h^5)
 defect a step), and no two-form during a run-up (runup.py: neither does the flow with ROSS's
 Ksdt).
+
+runup-6 (order 6): runup-4 composed, Suzuki's five substeps
+------------------------------------------------------------
+``runup-6`` is runup-4's substep Psi at the stages g h, g h, (1 - 4 g) h, g h, g h (from t_n
+on, each from where the last ended), g = 1/(4 - 4^(1/5)) = 0.3731, 1 - 4 g = -0.4923
+(:data:`SUZUKI6`: Suzuki 1990's fractal step for a symmetric method of order 4). The two
+routes to order 6 the issue names, and why this one:
+
+* Blanes & Moan 2006's sixth-order commutator-free method (their six exponentials at the
+  three Gauss points; the row sums of its coefficients, checked in the public tables that
+  copy it, are 0.16, -0.2274, 0.5674, 0.5674, -0.2274, 0.16) has two factors of NEGATIVE
+  length -0.2274 h too, as do the other known sixth-order commutator-free methods (Alvermann
+  & Fehske 2011's CF6:5 has -0.095 h); each factor then needs an order-6 approximant of
+  exp, the Pade (3,3) R33(z) = P(z)/P(-z), P(z) = 1 + z/2 + z^2/10 + z^3/120, whose
+  denominator has the real root z = 4.6444 (and 3.6778 +- 3.5088 i). On a factor of length
+  -0.2274 h, R33(-0.2274 h lambda) has its pole at h lambda = -4.6444 / 0.2274 = -20.4: on the
+  negative real axis, so on rotor_example_with_damping's overdamped modes (real eigenvalues
+  from -7.3e6 1/s up) the solve is singular at some h (h = 2.8e-6 s for the stiffest), and
+  near it the step amplifies without bound.
+* The composition of runup-4 (this row): Pade (2,2)'s poles are complex (3 +- i sqrt(3)), so
+  the negative stage is never singular on a real eigenvalue; the map at constant speed,
+  R6(z) = prod_stages R22(g z / 2)^2, has |R6(x)| <= 1 on the whole negative real axis (the
+  positive stages' damping outweighs the negative stage's growth, at most R22(sqrt(12)) =
+  13.9 per factor), so overdamped modes never grow. Its poles z = 2 c / (1 - 4 g) = -12.19 +-
+  7.04 i lie on the rays of damping ratio sqrt(3)/2 = 0.86603: |R6| > 1 only in a sliver
+  around them, about 1e-4 wide in damping ratio and 0.1 % in |h lambda| about 14.07 (none
+  on the rays of damping ratio 0.8659 and 0.8662 nor on the real axis: tests/
+  test_runup_six.py): NOT A-stable, and a mode in the sliver grows at that h. The stored
+  models' modes are not there: rotor_example_with_damping's complex eigenvalues stay at
+  least 0.06 in damping ratio away (25 speeds across its grid), compressor_example's come
+  within 0.003 (30 times the sliver's width).
+  Suzuki's stages stay inside the substep (0, 0.373, 0.746, 0.254, 0.627, 1 of it): the
+  speed goes back within the step (from 0.746 to 0.254) but never leaves [W_n, W_n+1], so
+  the grid-speed cuts carry over (a cut piece is composed as a whole, its stages inside it)
+  and W stays in the range the step's inputs checked. Yoshida's triple jump (g = 1/(2 -
+  2^(1/5)) = 1.175, -1.349) leaves the step (to 1.175 h and back to -0.175 h), through
+  speeds below W_n (below zero at a start from rest), and its sliver of growth is 100 times
+  wider (damping ratios 0.863 to 0.869).
+
+Each stage length gets its own pencils (two lengths: g h and (1 - 4 g) h, of two factors each:
+four complex eigen-decompositions per (substep, a, interval), built once and cached); a
+substep costs five of runup-4's. What runup-6 keeps (in exact arithmetic; tests/
+test_runup_six.py checks each from the states): symmetry (a palindrome of symmetric stages:
+Psi_-h(t_n+1) Psi_h(t_n) = I); at constant speed a product of Gauss-Legendre steps, so the
+undamped rotor's energy to rounding and symplecticity; |R6| <= 1 on the real axis (the stiff
+overdamped modes decay at any h) and off the sliver above; order 6, also across grid speeds.
+Not kept: A-stability (the sliver), algebraic stability (it needs positive weights: no
+energy inequality a step with damping), and runup-4's energy balance to O(h^4) becomes one to O(h^6)
+only as the states are accurate (no separate identity; a sixth-order quadrature of dE/dt
+over the states errs as much as the method on the tested runs, so it is not tested apart).
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -154,7 +206,25 @@ class RunupMethod:
     factors: tuple[tuple[float, ...], ...]
     approximant: RationalApproximant | None
     keeps: str
+    composition: tuple[float, ...] = (1.0,)
 
+    @property
+    def stages(self) -> tuple[tuple[float, float], ...]:
+        """(offset, fraction) of each composed substep within the substep, in order."""
+        out, off = [], 0.0
+        for g in self.composition:
+            out.append((off, g))
+            off += g
+        return tuple(out)
+
+
+# Suzuki's fractal composition raising a symmetric method of even order p to p + 2 (Suzuki,
+# Phys. Lett. A 146 (1990) 319; Hairer, Lubich & Wanner, Geometric Numerical Integration,
+# Section II.4): five substeps g, g, 1 - 4 g, g, g with 4 g^(p+1) + (1 - 4 g)^(p+1) = 0 (the
+# leading error term of a symmetric method is odd, of degree p + 1: the five cancel it) and
+# 4 g + (1 - 4 g) = 1, so g = 1/(4 - 4^(1/(p+1))); p = 4 (runup-4) here.
+_SZ6 = 1.0 / (4.0 - 4.0 ** 0.2)
+SUZUKI6 = (_SZ6, _SZ6, 1.0 - 4.0 * _SZ6, _SZ6, _SZ6)
 
 _A1, _A2 = 0.25 - SQRT3 / 6, 0.25 + SQRT3 / 6  # Blanes & Moan 2006, CF4
 RUNUP_METHODS: dict[str, RunupMethod] = {m.name: m for m in (
@@ -166,6 +236,13 @@ RUNUP_METHODS: dict[str, RunupMethod] = {m.name: m for m in (
                 "the discrete energy balance to O(h^4); symmetric; at constant speed "
                 "2-stage Gauss-Legendre at h/2 twice (quadratic invariants, symplectic); "
                 "A-stable"),
+    RunupMethod("runup-6", 6, (0.5 - SQRT3 / 6, 0.5 + SQRT3 / 6), ((_A2, _A1), (_A1, _A2)),
+                PADE22,
+                "symmetric; at constant speed a composition of Gauss-Legendre steps "
+                "(quadratic invariants, symplectic); |R| <= 1 on the real axis and off a "
+                "sliver of the left half-plane (not A-stable); the energy balance only as "
+                "accurate as the states (O(h^6))",
+                SUZUKI6),
 )}
 
 
@@ -331,6 +408,12 @@ class HighOrderRunup(RunupModel):
             got = self._factors.put(key, tuple(out))
         return got
 
+    def stage_factors(self, hs: float, a: float, j: int) -> list[tuple[_Factor, ...]]:
+        """The factors of each stage of a substep hs (one stage but for a composed row; the
+        stages of equal length share theirs: runup-6's five stages have two lengths, so four
+        pencils per (substep, a, interval), each built once)."""
+        return [self.factors(g * hs, a, j) for _, g in self.runup_method.stages]
+
     def _factor_dense(self, x: np.ndarray, u: np.ndarray, F: np.ndarray, hf: float,
                       wts: tuple[float, ...], Ws: list[float], a: float) -> tuple[np.ndarray,
                                                                                  np.ndarray]:
@@ -366,7 +449,15 @@ class HighOrderRunup(RunupModel):
                  F: np.ndarray, dense: bool = False) -> tuple[float, float]:
         """One substep from local time t0 (speed W0 + a t) on the buffer e (q, p in e[:2n]
         before and after); returns u. hs may be negative (the symmetry test steps back).
-        ``dense``: by the reference form (a piece of odd length, between grid crossings)."""
+        ``dense``: by the reference form (a piece of odd length, between grid crossings).
+        A composed row (runup-6) is its base substep at each stage's offset and length."""
+        for off, g in self.runup_method.stages:
+            u0, u1 = self._base_substep(u0, u1, t0 + off * hs, g * hs, W0, a, F, dense)
+        return u0, u1
+
+    def _base_substep(self, u0: float, u1: float, t0: float, hs: float, W0: float, a: float,
+                      F: np.ndarray, dense: bool = False) -> tuple[float, float]:
+        """One substep of the row's factors (CF4) from t0 over hs (:meth:`_substep`'s)."""
         m = self.runup_method
         n = self.system.ndof
         e, zf, z, dx, tc = self._e, self._zf, self._z, self._dx, self._tc
@@ -420,26 +511,28 @@ class HighOrderRunup(RunupModel):
         ts = sorted((float(gi) - W0) / a for gi in g[(g > lo) & (g < hi)])
         return [t for t in ts if t0 < t < t0 + hs]
 
-    def _run(self, fs: tuple[_Factor, ...], N: int, hs: float, W0: float, a: float, u0: float,
-             u1: float) -> tuple[float, float]:
-        """N substeps on one interval, every factor by its pencil: :meth:`_substep`'s
-        arithmetic in one loop (the hot path)."""
+    def _run(self, fss: list[tuple[_Factor, ...]], N: int, hs: float, W0: float, a: float,
+             u0: float, u1: float) -> tuple[float, float]:
+        """N substeps on one interval, every factor by its pencil (``fss``: the factors of
+        each stage, :meth:`stage_factors`): :meth:`_substep`'s arithmetic in one loop (the hot
+        path)."""
         n = self.system.ndof
         e, zf, dx = self._e, self._zf, self._dx
         ex, eg, eq, ew, eh = e[: 2 * n], e[2 * n: 2 * n + 4], e[:n], e[e.size - n:], \
             e[: e.size - n]
-        key = (hs, a, id(fs))
+        key = (hs, a, tuple(id(fs) for fs in fss))
         if self._last_fs[0] != key:
-            self._last_fs = (key, [f.kernel(self._z, self._tc) for f in fs])
-        plan = self._last_fs[1]
+            self._last_fs = (key, [(off * hs, g * hs, [f.kernel(self._z, self._tc) for f in fs])
+                                   for (off, g), fs in zip(self.runup_method.stages, fss)])
+        stages = self._last_fs[1]
         nodes = self.runup_method.nodes
         me = self.me
         dot, divide, add, multiply = np.dot, np.divide, np.add, np.multiply
-        for k in range(N):
-            t0 = k * hs
-            Ws = [W0 + a * (t0 + c * hs) for c in nodes]
+        for k, (toff, hg, plan) in itertools.product(range(N), stages):
+            t0 = k * hs + toff
+            Ws = [W0 + a * (t0 + c * hg) for c in nodes]
             for Yr, Tr, ilam, zk, tck, tau, r2, ceff, wts, slope in plan:
-                W = W0 + a * (t0 + ceff * hs)
+                W = W0 + a * (t0 + ceff * hg)
                 W2 = 0.0
                 for c, Wi in zip(wts, Ws):
                     W2 += c * Wi * Wi
@@ -491,9 +584,9 @@ class HighOrderRunup(RunupModel):
         e[: 2 * n] = self.x
         e[2 * n + 4: 2 * n + 4 + Fv.size] = Fv
         ja, jb = self._check_speeds(phi_dot, W1)
-        fs = self.factors(hs, a, ja) if ja == jb and self._fast else None
-        if fs is not None and all(f.pencil is not None for f in fs):
-            self._run(fs, N, hs, phi_dot, a, u0, u1)
+        fss = self.stage_factors(hs, a, ja) if ja == jb and self._fast else None
+        if fss is not None and all(f.pencil is not None for fs in fss for f in fs):
+            self._run(fss, N, hs, phi_dot, a, u0, u1)
         elif ja == jb:  # no usable pencil (ill conditioned T) or another approximant
             for k in range(N):
                 u0, u1 = self._substep(u0, u1, k * hs, hs, phi_dot, a, Fv, dense=True)
