@@ -12,7 +12,11 @@ reference probe), computed by
 * **FMU**: FERotor.fmu (drive = true, h = dt) through fmpy's FMU2Slave: per step setReal(phi,
   phi_dot, phi_ddot) + doStep + getReal(probe_x, probe_y), a communication point every step
   (what SpeedProfile.fmu -> FERotor.fmu costs a master, less SpeedProfile's own step);
-* **core**: georotor.rotor.fe.FERotorModel in-process, the same step and reads.
+* **core**: georotor.rotor.fe.FERotorModel in-process, the same step and reads;
+
+and then, at ROSS's accuracy (issue 22), FERotor.fmu through fmpy with ``runup-4`` at the
+largest communication step H = h of AT_ROSS_STEPS (our step, a point every step) whose error
+is at most ROSS's, against ROSS's time at its dt.
 
 Accuracy: each run's probe (x, y) at every 10th step against the stored DOP853 reference (rtol
 1e-10, not ROSS, not georotor), max error / max |reference|. Timings: minimum over ``--repeats``
@@ -77,11 +81,20 @@ def inputs(r: dict) -> list[tuple[float, float, float]]:
     return [ramp.state(k * r["dt"]) for k in range(r["n_steps"])]
 
 
-def rel_error(y: np.ndarray, r: dict) -> float:
-    """max |y - reference| / max |reference| at the stored samples (y: every step's probe)."""
+def rel_error(y: np.ndarray, r: dict, H: float | None = None) -> float:
+    """max |y - reference| / max |reference| at the stored samples (y: the probe every H,
+    default every step of dt; H a multiple of the samples' spacing: at the common times)."""
     ref = np.column_stack([r["reference"]["x"], r["reference"]["y"]])
     d = r["decimation"]
-    return float(np.abs(y[::d] - ref).max() / np.abs(ref).max())
+    if H is None:
+        return float(np.abs(y[::d] - ref).max() / np.abs(ref).max())
+    every = round(H / (d * r["dt"]))
+    return float(np.abs(y - ref[::every][:len(y)]).max() / np.abs(ref).max())
+
+
+# Communication steps tried for "at ROSS's accuracy": multiples of the stored samples' spacing
+# (1 ms) that divide the run-ups' corners (0.3 s), largest first
+AT_ROSS_STEPS = (0.01, 0.006, 0.005, 0.004, 0.003, 0.002, 0.001)
 
 
 # --- ours --------------------------------------------------------------------------------------
@@ -103,16 +116,21 @@ def core_run(name: str, r: dict) -> tuple[float, np.ndarray]:
     return time.perf_counter() - t0, y
 
 
-def fmu_run(fmu: FMU, name: str, r: dict) -> tuple[float, np.ndarray]:
-    ins = inputs(r)
-    s = fmu.instance(model=name, method="midpoint", drive=True, h=r["dt"],
+def fmu_run(fmu: FMU, name: str, r: dict, method: str = "midpoint", H: float | None = None
+            ) -> tuple[float, np.ndarray]:
+    """FERotor.fmu over the run-up with communication step H = h (default: ROSS's dt), a
+    point every step: (stepping s, the probe at every communication point)."""
+    H = r["dt"] if H is None else H
+    ramp = ramp_of(r)
+    ins = [ramp.state(k * H) for k in range(round(r["n_steps"] * r["dt"] / H))]
+    s = fmu.instance(model=name, method=method, drive=True, h=H,
                      probe_node=r["probe_node"], unbalance_node=r["unbalance_node"],
                      unbalance_me=r["unbalance_magnitude"], phi_dot=ins[0][1])
     vin = [fmu.vr["phi"], fmu.vr["phi_dot"], fmu.vr["phi_ddot"]]
     vout = [fmu.vr["probe_x"], fmu.vr["probe_y"]]
     y = np.empty((len(ins) + 1, 2))
     y[0] = s.getReal(vout)
-    do, get, setr, H = s.doStep, s.getReal, s.setReal, r["dt"]
+    do, get, setr = s.doStep, s.getReal, s.setReal
     t0 = time.perf_counter()
     for k, inp in enumerate(ins):
         setr(vin, inp)
@@ -147,6 +165,34 @@ def ross_run(name: str, r: dict, repeats: int) -> tuple[float, np.ndarray]:
         y = np.asarray(res.yout)
     p = 4 * r["probe_node"]
     return best, y[:, p:p + 2]
+
+
+def at_ross_accuracy(fmu: FMU, rows: list[dict], repeats: int, method: str = "runup-4"
+                     ) -> list[dict]:
+    """Issue 22's comparison: ``method`` through fmpy at the largest communication step (our
+    step, a point every step) whose error is at most ROSS's at dt (measured, else stored),
+    against ROSS's time at dt."""
+    out = []
+    for (name, label, r), row in zip(cases(), rows):
+        target = row.get("ross_err", row["ross_stored_err"])
+        for H in AT_ROSS_STEPS:
+            runs = [fmu_run(fmu, name, r, method, H) for _ in range(repeats)]
+            err = rel_error(runs[0][1], r, H)
+            if err <= target:
+                res = {"model": name, "case": label, "H": H, "err": err, "ross_err": target,
+                       "fmu_s": min(w for w, _ in runs)}
+                if "ross_s" in row:
+                    res["speedup"] = row["ross_s"] / res["fmu_s"]
+                out.append(res)
+                ratio = (f", {res['speedup']:.1f}x faster than ROSS's {row['ross_s']:.3f} s"
+                         if "speedup" in res else " (ROSS not here: its stored error)")
+                print(f"  {name:27s} {label:9s} {method} H = h = {1e3 * H:g} ms: error "
+                      f"{err:.3e} <= ROSS's {target:.3e}, {res['fmu_s']:.4f} s{ratio}")
+                break
+        else:
+            print(f"  {name:27s} {label:9s} {method}: no step in {AT_ROSS_STEPS} reaches "
+                  f"ROSS's {target:.3e}")
+    return out
 
 
 # --- the parts -------------------------------------------------------------------------------
@@ -283,11 +329,17 @@ def main(argv: list[str] | None = None) -> int:
                      f"{r[k + '_err'] / r['ross_err']:.3f})" for k in ("fmu", "core")
                      if k + "_s" in r]
             print(f"  {r['model']:27s} {r['case']:9s} " + ", ".join(parts))
+    at_ross = []
+    if fmu is not None:
+        print("\nat ROSS's accuracy through fmpy (issue 22): runup-4 at the largest "
+              "communication step H = h (a point every step) with an error at most ROSS's:")
+        at_ross = at_ross_accuracy(fmu, rows, args.repeats)
     print(f"\ncost of a run-up step against model size (load average "
           f"{os.getloadavg()[0]:.2f}):")
     scale = scaling(args.quick, args.repeats)
     if args.json:
-        args.json.write_text(json.dumps({"runs": rows, "scaling": scale}, indent=1))
+        args.json.write_text(json.dumps({"runs": rows, "at_ross_accuracy": at_ross,
+                                         "scaling": scale}, indent=1))
     return 0
 
 
