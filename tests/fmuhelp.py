@@ -359,3 +359,38 @@ def reference_error(ref: np.ndarray, time: np.ndarray, values: Any, names: list[
     assert np.allclose(np.asarray(time)[idx], ref["time"], rtol=0, atol=1e-9)
     return max(float(np.abs(np.asarray(values[n])[idx] - ref[n]).max() / np.abs(ref[n]).max())
                for n in names)
+
+
+def component_reference_run(inst: Any, here: Path, outputs: tuple[str, ...],
+                            fmu: Path | None = None) -> tuple[np.ndarray, np.ndarray, Any]:
+    """A component's cross-check reference in ``here`` (models/<Model>/): its make_ref.py
+    regenerates the stored files, the built ``fmu`` (if given) carries them under extra/, and
+    the in-process instance ``inst`` is run with the input table interpolated and set at every
+    point of the reference's grid, read, then stepped to the next point (a component with
+    direct feedthrough: fmpy's simulate_fmu would show it one step late). Returns (its
+    outputs, the reference's, the input table)."""
+    import zipfile
+
+    from fmpy.util import read_csv
+
+    from georotor.host import crosscheck
+
+    model = here.name
+    mod = load_script(here / "make_ref.py", f"make_ref_{model}")
+    files = mod.files()
+    assert crosscheck.differing(files, here, **mod.OPTIONS) == []
+    if fmu is not None:
+        with zipfile.ZipFile(fmu) as z:
+            for name in files:
+                assert z.read(f"extra/{name}") == (here / name).read_bytes()
+    inp = read_csv(str(here / f"{model}_in.csv"))
+    ref = read_csv(str(here / f"{model}_ref.csv"))
+    assert ref.dtype.names[1:] == tuple(outputs)
+    inst.init()
+    got = []
+    for i, t in enumerate(ref["time"]):
+        if i:
+            inst.slave.doStep(ref["time"][i - 1], t - ref["time"][i - 1])
+        inst.set(**{n: float(np.interp(t, inp["time"], inp[n])) for n in mod.INPUTS})
+        got.append(inst.get(*outputs))
+    return np.array(got), np.column_stack([ref[n] for n in outputs]), inp

@@ -15,15 +15,13 @@ step late)."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy import read_csv, simulate_fmu
-from fmuhelp import InProcess, in_process_session, unzip_session
+from fmuhelp import InProcess, component_reference_run, in_process_session, unzip_session
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -33,7 +31,6 @@ from georotor.components.amb import (
     MagneticActuatorModel,
 )
 from georotor.errors import GeorotorError
-from georotor.host import crosscheck
 
 ROOT = Path(__file__).resolve().parent.parent
 JACOBIANS = ("kxx", "kxy", "kyx", "kyy", "cxx", "cxy", "cyx", "cyy")
@@ -434,41 +431,11 @@ def test_extreme_inputs_are_refused_by_name(actuator: InProcess, controller: InP
 
 
 # --- the cross-check references (models/MagneticBearing/, models/AMBController/) -----------
-def _make_ref(model: str):
-    spec = importlib.util.spec_from_file_location(f"make_ref_{model}",
-                                                  ROOT / "models" / model / "make_ref.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def _reference_run(inst, model: str, outputs: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """(What the FMU gives with the inputs set at every point of the reference's grid, then
-    read, then a step to the next point; the reference)."""
-    mod = _make_ref(model)
-    here = ROOT / "models" / model
-    assert crosscheck.differing(mod.files(), here, **mod.OPTIONS) == []
-    inp = read_csv(str(here / f"{model}_in.csv"))
-    ref = read_csv(str(here / f"{model}_ref.csv"))
-    assert ref.dtype.names[1:] == outputs
-    got = []
-    inst.init()
-    for i, t in enumerate(ref["time"]):
-        if i:
-            inst.slave.doStep(ref["time"][i - 1], t - ref["time"][i - 1])
-        inst.set(**{n: float(np.interp(t, inp["time"], inp[n])) for n in mod.INPUTS})
-        got.append(inst.get(*outputs))
-    return np.array(got), np.column_stack([ref[n] for n in outputs])
-
-
 def _fmpy_is_one_step_late(fmu: Path, model: str, outputs: tuple[str, ...], rows: int) -> None:
     """The reference files inside the FMU; fmpy's simulate_fmu of the reference's experiment:
     row k (k >= 1) is the reference's row k - 1 (it reads the outputs after a step, before it
     applies the next input), to a few roundings."""
     here = ROOT / "models" / model
-    with zipfile.ZipFile(fmu) as z:  # the FMU carries the stored files under extra/
-        for name in _make_ref(model).files():
-            assert z.read(f"extra/{name}") == (here / name).read_bytes()
     ref = read_csv(str(here / f"{model}_ref.csv"))
     o = dict(line.split(",") for line in (here / f"{model}_ref.opt").read_text().splitlines())
     res = simulate_fmu(str(fmu), stop_time=float(o["StopTime"]),
@@ -486,7 +453,8 @@ def test_actuator_reference_results(actuator: InProcess, fmus: Path) -> None:
     the same law evaluated in another order, a few roundings); fmpy's run one step late."""
     outputs = ("Fx", "Fy", *JACOBIANS)
     with actuator.instance() as b:
-        got, want = _reference_run(b, "MagneticBearing", outputs)
+        got, want, _ = component_reference_run(b, ROOT / "models" / "MagneticBearing", outputs,
+                                                fmus / "MagneticBearing.fmu")
     assert (np.abs(got - want) <= 1e-14 * np.abs(want).max(axis=0)).all()
     _fmpy_is_one_step_late(fmus / "MagneticBearing.fmu", "MagneticBearing", outputs, 101)
 
@@ -499,7 +467,8 @@ def test_controller_reference_results(controller: InProcess, fmus: Path) -> None
     amplify); fmpy's run shows the held sample, one step late."""
     outputs = ("ix", "iy")
     with controller.instance() as c:
-        got, want = _reference_run(c, "AMBController", outputs)
+        got, want, _ = component_reference_run(c, ROOT / "models" / "AMBController", outputs,
+                                                fmus / "AMBController.fmu")
     assert np.abs(got - want).max() <= 1e-13
     assert (np.abs(want) == PID["i_max"]).any() and (np.abs(want) < PID["i_max"]).any()
     _fmpy_is_one_step_late(fmus / "AMBController.fmu", "AMBController", outputs, 501)

@@ -7,22 +7,19 @@ reference results under models/LinearBearing/."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import zipfile
 from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy import read_csv, simulate_fmu
-from fmuhelp import InProcess, in_process_session, unzip_session
+from fmuhelp import InProcess, component_reference_run, in_process_session, unzip_session
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from georotor.components.bearings import BEARING, LinearBearingModel, bearing_force
 from georotor.errors import GeorotorError
-from georotor.host import crosscheck
 
 ROOT = Path(__file__).resolve().parent.parent
 REF_DIR = ROOT / "models" / "LinearBearing"
@@ -42,14 +39,6 @@ UNDERFLOW = 4 * Fraction(1, 2**1075)
 @pytest.fixture(scope="module")
 def bearing():
     yield from in_process_session("LinearBearing")
-
-
-def _make_ref():
-    spec = importlib.util.spec_from_file_location("make_ref_LinearBearing",
-                                                  REF_DIR / "make_ref.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def _matrices(p: dict[str, float]) -> tuple[list[list[float]], list[list[float]]]:
@@ -309,24 +298,11 @@ def test_bearing_reference_results(fmu_dir: Path, bearing: InProcess) -> None:
     """LinearBearing_in.csv -> LinearBearing_ref.csv: set the interpolated inputs at every
     point, read F and the Jacobians (feedthrough: fmpy's simulate_fmu would show F one step
     late)."""
-    mod = _make_ref()
-    assert crosscheck.differing(mod.files(), REF_DIR, **mod.OPTIONS) == []
-    with zipfile.ZipFile(fmu_dir / "LinearBearing.fmu") as z:
-        for name in mod.files():
-            assert z.read(f"extra/{name}") == (REF_DIR / name).read_bytes()
-    inp = read_csv(REF_DIR / "LinearBearing_in.csv")
-    ref = read_csv(REF_DIR / "LinearBearing_ref.csv")
-    assert ref.dtype.names[1:] == FORCES + JACOBIANS
     with bearing.instance() as b:
-        b.init()
-        got = []
-        for i, t in enumerate(ref["time"]):
-            if i:
-                b.slave.doStep(ref["time"][i - 1], t - ref["time"][i - 1])
-            b.set(**{n: float(np.interp(t, inp["time"], inp[n])) for n in mod.INPUTS})
-            got.append(b.get(*FORCES, *JACOBIANS))
-    want = np.column_stack([ref[n] for n in FORCES + JACOBIANS])
-    assert np.abs(np.array(got) - want).max() <= 1e-15
+        got, want, inp = component_reference_run(b, REF_DIR, FORCES + JACOBIANS,
+                                                  fmu_dir / "LinearBearing.fmu")
+    ref = read_csv(REF_DIR / "LinearBearing_ref.csv")
+    assert np.abs(got - want).max() <= 1e-15
     # fmpy's own run: within the band of validate_result, but late by one step
     res = simulate_fmu(str(fmu_dir / "LinearBearing.fmu"), stop_time=10.0,
                        output_interval=0.1, input=inp, output=list(FORCES))

@@ -14,13 +14,12 @@ from __future__ import annotations
 
 import importlib.util
 import math
-import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy import read_csv
-from fmuhelp import InProcess, in_process_session, unzip_session
+from fmuhelp import InProcess, component_reference_run, in_process_session, unzip_session
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -31,7 +30,6 @@ from georotor.components.fluidfilm import (
     sommerfeld_number,
 )
 from georotor.errors import GeorotorError
-from georotor.host import crosscheck
 
 ROOT = Path(__file__).resolve().parent.parent
 REF_DIR = ROOT / "models" / "FluidFilmBearing"
@@ -379,21 +377,9 @@ def test_reference_results(fmu_dir: Path, bearing: InProcess) -> None:
     """FluidFilmBearing_in.csv -> FluidFilmBearing_ref.csv (quadrature): the stored files are
     what make_ref.py computes, the built FMU carries them, and the FMU, given the interpolated
     inputs at every point, gives every output to 1e-10 of its column's largest value."""
-    assert crosscheck.differing(REF.files(), REF_DIR, **REF.OPTIONS) == []
-    with zipfile.ZipFile(fmu_dir / "FluidFilmBearing.fmu") as z:
-        for name in REF.files():
-            assert z.read(f"extra/{name}") == (REF_DIR / name).read_bytes()
-    inp = read_csv(REF_DIR / "FluidFilmBearing_in.csv")
-    ref = read_csv(REF_DIR / "FluidFilmBearing_ref.csv")
-    assert ref.dtype.names[1:] == FORCES + JACOBIANS
     with bearing.instance() as b:
-        b.init()
-        got = []
-        for i, t in enumerate(ref["time"]):
-            if i:
-                b.slave.doStep(ref["time"][i - 1], t - ref["time"][i - 1])
-            b.set(**{n: float(np.interp(t, inp["time"], inp[n])) for n in INPUTS})
-            got.append(b.get(*FORCES, *JACOBIANS))
-    got = np.array(got)
+        got, _, _ = component_reference_run(b, REF_DIR, FORCES + JACOBIANS,
+                                            fmu_dir / "FluidFilmBearing.fmu")
+    ref = read_csv(REF_DIR / "FluidFilmBearing_ref.csv")
     for j, name in enumerate(FORCES + JACOBIANS):
         assert rel(got[:, j], ref[name]) <= CLOSED, name

@@ -8,12 +8,11 @@ step late)."""
 from __future__ import annotations
 
 import math
-import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
-from fmuhelp import InProcess, in_process_session, unzip_session
+from fmuhelp import InProcess, component_reference_run, in_process_session, unzip_session
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -238,32 +237,13 @@ def test_reference_results(rub: InProcess, fmus: Path) -> None:
     every point, to 1e-14 of each column's largest value (some 50 u: the same law in another
     order); fmpy's own run one step late (it reads the outputs before it applies the next
     input)."""
-    import importlib.util
-
     from fmpy import read_csv, simulate_fmu
 
-    from georotor.host import crosscheck
-
-    spec = importlib.util.spec_from_file_location("make_ref_Rub", REF_DIR / "make_ref.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    assert crosscheck.differing(mod.files(), REF_DIR, **mod.OPTIONS) == []
-    with zipfile.ZipFile(fmus / "Rub.fmu") as z:  # the FMU carries them under extra/
-        for name in mod.files():
-            assert z.read(f"extra/{name}") == (REF_DIR / name).read_bytes()
-    inp, ref = read_csv(str(REF_DIR / "Rub_in.csv")), read_csv(str(REF_DIR / "Rub_ref.csv"))
     outputs = ("Fx", "Fy", *JACOBIANS)
-    assert ref.dtype.names[1:] == outputs
     with rub.instance() as b:
-        b.init()
-        got = []
-        for i, t in enumerate(ref["time"]):
-            if i:
-                b.slave.doStep(ref["time"][i - 1], t - ref["time"][i - 1])
-            b.set(**{n: float(np.interp(t, inp["time"], inp[n])) for n in mod.INPUTS})
-            got.append(b.get(*outputs))
-    want = np.column_stack([ref[n] for n in outputs])
-    assert (np.abs(np.array(got) - want) <= 1e-14 * np.abs(want).max(axis=0)).all()
+        got, want, inp = component_reference_run(b, REF_DIR, outputs, fmus / "Rub.fmu")
+    ref = read_csv(str(REF_DIR / "Rub_ref.csv"))
+    assert (np.abs(got - want) <= 1e-14 * np.abs(want).max(axis=0)).all()
     assert (want[:, 0] == 0.0).any() and (want[:, 0] != 0.0).any()  # out of and in contact
     res = simulate_fmu(str(fmus / "Rub.fmu"), stop_time=1.0, output_interval=2e-3, input=inp,
                        output=list(outputs))

@@ -391,21 +391,27 @@ def test_the_stored_runup_reference_at_dt_1e4() -> None:
 
 
 # --- FERotor's drive mode selects it by ``method`` ------------------------------------------
-def test_ferotor_drive_mode_steps_runup4_by_its_method_parameter() -> None:
-    """FERotor.fmu (in-process slave) with drive = true and method = 'runup-4' steps the same
-    map as the core stepped directly (relative 1e-12 over 200 steps of a ramp through
-    rotor_example's first critical speeds); 'runup-4' at drive = false is refused naming the
+# the higher-order rows (runup-6: tests/test_runup_six.py for its own properties)
+HIGH = ["runup-4", "runup-6"]
+
+
+@pytest.mark.parametrize("method", HIGH)
+def test_ferotor_drive_mode_steps_the_method_by_its_parameter(method: str) -> None:
+    """FERotor.fmu (in-process slave) with drive = true and this method steps the same map as
+    the core stepped directly (relative 1e-12 over 200 steps of a ramp through
+    rotor_example's first critical speeds); the method at drive = false is refused naming the
     parameter."""
     from fmuhelp import in_process_session
 
     ramp = RR.Ramp((0.0, 0.02), (85.0, 100.0))
     fe = fedata.load("rotor_example")
-    core = _core(fe, "runup-4", 1e-4, unb=2, probe=3, W0=85.0)
+    core = _core(fe, method, 1e-4, unb=2, probe=3, W0=85.0)
     want = _run(core, ramp, 1e-4, 200, (fe.dof(3, 0), fe.dof(3, 1)))
     for ferotor in in_process_session("FERotor"):
         with ferotor.instance() as inst:
-            inst.init(model="rotor_example", drive=True, method="runup-4", h=1e-4,
+            inst.init(model="rotor_example", drive=True, method=method, h=1e-4,
                       unbalance_me=1e-3, unbalance_node=2, probe_node=3)
+            assert inst.get("resolved_method") == [method]
             rows = []
             for k in range(200):
                 phi, W, a = ramp.state(k * 1e-4)
@@ -417,7 +423,7 @@ def test_ferotor_drive_mode_steps_runup4_by_its_method_parameter() -> None:
         with ferotor.instance() as inst:
             inst.slave.setupExperiment(startTime=0.0)
             inst.slave.enterInitializationMode()
-            inst.set(drive=False, method="runup-4")
+            inst.set(drive=False, method=method)
             inst.refused(inst.slave.exitInitializationMode, match=("method", "drive = true"))
 
 
@@ -445,9 +451,12 @@ def test_the_built_fmu_steps_runup4(fmu_dir: Path) -> None:
     assert np.abs(y - want).max() <= 1e-12 * np.abs(want).max()
 
 
-def test_the_memory_estimate_is_above_what_runup4_takes(tmp_path: Path) -> None:
-    """fedata's estimate for a run-up with runup-4 (RUNUP_HIGH_WORK) against tracemalloc's
-    peak over load, build and a first step of a 160-dof model (benchmarks/fe_memory.py's)."""
+@pytest.mark.parametrize("method", HIGH)
+def test_the_memory_estimate_is_above_what_the_method_takes(tmp_path: Path, method: str
+                                                           ) -> None:
+    """fedata's estimate for a run-up with this method (RUNUP_HIGH_WORK; runup-6 also
+    RUNUP_FACTOR_WORK for its further factors) against tracemalloc's peak over load, build
+    and a first step of a 160-dof model (benchmarks/fe_memory.py's)."""
     import tracemalloc
 
     sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -457,26 +466,27 @@ def test_the_memory_estimate_is_above_what_runup4_takes(tmp_path: Path) -> None:
     synthetic_model(160, str(path))
     tracemalloc.start()
     try:
-        fe = fedata.load(path, method="runup-4", drive=True)
-        model = FERotorModel(fe, 100.0, "runup-4", 1e-4, probe_node=0, unbalance_node=1,
+        fe = fedata.load(path, method=method, drive=True)
+        model = FERotorModel(fe, 100.0, method, 1e-4, probe_node=0, unbalance_node=1,
                              drive=True, W0=100.0)
         model.advance(1e-4, None, 0.0, 100.0, 0.0)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    assert peak <= fedata.memory_need(path, method="runup-4", drive=True)[0]
+    assert peak <= fedata.memory_need(path, method=method, drive=True)[0]
 
 
-def test_a_runup4_state_continues_bit_identically(small) -> None:
+@pytest.mark.parametrize("method", HIGH)
+def test_a_state_continues_bit_identically(small, method: str) -> None:
     """get_state after 30 steps of a run-up, set_state into a fresh core: the next 30 steps
     are bit-identical to the first core's (u is reset from phi at each communication point,
     so (q, p, t, W) is the whole state)."""
     fe = fedata.load(small["damped"])
     ramp = RR.Ramp((0.0, 0.1), (40.0, 90.0))
-    a = _core(fe, "runup-4", 1e-4, W0=40.0)
+    a = _core(fe, method, 1e-4, W0=40.0)
     _run(a, ramp, 2e-4, 30, (0, 1))
     state = a.get_state()
-    b = _core(fe, "runup-4", 1e-4, W0=40.0)
+    b = _core(fe, method, 1e-4, W0=40.0)
     b.set_state(state)
     for k in range(30, 60):
         for core in (a, b):

@@ -3,7 +3,9 @@ composed as Suzuki's five substeps), each property against an independent refere
 DOP853 at rtol 1e-12 on the monolithic run-up equation read straight from the .npz
 (models/fe/runup_reference.py), the composed Pade (2,2) maps computed densely, the stability
 function's closed form, the exact eigenvalues of the constant-speed system and the states
-stepped back. The small models are tests/test_runup_high.py's. (No test of the energy balance
+stepped back. The small models are tests/test_runup_high.py's, as are the tests both
+higher-order rows share (FERotor's method parameter, the memory estimate, state
+continuation: parametrized over runup-4 and runup-6 there). (No test of the energy balance
 integrated from the states, as runup-4 has: a sixth-order quadrature of dE/dt over the states
 errs as much as the method on these runs, the reference's states giving the same defect.)
 """
@@ -200,36 +202,6 @@ def test_a_substep_back_returns_the_start(small) -> None:
     assert np.abs(u2 - u0).max() <= 1e-14
 
 
-def test_ferotor_drive_mode_steps_runup6_by_its_method_parameter() -> None:
-    """FERotor (in-process slave) with drive = true and method = 'runup-6' steps the core's map
-    (relative 1e-12 over 100 steps of a ramp through rotor_example's first critical speeds);
-    'runup-6' at drive = false is refused naming the parameter."""
-    from fmuhelp import in_process_session
-
-    ramp = RR.Ramp((0.0, 0.01), (85.0, 95.0))
-    fe = fedata.load("rotor_example")
-    core = _core(fe, "runup-6", 1e-4, unb=2, probe=3, W0=85.0)
-    want = _run(core, ramp, 1e-4, 100, (fe.dof(3, 0), fe.dof(3, 1)))
-    for ferotor in in_process_session("FERotor"):
-        with ferotor.instance() as inst:
-            inst.init(model="rotor_example", drive=True, method="runup-6", h=1e-4,
-                      unbalance_me=1e-3, unbalance_node=2, probe_node=3)
-            assert inst.get("resolved_method") == ["runup-6"]
-            rows = []
-            for k in range(100):
-                phi, W, a = ramp.state(k * 1e-4)
-                inst.set(phi=phi, phi_dot=W, phi_ddot=a)
-                inst.slave.doStep(k * 1e-4, 1e-4)
-                rows.append(inst.get("probe_x", "probe_y"))
-        y = np.asarray(rows)
-        assert np.abs(y - want).max() <= 1e-12 * np.abs(want).max()
-        with ferotor.instance() as inst:
-            inst.slave.setupExperiment(startTime=0.0)
-            inst.slave.enterInitializationMode()
-            inst.set(drive=False, method="runup-6")
-            inst.refused(inst.slave.exitInitializationMode, match=("method", "drive = true"))
-
-
 def test_bad_input_is_refused_as_for_runup4(small) -> None:
     """An unknown row names the parameter and lists runup-6; a NaN speed input and a model
     above the dense size are refused naming the variable, the state unchanged."""
@@ -253,44 +225,3 @@ def test_bad_input_is_refused_as_for_runup4(small) -> None:
     with pytest.raises(GeorotorError, match="dense") as err:
         make_runup("runup-6", Big(), None, None, 1e-4, (0, 1), ())
     assert err.value.variable == "method"
-
-
-def test_the_memory_estimate_is_above_what_runup6_takes(tmp_path: Path) -> None:
-    """fedata's estimate for a run-up with runup-6 (RUNUP_HIGH_WORK and RUNUP_FACTOR_WORK for
-    its two further factors) against tracemalloc's peak over load, build and a first step of
-    a 160-dof model (benchmarks/fe_memory.py's)."""
-    import sys
-    import tracemalloc
-
-    from georotor.rotor.fe import FERotorModel
-
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-    from fe_memory import synthetic_model
-
-    path = tmp_path / "m.npz"
-    synthetic_model(160, str(path))
-    tracemalloc.start()
-    try:
-        fe = fedata.load(path, method="runup-6", drive=True)
-        model = FERotorModel(fe, 100.0, "runup-6", 1e-4, probe_node=0, unbalance_node=1,
-                             drive=True, W0=100.0)
-        model.advance(1e-4, None, 0.0, 100.0, 0.0)
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
-    assert peak <= fedata.memory_need(path, method="runup-6", drive=True)[0]
-
-
-def test_a_runup6_state_continues_bit_identically(small) -> None:
-    """get_state after 30 steps of a run-up, set_state into a fresh core: the next 30 steps
-    are bit-identical to the first core's."""
-    fe = fedata.load(small["damped"])
-    a = _core(fe, "runup-6", 1e-4, W0=40.0)
-    _run(a, RAMP, 2e-4, 30, (0, 1))
-    state = a.get_state()
-    b = _core(fe, "runup-6", 1e-4, W0=40.0)
-    b.set_state(state)
-    for k in range(30, 60):
-        for core in (a, b):
-            core.advance(2e-4, [1.0, -0.5], *RAMP.state(k * 2e-4))
-        assert np.array_equal(a.x, b.x), k

@@ -104,22 +104,15 @@ def outputs(u: dict[str, np.ndarray], T: float = STEP) -> dict[str, np.ndarray]:
     return {"ix": currents(-K_SENSE * v, T), "iy": currents(-K_SENSE * w, T)}
 
 
-def grid() -> np.ndarray:
-    return START + STEP * np.arange(int(round((STOP - START) / STEP)) + 1)
-
-
 def files() -> crosscheck.Files:
-    t = grid()
+    t = crosscheck.grid(START, STOP, STEP)
     i = outputs(inputs_at(t))
     for name in OUTPUTS:  # the limit is reached on both axes, and left again
         if not (np.abs(i[name]) == I_MAX).any() or (np.abs(i[name]) == I_MAX).all():
             raise AssertionError(f"{name} must reach the current limit and leave it")
-    return {
-        f"{MODEL}_in.csv": crosscheck.table(("time",) + INPUTS, np.array(INPUT_ROWS)),
-        f"{MODEL}_ref.csv": crosscheck.table(("time",) + OUTPUTS,
-                                                np.column_stack([t] + [i[c] for c in OUTPUTS])),
-        f"{MODEL}_ref.opt": crosscheck.opt_text(START, STOP, STEP, REL_TOL),
-    }
+    rows = np.column_stack([t] + [i[c] for c in OUTPUTS])
+    return crosscheck.component_files(MODEL, INPUTS, INPUT_ROWS, OUTPUTS, rows, START, STOP,
+                                      STEP, REL_TOL)
 
 
 # how --check compares (georotor.host.crosscheck.differing)

@@ -126,22 +126,15 @@ def inputs_at(t: np.ndarray) -> dict[str, np.ndarray]:
     return {name: np.interp(t, rows[:, 0], rows[:, j + 1]) for j, name in enumerate(INPUTS)}
 
 
-def grid() -> np.ndarray:
-    return START + STEP * np.arange(int(round((STOP - START) / STEP)) + 1)
-
-
 def files() -> crosscheck.Files:
-    t = grid()
+    t = crosscheck.grid(START, STOP, STEP)
     u = inputs_at(t)
     rows = []
     for i in range(len(t)):
         F, K, C = quadrature(*(float(u[n][i]) for n in INPUTS), **PARAMS)
         rows.append([t[i], *F, *K.ravel(), *C.ravel()])
-    return {
-        f"{MODEL}_in.csv": crosscheck.table(("time",) + INPUTS, np.array(INPUT_ROWS)),
-        f"{MODEL}_ref.csv": crosscheck.table(("time",) + OUTPUTS, np.array(rows)),
-        f"{MODEL}_ref.opt": crosscheck.opt_text(START, STOP, STEP, REL_TOL),
-    }
+    return crosscheck.component_files(MODEL, INPUTS, INPUT_ROWS, OUTPUTS, np.array(rows), START,
+                                      STOP, STEP, REL_TOL)
 
 
 # how --check compares (georotor.host.crosscheck.differing): relative to the largest value

@@ -66,22 +66,15 @@ def outputs(u: dict[str, np.ndarray], K: np.ndarray = K, C: np.ndarray = C
                                                                               C.ravel()]))}}
 
 
-def grid() -> np.ndarray:
-    return START + STEP * np.arange(int(round((STOP - START) / STEP)) + 1)
-
-
 def files() -> crosscheck.Files:
-    t = grid()
+    t = crosscheck.grid(START, STOP, STEP)
     u = inputs_at(t)
     if np.linalg.matrix_rank(np.column_stack([u[n] for n in INPUTS])) != len(INPUTS):
         raise AssertionError("the inputs must be linearly independent over the grid")
     F = outputs(u)
-    return {
-        f"{MODEL}_in.csv": crosscheck.table(("time",) + INPUTS, np.array(INPUT_ROWS)),
-        f"{MODEL}_ref.csv": crosscheck.table(("time",) + OUTPUTS,
-                                                np.column_stack([t] + [F[c] for c in OUTPUTS])),
-        f"{MODEL}_ref.opt": crosscheck.opt_text(START, STOP, STEP, REL_TOL),
-    }
+    rows = np.column_stack([t] + [F[c] for c in OUTPUTS])
+    return crosscheck.component_files(MODEL, INPUTS, INPUT_ROWS, OUTPUTS, rows, START, STOP,
+                                      STEP, REL_TOL)
 
 
 # how --check compares (georotor.host.crosscheck.differing)

@@ -144,12 +144,8 @@ def outputs(u: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {name: a[:, j] for j, name in enumerate(OUTPUTS)}
 
 
-def grid() -> np.ndarray:
-    return START + STEP * np.arange(int(round((STOP - START) / STEP)) + 1)
-
-
 def files() -> crosscheck.Files:
-    t = grid()
+    t = crosscheck.grid(START, STOP, STEP)
     u = inputs_at(t)
     q = np.column_stack([u["x"], u["y"]])
     contact = np.hypot(q[:, 0], q[:, 1]) >= DELTA
@@ -166,12 +162,9 @@ def files() -> crosscheck.Files:
         S = out["Fx"][k], out["Fy"][k]
         if min(abs(S[0]), abs(S[1])) > 1e-3 * np.hypot(*S):  # away from S_i = 0
             _central_differences(q[k], v[k], u["shaft_speed"][k])
-    return {
-        f"{MODEL}_in.csv": crosscheck.table(("time",) + INPUTS, np.array(INPUT_ROWS)),
-        f"{MODEL}_ref.csv": crosscheck.table(("time",) + OUTPUTS,
-                                                np.column_stack([t] + [out[c] for c in OUTPUTS])),
-        f"{MODEL}_ref.opt": crosscheck.opt_text(START, STOP, STEP, REL_TOL),
-    }
+    rows = np.column_stack([t] + [out[c] for c in OUTPUTS])
+    return crosscheck.component_files(MODEL, INPUTS, INPUT_ROWS, OUTPUTS, rows, START, STOP,
+                                      STEP, REL_TOL)
 
 
 # how --check compares (georotor.host.crosscheck.differing)

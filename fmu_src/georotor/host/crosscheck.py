@@ -37,6 +37,23 @@ def constant_inputs(names: Sequence[str], start: float, stop: float,
     return table(("time", *names), np.array([[start, *row], [stop, *row]]))
 
 
+def grid(start: float, stop: float, step: float) -> np.ndarray:
+    """The experiment's communication points start, start + step, ..., stop."""
+    return start + step * np.arange(int(round((stop - start) / step)) + 1)
+
+
+def component_files(model: str, inputs: Sequence[str], input_rows: Sequence[Sequence[float]],
+                    outputs: Sequence[str], rows: np.ndarray, start: float, stop: float,
+                    step: float, rel_tol: float) -> Files:
+    """A component's reference files: ``<model>_in.csv`` (the input table), ``_ref.csv``
+    (``rows``: time and the outputs at the grid) and ``_ref.opt``."""
+    return {
+        f"{model}_in.csv": table(("time", *inputs), np.array(input_rows)),
+        f"{model}_ref.csv": table(("time", *outputs), np.asarray(rows)),
+        f"{model}_ref.opt": opt_text(start, stop, step, rel_tol),
+    }
+
+
 def opt_text(start: float, stop: float, step: float, rel_tol: float) -> str:
     """The .opt file: the experiment to run the cross-check with."""
     return (f"StartTime,{start!r}\nStopTime,{stop!r}\nStepSize,{step!r}\n"

@@ -334,9 +334,7 @@ class FERotor(Slave):
         else:
             self._advance(H, [v["Fx"], v["Fy"]], v["phi"], v["phi_dot"], v["phi_ddot"])
         if v["drive"]:
-            notes = self.core.core.notes
-            while notes:  # a run-up's warning (outside the coefficient grid), once
-                self.log(f"fmi2DoStep: {notes.pop(0)}", WARNING)
+            self._log_notes("fmi2DoStep")
 
     def _step_until(self, t: float, H: float) -> float | None:
         """A step that may end early at an event (FMI 3.0, early return allowed): the time
@@ -351,10 +349,14 @@ class FERotor(Slave):
             v["phi"], v["phi_dot"], v["phi_ddot"], [v[n] for n in self._port_in] or None,
             v["torque"], v["torque_inertia"])
         if v["drive"]:
-            notes = self.core.core.notes
-            while notes:
-                self.log(f"fmi3DoStep: {notes.pop(0)}", WARNING)
+            self._log_notes("fmi3DoStep")
         return None if s == H else t + s
+
+    def _log_notes(self, where: str) -> None:
+        """A run-up's warnings (outside the coefficient grid), each once."""
+        notes = self.core.core.notes
+        while notes:
+            self.log(f"{where}: {notes.pop(0)}", WARNING)
 
     def read(self) -> None:
         vals = self.values
