@@ -14,9 +14,9 @@ reference probe), computed by
   (what SpeedProfile.fmu -> FERotor.fmu costs a master, less SpeedProfile's own step);
 * **core**: georotor.rotor.fe.FERotorModel in-process, the same step and reads;
 
-and then, at ROSS's accuracy (issue 22), FERotor.fmu through fmpy with ``runup-4`` at the
-largest communication step H = h of AT_ROSS_STEPS (our step, a point every step) whose error
-is at most ROSS's, against ROSS's time at its dt.
+and then, at ROSS's accuracy (issue 22), FERotor.fmu through fmpy with ``runup-4`` and with
+``runup-6``, each at the largest communication step H = h of AT_ROSS_STEPS (our step, a point
+every step) whose error is at most ROSS's, against ROSS's time at its dt.
 
 Accuracy: each run's probe (x, y) at every 10th step against the stored DOP853 reference (rtol
 1e-10, not ROSS, not georotor), max error / max |reference|. Timings: minimum over ``--repeats``
@@ -94,7 +94,9 @@ def rel_error(y: np.ndarray, r: dict, H: float | None = None) -> float:
 
 # Communication steps tried for "at ROSS's accuracy": multiples of the stored samples' spacing
 # (1 ms) that divide the run-ups' corners (0.3 s), largest first
-AT_ROSS_STEPS = (0.01, 0.006, 0.005, 0.004, 0.003, 0.002, 0.001)
+AT_ROSS_STEPS = (0.02, 0.015, 0.012, 0.01, 0.006, 0.005, 0.004, 0.003, 0.002, 0.001)
+# the rows compared there (each at its own largest step)
+AT_ROSS_METHODS = ("runup-4", "runup-6")
 
 
 # --- ours --------------------------------------------------------------------------------------
@@ -186,8 +188,10 @@ def at_ross_accuracy(fmu: FMU, rows: list[dict], repeats: int, method: str = "ru
                 out.append(res)
                 ratio = (f", {res['speedup']:.1f}x faster than ROSS's {row['ross_s']:.3f} s"
                          if "speedup" in res else " (ROSS not here: its stored error)")
-                print(f"  {name:27s} {label:9s} {method} H = h = {1e3 * H:g} ms: error "
-                      f"{err:.3e} <= ROSS's {target:.3e}, {res['fmu_s']:.4f} s{ratio}")
+                res["method"], res["points"] = method, len(runs[0][1]) - 1
+                print(f"  {name:27s} {label:9s} {method} H = h = {1e3 * H:g} ms "
+                      f"({res['points']} points): error {err:.3e} <= ROSS's {target:.3e}, "
+                      f"{res['fmu_s']:.4f} s{ratio}", flush=True)
                 break
         else:
             print(f"  {name:27s} {label:9s} {method}: no step in {AT_ROSS_STEPS} reaches "
@@ -331,9 +335,17 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {r['model']:27s} {r['case']:9s} " + ", ".join(parts))
     at_ross = []
     if fmu is not None:
-        print("\nat ROSS's accuracy through fmpy (issue 22): runup-4 at the largest "
-              "communication step H = h (a point every step) with an error at most ROSS's:")
-        at_ross = at_ross_accuracy(fmu, rows, args.repeats)
+        print(f"\nat ROSS's accuracy through fmpy (issue 22): {', '.join(AT_ROSS_METHODS)} "
+              "each at its largest communication step H = h (a point every step) with an "
+              "error at most ROSS's:")
+        for method in AT_ROSS_METHODS:
+            at_ross += at_ross_accuracy(fmu, rows, args.repeats, method)
+        for name, label, _ in cases():
+            got = [r for r in at_ross if (r["model"], r["case"]) == (name, label)]
+            if got and all("speedup" in r for r in got):
+                b = max(got, key=lambda r: r["speedup"])
+                print(f"  best: {name} {label} {b['method']} at {1e3 * b['H']:g} ms, "
+                      f"{b['speedup']:.1f}x faster than ROSS")
     print(f"\ncost of a run-up step against model size (load average "
           f"{os.getloadavg()[0]:.2f}):")
     scale = scaling(args.quick, args.repeats)

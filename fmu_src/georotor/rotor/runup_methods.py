@@ -69,11 +69,13 @@ K' = K(W_eff) + a Ksdt, g = F_u y_u + F_ext s, y_q = q + tau y_v, y_p = M y_v:
 runup.py's S(W) with hs/2 replaced by the complex tau. On grid interval j it is
 S0 + W B, S0 = M + tau Cb_j + tau^2 (Kb_j + a Ksdt), B = tau (G + Cs_j) + tau^2 Ks_j: one
 complex eigen-decomposition S0^-1 B = T Lambda T^-1 (:func:`make_complex_pencil`) per
-(substep, a, interval, factor), built once and cached, gives S_tau(W)^-1 = T (I + W
-Lambda)^-1 T^-1 S0^-1 for every W. The pencil depends on a (the W' Ksdt term is inside the
-solve; runup-midpoint's kicks keep it out): profiles of few accelerations (ramps,
-SpeedProfile's tables) make few pencils; a profile whose acceleration is new at every
-communication step makes two eigen-decompositions (O(n^3)) a step: there runup-midpoint, or
+(substep, a, interval, factor length), built once and cached, gives S_tau(W)^-1 = T (I + W
+Lambda)^-1 T^-1 S0^-1 for every W. S0 and B depend on the factor's length (tau), not on its
+node weights: CF4's two factors have the same length h/2, so they share one pencil and its
+operators (only W_eff and the W^2 weights differ). The pencil depends on a (the W' Ksdt term
+is inside the solve; runup-midpoint's kicks keep it out): profiles of few accelerations
+(ramps, SpeedProfile's tables) make few pencils; a profile whose acceleration is new at every
+communication step makes one eigen-decomposition (O(n^3)) a step: there runup-midpoint, or
 communication steps of many substeps, are the cheaper choice. (The path never depends on
 the history: a state continues bit-identically in a fresh instance.)
 
@@ -139,8 +141,9 @@ routes to order 6 the issue names, and why this one:
   speeds below W_n (below zero at a start from rest), and its sliver of growth is 100 times
   wider (damping ratios 0.863 to 0.869).
 
-Each stage length gets its own pencils (two lengths: g h and (1 - 4 g) h, of two factors each:
-four complex eigen-decompositions per (substep, a, interval), built once and cached); a
+Each stage length gets its own pencil (two lengths: g h and (1 - 4 g) h, its two factors
+sharing it: two complex eigen-decompositions per (substep, a, interval), built once and
+cached); a
 substep costs five of runup-4's. What runup-6 keeps (in exact arithmetic; tests/
 test_runup_six.py checks each from the states): symmetry (a palindrome of symmetric stages:
 Psi_-h(t_n+1) Psi_h(t_n) = I); at constant speed a product of Gauss-Legendre steps, so the
@@ -154,6 +157,7 @@ over the states errs as much as the method on the tested runs, so it is not test
 
 from __future__ import annotations
 
+import copy
 import itertools
 import math
 from dataclasses import dataclass
@@ -330,10 +334,22 @@ class _Factor:
         self.slope = Ks is not None
         self.nbytes = self.Yr.nbytes + self.Tr.nbytes
 
+    def reweighted(self, ceff: float, wts: tuple[float, ...]) -> _Factor:
+        """This factor's operators (shared, not copied) with other node weights: a factor of
+        the same length (the operators depend on the length alone)."""
+        f = copy.copy(self)
+        f.ceff, f.wts = ceff, wts
+        return f
+
     def kernel(self, z: np.ndarray, tc: np.ndarray) -> tuple:
         """What the stepper's loop reads, with views of the model's buffers z and tc."""
         return (self.Yr, self.Tr, self.ilam, z[: self.nk], tc[: self.nk], self.tau,
                 2 * self.rho, self.ceff, self.wts, self.slope)
+
+
+def _factors_nbytes(factors: tuple[_Factor, ...]) -> int:
+    """The memory a cached tuple of factors holds (shared operators counted once)."""
+    return sum({id(f.Yr): f.nbytes for f in factors if f.nbytes}.values())
 
 
 class HighOrderRunup(RunupModel):
@@ -365,7 +381,7 @@ class HighOrderRunup(RunupModel):
         self._Bq[unbalance[0], 0] = self._Bq[unbalance[1], 1] = 1.0
         for j, dof in enumerate(force):
             self._Bq[dof, 2 + j] = 1.0
-        self._factors: LRU = LRU(CACHE_SIZE, STEP_MAP_SHARE * memory_budget())
+        self._factors: LRU = LRU(CACHE_SIZE, STEP_MAP_SHARE * memory_budget(), _factors_nbytes)
         self._fcond = 1.0
         # the buffers of the fast path: e = [q, p, g (4), F, W q], z (complex, interleaved)
         self._e = np.zeros(3 * n + 4 + len(force))
@@ -392,25 +408,32 @@ class HighOrderRunup(RunupModel):
             Kb = Kb + a * self._Ksdt
             slope = Ks if np.any(Ks) else None
             out = []
+            # a factor's pencil and operators depend on its length alone, not on its node
+            # weights: factors of equal length (CF4's two, a1 + a2 = 1/2 each) share them
+            built: dict[float, _Factor] = {}
             for wts in m.factors:
                 wsum = sum(wts)
                 hf = hs * wsum
+                c = tuple(w / wsum for w in wts)
+                ceff = sum(ci * ti for ci, ti in zip(c, m.nodes))
+                if hf in built:
+                    out.append(built[hf].reweighted(ceff, c))
+                    continue
                 tau = hf / m.approximant.poles[0]
                 S0 = sys.M + tau * Cb + tau * tau * Kb
                 B = tau * (sys.G + Cs) + tau * tau * Ks
                 pencil = make_complex_pencil(S0, B)
                 if pencil is not None:
                     self._fcond = max(self._fcond, pencil.cond)
-                c = tuple(w / wsum for w in wts)
-                ceff = sum(ci * ti for ci, ti in zip(c, m.nodes))
-                out.append(_Factor(hf, m.approximant, ceff, c, pencil, sys.M, Kb, slope,
-                                   self._Bq))
+                built[hf] = _Factor(hf, m.approximant, ceff, c, pencil, sys.M, Kb, slope,
+                                    self._Bq)
+                out.append(built[hf])
             got = self._factors.put(key, tuple(out))
         return got
 
     def stage_factors(self, hs: float, a: float, j: int) -> list[tuple[_Factor, ...]]:
         """The factors of each stage of a substep hs (one stage but for a composed row; the
-        stages of equal length share theirs: runup-6's five stages have two lengths, so four
+        stages of equal length share theirs: runup-6's five stages have two lengths, so two
         pencils per (substep, a, interval), each built once)."""
         return [self.factors(g * hs, a, j) for _, g in self.runup_method.stages]
 
