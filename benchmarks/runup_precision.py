@@ -34,8 +34,17 @@ errors level off near 2e-10 against it: --tight measures against DOP853 at rtol 
 computed here (the damped model: more than 30 CPU minutes on a loaded machine, its
 overdamped modes holding DOP853 to steps of 1e-7 s).
 
+--tight keeps what it computed in --tight-cache (default out/runup_tight/, one .npz per model
+and rtol: the whole q every 1 ms, its wall time and evaluations) and reads it from there on
+the next run. --modal says where an error comes from: the largest errors of runup-4 and
+runup-6 in the undamped modes (V^T M (q - q_ref), V the mass-normalized modes of (K, M)), at
+each h with h omega of each mode, against the tight reference.
+
     python benchmarks/runup_precision.py [--repeats 3] [--damped | --models M ...] [--quick]
-        [--ross] [--json F] [--png F]
+        [--ross] [--tight [--tight-cache DIR]] [--modal] [--json F] [--out DIR]
+
+--out DIR writes DIR/runup_precision.png (error against wall time, a panel per model) and
+DIR/runup_precision.csv (a row per run: model, method, h or rtol or dt, error, time).
 
 Runs in about 5 minutes for rotor_example on the shared machine (Radau at rtol 1e-6 and DOP853
 at 1e-8 are most of it; --quick: fewer points; --ross adds a few seconds a dt).
@@ -119,6 +128,44 @@ def run_ours(c: dict, method: str, h: float, repeats: int) -> tuple[float, float
     return float(np.abs(y - want).max() / c["peak"]), best
 
 
+def trajectory(c: dict, method: str, h: float) -> np.ndarray:
+    """The whole q of ``method`` at substep h (h <= 1 ms) every 1 ms, after each step."""
+    fe = fedata.load(c["name"])
+    r = c["r"]
+    u = r["unbalance_node"]
+    system = FERotorModel(fe, 0.0, probe_node=r["probe_node"], unbalance_node=u).system
+    core = make_runup(method, system, SpeedPieces(fe), fe.Ksdt, h, (fe.dof(u, 0),
+                      fe.dof(u, 1)), (), r["unbalance_magnitude"])
+    H, n = c["dt_out"], system.ndof
+    return np.array([core.advance(H, None, *c["ramp"].state(k * H))[:n].copy()
+                     for k in range(int(round(c["T"] / H)))])
+
+
+def modal(c: dict, hs: dict[str, list[float]], top: int = 3) -> None:
+    """--modal: the largest errors in the undamped modes (module doc), ``top`` of them, of
+    each method at each h, against the tight reference c["q_ref"]."""
+    import scipy.linalg as sla
+
+    fe = fedata.load(c["name"])
+    M, K = fe.M, fe.K
+    lam, V = sla.eigh(0.5 * (K + K.T), M)
+    omega = np.sqrt(np.abs(lam))
+    MV = M @ V
+    p = 4 * c["r"]["probe_node"]
+    print(f"\n{c['name']}: where the error is, the largest errors in the undamped modes "
+          f"(V^T M (q - q_ref), max over time; h omega of each)")
+    for method, hl in hs.items():
+        for h in hl:
+            q = trajectory(c, method, h)
+            dq = q - c["q_ref"][1: len(q) + 1]
+            amp = np.abs(dq @ MV).max(axis=0)
+            e = float(np.abs(dq[:, p: p + 2]).max() / c["peak"])
+            big = np.argsort(amp)[::-1][:top]
+            print(f"  {method:9s} h = {h:.3e}: probe error {e:.2e}; " + ", ".join(
+                f"{omega[k] / (2 * np.pi):.0f} Hz (h omega {h * omega[k]:.2f}) {amp[k]:.1e}"
+                for k in big), flush=True)
+
+
 def run_scipy(c: dict, method: str, rtol: float) -> tuple[float, float, int]:
     r = c["r"]
     t = np.arange(len(c["want"])) * c["dt_out"]
@@ -136,18 +183,32 @@ DECADES = [10.0 ** -k for k in range(2, 11)]  # the front's error levels 1e-2 ..
 TIGHT_RTOL = 1e-12  # --tight: DOP853's rtol for the reference
 
 
-def tighten(c: dict) -> float:
+def tight_reference(c: dict, cache: Path) -> tuple[np.ndarray, float, str]:
+    """DOP853 at TIGHT_RTOL on the case, every 1 ms: (q, its wall time, where it came from),
+    read from ``cache`` if computed before, else computed (minutes) and kept there."""
+    f = cache / f"{c['name']}_rtol{TIGHT_RTOL:g}.npz"
+    t = np.arange(len(c["want"])) * c["dt_out"]
+    if f.is_file():
+        with np.load(f) as z:
+            if z["t"].shape == t.shape and np.array_equal(z["t"], t):
+                return z["q"], float(z["wall"]), f"read from {f}"
+    r = c["r"]
+    out = reference(FE_DIR / f"{c['name']}.npz", c["ramp"], t, unbalance=r["unbalance_node"],
+                    me=r["unbalance_magnitude"], rtol=TIGHT_RTOL, atol_q=1e-22)
+    cache.mkdir(parents=True, exist_ok=True)
+    np.savez(f, t=t, q=out["q"], wall=out["wall"], nfev=out["nfev"])
+    return out["q"], float(out["wall"]), f"computed, kept in {f}"
+
+
+def tighten(c: dict, cache: Path) -> float:
     """Measure against DOP853 at TIGHT_RTOL instead of the stored reference (its stored
     figures re-measured too); say how far apart the two are and return that."""
-    r = c["r"]
-    t0 = time.perf_counter()
-    out = reference(FE_DIR / f"{c['name']}.npz", c["ramp"],
-                    np.arange(len(c["want"])) * c["dt_out"], unbalance=r["unbalance_node"],
-                    me=r["unbalance_magnitude"], rtol=TIGHT_RTOL, atol_q=1e-22)
-    p = r["probe_node"]
-    y = out["q"][:, 4 * p: 4 * p + 2]
+    q, wall, where = tight_reference(c, cache)
+    p = c["r"]["probe_node"]
+    y = q[:, 4 * p: 4 * p + 2]
     c["peak"] = float(np.abs(y).max())
-    print(f"reference: DOP853 at rtol {TIGHT_RTOL:g} ({time.perf_counter() - t0:.0f} s); the "
+    c["q_ref"] = q
+    print(f"reference: DOP853 at rtol {TIGHT_RTOL:g} ({wall:.0f} s, {where}); the "
           f"stored one is {np.abs(c['want'] - y).max() / c['peak']:.2e} of the peak off it")
     stored = float(np.abs(c["want"] - y).max() / c["peak"])
     c["want"] = y
@@ -202,8 +263,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--ross", action="store_true", help="ROSS live at several dt (needs ROSS)")
     ap.add_argument("--tight", action="store_true",
                     help=f"against DOP853 at rtol {TIGHT_RTOL:g} (minutes), not the stored one")
-    ap.add_argument("--json")
-    ap.add_argument("--png")
+    ap.add_argument("--tight-cache", type=Path, default=ROOT / "out" / "runup_tight",
+                    help="where --tight keeps its reference (default out/runup_tight)")
+    ap.add_argument("--modal", action="store_true",
+                    help="the errors in the undamped modes (with --tight's reference)")
+    ap.add_argument("--json", help="the rows as JSON")
+    ap.add_argument("--out", type=Path,
+                    help="write runup_precision.png and runup_precision.csv there")
     args = ap.parse_args(argv)
     names = args.models or ["rotor_example"] + (["rotor_example_with_damping"] if args.damped
                                                 else [])
@@ -233,10 +299,10 @@ def main(argv: list[str] | None = None) -> None:
               f"{c['T']:g} s, probe error vs the reference, max over x, y / peak")
         print(f"{'method':16s} {'h or rtol':>10s} {'error':>10s} {'time [s]':>10s}")
         rows = []
-        if args.tight:
+        if args.tight or args.modal:
             # the stored reference is then a DOP853 point too, at its stored time
             ref = c["r"]["reference"]
-            e = tighten(c)
+            e = tighten(c, args.tight_cache)
             rows.append(dict(model=name, method="scipy DOP853", param=ref["rtol"], error=e,
                              time=ref["wall_time_s"], nfev=ref["nfev"]))
             print(f"{'scipy DOP853':16s} {ref['rtol']:10.1e} {e:10.2e} {ref['wall_time_s']:10.4f}"
@@ -286,28 +352,47 @@ def main(argv: list[str] | None = None) -> None:
             print(f"at 1e-6: runup-4 {t4:.4f} s, {other} {what}")
         front(rows, name)
         front(rows, name, c["dt_out"] * (1 + 1e-12))
+        if args.modal:
+            modal(c, {m: [h for h in hl if h <= c["dt_out"] * (1 + 1e-12)]
+                      for m, hl in hs.items() if m != "runup-midpoint"})
         results += rows
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))
-    if args.png:
-        try:
-            import matplotlib
-            matplotlib.use("Agg")
-            import matplotlib.pyplot as plt
-        except ImportError:
-            print("matplotlib absent: no PNG")
-            return
-        fig, axes = plt.subplots(1, len(names), figsize=(6 * len(names), 4.5), squeeze=False)
-        for ax, name in zip(axes[0], names):
-            for method in dict.fromkeys(r["method"] for r in results if r["model"] == name):
-                pts = sorted((r["time"], r["error"]) for r in results
-                             if r["model"] == name and r["method"] == method)
-                ax.loglog(*zip(*pts), "o-", label=method)
-            ax.set(xlabel="wall time [s]", ylabel="max error / peak", title=name)
-            ax.grid(True, which="both", alpha=0.3)
-            ax.legend()
-        fig.tight_layout()
-        fig.savefig(args.png, dpi=120)
+    if args.out:
+        write_out(results, names, args.out)
+
+
+def write_out(results: list[dict], names: list[str], out: Path) -> None:
+    """--out: runup_precision.csv (every row) and runup_precision.png (a panel per model)."""
+    import csv
+
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "runup_precision.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["model", "method", "h_or_rtol_or_dt", "error", "time_s"])
+        for r in results:
+            w.writerow([r["model"], r["method"], f"{r['param']:.6g}", f"{r['error']:.6e}",
+                        f"{r['time']:.6g}"])
+    print(f"wrote {out / 'runup_precision.csv'}")
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("matplotlib absent: no PNG")
+        return
+    fig, axes = plt.subplots(1, len(names), figsize=(6 * len(names), 4.5), squeeze=False)
+    for ax, name in zip(axes[0], names):
+        for method in dict.fromkeys(r["method"] for r in results if r["model"] == name):
+            pts = sorted((r["time"], r["error"]) for r in results
+                         if r["model"] == name and r["method"] == method)
+            ax.loglog(*zip(*pts), "o-", label=method)
+        ax.set(xlabel="wall time [s]", ylabel="max error / peak", title=name)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "runup_precision.png", dpi=120)
+    print(f"wrote {out / 'runup_precision.png'}")
 
 
 if __name__ == "__main__":

@@ -427,19 +427,20 @@ def test_ferotor_drive_mode_steps_the_method_by_its_parameter(method: str) -> No
             inst.refused(inst.slave.exitInitializationMode, match=("method", "drive = true"))
 
 
-def test_the_built_fmu_steps_runup4(fmu_dir: Path) -> None:
+@pytest.mark.parametrize("method", HIGH)
+def test_the_built_fmu_steps_the_method(fmu_dir: Path, method: str) -> None:
     """The same through the built FERotor.fmu (fmpy, the C layer, the FMU's own copy of the
-    package): method = 'runup-4' in drive mode gives the core's states (relative 1e-12 over
-    100 steps of a ramp through rotor_example's first critical speeds)."""
+    package): the method in drive mode gives the core's states (relative 1e-12 over 100
+    steps of a ramp through rotor_example's first critical speeds)."""
     from fmuhelp import unzip_session
 
     ramp = RR.Ramp((0.0, 0.01), (85.0, 95.0))
     fe = fedata.load("rotor_example")
-    core = _core(fe, "runup-4", 1e-4, unb=2, probe=3, W0=85.0)
+    core = _core(fe, method, 1e-4, unb=2, probe=3, W0=85.0)
     want = _run(core, ramp, 1e-4, 100, (fe.dof(3, 0), fe.dof(3, 1)))
     for fmu in unzip_session(fmu_dir, "FERotor"):
         with fmu.instance() as inst:
-            inst.init(model="rotor_example", drive=True, method="runup-4", h=1e-4,
+            inst.init(model="rotor_example", drive=True, method=method, h=1e-4,
                       unbalance_me=1e-3, unbalance_node=2, probe_node=3)
             rows = []
             for k in range(100):
