@@ -128,17 +128,19 @@ def run_ours(c: dict, method: str, h: float, repeats: int) -> tuple[float, float
     return float(np.abs(y - want).max() / c["peak"]), best
 
 
-def trajectory(c: dict, method: str, h: float) -> np.ndarray:
-    """The whole q of ``method`` at substep h (h <= 1 ms) every 1 ms, after each step."""
+def trajectory(c: dict, method: str, h: float) -> tuple[np.ndarray, int]:
+    """The whole q of ``method`` at substep h after each communication step (as run_ours: H
+    = 1 ms for h <= 1 ms, else H = h), and H in samples of the reference."""
     fe = fedata.load(c["name"])
     r = c["r"]
     u = r["unbalance_node"]
     system = FERotorModel(fe, 0.0, probe_node=r["probe_node"], unbalance_node=u).system
     core = make_runup(method, system, SpeedPieces(fe), fe.Ksdt, h, (fe.dof(u, 0),
                       fe.dof(u, 1)), (), r["unbalance_magnitude"])
-    H, n = c["dt_out"], system.ndof
+    H = c["dt_out"] if h <= c["dt_out"] * (1 + 1e-12) else h
+    n = system.ndof
     return np.array([core.advance(H, None, *c["ramp"].state(k * H))[:n].copy()
-                     for k in range(int(round(c["T"] / H)))])
+                     for k in range(int(round(c["T"] / H)))]), int(round(H / c["dt_out"]))
 
 
 def modal(c: dict, hs: dict[str, list[float]], top: int = 3) -> None:
@@ -156,8 +158,8 @@ def modal(c: dict, hs: dict[str, list[float]], top: int = 3) -> None:
           f"(V^T M (q - q_ref), max over time; h omega of each)")
     for method, hl in hs.items():
         for h in hl:
-            q = trajectory(c, method, h)
-            dq = q - c["q_ref"][1: len(q) + 1]
+            q, every = trajectory(c, method, h)
+            dq = q - c["q_ref"][every::every][: len(q)]
             amp = np.abs(dq @ MV).max(axis=0)
             e = float(np.abs(dq[:, p: p + 2]).max() / c["peak"])
             big = np.argsort(amp)[::-1][:top]
@@ -353,8 +355,7 @@ def main(argv: list[str] | None = None) -> None:
         front(rows, name)
         front(rows, name, c["dt_out"] * (1 + 1e-12))
         if args.modal:
-            modal(c, {m: [h for h in hl if h <= c["dt_out"] * (1 + 1e-12)]
-                      for m, hl in hs.items() if m != "runup-midpoint"})
+            modal(c, {m: hl for m, hl in hs.items() if m != "runup-midpoint"})
         results += rows
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))
