@@ -269,18 +269,26 @@ class ComplexPencil:
         return self.T @ ((self.Y @ b) / (1.0 + W * self.lam))
 
 
-def make_complex_pencil(S0: np.ndarray, B: np.ndarray) -> ComplexPencil | None:
+def null_space(B: np.ndarray) -> np.ndarray:
+    """An orthonormal basis of B's null space (columns) from its SVD: a singular value below
+    n eps of the largest is zero to working precision (runup.make_pencil's rule)."""
+    n = B.shape[0]
+    _, s, Vh = np.linalg.svd(B)
+    smax = float(s.max()) if s.size else 0.0
+    return Vh[s <= n * np.finfo(float).eps * smax].conj().T if smax > 0 else np.eye(n)
+
+
+def make_complex_pencil(S0: np.ndarray, B: np.ndarray, null: np.ndarray | None = None
+                        ) -> ComplexPencil | None:
     """The decomposition of S0^-1 B (complex), or None when it cannot be used (defective or ill
     conditioned: cond(T) > PENCIL_COND_MAX, runup.py's limit). B's null space (eigenvalue 0,
     a multiple one: G and the speed slopes act on few dofs) is taken as an orthonormal basis
-    from B's SVD, as runup.make_pencil does (eig's vectors of a multiple eigenvalue may be
-    nearly dependent)."""
+    (``null``, else :func:`null_space` of B), as runup.make_pencil does (eig's vectors of a
+    multiple eigenvalue may be nearly dependent)."""
     n = S0.shape[0]
     lu = sla.lu_factor(S0)
     A = sla.lu_solve(lu, B)
-    _, s, Vh = np.linalg.svd(B)
-    smax = float(s.max()) if s.size else 0.0
-    null = Vh[s <= n * np.finfo(float).eps * smax].conj().T if smax > 0 else np.eye(n)
+    null = null_space(B) if null is None else null
     n0 = null.shape[1]
     lam, V = np.linalg.eig(A)
     keep = np.sort(np.argsort(np.abs(lam), kind="stable")[n0:])
@@ -383,6 +391,7 @@ class HighOrderRunup(RunupModel):
             self._Bq[dof, 2 + j] = 1.0
         self._factors: LRU = LRU(CACHE_SIZE, STEP_MAP_SHARE * memory_budget(), _factors_nbytes)
         self._fcond = 1.0
+        self._nulls: dict[int, np.ndarray] = {}  # per grid interval (:meth:`_null`)
         # the buffers of the fast path: e = [q, p, g (4), F, W q], z (complex, interleaved)
         self._e = np.zeros(3 * n + 4 + len(force))
         self._nf = len(force)
@@ -422,13 +431,23 @@ class HighOrderRunup(RunupModel):
                 tau = hf / m.approximant.poles[0]
                 S0 = sys.M + tau * Cb + tau * tau * Kb
                 B = tau * (sys.G + Cs) + tau * tau * Ks
-                pencil = make_complex_pencil(S0, B)
+                pencil = make_complex_pencil(S0, B, None if slope is not None else
+                                             self._null(j, sys.G + Cs))
                 if pencil is not None:
                     self._fcond = max(self._fcond, pencil.cond)
                 built[hf] = _Factor(hf, m.approximant, ceff, c, pencil, sys.M, Kb, slope,
                                     self._Bq)
                 out.append(built[hf])
             got = self._factors.put(key, tuple(out))
+        return got
+
+    def _null(self, j: int, GC: np.ndarray) -> np.ndarray:
+        """The null space of B = tau (G + Cs_j) on an interval without a stiffness slope: that
+        of the real G + Cs_j whatever tau (so one real SVD per interval, for every substep
+        length and acceleration)."""
+        got = self._nulls.get(j)
+        if got is None:
+            got = self._nulls[j] = null_space(GC)
         return got
 
     def stage_factors(self, hs: float, a: float, j: int) -> list[tuple[_Factor, ...]]:
