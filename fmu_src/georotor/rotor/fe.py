@@ -51,13 +51,14 @@ from .model import DERIVED_MAX, EXTRAPOLATE, HOLD, RotorModel
 from .runup import ERROR, SpeedPieces, check_outside_grid
 from .runup_methods import RUNUP_METHODS, make_runup
 from .sparse import DENSE_MAX_STATES, MidpointModel
-from .torque import TorqueModel
+from .torque import TORQUE_METHODS, TorqueModel
 
 MODAL = "modal-strang"
 # FERotor.fmu's default method: the most accurate one of the mode at the cost of midpoint
 # (resolve_method).
 AUTO = "auto"
-FE_METHODS = (AUTO,) + tuple(sorted(METHODS)) + (MODAL,) + tuple(RUNUP_METHODS)
+FE_METHODS = (AUTO,) + tuple(sorted(METHODS)) + (MODAL,) + tuple(RUNUP_METHODS) + tuple(
+    m for m in TORQUE_METHODS if m not in METHODS)
 # A node parameter of this value takes the model file's own node (its probe_node or
 # unbalance_node; force_node: the probe's node).
 MODEL_DEFAULT = -1
@@ -113,9 +114,10 @@ PORT_CORES = 2
 
 def fe_method(name: str) -> str:
     """A method name for an FE rotor: every core method, plus ``modal-strang``, the run-up
-    methods (:data:`georotor.rotor.runup_methods.RUNUP_METHODS`, drive = true) and ``auto``
+    methods (:data:`georotor.rotor.runup_methods.RUNUP_METHODS`, drive = true), the torque
+    shaft's (:data:`georotor.rotor.torque.TORQUE_METHODS`) and ``auto``
     (:func:`resolve_method`)."""
-    if name in (AUTO, MODAL) or name in RUNUP_METHODS:
+    if name in (AUTO, MODAL) or name in RUNUP_METHODS or name in TORQUE_METHODS:
         return name
     try:
         return get_method(name).name
@@ -139,7 +141,9 @@ def resolve_method(method: str, drive: bool = False, shaft: str = PRESCRIBED,
       benchmarks/runup_precision.py, docs/benchmarks.md). It keeps dense operators and refuses
       models above DENSE_MAX_STATES states: ``midpoint`` (runup-midpoint, whose banded LU path
       serves them) there;
-    * shaft = "torque": ``midpoint``, the torque shaft's only scheme (georotor.rotor.torque).
+    * shaft = "torque": ``midpoint``, the torque shaft's energy-keeping midpoint scheme
+      (georotor.rotor.torque; torque-4 and torque-6 are its compositions: on the motor start
+      they pay for their order only below 1e-6 of the peak, benchmarks/torque_precision.py).
     """
     if method != AUTO:
         return method
@@ -215,8 +219,9 @@ class FERotorModel:
     keeps the modes of the model with the start's linearizations for every later one.
 
     ``shaft``: PRESCRIBED, or TORQUE_SHAFT: the speed and angle are states
-    (:mod:`georotor.rotor.torque`, midpoint only), starting at Omega and angle 0, ``J`` the
-    polar moment (J_FROM_MODEL: the model file's Ip); the inputs ``torque`` and
+    (:mod:`georotor.rotor.torque`: method midpoint, torque-4 or torque-6), starting at Omega
+    and angle 0, ``J`` the polar moment (J_FROM_MODEL: the model file's Ip); the inputs
+    ``torque`` and
     ``torque_inertia`` of :meth:`advance`; ``input_mode`` EXTRAPOLATE extrapolates the torque
     and the forces linearly from the last two communication points (second order in H).
     """
@@ -265,6 +270,18 @@ class FERotorModel:
         probe, unb, fnode = resolve_nodes(fe, probe_node, unbalance_node, force_node)
         self.nodes = {"probe_node": probe, "unbalance_node": unb, "force_node": fnode}
         release = (p["release_Fx"], p["release_Fy"])
+        if shaft == TORQUE_SHAFT and not self.drive and self.method not in TORQUE_METHODS:
+            raise GeorotorError("method", f"shaft = 'torque' steps the coupled rotation and "
+                                f"lateral motion with its energy-keeping scheme, the "
+                                f"{RUNUP_METHOD!r} rule's, or its compositions: method must "
+                                f"be one of {', '.join(TORQUE_METHODS)} (no exact flow "
+                                f"exists: the coupling is nonlinear); got {self.method!r}")
+        if shaft != TORQUE_SHAFT and self.method in TORQUE_METHODS and \
+                self.method != RUNUP_METHOD:
+            raise GeorotorError("method", f"{self.method!r} steps the torque-driven shaft "
+                                f"(shaft = 'torque'); with shaft = {shaft!r} take a core "
+                                f"method, or a run-up method ({', '.join(RUNUP_METHODS)}) "
+                                "with drive = true")
         if self.drive and self.method != RUNUP_METHOD and self.method not in RUNUP_METHODS:
             raise GeorotorError("method", f"drive = true steps the run-up equation (G scaled "
                                 f"by the speed input, K(W), C(W), W' Ksdt) with a run-up "
@@ -287,11 +304,6 @@ class FERotorModel:
                 raise GeorotorError("drive", "shaft = 'torque' makes the speed a state driven "
                                     "by the input torque; drive = true would prescribe it: "
                                     "use one of them")
-            if self.method != RUNUP_METHOD:
-                raise GeorotorError("method", f"shaft = 'torque' steps the coupled rotation "
-                                    f"and lateral motion with its energy-keeping scheme, the "
-                                    f"{RUNUP_METHOD!r} rule's (no exact flow exists: the "
-                                    f"coupling is nonlinear); got {self.method!r}")
             J = check_J(J)
             if J == J_FROM_MODEL:
                 if not math.isfinite(fe.Ip):
@@ -370,8 +382,8 @@ class FERotorModel:
             core: RotorModel = TorqueModel(
                 system, SpeedPieces(fe), self.h, (fe.dof(unb, 0), fe.dof(unb, 1)), dofs,
                 self._me, self._phase, self.J, self.outside_grid, W, fe.grid_text(),
-                extrapolate=self._input_mode == EXTRAPOLATE)
-            stepped = "torque shaft (midpoint)"
+                extrapolate=self._input_mode == EXTRAPOLATE, method=self.method)
+            stepped = f"torque shaft ({self.method})"
         elif self.drive:
             core = make_runup(
                 self.runup_method, system, SpeedPieces(fe), fe.Ksdt, self.h,

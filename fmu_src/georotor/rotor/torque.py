@@ -83,6 +83,7 @@ speed is W0 + T t / J exactly (the iteration's first iterate).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sps
@@ -102,6 +103,70 @@ TORQUE_ULPS = 4.0
 # round-off: beyond it the step is refused, naming J).
 TORQUE_ITERATIONS = 30
 TORQUE = {"J": POSITIVE}
+
+
+def suzuki(base: tuple[float, ...], order: int) -> tuple[float, ...]:
+    """Suzuki's fractal composition (Suzuki, Phys. Lett. A 146 (1990) 319; Hairer, Lubich &
+    Wanner, Geometric Numerical Integration, Section II.4) of a symmetric method of even
+    ``order`` p, given as its stages ``base`` (fractions of its substep): five substeps g, g,
+    1 - 4 g, g, g of it, with 4 g + (1 - 4 g) = 1 (consistency) and 4 g^(p+1) + (1 - 4 g)^(p+1)
+    = 0 (the leading error term of a symmetric method is odd, of degree p + 1: the five cancel
+    it), so g = 1/(4 - 4^(1/(p+1))); the result is symmetric, of order p + 2."""
+    g = 1.0 / (4.0 - 4.0 ** (1.0 / (order + 1)))
+    return tuple(a * b for a in (g, g, 1.0 - 4.0 * g, g, g) for b in base)
+
+
+@dataclass(frozen=True)
+class TorqueMethod:
+    """A torque-shaft method: the midpoint substep of the module doc composed with itself at
+    the fractions ``composition`` of the substep (in the order they act), its ``order`` and
+    what it keeps (module doc)."""
+
+    name: str
+    order: int
+    composition: tuple[float, ...]
+    keeps: str
+
+    @property
+    def stages(self) -> tuple[tuple[float, float], ...]:
+        """(offset, fraction) of each stage within the substep, in order."""
+        out, off = [], 0.0
+        for g in self.composition:
+            out.append((off, g))
+            off += g
+        return tuple(out)
+
+    def stability(self, z: complex) -> complex:
+        """The substep's map on a mode y' = lambda y, z = h lambda: the product of the
+        midpoint's R(g z) = (1 + g z/2) / (1 - g z/2) over the stages."""
+        out = 1.0 + 0j
+        for g in self.composition:
+            out *= (1 + 0.5 * g * z) / (1 - 0.5 * g * z)
+        return out
+
+
+TORQUE_4 = suzuki((1.0,), 2)  # g = 1/(4 - 4^(1/3)) = 0.4145, 1 - 4 g = -0.6580
+TORQUE_METHODS: dict[str, TorqueMethod] = {m.name: m for m in (
+    TorqueMethod("midpoint", 2, (1.0,),
+                 "the discrete energy balance term by term every substep (exactly); "
+                 "symmetric; A-stable"),
+    TorqueMethod("torque-4", 4, TORQUE_4,
+                 "the discrete energy balance of every stage (exactly), so over the substep "
+                 "as their sum; symmetric; |R| <= 1 on the real axis but in a sliver around "
+                 "h lambda = 2/(1 - 4 g) = -3.04, |R(iy)| = 1 (not A-stable)"),
+    TorqueMethod("torque-6", 6, suzuki(TORQUE_4, 4),
+                 "the discrete energy balance of every stage (exactly); symmetric; |R| <= 1 "
+                 "on the real axis but in two slivers around h lambda = -8.15 and -9.80, "
+                 "|R(iy)| = 1 (not A-stable)"),
+)}
+
+
+def get_torque_method(name: str) -> TorqueMethod:
+    try:
+        return TORQUE_METHODS[name]
+    except KeyError:
+        raise GeorotorError("method", f"unknown torque-shaft method {name!r}; known: "
+                            f"{', '.join(TORQUE_METHODS)}") from None
 
 
 class _Sparse:
@@ -130,7 +195,9 @@ class TorqueModel(RunupModel):
     def __init__(self, system, pieces: SpeedPieces, h: float, unbalance: tuple[int, int],
                  force: tuple[int, ...], me: float, phase: float, J: float,
                  outside_grid: str = HOLD, W0: float = 0.0, grid_text: str = "",
-                 phi0: float = 0.0, extrapolate: bool = False) -> None:
+                 phi0: float = 0.0, extrapolate: bool = False,
+                 method: str = "midpoint") -> None:
+        self.torque_method = get_torque_method(method)
         self.J = TORQUE["J"].check("J", J)
         self.phi = float(phi0)  # (before the base's init: its snapshots carry it)
         # extrapolate: the torque and forces linear over a step from the last two
@@ -142,6 +209,7 @@ class TorqueModel(RunupModel):
                          grid_text)
         self._Gs, self._Ms = _Sparse(system.G), _Sparse(system.M)
         self._ud = unbalance
+        self._w = np.empty(system.ndof)  # hs vm, what the pencil's fast path writes (_stage)
         self._Bf = self.force_B[system.ndof:]  # the force inputs on p
         self._undo = self._snapshot()
 
@@ -207,10 +275,7 @@ class TorqueModel(RunupModel):
         W_ok = self._prepare(H, 0.0, self.pieces.locate(self.W))[3]
         if abs(self.W) > W_ok:
             self.check_work(N, hs, abs(self.W), self.rate(self.W, 0.0), self._cond_max)
-        sysm, n = self.system, self.system.ndof
-        G, Mp, pieces, Bf = self._Gs, self._Ms, self.pieces, self._Bf
-        me, ix, iy = self.me, self._ud[0], self._ud[1]
-        half = 0.5 * hs
+        sysm, n, Bf = self.system, self.system.ndof, self._Bf
         Fa = np.asarray(F, float)
         f = Bf @ Fa  # the forces on p at the step's start
         sT, sf = 0.0, None  # the slopes of the torque and the forces (extrapolate)
@@ -220,73 +285,16 @@ class TorqueModel(RunupModel):
             sf = Bf @ ((Fa - np.asarray(self._F_prev, float)) / dt)
         q = self.x[:n].copy()
         p = self.x[n:].copy()
-        v0 = sysm.Minv @ p  # then v1 = 2 vm - v0 each substep (M v1 = p1 in exact arithmetic)
+        v0 = sysm.Minv @ p  # then v1 = 2 vm - v0 each stage (M v1 = p1 in exact arithmetic)
         W, phi = self.W, self.phi
-        cos, sin, phase = math.cos, math.sin, self.phase
-        ulps = TORQUE_ULPS
-        w = np.empty(n)  # hs vm, what the pencil's fast path writes
-        divide, add = np.divide, np.add
+        stages = self.torque_method.stages
+        stage = self._stage
         for k in range(N):
-            tm = (k + 0.5) * hs  # the substep's midpoint, from the step's start
-            Tm = T + sT * tm
-            c0 = p + half * (f if sf is None else f + tm * sf)
-            Gq0, Gv0 = G(q), G(v0)
-            Kq = {}  # K(W) q = Kb_j q + W Ks_j q on interval j
-            th0 = phi + phase
-            U0x, U0y = -sin(th0), cos(th0)
-            # the first iterate: without the coupling (Q = 0: the exact answer of a balanced
-            # rotor at rest; a predictor from the last substeps' Q saves little, Q carries the
-            # fast modes)
-            W1 = W + hs * Tm / Jt
-            for _ in range(TORQUE_ITERATIONS):
-                Wm, dW = 0.5 * (W + W1), W1 - W
-                j = pieces.locate(Wm)
-                got = Kq.get(j)
-                if got is None:
-                    got = Kq[j] = self._stiffness_parts(q, j)
-                pl = self.plan(hs, j)
-                d = hs * Wm  # th1 - th0
-                th1, thm = th0 + d, th0 + 0.5 * d
-                s = 1.0 if d == 0.0 else sin(0.5 * d) / (0.5 * d)  # sinc(d / 2)
-                dux, duy = -s * cos(thm), -s * sin(thm)  # dU/dth, divided difference
-                Utx, Uty = 0.5 * (U0x - sin(th1)), 0.5 * (U0y + cos(th1))
-                Kqm = got[0] if got[1] is None else got[0] + Wm * got[1]
-                b = c0 - half * Kqm - (0.25 * dW) * Gq0 - (0.125 * hs * dW) * Gv0
-                b[ix] -= 0.5 * me * (dW * Utx + Wm * d * dux)
-                b[iy] -= 0.5 * me * (dW * Uty + Wm * d * duy)
-                kernel = pl.kernel
-                if kernel is not None:  # S(Wm)^-1 b in place (georotor.rotor.runup.Pencil)
-                    Ydot, hTdot, inv_c, inv_r, y, yc, yr, tc, tr, nr = kernel
-                    Ydot(b, out=y)
-                    divide(yc, add(inv_c, Wm, out=tc), out=yc)
-                    if nr:
-                        divide(yr, add(inv_r, Wm, out=tr), out=yr)
-                    hTdot(y, out=w)
-                    vm = w / hs
-                else:
-                    vm = pl.solve(Wm, b)
-                dv = 2.0 * (vm - v0)
-                # Q = -qm^T N dv - me Ut^T dv - (h dW / 4) me dUdth^T dv, N = -G/2, qm = q +
-                # h/2 vm
-                Q = (-0.5 * float((Gq0 + half * G(vm)) @ dv)
-                     - me * (Utx * dv[ix] + Uty * dv[iy])
-                     - 0.25 * hs * dW * me * (dux * dv[ix] + duy * dv[iy]))
-                W_next = W + (hs * Tm + Q) / Jt
-                done = abs(W_next - W1) <= ulps * math.ulp(max(abs(W1), 1.0))
-                W1 = W_next
-                if done:
-                    break
-            else:
-                raise GeorotorError("J", f"the speed iteration did not settle in "
-                                    f"{TORQUE_ITERATIONS} iterates: the coupling's inertia "
-                                    f"is not small against J = {Jt:g} kg.m2 (check J, "
-                                    "torque_inertia and unbalance_me)")
-            self._cond_max = max(self._cond_max, pl.cond)
-            q = q + hs * vm
-            p = 2.0 * Mp(vm) - p
-            v0 = 2.0 * vm - v0
-            phi = phi + hs * 0.5 * (W + W1)
-            W = W1
+            for off, g in stages:
+                # the stage's midpoint, from the step's start ((k + 0.5) hs for midpoint)
+                tm = (k + off + 0.5 * g) * hs
+                fm = f if sf is None else f + tm * sf
+                q, p, v0, W, phi = stage(q, p, v0, W, phi, g * hs, T + sT * tm, fm, Jt)
         x = np.concatenate([q, p])
         norm = math.sqrt(float(x.dot(x)))
         bounded = norm <= self._x_cert
@@ -301,6 +309,92 @@ class TorqueModel(RunupModel):
         self.W, self.phi = W, phi
         self._synced = None
         return x
+
+    def substep(self, x: np.ndarray, W: float, phi: float, hs: float, T: float,
+                F: list[float], JT: float = 0.0) -> list[tuple[np.ndarray, float, float]]:
+        """One substep hs of the method from the state (x, W, phi) with the torque T and the
+        force inputs F held (hs may be negative: the symmetry test steps back): the states
+        (x, W, phi) after each stage, in order (the last one the substep's end), by the
+        stepper's own stages. The model's state is unchanged."""
+        n = self.system.ndof
+        q, p = np.array(x[:n], float), np.array(x[n:], float)
+        v0 = self.system.Minv @ p
+        f = self._Bf @ np.asarray(F, float)
+        out = []
+        for _, g in self.torque_method.stages:
+            q, p, v0, W, phi = self._stage(q, p, v0, W, phi, g * hs, T, f, self.J + JT)
+            out.append((np.concatenate([q, p]), W, phi))
+        return out
+
+    def _stage(self, q: np.ndarray, p: np.ndarray, v0: np.ndarray, W: float, phi: float,
+               hs: float, Tm: float, fm: np.ndarray, Jt: float
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
+        """One midpoint substep hs (the module doc's scheme; hs may be negative: a composed
+        method's middle stage, the symmetry test) from (q, p, v0 = M^-1 p, W, phi) with the
+        torque Tm and the forces on p fm at its midpoint, J + JT = Jt: the new (q, p, v0, W,
+        phi). The model's state is unchanged (the pencil of hs is made and cached)."""
+        G, Mp, pieces = self._Gs, self._Ms, self.pieces
+        me, ix, iy = self.me, self._ud[0], self._ud[1]
+        cos, sin = math.cos, math.sin
+        ulps = TORQUE_ULPS
+        w = self._w  # hs vm, what the pencil's fast path writes
+        divide, add = np.divide, np.add
+        half = 0.5 * hs
+        c0 = p + half * fm
+        Gq0, Gv0 = G(q), G(v0)
+        Kq = {}  # K(W) q = Kb_j q + W Ks_j q on interval j
+        th0 = phi + self.phase
+        U0x, U0y = -sin(th0), cos(th0)
+        # the first iterate: without the coupling (Q = 0: the exact answer of a balanced
+        # rotor at rest; a predictor from the last substeps' Q saves little, Q carries the
+        # fast modes)
+        W1 = W + hs * Tm / Jt
+        for _ in range(TORQUE_ITERATIONS):
+            Wm, dW = 0.5 * (W + W1), W1 - W
+            j = pieces.locate(Wm)
+            got = Kq.get(j)
+            if got is None:
+                got = Kq[j] = self._stiffness_parts(q, j)
+            pl = self.plan(hs, j)
+            d = hs * Wm  # th1 - th0
+            th1, thm = th0 + d, th0 + 0.5 * d
+            s = 1.0 if d == 0.0 else sin(0.5 * d) / (0.5 * d)  # sinc(d / 2)
+            dux, duy = -s * cos(thm), -s * sin(thm)  # dU/dth, divided difference
+            Utx, Uty = 0.5 * (U0x - sin(th1)), 0.5 * (U0y + cos(th1))
+            Kqm = got[0] if got[1] is None else got[0] + Wm * got[1]
+            b = c0 - half * Kqm - (0.25 * dW) * Gq0 - (0.125 * hs * dW) * Gv0
+            b[ix] -= 0.5 * me * (dW * Utx + Wm * d * dux)
+            b[iy] -= 0.5 * me * (dW * Uty + Wm * d * duy)
+            kernel = pl.kernel
+            if kernel is not None:  # S(Wm)^-1 b in place (georotor.rotor.runup.Pencil)
+                Ydot, hTdot, inv_c, inv_r, y, yc, yr, tc, tr, nr = kernel
+                Ydot(b, out=y)
+                divide(yc, add(inv_c, Wm, out=tc), out=yc)
+                if nr:
+                    divide(yr, add(inv_r, Wm, out=tr), out=yr)
+                hTdot(y, out=w)
+                vm = w / hs
+            else:
+                vm = pl.solve(Wm, b)
+            dv = 2.0 * (vm - v0)
+            # Q = -qm^T N dv - me Ut^T dv - (h dW / 4) me dUdth^T dv, N = -G/2, qm = q +
+            # h/2 vm
+            Q = (-0.5 * float((Gq0 + half * G(vm)) @ dv)
+                 - me * (Utx * dv[ix] + Uty * dv[iy])
+                 - 0.25 * hs * dW * me * (dux * dv[ix] + duy * dv[iy]))
+            W_next = W + (hs * Tm + Q) / Jt
+            done = abs(W_next - W1) <= ulps * math.ulp(max(abs(W1), 1.0))
+            W1 = W_next
+            if done:
+                break
+        else:
+            raise GeorotorError("J", f"the speed iteration did not settle in "
+                                f"{TORQUE_ITERATIONS} iterates: the coupling's inertia "
+                                f"is not small against J = {Jt:g} kg.m2 (check J, "
+                                "torque_inertia and unbalance_me)")
+        self._cond_max = max(self._cond_max, pl.cond)
+        return (q + hs * vm, 2.0 * Mp(vm) - p, 2.0 * vm - v0, W1,
+                phi + hs * 0.5 * (W + W1))
 
     def _stiffness_parts(self, q: np.ndarray, j: int) -> tuple[np.ndarray, np.ndarray | None]:
         """(Kb_j q, Ks_j q or None) on interval j: K(W) q = Kb_j q + W Ks_j q."""
