@@ -246,23 +246,45 @@ def test_the_stepper_amplifies_a_real_mode_by_the_stability_function(modes: Path
     """From the states: one substep h of a velocity mode v' = -c v (C = 1: h lambda = -h) and
     of an undamped oscillator (omega = 1: h lambda = +-i h) multiplies v by R(-h) (the
     closed form: > 1 in the sliver, e.g. 1.71 at h lambda = -3.03 for torque-4, <= 1 off it)
-    and keeps the oscillator's energy (|R(i h)| = 1), to 1e-12."""
+    and keeps the oscillator's energy (|R(i h)| = 1), to 1e-12. FERotor refuses an h in the
+    sliver (naming h and the method), and takes the others."""
     m = TORQUE_METHODS[method]
     fe = load(modes)
+    core = FERotorModel(fe, 0.0, method, 0.1, shaft="torque", J=-1.0, unbalance_me=0.0).core
     for z in ((-0.5, -3.03, -3.1, -40.0) if method == "torque-4" else (-0.5, -8.0, -9.8, -40.0)):
         h = -z
-        core = FERotorModel(fe, 0.0, method, h, shaft="torque", J=-1.0,
-                            unbalance_me=0.0).core
         x = np.zeros(16)
         x[8:] = 1.0  # p = v = 1 on every dof, q = 0
         x1 = core.substep(x, 0.0, 0.0, h, 0.0, (0.0, 0.0))[-1][0]
         got = x1[8:12]
         want = m.stability(z).real
         assert np.abs(got - want).max() <= 1e-12 * max(1.0, abs(want)), (z, got, want)
-        assert (abs(want) > 1.0) == (method == "torque-4" and z == -3.03 or
-                                     method == "torque-6" and z in (-8.0, -9.8))
+        grows = method == "torque-4" and z == -3.03 or method == "torque-6" and z in (-8.0, -9.8)
+        assert (abs(want) > 1.0) == grows
         e = 0.5 * (x1[4:8] ** 2 + x1[12:] ** 2)  # the oscillators' energy, 1/2 at the start
         assert np.abs(e - 0.5).max() <= 1e-12
+        if grows:
+            with pytest.raises(GeorotorError) as err:
+                FERotorModel(fe, 0.0, method, h, shaft="torque", J=-1.0)
+            assert err.value.variable == "h" and method in str(err.value)
+        else:
+            FERotorModel(fe, 0.0, method, h, shaft="torque", J=-1.0)
+
+
+def test_a_stored_models_mode_in_the_sliver_is_refused() -> None:
+    """rotor_example_with_damping at MotorStart's h = 1.25e-5 s: the real mode at -2.44e5 1/s
+    has h lambda = -3.052 at rest, in torque-4's sliver: refused naming h and torque-4, also a
+    communication step whose substep lands there; midpoint and torque-4 at h = 5e-5 s step."""
+    fe = load("rotor_example_with_damping")
+    with pytest.raises(GeorotorError, match="torque-4.*1.25e-05") as e:
+        torque_model(fe, "torque-4", h=1.25e-5)
+    assert e.value.variable == "h" and "-3.05" in str(e.value)
+    torque_model(fe, "midpoint", h=1.25e-5)
+    m = torque_model(fe, "torque-4", h=5e-5)
+    before = m.get_state()
+    with pytest.raises(GeorotorError, match="1.25e-05") as e:
+        m.advance(1.25e-5, torque=1.0)  # one substep of 1.25e-5 s
+    assert e.value.variable == "h" and m.get_state() == before
 
 
 # --- FERotor, its FMU, ports, bad input ----------------------------------------------------

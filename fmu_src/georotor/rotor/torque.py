@@ -78,6 +78,55 @@ W' = 0 (J infinite) the midpoint rule at the constant speed, with the unbalance'
 the substep in place of its midpoint value (a factor sinc(h W / 2), a second-order difference
 from the run-up scheme's step); a balanced rotor at rest (me = 0, q = 0) stays at rest and its
 speed is W0 + T t / J exactly (the iteration's first iterate).
+
+Higher order: the substep composed (:data:`TORQUE_METHODS`, a row each)
+-----------------------------------------------------------------------
+``midpoint`` is the scheme above, one stage a substep. ``torque-4`` composes it as Suzuki's
+five substeps g h, g h, (1 - 4 g) h, g h, g h, g = 1/(4 - 4^(1/3)) = 0.4145, 1 - 4 g = -0.6580
+(:func:`suzuki`; Hairer, Lubich & Wanner, Geometric Numerical Integration, II.4): a symmetric
+method of order 2 composed so that its odd third-order error cancels, order 4. ``torque-6``
+composes torque-4 the same way, g = 1/(4 - 4^(1/5)) = 0.3731: 25 stages, order 6. Each stage
+is the midpoint substep above at its own length (its torque and forces at the stage's
+midpoint, each from where the last ended), so its own pencil S(W) (torque-4: lengths g h and
+(1 - 4 g) h; torque-6: four lengths; built once per grid interval and cached). The speed runs
+back within a substep (the negative stage) but the stages stay inside it (torque-4: at 0,
+0.41, 0.83, 0.17, 0.59, 1 of it). What they keep (in exact arithmetic; tests/
+test_torque_high.py checks each from the states):
+
+1. the discrete energy balance above, exactly, for every stage, so over the substep E1 - E0
+   is the sum of the stages' terms (the balance telescopes), to round-off;
+2. symmetry: a palindrome of symmetric stages, so the substep by h followed by the substep by
+   -h from where it ended is the identity;
+3. order 4 (6) against DOP853 on the monolithic equations; across a grid speed of K(W), C(W)
+   (a kink: the speed is not known ahead, so no stage is cut there) the local error there is
+   second order, as the midpoint's;
+4. a balanced rotor at rest stays at rest and ramps as W0 + T t / J (every stage's first
+   iterate is exact).
+
+Not kept: A-stability. The midpoint's R(z) = (1 + z/2)/(1 - z/2) has its pole at z = 2; on
+the negative stage, z = (1 - 4 g) h lambda, so a real eigenvalue lambda < 0 meets it at h
+lambda = 2/(1 - 4 g) = -3.0397, and torque-4's map of a mode, R4(z) = R(g z)^4 R((1 - 4 g) z),
+exceeds 1 in modulus exactly on the sliver h lambda in (-3.0552, -3.0228) of the negative real
+axis (the roots of |R4| = 1 beside the pole; |R4| = 1.71 at -3.03, unbounded at the pole). Off
+it |R4| <= 1 on the whole negative real axis (the four positive stages' damping outweighs the
+negative one's growth: for h lambda -> -inf, log |R4| ~ (4/|h lambda|)(1/|1 - 4 g| - 4/g) <
+0), and |R4(iy)| = 1 (every stage keeps the quadratic invariants). torque-6 has two slivers,
+around its negative stages' poles: h lambda in (-9.8503, -9.7429) and (-8.4210, -7.8429).
+Complex eigenvalues are not in danger (the pole is on the real axis).
+Which stored models' modes can meet a sliver: rotor_example_with_damping has 148 real
+overdamped eigenvalues at rest, -1.0e5 to -7.3e6 1/s (fewer as the speed rises: 34 at 100
+rad/s, 18 at 300, the gyroscopic coupling pairing them into complex ones), so h between 4.1e-7
+and 3.1e-5 s can put one in torque-4's sliver: at MotorStart's h = 1.25e-5 s the mode at
+-2.44e5 1/s has h lambda = -3.052 at rest, |R4| = 1.26 a substep (the speed iteration then
+fails within the first step of a start). rotor_example has no real eigenvalue at 0, 100 or
+300 rad/s; compressor_example has eight at its lowest grid speed 419 rad/s (-860 to -5000 1/s:
+h between 6.0e-4 and 3.6e-3 s) and none at 785 or 1152 rad/s. What the method does: a composed
+method refuses (GeorotorError naming h and method) a substep length that puts h lambda of a
+mode of the lateral system at the start speed where |R| > 1 + SLIVER_TOL (the eigenvalues of
+the state matrix, once per core, on models up to SLIVER_CHECK_MAX_STATES states; each new
+substep length checked once). A real mode that moves into a sliver as the speed changes is not
+caught: the speed iteration's failure then says it may be the sliver, or the mode grows while
+it is there. Take midpoint, which is A-stable, where that can happen.
 """
 
 from __future__ import annotations
@@ -103,6 +152,14 @@ TORQUE_ULPS = 4.0
 # round-off: beyond it the step is refused, naming J).
 TORQUE_ITERATIONS = 30
 TORQUE = {"J": POSITIVE}
+# A composed method's map |R(h lambda)| of a mode above 1 + this is growth (the sliver, module
+# doc), refused: the dense eigenvalues carry a relative error of order n eps times their
+# condition, which moves |R| by far less than this except within 1e-8 of the sliver's ends,
+# where the growth is below 1e-8 a substep anyway.
+SLIVER_TOL = 1e-8
+# ... and checked on models up to this many states: one dense eigenvalue problem of the state
+# matrix at the start, O(n^3) like the pencils of the first step (a few seconds at 1000)
+SLIVER_CHECK_MAX_STATES = 1000
 
 
 def suzuki(base: tuple[float, ...], order: int) -> tuple[float, ...]:
@@ -143,6 +200,7 @@ class TorqueMethod:
         for g in self.composition:
             out *= (1 + 0.5 * g * z) / (1 - 0.5 * g * z)
         return out
+
 
 
 TORQUE_4 = suzuki((1.0,), 2)  # g = 1/(4 - 4^(1/3)) = 0.4145, 1 - 4 g = -0.6580
@@ -211,6 +269,13 @@ class TorqueModel(RunupModel):
         self._ud = unbalance
         self._w = np.empty(system.ndof)  # hs vm, what the pencil's fast path writes (_stage)
         self._Bf = self.force_B[system.ndof:]  # the force inputs on p
+        # the lateral system's eigenvalues at the start speed, for the sliver check of a
+        # composed method (each new substep length checked once: _check_sliver)
+        self._lam = None
+        self._checked: set[float] = set()
+        if len(self.torque_method.composition) > 1 and system.n <= SLIVER_CHECK_MAX_STATES:
+            self._lam = np.linalg.eigvals(system.A)
+            self._check_sliver(self.h)
         self._undo = self._snapshot()
 
     # --- state ----------------------------------------------------------------------------
@@ -272,8 +337,17 @@ class TorqueModel(RunupModel):
             raise GeorotorError("torque_inertia", f"J + torque_inertia must be > 0 (the "
                                 f"rotating inertia), got {self.J:g} + {JT:g}")
         N, hs = self.substep_count(H)
-        W_ok = self._prepare(H, 0.0, self.pieces.locate(self.W))[3]
-        if abs(self.W) > W_ok:
+        j = self.pieces.locate(self.W)
+        method = self.torque_method
+        if method.composition == (1.0,):
+            W_ok = self._prepare(H, 0.0, j)[3]
+            if abs(self.W) > W_ok:
+                self.check_work(N, hs, abs(self.W), self.rate(self.W, 0.0), self._cond_max)
+        else:  # the stages' pencils (not the substep's own: no stage has its length)
+            if hs not in self._checked:
+                self._check_sliver(hs)
+            for g in set(method.composition):
+                self._cond_max = max(self._cond_max, self.plan(g * hs, j).cond)
             self.check_work(N, hs, abs(self.W), self.rate(self.W, 0.0), self._cond_max)
         sysm, n, Bf = self.system, self.system.ndof, self._Bf
         Fa = np.asarray(F, float)
@@ -287,7 +361,7 @@ class TorqueModel(RunupModel):
         p = self.x[n:].copy()
         v0 = sysm.Minv @ p  # then v1 = 2 vm - v0 each stage (M v1 = p1 in exact arithmetic)
         W, phi = self.W, self.phi
-        stages = self.torque_method.stages
+        stages = method.stages
         stage = self._stage
         for k in range(N):
             for off, g in stages:
@@ -391,10 +465,36 @@ class TorqueModel(RunupModel):
             raise GeorotorError("J", f"the speed iteration did not settle in "
                                 f"{TORQUE_ITERATIONS} iterates: the coupling's inertia "
                                 f"is not small against J = {Jt:g} kg.m2 (check J, "
-                                "torque_inertia and unbalance_me)")
+                                "torque_inertia and unbalance_me" + (
+                                    "; or, with a composed method, a mode in its sliver of "
+                                    "growth: take method = 'midpoint' or another h"
+                                    if len(self.torque_method.composition) > 1 else "") + ")")
         self._cond_max = max(self._cond_max, pl.cond)
         return (q + hs * vm, 2.0 * Mp(vm) - p, 2.0 * vm - v0, W1,
                 phi + hs * 0.5 * (W + W1))
+
+    def _check_sliver(self, hs: float) -> None:
+        """Refuse the substep hs of a composed method when it puts h lambda of a mode of the
+        lateral system at the start speed where the method's map grows (|R| > 1 +
+        SLIVER_TOL: the sliver around a negative stage's pole, module doc). Models above
+        SLIVER_CHECK_MAX_STATES states are not checked."""
+        if self._lam is not None:
+            m = self.torque_method
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                r = np.abs(m.stability(hs * self._lam))
+            bad = ~(r <= 1.0 + SLIVER_TOL)
+            if bad.any():
+                k = int(np.flatnonzero(bad)[np.argmax(np.where(np.isfinite(r[bad]), r[bad],
+                                                               np.inf))])
+                lam = self._lam[k]
+                raise GeorotorError("h", f"method = {m.name!r}, h = {hs:g} s: the mode of "
+                                    f"the lateral system at the start speed {self.W:g} rad/s "
+                                    f"with lambda = {lam.real:.6g}{lam.imag:+.3g}i 1/s has h "
+                                    f"lambda = {hs * lam.real:.5g} in the method's sliver of "
+                                    f"growth (|R| = {r[k]:.4g} > 1 a substep; around its "
+                                    "negative stage's pole, georotor.rotor.torque): take "
+                                    "another h, or method = 'midpoint' (A-stable)")
+        self._checked.add(hs)
 
     def _stiffness_parts(self, q: np.ndarray, j: int) -> tuple[np.ndarray, np.ndarray | None]:
         """(Kb_j q, Ks_j q or None) on interval j: K(W) q = Kb_j q + W Ks_j q."""
