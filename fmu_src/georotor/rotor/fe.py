@@ -142,8 +142,10 @@ def resolve_method(method: str, drive: bool = False, shaft: str = PRESCRIBED,
       models above DENSE_MAX_STATES states: ``midpoint`` (runup-midpoint, whose banded LU path
       serves them) there;
     * shaft = "torque": ``midpoint``, the torque shaft's energy-keeping midpoint scheme
-      (georotor.rotor.torque; torque-4 and torque-6 are its compositions: on the motor start
-      they pay for their order only below 1e-6 of the peak, benchmarks/torque_precision.py).
+      (georotor.rotor.torque), A-stable. Its compositions torque-4 and torque-6 are more
+      accurate at equal cost (benchmarks/torque_precision.py, docs/ports.md) but not
+      A-stable: a real overdamped mode near their sliver is refused (at MotorStart's h on
+      rotor_example_with_damping), so they are chosen by name.
     """
     if method != AUTO:
         return method

@@ -24,7 +24,7 @@ held over each communication step. Nodes -1 (the start values): the model file's
 probe_node and unbalance_node (force_node: the probe's).
 
 The default method, auto (the calculated parameter resolved_method says what it took): exact at
-constant speed, runup-4 with drive = true, midpoint with shaft = "torque" (its only scheme);
+constant speed, runup-4 with drive = true, midpoint with shaft = "torque" (A-stable);
 above sparse.DENSE_MAX_STATES states (where one dense exponential is no longer of midpoint's
 cost and runup-4 refuses the model) midpoint in every mode; georotor.rotor.fe.resolve_method.
 Every method name selects that method.
@@ -47,8 +47,10 @@ A torque-driven shaft (shaft = "torque"): the speed and angle are states (the ou
 shaft_speed, shaft_angle), starting at Omega, driven by the input torque (drive minus load)
 with the inertia J (-1: the model file's Ip) plus torque_inertia (a motor's rotor); the
 lateral motion and the rotation are coupled through the unbalance and the gyroscopic terms
-and stepped by an energy-keeping midpoint scheme (georotor.rotor.torque, whose docstring has
-the equations and their derivation).
+and stepped by an energy-keeping midpoint scheme (method = midpoint) or its compositions by
+Suzuki's five substeps, torque-4 (order 4) and torque-6 (order 6), which keep its energy
+balance in every stage (georotor.rotor.torque, whose docstring has the equations, their
+derivation and the compositions' sliver of growth).
 
 Variants with ports (``georotor build-fmu --model M --ports bearings|N,...``: a subclass made by
 :func:`with_ports`, one model file and its port nodes fixed): port k has the outputs
@@ -124,7 +126,14 @@ class FERotor(Slave):
                      "factors, order 4, A-stable, symmetric (georotor.rotor.runup_methods)",
                      "runup-6": "drive = true: runup-4 composed as Suzuki's five substeps "
                      "(one of negative length), order 6, symmetric, |R| <= 1 on the real axis "
-                     "(georotor.rotor.runup_methods)"}
+                     "(georotor.rotor.runup_methods)",
+                     "torque-4": "shaft = 'torque': the energy-keeping midpoint substep "
+                     "composed as Suzuki's five substeps, order 4, symmetric, the energy "
+                     "balance of every stage; not A-stable: h lambda near -3.04 of a real mode "
+                     "grows, refused at the start speed (georotor.rotor.torque)",
+                     "torque-6": "shaft = 'torque': torque-4 composed as Suzuki's five "
+                     "substeps, order 6 (slivers of growth near h lambda = -8.15 and -9.80; "
+                     "georotor.rotor.torque)"}
 
     might_return_early = True  # at an event asked for (event_speed, event_radius)
     _early = False  # early return allowed and meaningful (build)
