@@ -97,9 +97,10 @@ test_torque_high.py checks each from the states):
    is the sum of the stages' terms (the balance telescopes), to round-off;
 2. symmetry: a palindrome of symmetric stages, so the substep by h followed by the substep by
    -h from where it ended is the identity;
-3. order 4 (6) against DOP853 on the monolithic equations; across a grid speed of K(W), C(W)
-   (a kink: the speed is not known ahead, so no stage is cut there) the local error there is
-   second order, as the midpoint's;
+3. order 4 (6) against DOP853 on the monolithic equations. Across a grid speed of K(W), C(W)
+   (a kink; the speed is not known ahead, so no stage is cut there, unlike runup-4's cuts)
+   the substep errs at second order, so a run across grid speeds has a second-order part
+   from its crossings (not measured);
 4. a balanced rotor at rest stays at rest and ramps as W0 + T t / J (every stage's first
    iterate is exact).
 
@@ -112,7 +113,9 @@ it |R4| <= 1 on the whole negative real axis (the four positive stages' damping 
 negative one's growth: for h lambda -> -inf, log |R4| ~ (4/|h lambda|)(1/|1 - 4 g| - 4/g) <
 0), and |R4(iy)| = 1 (every stage keeps the quadratic invariants). torque-6 has two slivers,
 around its negative stages' poles: h lambda in (-9.8503, -9.7429) and (-8.4210, -7.8429).
-Complex eigenvalues are not in danger (the pole is on the real axis).
+A complex eigenvalue is in danger only near the pole (the region |R| > 1 is a small disc
+around it, about 0.5 % of it in radius for torque-4); the check below covers it too.
+
 Which stored models' modes can meet a sliver: rotor_example_with_damping has 148 real
 overdamped eigenvalues at rest, -1.0e5 to -7.3e6 1/s (fewer as the speed rises: 34 at 100
 rad/s, 18 at 300, the gyroscopic coupling pairing them into complex ones), so h between 4.1e-7
