@@ -145,6 +145,7 @@ import scipy.sparse as sps
 from scipy.sparse import _sparsetools
 
 from ..errors import POSITIVE, GeorotorError, NonFiniteError
+from .model import CACHE_SIZE
 from .runup import HOLD, RunupModel, SpeedPieces
 
 # The speed iteration stops when W1 changes by at most this many ulps of max(|W1|, 1): a
@@ -497,6 +498,8 @@ class TorqueModel(RunupModel):
                                     f"growth (|R| = {r[k]:.4g} > 1 a substep; around its "
                                     "negative stage's pole, georotor.rotor.torque): take "
                                     "another h, or method = 'midpoint' (A-stable)")
+        if len(self._checked) >= CACHE_SIZE:  # (bounded as substep_count's cache)
+            self._checked.clear()
         self._checked.add(hs)
 
     def _stiffness_parts(self, q: np.ndarray, j: int) -> tuple[np.ndarray, np.ndarray | None]:
