@@ -119,7 +119,7 @@ around it, about 0.5 % of it in radius for torque-4); the check below covers it 
 Which stored models' modes can meet a sliver: rotor_example_with_damping has 148 real
 overdamped eigenvalues at rest, -1.0e5 to -7.3e6 1/s (fewer as the speed rises: 34 at 100
 rad/s, 18 at 300, the gyroscopic coupling pairing them into complex ones), so h between 4.1e-7
-and 3.1e-5 s can put one in torque-4's sliver: at MotorStart's h = 1.25e-5 s the mode at
+and 3.0e-5 s can put one in torque-4's sliver: at MotorStart's h = 1.25e-5 s the mode at
 -2.44e5 1/s has h lambda = -3.052 at rest, |R4| = 1.26 a substep (the speed iteration then
 fails within the first step of a start). rotor_example has no real eigenvalue at 0, 100 or
 300 rad/s; compressor_example has eight at its lowest grid speed 419 rad/s (-860 to -5000 1/s:
