@@ -30,13 +30,14 @@ is printed twice, with every h and with h <= 1 ms only (outputs every 1 ms, as t
 
 The stored reference is DOP853 at rtol 1e-10. On rotor_example it is good far below the front's
 1e-10 (DOP853 at rtol 1e-13 is 1.7e-13 of the peak off it); on rotor_example_with_damping our
-errors level off near 2e-10 against it: --tight measures against DOP853 at rtol 1e-12
-computed here (the damped model: more than 30 CPU minutes on a loaded machine, its
-overdamped modes holding DOP853 to steps of 1e-7 s).
+errors level off near 2e-10 against it. --tight measures against a tighter reference computed
+here (TIGHT): DOP853 at rtol 1e-12 on rotor_example (half a minute); on the damped model Radau
+with the exact Jacobian at rtol 1e-11 (tens of minutes; DOP853 at rtol 1e-12 did not finish
+in 50 CPU minutes there, its overdamped modes holding it to steps of 1e-7 s).
 
---tight keeps what it computed in --tight-cache (default out/runup_tight/, one .npz per model
-and rtol: the whole q every 1 ms, its wall time and evaluations) and reads it from there on
-the next run. --modal says where an error comes from: the largest errors of runup-4 and
+--tight keeps what it computed in --tight-cache (default out/runup_tight/, one .npz per model,
+solver and rtol: the whole q every 1 ms, its wall time and evaluations) and reads it from
+there on the next run. --modal says where an error comes from: the largest errors of runup-4 and
 runup-6 in the undamped modes (V^T M (q - q_ref), V the mass-normalized modes of (K, M)), at
 each h with h omega of each mode, against the tight reference.
 
@@ -182,13 +183,18 @@ MODELS = ("rotor_example", "rotor_example_with_damping")  # the stored run-ups
 DECADES = [10.0 ** -k for k in range(2, 11)]  # the front's error levels 1e-2 .. 1e-10
 
 
-TIGHT_RTOL = 1e-12  # --tight: DOP853's rtol for the reference
+# --tight: the reference's solver and rtol per model. DOP853 at rtol 1e-12 on rotor_example;
+# on the damped model its overdamped modes hold DOP853 to tiny steps, and at rtol 1e-12 it does
+# not finish in useful time (docs/benchmarks.md), so there Radau (implicit, the exact Jacobian)
+# at rtol 1e-11, its own error shown by Radau at 1e-10
+TIGHT = {"rotor_example": ("DOP853", 1e-12), "rotor_example_with_damping": ("Radau", 1e-11)}
 
 
 def tight_reference(c: dict, cache: Path) -> tuple[np.ndarray, float, str]:
-    """DOP853 at TIGHT_RTOL on the case, every 1 ms: (q, its wall time, where it came from),
+    """The TIGHT solver on the case, every 1 ms: (q, its wall time, where it came from),
     read from ``cache`` if computed before, else computed (minutes) and kept there."""
-    f = cache / f"{c['name']}_rtol{TIGHT_RTOL:g}.npz"
+    method, rtol = TIGHT[c["name"]]
+    f = cache / f"{c['name']}_{method}_rtol{rtol:g}.npz"
     t = np.arange(len(c["want"])) * c["dt_out"]
     if f.is_file():
         with np.load(f) as z:
@@ -196,21 +202,22 @@ def tight_reference(c: dict, cache: Path) -> tuple[np.ndarray, float, str]:
                 return z["q"], float(z["wall"]), f"read from {f}"
     r = c["r"]
     out = reference(FE_DIR / f"{c['name']}.npz", c["ramp"], t, unbalance=r["unbalance_node"],
-                    me=r["unbalance_magnitude"], rtol=TIGHT_RTOL, atol_q=1e-22)
+                    me=r["unbalance_magnitude"], rtol=rtol, atol_q=1e-22, method=method)
     cache.mkdir(parents=True, exist_ok=True)
     np.savez(f, t=t, q=out["q"], wall=out["wall"], nfev=out["nfev"])
     return out["q"], float(out["wall"]), f"computed, kept in {f}"
 
 
 def tighten(c: dict, cache: Path) -> float:
-    """Measure against DOP853 at TIGHT_RTOL instead of the stored reference (its stored
+    """Measure against the TIGHT reference instead of the stored one (its stored
     figures re-measured too); say how far apart the two are and return that."""
     q, wall, where = tight_reference(c, cache)
     p = c["r"]["probe_node"]
     y = q[:, 4 * p: 4 * p + 2]
     c["peak"] = float(np.abs(y).max())
     c["q_ref"] = q
-    print(f"reference: DOP853 at rtol {TIGHT_RTOL:g} ({wall:.0f} s, {where}); the "
+    method, rtol = TIGHT[c["name"]]
+    print(f"reference: {method} at rtol {rtol:g} ({wall:.0f} s, {where}); the "
           f"stored one is {np.abs(c['want'] - y).max() / c['peak']:.2e} of the peak off it")
     stored = float(np.abs(c["want"] - y).max() / c["peak"])
     c["want"] = y
@@ -264,7 +271,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--ross", action="store_true", help="ROSS live at several dt (needs ROSS)")
     ap.add_argument("--tight", action="store_true",
-                    help=f"against DOP853 at rtol {TIGHT_RTOL:g} (minutes), not the stored one")
+                    help="against a tighter reference (DOP853 at rtol 1e-12, on the damped "
+                    "model Radau at 1e-11: minutes to an hour, kept in --tight-cache), not the "
+                    "stored one")
     ap.add_argument("--tight-cache", type=Path, default=ROOT / "out" / "runup_tight",
                     help="where --tight keeps its reference (default out/runup_tight)")
     ap.add_argument("--modal", action="store_true",
