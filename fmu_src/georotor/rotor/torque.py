@@ -162,7 +162,7 @@ TORQUE = {"J": POSITIVE}
 # where the growth is below 1e-8 a substep anyway.
 SLIVER_TOL = 1e-8
 # ... and checked on models up to this many states: one dense eigenvalue problem of the state
-# matrix at the start, O(n^3) like the pencils of the first step (a few seconds at 1000)
+# matrix at the start, O(n^3) like the pencils of the first step
 SLIVER_CHECK_MAX_STATES = 1000
 
 
