@@ -43,6 +43,7 @@ each h with h omega of each mode, against the tight reference.
 
     python benchmarks/runup_precision.py [--repeats 3] [--damped | --models M ...] [--quick]
         [--ross] [--tight [--tight-cache DIR]] [--modal] [--json F] [--out DIR]
+    python benchmarks/runup_precision.py --replot F.json [F.json ...] --out DIR
 
 --out DIR writes DIR/runup_precision.png (error against wall time, a panel per model) and
 DIR/runup_precision.csv (a row per run: model, method, h or rtol or dt, error, time).
@@ -281,7 +282,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--json", help="the rows as JSON")
     ap.add_argument("--out", type=Path,
                     help="write runup_precision.png and runup_precision.csv there")
+    ap.add_argument("--replot", nargs="+", type=Path, metavar="JSON",
+                    help="no runs: --out's PNG and CSV from the rows of earlier --json files")
     args = ap.parse_args(argv)
+    if args.replot:
+        rows = [r for f in args.replot for r in json.loads(f.read_text())]
+        write_out(rows, list(dict.fromkeys(r["model"] for r in rows)), args.out or Path("."))
+        return
     names = args.models or ["rotor_example"] + (["rotor_example_with_damping"] if args.damped
                                                 else [])
     hs = {"runup-midpoint": [1e-3, 5e-4, 2.5e-4, 1e-4, 5e-5],
@@ -394,10 +401,16 @@ def write_out(results: list[dict], names: list[str], out: Path) -> None:
     fig, axes = plt.subplots(1, len(names), figsize=(6 * len(names), 4.5), squeeze=False)
     for ax, name in zip(axes[0], names):
         for method in dict.fromkeys(r["method"] for r in results if r["model"] == name):
-            pts = sorted((r["time"], r["error"]) for r in results
-                         if r["model"] == name and r["method"] == method)
-            ax.loglog(*zip(*pts), "o-", label=method)
-        ax.set(xlabel="wall time [s]", ylabel="max error / peak", title=name)
+            # in the order of the step or tolerance (largest first): a method's curve
+            pts = [(r["time"], r["error"]) for r in sorted(
+                (r for r in results if r["model"] == name and r["method"] == method),
+                key=lambda r: -r["param"])]
+            ours = method.startswith("runup-")
+            ax.loglog(*zip(*pts), "o-" if ours else "s--", label=method,
+                      lw=2 if ours else 1, ms=5 if ours else 4)
+        ax.axhspan(1e-10, 1e-2, color="0.93", zorder=0)
+        ax.set(xlabel="wall time [s] (the minimum of repeated runs)",
+               ylabel="max |probe - reference| / peak", title=name)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend()
     fig.tight_layout()
