@@ -16,7 +16,9 @@ reference probe), computed by
 
 and then, at ROSS's accuracy (issue 22), FERotor.fmu through fmpy with ``runup-4`` and with
 ``runup-6``, each at the largest communication step H = h of AT_ROSS_STEPS (our step, a point
-every step) whose error is at most ROSS's, against ROSS's time at its dt.
+every step) whose error is at most ROSS's, against ROSS's time at its dt, the two run in turn
+(``--repeats`` pairs, the minimum of each: a shared machine's load drifts, and a pair sees the
+same).
 
 Accuracy: each run's probe (x, y) at every 10th step against the stored DOP853 reference (rtol
 1e-10, not ROSS, not georotor), max error / max |reference|. Timings: minimum over ``--repeats``
@@ -145,7 +147,9 @@ def fmu_run(fmu: FMU, name: str, r: dict, method: str = "midpoint", H: float | N
 
 
 # --- ROSS ------------------------------------------------------------------------------------
-def ross_run(name: str, r: dict, repeats: int) -> tuple[float, np.ndarray]:
+def ross_runner(name: str, r: dict):
+    """ROSS's run-up of the case, set up and warmed up: a function giving (wall time of one
+    run, the probe at every step)."""
     with quiet():
         import ross
         from ross.utils import convert_6dof_to_4dof
@@ -158,15 +162,22 @@ def ross_run(name: str, r: dict, repeats: int) -> tuple[float, np.ndarray]:
         F = rotor.unbalance_force_over_time([r["unbalance_node"]], [r["unbalance_magnitude"]],
                                             [r["unbalance_phase"]], speed, t).T
         rotor.run_time_response(speed[:5], F[:5], t[:5])  # numba warm-up (not timed)
-    best, y = np.inf, None
-    for _ in range(repeats):
+    p = 4 * r["probe_node"]
+
+    def run() -> tuple[float, np.ndarray]:
         with quiet():
             t0 = time.perf_counter()
             res = rotor.run_time_response(speed, F, t)
-            best = min(best, time.perf_counter() - t0)
-        y = np.asarray(res.yout)
-    p = 4 * r["probe_node"]
-    return best, y[:, p:p + 2]
+            wall = time.perf_counter() - t0
+        return wall, np.asarray(res.yout)[:, p:p + 2]
+    return run
+
+
+def ross_run(name: str, r: dict, repeats: int) -> tuple[float, np.ndarray]:
+    """(min wall time over ``repeats`` runs, the probe) of ROSS's run-up of the case."""
+    run = ross_runner(name, r)
+    runs = [run() for _ in range(repeats)]
+    return min(w for w, _ in runs), runs[-1][1]
 
 
 def at_ross_accuracy(fmu: FMU, rows: list[dict], repeats: int, method: str = "runup-4"
@@ -178,21 +189,31 @@ def at_ross_accuracy(fmu: FMU, rows: list[dict], repeats: int, method: str = "ru
     for (name, label, r), row in zip(cases(), rows):
         target = row.get("ross_err", row["ross_stored_err"])
         for H in AT_ROSS_STEPS:
-            runs = [fmu_run(fmu, name, r, method, H) for _ in range(repeats)]
-            err = rel_error(runs[0][1], r, H)
-            if err <= target:
-                res = {"model": name, "case": label, "H": H, "err": err, "ross_err": target,
-                       "fmu_s": min(w for w, _ in runs)}
-                if "ross_s" in row:
-                    res["speedup"] = row["ross_s"] / res["fmu_s"]
-                out.append(res)
-                ratio = (f", {res['speedup']:.1f}x faster than ROSS's {row['ross_s']:.3f} s"
-                         if "speedup" in res else " (ROSS not here: its stored error)")
-                res["method"], res["points"] = method, len(runs[0][1]) - 1
-                print(f"  {name:27s} {label:9s} {method} H = h = {1e3 * H:g} ms "
-                      f"({res['points']} points): error {err:.3e} <= ROSS's {target:.3e}, "
-                      f"{res['fmu_s']:.4f} s{ratio}", flush=True)
-                break
+            y = fmu_run(fmu, name, r, method, H)[1]
+            err = rel_error(y, r, H)
+            if err > target:
+                continue
+            # ours and ROSS's in turn (a shared machine's load drifts: both runs of a pair see
+            # the same), the minimum of each over the pairs
+            ross = ross_runner(name, r) if "ross_s" in row else None
+            ours, theirs = [], []
+            for _ in range(repeats):
+                ours.append(fmu_run(fmu, name, r, method, H)[0])
+                if ross is not None:
+                    theirs.append(ross()[0])
+            res = {"model": name, "case": label, "H": H, "err": err, "ross_err": target,
+                   "fmu_s": min(ours)}
+            if theirs:
+                res["ross_s"] = min(theirs)
+                res["speedup"] = res["ross_s"] / res["fmu_s"]
+            out.append(res)
+            ratio = (f", {res['speedup']:.1f}x faster than ROSS's {res['ross_s']:.3f} s (in "
+                     f"turn)" if "speedup" in res else " (ROSS not here: its stored error)")
+            res["method"], res["points"] = method, len(y) - 1
+            print(f"  {name:27s} {label:9s} {method} H = h = {1e3 * H:g} ms "
+                  f"({res['points']} points): error {err:.3e} <= ROSS's {target:.3e}, "
+                  f"{res['fmu_s']:.4f} s{ratio}", flush=True)
+            break
         else:
             print(f"  {name:27s} {label:9s} {method}: no step in {AT_ROSS_STEPS} reaches "
                   f"ROSS's {target:.3e}")

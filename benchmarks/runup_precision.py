@@ -32,8 +32,9 @@ The stored reference is DOP853 at rtol 1e-10. On rotor_example it is good far be
 1e-10 (DOP853 at rtol 1e-13 is 1.7e-13 of the peak off it); on rotor_example_with_damping our
 errors level off near 2e-10 against it. --tight measures against a tighter reference computed
 here (TIGHT): DOP853 at rtol 1e-12 on rotor_example (half a minute); on the damped model Radau
-with the exact Jacobian at rtol 1e-11 (tens of minutes; DOP853 at rtol 1e-12 did not finish
-in 50 CPU minutes there, its overdamped modes holding it to steps of 1e-7 s).
+with the exact Jacobian at rtol 1e-10 (about 20 CPU minutes; DOP853 at rtol 1e-12 did not
+finish in 50 CPU minutes there, its overdamped modes holding it to steps of 1e-7 s; Radau's
+error on this model is about a tenth of its rtol: 1.0e-9 at rtol 1e-8).
 
 --tight keeps what it computed in --tight-cache (default out/runup_tight/, one .npz per model,
 solver and rtol: the whole q every 1 ms, its wall time and evaluations) and reads it from
@@ -187,8 +188,8 @@ DECADES = [10.0 ** -k for k in range(2, 11)]  # the front's error levels 1e-2 ..
 # --tight: the reference's solver and rtol per model. DOP853 at rtol 1e-12 on rotor_example;
 # on the damped model its overdamped modes hold DOP853 to tiny steps, and at rtol 1e-12 it does
 # not finish in useful time (docs/benchmarks.md), so there Radau (implicit, the exact Jacobian)
-# at rtol 1e-11, its own error shown by Radau at 1e-10
-TIGHT = {"rotor_example": ("DOP853", 1e-12), "rotor_example_with_damping": ("Radau", 1e-11)}
+# at rtol 1e-10, whose distance to the stored DOP853 and to our runs docs/benchmarks.md gives
+TIGHT = {"rotor_example": ("DOP853", 1e-12), "rotor_example_with_damping": ("Radau", 1e-10)}
 
 
 def tight_reference(c: dict, cache: Path) -> tuple[np.ndarray, float, str]:
@@ -273,7 +274,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--ross", action="store_true", help="ROSS live at several dt (needs ROSS)")
     ap.add_argument("--tight", action="store_true",
                     help="against a tighter reference (DOP853 at rtol 1e-12, on the damped "
-                    "model Radau at 1e-11: minutes to an hour, kept in --tight-cache), not the "
+                    "model Radau at 1e-10: minutes, kept in --tight-cache), not the "
                     "stored one")
     ap.add_argument("--tight-cache", type=Path, default=ROOT / "out" / "runup_tight",
                     help="where --tight keeps its reference (default out/runup_tight)")
