@@ -298,8 +298,8 @@ def main(argv: list[str] | None = None) -> None:
                       1e-3 / 3, 2.5e-4, 2e-4, 1.25e-4]}  # (beyond 1 ms: multiples of 1 ms)
     # (DOP853 is stiffness-limited on these models: rtol 1e-4 is already within 1e-10 on
     # rotor_example; Radau there at rtol 1e-6 takes a minute, beyond it several; on the damped
-    # model Radau's steps are accuracy-limited: 1e-8 within a few minutes)
-    tols = {"DOP853": [1e-4, 1e-6, 1e-8], "Radau": [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8]}
+    # model Radau's steps are accuracy-limited: down to rtol 1e-9 within minutes)
+    tols = {"DOP853": [1e-4, 1e-6, 1e-8], "Radau": [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9]}
     ross_dts = [2e-4, 1e-4, 5e-5, 2.5e-5]
     if args.quick:
         hs = {"runup-midpoint": [1e-3, 1e-4], "runup-4": [6e-3, 1e-3, 1e-4],
