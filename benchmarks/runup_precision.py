@@ -32,9 +32,10 @@ The stored reference is DOP853 at rtol 1e-10. On rotor_example it is good far be
 1e-10 (DOP853 at rtol 1e-13 is 1.7e-13 of the peak off it); on rotor_example_with_damping our
 errors level off near 2e-10 against it. --tight measures against a tighter reference computed
 here (TIGHT): DOP853 at rtol 1e-12 on rotor_example (half a minute); on the damped model Radau
-with the exact Jacobian at rtol 1e-10 (about 20 CPU minutes; DOP853 at rtol 1e-12 did not
-finish in 50 CPU minutes there, its overdamped modes holding it to steps of 1e-7 s; Radau's
-error on this model is about a tenth of its rtol: 1.0e-9 at rtol 1e-8).
+with the exact Jacobian at rtol 1e-10 (Radau's error there is about a tenth of its rtol:
+1.0e-9 at rtol 1e-8). That one is slow: DOP853 at rtol 1e-12 did not finish in 50 CPU
+minutes there (its overdamped modes hold it to steps of 1e-7 s), Radau at rtol 1e-10 with
+atol 1e-22 not in 36, and Radau's rtol 1e-9 takes minutes where 1e-8 takes 25 s.
 
 --tight keeps what it computed in --tight-cache (default out/runup_tight/, one .npz per model,
 solver and rtol: the whole q every 1 ms, its wall time and evaluations) and reads it from
@@ -189,13 +190,15 @@ DECADES = [10.0 ** -k for k in range(2, 11)]  # the front's error levels 1e-2 ..
 # on the damped model its overdamped modes hold DOP853 to tiny steps, and at rtol 1e-12 it does
 # not finish in useful time (docs/benchmarks.md), so there Radau (implicit, the exact Jacobian)
 # at rtol 1e-10, whose distance to the stored DOP853 and to our runs docs/benchmarks.md gives
-TIGHT = {"rotor_example": ("DOP853", 1e-12), "rotor_example_with_damping": ("Radau", 1e-10)}
+# (solver, rtol, the displacements' atol: None for runup_reference's default, rtol 1e-6 m)
+TIGHT = {"rotor_example": ("DOP853", 1e-12, 1e-22),
+         "rotor_example_with_damping": ("Radau", 1e-10, None)}
 
 
 def tight_reference(c: dict, cache: Path) -> tuple[np.ndarray, float, str]:
     """The TIGHT solver on the case, every 1 ms: (q, its wall time, where it came from),
     read from ``cache`` if computed before, else computed (minutes) and kept there."""
-    method, rtol = TIGHT[c["name"]]
+    method, rtol, atol_q = TIGHT[c["name"]]
     f = cache / f"{c['name']}_{method}_rtol{rtol:g}.npz"
     t = np.arange(len(c["want"])) * c["dt_out"]
     if f.is_file():
@@ -204,7 +207,7 @@ def tight_reference(c: dict, cache: Path) -> tuple[np.ndarray, float, str]:
                 return z["q"], float(z["wall"]), f"read from {f}"
     r = c["r"]
     out = reference(FE_DIR / f"{c['name']}.npz", c["ramp"], t, unbalance=r["unbalance_node"],
-                    me=r["unbalance_magnitude"], rtol=rtol, atol_q=1e-22, method=method)
+                    me=r["unbalance_magnitude"], rtol=rtol, atol_q=atol_q, method=method)
     cache.mkdir(parents=True, exist_ok=True)
     np.savez(f, t=t, q=out["q"], wall=out["wall"], nfev=out["nfev"])
     return out["q"], float(out["wall"]), f"computed, kept in {f}"
@@ -218,7 +221,7 @@ def tighten(c: dict, cache: Path) -> float:
     y = q[:, 4 * p: 4 * p + 2]
     c["peak"] = float(np.abs(y).max())
     c["q_ref"] = q
-    method, rtol = TIGHT[c["name"]]
+    method, rtol, _ = TIGHT[c["name"]]
     print(f"reference: {method} at rtol {rtol:g} ({wall:.0f} s, {where}); the "
           f"stored one is {np.abs(c['want'] - y).max() / c['peak']:.2e} of the peak off it")
     stored = float(np.abs(c["want"] - y).max() / c["peak"])
