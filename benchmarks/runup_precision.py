@@ -35,7 +35,7 @@ here (TIGHT): DOP853 at rtol 1e-12 on rotor_example (half a minute); on the damp
 with the exact Jacobian at rtol 1e-10 (Radau's error there is about a tenth of its rtol:
 1.0e-9 at rtol 1e-8). That one is slow: DOP853 at rtol 1e-12 did not finish in 50 CPU
 minutes there (its overdamped modes hold it to steps of 1e-7 s), Radau at rtol 1e-10 with
-atol 1e-22 not in 36, and Radau's rtol 1e-9 takes minutes where 1e-8 takes 25 s.
+atol 1e-22 not in 36, and Radau's rtol 1e-9 not in 10 minutes where 1e-8 takes 25 s.
 
 --tight keeps what it computed in --tight-cache (default out/runup_tight/, one .npz per model,
 solver and rtol: the whole q every 1 ms, its wall time and evaluations) and reads it from
@@ -301,8 +301,9 @@ def main(argv: list[str] | None = None) -> None:
                       1e-3 / 3, 2.5e-4, 2e-4, 1.25e-4]}  # (beyond 1 ms: multiples of 1 ms)
     # (DOP853 is stiffness-limited on these models: rtol 1e-4 is already within 1e-10 on
     # rotor_example; Radau there at rtol 1e-6 takes a minute, beyond it several; on the damped
-    # model Radau's steps are accuracy-limited: down to rtol 1e-9 within minutes)
-    tols = {"DOP853": [1e-4, 1e-6, 1e-8], "Radau": [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9]}
+    # model Radau's steps are accuracy-limited: down to rtol 1e-8 within a minute; at rtol
+    # 1e-9 its Newton iterations slow it by far more than the decade)
+    tols = {"DOP853": [1e-4, 1e-6, 1e-8], "Radau": [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8]}
     ross_dts = [2e-4, 1e-4, 5e-5, 2.5e-5]
     if args.quick:
         hs = {"runup-midpoint": [1e-3, 1e-4], "runup-4": [6e-3, 1e-3, 1e-4],
@@ -383,6 +384,12 @@ def main(argv: list[str] | None = None) -> None:
         write_out(results, names, args.out)
 
 
+# one color per method in every panel
+COLORS = {"runup-midpoint": "tab:orange", "runup-4": "tab:green", "runup-6": "tab:red",
+          "scipy DOP853": "tab:blue", "scipy Radau": "tab:purple", "ROSS (stored)": "tab:brown",
+          "ROSS (live)": "tab:pink"}
+
+
 def write_out(results: list[dict], names: list[str], out: Path) -> None:
     """--out: runup_precision.csv (every row) and runup_precision.png (a panel per model)."""
     import csv
@@ -411,7 +418,7 @@ def write_out(results: list[dict], names: list[str], out: Path) -> None:
                 key=lambda r: -r["param"])]
             ours = method.startswith("runup-")
             ax.loglog(*zip(*pts), "o-" if ours else "s--", label=method,
-                      lw=2 if ours else 1, ms=5 if ours else 4)
+                      lw=2 if ours else 1, ms=5 if ours else 4, color=COLORS.get(method))
         ax.axhspan(1e-10, 1e-2, color="0.93", zorder=0)
         ax.set(xlabel="wall time [s] (the minimum of repeated runs)",
                ylabel="max |probe - reference| / peak", title=name)
