@@ -454,8 +454,11 @@ def test_campbell_rows_survive_a_kill_or_ctrl_c(tmp_path: Path, sig: int) -> Non
     Ctrl-C (SIGINT) too, with exit status 130 and one line saying so."""
     cmd = [sys.executable, "-m", "georotor.cli", "campbell", "--model", "compressor_example",
            "--speeds", "420:1150:400", "--out", str(tmp_path)]
+    # (SIGINT's default in the child, as in a terminal: a suite started in the background
+    # by a shell without job control inherits SIGINT ignored)
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                         env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})
+                         env={**os.environ, "OPENBLAS_NUM_THREADS": "1"},
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     path = tmp_path / "campbell.csv"
     try:
         deadline = time.monotonic() + 120

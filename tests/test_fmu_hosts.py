@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -126,9 +127,12 @@ CTRL_C = """
 def test_ctrl_c_in_a_python_host_reaches_the_host(fmu_dir: Path, tmp_path: Path) -> None:
     """Issue 11, item 5: Ctrl-C during a long call gives fmi2Error and is handed back to the
     host's interpreter, so the host stops as the user asked (not one more call)."""
+    # (SIGINT's default in the child, as in a terminal: a suite started in the background
+    # by a shell without job control inherits SIGINT ignored)
     r = subprocess.run([sys.executable, "-c", textwrap.dedent(CTRL_C),
                         str(fmu_dir / "SpeedProfile.fmu")], cwd=HERE, capture_output=True,
-                       text=True, timeout=TIMEOUT)
+                       text=True, timeout=TIMEOUT,
+                       preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     assert r.returncode == 0, r.stdout + r.stderr
     out = json.loads(r.stdout.splitlines()[-1])
     assert out["seen"][-1] == "KeyboardInterrupt" and "ok" not in out["seen"], out
