@@ -16,10 +16,11 @@ import pytest
 from scipy.optimize import brentq
 from test_torque import TR, small  # noqa: F401 (small: the fixture)
 
+from georotor.core.tableaus import suzuki
 from georotor.errors import GeorotorError
 from georotor.rotor.fe import FERotorModel
 from georotor.rotor.fedata import load
-from georotor.rotor.torque import TORQUE_METHODS, suzuki
+from georotor.rotor.torque import TORQUE_METHODS
 
 EPS = float(np.finfo(float).eps)
 HIGH = ["torque-4", "torque-6"]

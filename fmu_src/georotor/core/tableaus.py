@@ -85,6 +85,27 @@ def _with_middle(half: tuple[float, ...]) -> tuple[float, ...]:
     return _mirror(half, 1.0 - 2.0 * sum(half))
 
 
+def suzuki(base: tuple[float, ...], order: int) -> tuple[float, ...]:
+    """Suzuki's fractal composition (Suzuki, Phys. Lett. A 146 (1990) 319; Hairer, Lubich &
+    Wanner, Geometric Numerical Integration, Section II.4) of a symmetric method of even
+    ``order`` p, given as its stages ``base`` (fractions of its substep): five substeps g, g,
+    1 - 4 g, g, g of it, with 4 g + (1 - 4 g) = 1 (consistency) and 4 g^(p+1) + (1 - 4 g)^(p+1)
+    = 0 (the leading error term of a symmetric method is odd, of degree p + 1: the five cancel
+    it), so g = 1/(4 - 4^(1/(p+1))); the result is symmetric, of order p + 2."""
+    g = 1.0 / (4.0 - 4.0 ** (1.0 / (order + 1)))
+    return tuple(a * b for a in (g, g, 1.0 - 4.0 * g, g, g) for b in base)
+
+
+def stage_offsets(fractions: tuple[float, ...]) -> tuple[tuple[float, float], ...]:
+    """(offset, fraction) of each substep of a composition within the step, in order: each
+    starts where the last ended."""
+    out, off = [], 0.0
+    for g in fractions:
+        out.append((off, g))
+        off += g
+    return tuple(out)
+
+
 # --- compositions of a symmetric second-order method -----------------------------------
 _TJ = 1.0 / (2.0 - 2.0 ** (1.0 / 3.0))  # 1.3512071919596578 (triple jump)
 _SZ = 1.0 / (4.0 - 4.0 ** (1.0 / 3.0))  # 0.41449077179437573 (Suzuki fractal)

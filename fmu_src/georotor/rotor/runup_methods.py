@@ -166,6 +166,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..core.cache import LRU, memory_budget
+from ..core.tableaus import stage_offsets, suzuki
 from ..errors import GeorotorError
 from .model import CACHE_SIZE, STEP_MAP_SHARE
 from .runup import HOLD, PENCIL_COND_MAX, RunupModel, SpeedPieces
@@ -215,20 +216,11 @@ class RunupMethod:
     @property
     def stages(self) -> tuple[tuple[float, float], ...]:
         """(offset, fraction) of each composed substep within the substep, in order."""
-        out, off = [], 0.0
-        for g in self.composition:
-            out.append((off, g))
-            off += g
-        return tuple(out)
+        return stage_offsets(self.composition)
 
 
-# Suzuki's fractal composition raising a symmetric method of even order p to p + 2 (Suzuki,
-# Phys. Lett. A 146 (1990) 319; Hairer, Lubich & Wanner, Geometric Numerical Integration,
-# Section II.4): five substeps g, g, 1 - 4 g, g, g with 4 g^(p+1) + (1 - 4 g)^(p+1) = 0 (the
-# leading error term of a symmetric method is odd, of degree p + 1: the five cancel it) and
-# 4 g + (1 - 4 g) = 1, so g = 1/(4 - 4^(1/(p+1))); p = 4 (runup-4) here.
-_SZ6 = 1.0 / (4.0 - 4.0 ** 0.2)
-SUZUKI6 = (_SZ6, _SZ6, 1.0 - 4.0 * _SZ6, _SZ6, _SZ6)
+# Suzuki's fractal composition of the symmetric runup-4 (p = 4): order 6 (core.tableaus.suzuki)
+SUZUKI6 = suzuki((1.0,), 4)
 
 _A1, _A2 = 0.25 - SQRT3 / 6, 0.25 + SQRT3 / 6  # Blanes & Moan 2006, CF4
 RUNUP_METHODS: dict[str, RunupMethod] = {m.name: m for m in (

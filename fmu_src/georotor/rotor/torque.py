@@ -83,7 +83,8 @@ Higher order: the substep composed (:data:`TORQUE_METHODS`, a row each)
 -----------------------------------------------------------------------
 ``midpoint`` is the scheme above, one stage a substep. ``torque-4`` composes it as Suzuki's
 five substeps g h, g h, (1 - 4 g) h, g h, g h, g = 1/(4 - 4^(1/3)) = 0.4145, 1 - 4 g = -0.6580
-(:func:`suzuki`; Hairer, Lubich & Wanner, Geometric Numerical Integration, II.4): a symmetric
+(:func:`georotor.core.tableaus.suzuki`; Hairer, Lubich & Wanner, Geometric Numerical
+Integration, II.4): a symmetric
 method of order 2 composed so that its odd third-order error cancels, order 4. ``torque-6``
 composes torque-4 the same way, g = 1/(4 - 4^(1/5)) = 0.3731: 25 stages, order 6. Each stage
 is the midpoint substep above at its own length (its torque and forces at the stage's
@@ -144,6 +145,7 @@ import scipy.sparse as sps
 # Python-level checks (georotor.rotor.runup does the same)
 from scipy.sparse import _sparsetools
 
+from ..core.tableaus import stage_offsets, suzuki
 from ..errors import POSITIVE, GeorotorError, NonFiniteError
 from .model import CACHE_SIZE
 from .runup import HOLD, RunupModel, SpeedPieces
@@ -166,17 +168,6 @@ SLIVER_TOL = 1e-8
 SLIVER_CHECK_MAX_STATES = 1000
 
 
-def suzuki(base: tuple[float, ...], order: int) -> tuple[float, ...]:
-    """Suzuki's fractal composition (Suzuki, Phys. Lett. A 146 (1990) 319; Hairer, Lubich &
-    Wanner, Geometric Numerical Integration, Section II.4) of a symmetric method of even
-    ``order`` p, given as its stages ``base`` (fractions of its substep): five substeps g, g,
-    1 - 4 g, g, g of it, with 4 g + (1 - 4 g) = 1 (consistency) and 4 g^(p+1) + (1 - 4 g)^(p+1)
-    = 0 (the leading error term of a symmetric method is odd, of degree p + 1: the five cancel
-    it), so g = 1/(4 - 4^(1/(p+1))); the result is symmetric, of order p + 2."""
-    g = 1.0 / (4.0 - 4.0 ** (1.0 / (order + 1)))
-    return tuple(a * b for a in (g, g, 1.0 - 4.0 * g, g, g) for b in base)
-
-
 @dataclass(frozen=True)
 class TorqueMethod:
     """A torque-shaft method: the midpoint substep of the module doc composed with itself at
@@ -191,11 +182,7 @@ class TorqueMethod:
     @property
     def stages(self) -> tuple[tuple[float, float], ...]:
         """(offset, fraction) of each stage within the substep, in order."""
-        out, off = [], 0.0
-        for g in self.composition:
-            out.append((off, g))
-            off += g
-        return tuple(out)
+        return stage_offsets(self.composition)
 
     def stability(self, z: complex) -> complex:
         """The substep's map on a mode y' = lambda y, z = h lambda: the product of the
