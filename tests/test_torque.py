@@ -46,8 +46,8 @@ def small(tmp_path_factory) -> Path:
 
 
 def torque_model(fe, h: float = 1e-4, J: float = -1.0, me: float = 1e-2, W0: float = 0.0,
-                 **kw) -> FERotorModel:
-    return FERotorModel(fe, W0, "midpoint", h, shaft="torque", J=J, unbalance_me=me, **kw)
+                 method: str = "midpoint", **kw) -> FERotorModel:
+    return FERotorModel(fe, W0, method, h, shaft="torque", J=J, unbalance_me=me, **kw)
 
 
 def balance_residual(m: FERotorModel, H: float, T: float, steps: int, JT: float = 0.0,
@@ -142,17 +142,22 @@ def test_the_start_up_against_the_monolithic_equations(small: Path) -> None:
             assert abs(order - 2.0) < 0.1, (order, errs)
 
 
-def test_ports_in_torque_mode_are_the_monolithic_torque_shaft() -> None:
-    """Torque mode with the bearings at ports (Kp, Cp passed on) is the torque mode with the
-    bearings inside: exact coupling of a linear component, with the shaft a state."""
+@pytest.mark.parametrize("method, h, steps", [("midpoint", 1e-4, 300), ("torque-4", 2.5e-4, 60)])
+def test_ports_in_torque_mode_are_the_monolithic_torque_shaft(method: str, h: float,
+                                                              steps: int) -> None:
+    """Torque mode with the bearings at ports (Kp, Cp passed on: the linear-implicit coupling)
+    is the torque mode with the bearings inside, for the midpoint and its composition
+    torque-4: exact coupling of a linear component, with the shaft a state."""
     fe = load("rotor_example_with_damping")
     ports = tuple(int(n) for n in fe.bearing_nodes)
     Kb, Cb = fe.bearing_K, fe.bearing_C
-    a = torque_model(fe, me=1e-3, ports=ports, detach=True, port_K=Kb, port_C=Cb)
-    b = torque_model(fe, me=1e-3)
+    kw = dict(h=h, me=1e-3, method=method)
+    a = torque_model(fe, ports=ports, detach=True, port_K=Kb, port_C=Cb, **kw)
+    b = torque_model(fe, **kw)
+    assert a.stepped_method == f"torque shaft ({method})"
     H, T = 1e-3, 2.0
     pa, pb = [], []
-    for _ in range(300):
+    for _ in range(steps):
         y = np.array(a.port_values()).reshape(-1, 4)
         F = -np.einsum("pij,pj->pi", Kb, y[:, :2]) - np.einsum("pij,pj->pi", Cb, y[:, 2:])
         port = np.concatenate([F, Kb.reshape(-1, 4), Cb.reshape(-1, 4)], axis=1).ravel()

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.optimize import brentq
-from test_torque import TR, small  # noqa: F401 (small: the fixture)
+from test_torque import TR, small, torque_model  # noqa: F401 (small: the fixture)
 
 from georotor.core.tableaus import suzuki
 from georotor.errors import GeorotorError
@@ -25,11 +25,6 @@ from georotor.rotor.torque import TORQUE_METHODS
 EPS = float(np.finfo(float).eps)
 HIGH = ["torque-4", "torque-6"]
 G4 = 1.0 / (4.0 - 4.0 ** (1.0 / 3.0))  # Suzuki's g for order 2 -> 4 (GNI II.4)
-
-
-def torque_model(fe, method: str, h: float = 1e-4, me: float = 1e-2, W0: float = 0.0,
-                 **kw) -> FERotorModel:
-    return FERotorModel(fe, W0, method, h, shaft="torque", J=-1.0, unbalance_me=me, **kw)
 
 
 def R_mid(z):
@@ -121,7 +116,7 @@ def test_a_substep_back_returns_the_start(small: Path, method: str) -> None:  # 
     stages' pencils of their own), returns q, p, W and phi to rounding (1e-12 of their size),
     from a state with lateral motion, speed and the unbalance; a substep of 2 h differs from
     it at the method's error, so the return is not the identity's."""
-    m = torque_model(load(small), method, h=1e-3)
+    m = torque_model(load(small), method=method, h=1e-3)
     for _ in range(40):
         m.advance(1e-3, (1.0, 0.5), torque=6.0)
     core = m.core
@@ -160,7 +155,7 @@ def test_the_order_against_the_monolithic_equations(small: Path, start_ref: dict
     probe = ref["q"][:, 4 * 1]
     errs = []
     for h in hs:
-        m = torque_model(fe, method, h=h, me=me)
+        m = torque_model(fe, method=method, h=h, me=me)
         got, W = [0.0], [0.0]
         for _ in range(n_out):
             m.advance(tend / n_out, torque=T)
@@ -180,7 +175,7 @@ def test_a_balanced_rotor_under_constant_torque_ramps_exactly(method: str) -> No
     W0 t + T t^2 / (2 J) to 1e-12 over 200 steps, the lateral state staying zero."""
     fe = load("rotor_example_with_damping")
     J, JT, T, W0, H = fe.Ip, 0.01, 3.0, 10.0, 1e-3
-    m = torque_model(fe, method, h=1e-3, me=0.0, W0=W0)
+    m = torque_model(fe, method=method, h=1e-3, me=0.0, W0=W0)
     for _ in range(200):
         m.advance(H, torque=T, torque_inertia=JT)
     t = 200 * H
@@ -278,10 +273,10 @@ def test_a_stored_models_mode_in_the_sliver_is_refused() -> None:
     communication step whose substep lands there; midpoint and torque-4 at h = 5e-5 s step."""
     fe = load("rotor_example_with_damping")
     with pytest.raises(GeorotorError, match="torque-4.*1.25e-05") as e:
-        torque_model(fe, "torque-4", h=1.25e-5)
+        torque_model(fe, method="torque-4", h=1.25e-5)
     assert e.value.variable == "h" and "-3.05" in str(e.value)
-    torque_model(fe, "midpoint", h=1.25e-5)
-    m = torque_model(fe, "torque-4", h=5e-5)
+    torque_model(fe, method="midpoint", h=1.25e-5)
+    m = torque_model(fe, method="torque-4", h=5e-5)
     before = m.get_state()
     with pytest.raises(GeorotorError, match="1.25e-05") as e:
         m.advance(1.25e-5, torque=1.0)  # one substep of 1.25e-5 s
@@ -320,31 +315,6 @@ def test_the_built_fmu_steps_torque4_as_the_core(fmu_dir: Path) -> None:
             got = _fmu_run(inst, 60, True)
     assert np.array_equal(got, want)
     assert want[-1, 2] > 1.0
-
-
-def test_ports_in_torque_mode_step_torque4_as_the_monolithic_shaft() -> None:
-    """torque-4 with the bearings at ports (Kp, Cp passed on: the linear-implicit coupling) is
-    torque-4 with the bearings inside, to 1e-9 of the probe and 1e-12 of the speed."""
-    fe = load("rotor_example_with_damping")
-    ports = tuple(int(n) for n in fe.bearing_nodes)
-    Kb, Cb = fe.bearing_K, fe.bearing_C
-    kw = dict(h=2.5e-4, me=1e-3)
-    a = torque_model(fe, "torque-4", ports=ports, detach=True, port_K=Kb, port_C=Cb, **kw)
-    b = torque_model(fe, "torque-4", **kw)
-    assert a.stepped_method == "torque shaft (torque-4)"
-    H, T = 1e-3, 2.0
-    pa, pb = [], []
-    for _ in range(60):
-        y = np.array(a.port_values()).reshape(-1, 4)
-        F = -np.einsum("pij,pj->pi", Kb, y[:, :2]) - np.einsum("pij,pj->pi", Cb, y[:, 2:])
-        port = np.concatenate([F, Kb.reshape(-1, 4), Cb.reshape(-1, 4)], axis=1).ravel()
-        a.advance(H, port=port.tolist(), torque=T)
-        b.advance(H, torque=T)
-        pa.append(a.probe())
-        pb.append(b.probe())
-    pa, pb = np.array(pa), np.array(pb)
-    assert np.abs(pa - pb).max() < 1e-9 * np.abs(pb).max()
-    assert abs(a.core.W - b.core.W) < 1e-12 * b.core.W
 
 
 @pytest.mark.parametrize("method, kw, words", [
