@@ -45,6 +45,8 @@ def _module(path: Path, name: str):
 
 RR = _module(ROOT / "models" / "fe" / "runup_reference.py", "runup_reference")
 EPS = np.finfo(float).eps
+# the higher-order rows, for the properties they share (runup-6's own: tests/test_runup_six.py)
+HIGH = [m for m in RUNUP_METHODS if m != "runup-midpoint"]
 
 
 def _small_npz(path: Path, damped: bool) -> Path:
@@ -225,23 +227,29 @@ def _A(fe: fedata.FEModel, W: float) -> np.ndarray:
     return np.block([[np.zeros((n, n)), Mi], [-fe.K, -(fe.C + W * fe.G) @ Mi]])
 
 
-def test_at_constant_speed_the_step_is_pade22_twice_and_keeps_the_energy(small) -> None:
-    """a = 0, C = 0, me = 0: one substep equals R(hA/2)^2, R(Z) = (I - Z/2 + Z^2/12)^-1
-    (I + Z/2 + Z^2/12) computed densely (relative 1e-12); over 3000 substeps the energy
-    p^T M^-1 p / 2 + q^T K q / 2 is kept to rounding (relative 3000 * 1e3 eps: each substep
-    rounds about cond eps, cond of the pencil's T and of S below 1e3 here), while the step
-    is far from the identity (h omega_max = 0.4)."""
+@pytest.mark.parametrize("method", HIGH)
+def test_at_constant_speed_the_step_is_the_composed_pade22_map_and_keeps_the_energy(
+        small, method: str) -> None:
+    """a = 0, C = 0, me = 0: one substep equals the product over the composition's stages g
+    of R(g h A/2)^2, R(Z) = (I - Z/2 + Z^2/12)^-1 (I + Z/2 + Z^2/12) computed densely
+    (relative 1e-12; runup-4: the one stage g = 1); over 3000 substeps the energy
+    p^T M^-1 p / 2 + q^T K q / 2 is kept to rounding (relative 3000 * 1e3 eps a stage: each
+    stage rounds about cond eps, cond of the pencil's T and of S below 1e3 here), while the
+    step is far from the identity (h omega_max = 0.4)."""
     fe = fedata.load(small["undamped"])
     W, h = 300.0, 2e-4
-    core = _core(fe, "runup-4", h, me=0.0, W0=W)
+    stages = get_runup_method(method).composition
+    core = _core(fe, method, h, me=0.0, W0=W)
     rng = np.random.default_rng(3)
     x0 = rng.standard_normal(2 * fe.ndof) * np.r_[np.full(fe.ndof, 1e-3), np.ones(fe.ndof)]
-    Z = 0.5 * h * _A(fe, W)
     eye = np.eye(2 * fe.ndof)
-    R = np.linalg.solve(eye - Z / 2 + Z @ Z / 12, eye + Z / 2 + Z @ Z / 12)
+    want = x0
+    for g in stages:
+        Z = 0.5 * g * h * _A(fe, W)
+        R = np.linalg.solve(eye - Z / 2 + Z @ Z / 12, eye + Z / 2 + Z @ Z / 12)
+        want = R @ R @ want
     core.reset(0.0, x0)
     core.advance(h, None, 0.0, W, 0.0)
-    want = R @ R @ x0
     assert np.abs(core.x - want).max() <= 1e-12 * np.abs(want).max()
     assert np.abs(core.x - x0).max() > 1e-2 * np.abs(x0).max()
 
@@ -250,51 +258,62 @@ def test_at_constant_speed_the_step_is_pade22_twice_and_keeps_the_energy(small) 
         return float(0.5 * p @ np.linalg.solve(fe.M, p) + 0.5 * q @ fe.K @ q)
 
     core.advance(3000 * h, None, 0.0, W, 0.0)
-    assert abs(E(core.x) - E(x0)) <= 3000 * 1e3 * EPS * E(x0)
+    assert abs(E(core.x) - E(x0)) <= 3000 * 1e3 * len(stages) * EPS * E(x0)
 
 
 # --- (3) stability on the stiff overdamped modes ---------------------------------------------
-def test_stiff_overdamped_modes_do_not_grow() -> None:
+@pytest.mark.parametrize("method, hs", [("runup-4", (1e-3, 1e-2)),
+                                        ("runup-6", (1e-5, 1e-3, 1e-2))])
+def test_stiff_overdamped_modes_do_not_grow(method: str, hs: tuple[float, ...]) -> None:
     """rotor_example_with_damping (real eigenvalues to -7.3e6 1/s; K, C symmetric, C positive
-    definite, so dE/dt = -v^T C v <= 0 at constant speed) at h = 1e-3 and 1e-2 (h |lambda| up
-    to 7e4): the one-substep map has spectral radius <= 1, and from a random state (every
-    mode excited) the energy never grows over 40 substeps (to rounding, relative 1e-12 a
-    substep): each factor is the 2-stage Gauss-Legendre method, which is algebraically stable
-    (Burrage & Butcher 1979), so it keeps E_n+1 <= E_n whenever the flow does."""
+    definite, so dE/dt = -v^T C v <= 0 at constant speed) at h |lambda| up to 7e4 (runup-6
+    from 73, through its negative stage's g h |lambda| of Pade (2,2)'s largest growth,
+    sqrt(12)): the one-substep map has spectral radius <= 1, and from a random state (every
+    mode excited) the energy after 40 substeps is below its start. With positive stages only
+    (runup-4) it never grows in any substep (to rounding, relative 1e-12 a substep): each
+    factor is the 2-stage Gauss-Legendre method, which is algebraically stable (Burrage &
+    Butcher 1979), so it keeps E_n+1 <= E_n whenever the flow does; a negative stage (runup-6)
+    is a step back in time, where that does not hold."""
     fe = fedata.load("rotor_example_with_damping")
     W = 200.0
     lam = np.linalg.eigvals(_A(fe, W))
     assert lam.real.max() <= 0.0 and lam.real.min() < -1e6
     n2 = 2 * fe.ndof
     Mi = np.linalg.inv(fe.M)
+    monotone = min(get_runup_method(method).composition) > 0.0
 
     def E(x: np.ndarray) -> float:
         q, p = x[: fe.ndof], x[fe.ndof:]
         return float(0.5 * p @ Mi @ p + 0.5 * q @ fe.K @ q)
 
     rng = np.random.default_rng(5)
-    for h in (1e-3, 1e-2):
-        core = _core(fe, "runup-4", h, me=0.0, unb=12, probe=18, W0=W)
+    for h in hs:
+        core = _core(fe, method, h, me=0.0, unb=12, probe=18, W0=W)
         assert isinstance(core, HighOrderRunup)
         F, u = np.zeros(2), np.array([1.0, 0.0])
         Phi = np.column_stack([core.substep(e, u, F, 0.0, h, W, 0.0)[0] for e in np.eye(n2)])
         rho = float(np.abs(np.linalg.eigvals(Phi)).max())
         assert rho <= 1.0 + 1e-9, (h, rho)
-        x = rng.standard_normal(n2) * np.r_[np.full(fe.ndof, 1e-6), np.full(fe.ndof, 1e-3)]
+        x = x0 = rng.standard_normal(n2) * np.r_[np.full(fe.ndof, 1e-6), np.full(fe.ndof, 1e-3)]
         for _ in range(40):
             x1 = core.substep(x, u, F, 0.0, h, W, 0.0)[0]
-            assert E(x1) <= E(x) * (1 + 1e-12), (h, E(x1), E(x))
+            if monotone:
+                assert E(x1) <= E(x) * (1 + 1e-12), (h, E(x1), E(x))
             x = x1
+        assert E(x) < E(x0), h
 
 
 # --- (4) symmetry ---------------------------------------------------------------------------
-def test_a_substep_back_returns_the_start(small) -> None:
-    """runup-4 is symmetric: a substep h from t_n and then -h from t_n+1 returns the extended
-    state (q, p, u) to rounding, during a run-up, with damping, unbalance and a held force.
-    Rounding: four factors, each about n eps cond(T) of the largest entry it carries (the
-    intermediate state's; n = 8 dofs, cond(T) of the pencils made): 100 cond eps max |x1|."""
+@pytest.mark.parametrize("method", HIGH)
+def test_a_substep_back_returns_the_start(small, method: str) -> None:
+    """runup-4 is symmetric, and runup-6 a palindrome of its stages: a substep h from t_n and
+    then -h from t_n+1 returns the extended state (q, p, u) to rounding, during a run-up, with
+    damping, unbalance and a held force. Rounding: four factors a stage, each about n eps
+    cond(T) of the largest entry it carries (the intermediate state's; n = 8 dofs, cond(T) of
+    the pencils made): 100 cond eps max |x1| a stage."""
     fe = fedata.load(small["damped"])
-    core = _core(fe, "runup-4", 1e-3, W0=50.0)
+    core = _core(fe, method, 1e-3, W0=50.0)
+    stages = get_runup_method(method).composition
     rng = np.random.default_rng(4)
     x0 = rng.standard_normal(2 * fe.ndof)
     u0 = np.array([math.cos(0.7), math.sin(0.7)])
@@ -303,7 +322,7 @@ def test_a_substep_back_returns_the_start(small) -> None:
     x1, u1 = core.substep(x0, u0, F, 0.0, h, W0, a)
     assert np.abs(x1 - x0).max() > 1e-2 * np.abs(x0).max()
     x2, u2 = core.substep(x1, u1, F, h, -h, W0, a)
-    assert np.abs(x2 - x0).max() <= 100 * core._fcond * EPS * np.abs(x1).max()
+    assert np.abs(x2 - x0).max() <= 100 * len(stages) * core._fcond * EPS * np.abs(x1).max()
     assert np.abs(u2 - u0).max() <= 1e-14
 
 
@@ -391,10 +410,6 @@ def test_the_stored_runup_reference_at_dt_1e4() -> None:
 
 
 # --- FERotor's drive mode selects it by ``method`` ------------------------------------------
-# the higher-order rows (runup-6: tests/test_runup_six.py for its own properties)
-HIGH = ["runup-4", "runup-6"]
-
-
 @pytest.mark.parametrize("method", HIGH)
 def test_ferotor_drive_mode_steps_the_method_by_its_parameter(method: str) -> None:
     """FERotor.fmu (in-process slave) with drive = true and this method steps the same map as

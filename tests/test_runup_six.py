@@ -4,8 +4,9 @@ DOP853 at rtol 1e-12 on the monolithic run-up equation read straight from the .n
 (models/fe/runup_reference.py), the composed Pade (2,2) maps computed densely, the stability
 function's closed form, the exact eigenvalues of the constant-speed system and the states
 stepped back. The small models are tests/test_runup_high.py's, as are the tests both
-higher-order rows share (FERotor's method parameter, the memory estimate, state
-continuation: parametrized over runup-4 and runup-6 there). (No test of the energy balance
+higher-order rows share (the composed map at constant speed, the stiff overdamped modes,
+symmetry, FERotor's method parameter, the memory estimate, state continuation: parametrized
+over runup-4 and runup-6 there). (No test of the energy balance
 integrated from the states, as runup-4 has: a sixth-order quadrature of dE/dt over the states
 errs as much as the method on these runs, the reference's states giving the same defect.)
 """
@@ -17,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_runup_high import _A, RR, _core, _grid_npz, _run, _small_npz
+from test_runup_high import RR, _core, _grid_npz, _run, _small_npz
 
 from georotor.errors import GeorotorError
 from georotor.rotor import fedata
@@ -121,85 +122,6 @@ def test_across_grid_speeds_the_order_stays_six(small, monkeypatch) -> None:
     monkeypatch.setattr(HighOrderRunup, "crossings", lambda self, *args: [])
     uncut = _errors(small["grid"], "runup-6", ref)[0]
     assert errs[0] < 0.1 * uncut[0] and errs[1] < 0.1 * uncut[1], (errs, uncut)
-
-
-def test_at_constant_speed_the_step_is_the_composed_map_and_keeps_the_energy(small) -> None:
-    """a = 0, C = 0, me = 0: one substep equals the product over the stages g of R(g h A/2)^2,
-    R(Z) = (I - Z/2 + Z^2/12)^-1 (I + Z/2 + Z^2/12), computed densely (relative 1e-12); over
-    3000 substeps the energy p^T M^-1 p / 2 + q^T K q / 2 is kept to rounding (relative
-    3000 * 5e3 eps: five stages each rounding about cond eps, cond below 1e3 here) while the
-    step is far from the identity."""
-    fe = fedata.load(small["undamped"])
-    W, h = 300.0, 2e-4
-    core = _core(fe, "runup-6", h, me=0.0, W0=W)
-    rng = np.random.default_rng(3)
-    x0 = rng.standard_normal(2 * fe.ndof) * np.r_[np.full(fe.ndof, 1e-3), np.ones(fe.ndof)]
-    eye = np.eye(2 * fe.ndof)
-    want = x0
-    for g in SUZUKI6:
-        Z = 0.5 * g * h * _A(fe, W)
-        R = np.linalg.solve(eye - Z / 2 + Z @ Z / 12, eye + Z / 2 + Z @ Z / 12)
-        want = R @ R @ want
-    core.reset(0.0, x0)
-    core.advance(h, None, 0.0, W, 0.0)
-    assert np.abs(core.x - want).max() <= 1e-12 * np.abs(want).max()
-    assert np.abs(core.x - x0).max() > 1e-2 * np.abs(x0).max()
-
-    def E(x: np.ndarray) -> float:
-        q, p = x[: fe.ndof], x[fe.ndof:]
-        return float(0.5 * p @ np.linalg.solve(fe.M, p) + 0.5 * q @ fe.K @ q)
-
-    core.advance(3000 * h, None, 0.0, W, 0.0)
-    assert abs(E(core.x) - E(x0)) <= 3000 * 5e3 * EPS * E(x0)
-
-
-def test_stiff_overdamped_modes_do_not_grow() -> None:
-    """rotor_example_with_damping (real eigenvalues to -7.3e6 1/s) at h = 1e-5 .. 1e-2 (h
-    |lambda| from 73 to 7e4, through the negative stage's g h |lambda| of Pade (2,2)'s largest
-    growth, sqrt(12)): the one-substep map (the extended state's q, p block) has spectral
-    radius <= 1, and a random state's energy after 50 substeps is below its start."""
-    fe = fedata.load("rotor_example_with_damping")
-    W = 200.0
-    lam = np.linalg.eigvals(_A(fe, W))
-    assert lam.real.max() <= 0.0 and lam.real.min() < -1e6
-    n2 = 2 * fe.ndof
-    Mi = np.linalg.inv(fe.M)
-
-    def E(x: np.ndarray) -> float:
-        q, p = x[: fe.ndof], x[fe.ndof:]
-        return float(0.5 * p @ Mi @ p + 0.5 * q @ fe.K @ q)
-
-    rng = np.random.default_rng(5)
-    F, u = np.zeros(2), np.array([1.0, 0.0])
-    for h in (1e-5, 1e-3, 1e-2):
-        core = _core(fe, "runup-6", h, me=0.0, unb=12, probe=18, W0=W)
-        Phi = np.column_stack([core.substep(e, u, F, 0.0, h, W, 0.0)[0] for e in np.eye(n2)])
-        rho = float(np.abs(np.linalg.eigvals(Phi)).max())
-        assert rho <= 1.0 + 1e-9, (h, rho)
-        x = rng.standard_normal(n2) * np.r_[np.full(fe.ndof, 1e-6), np.full(fe.ndof, 1e-3)]
-        x0 = x
-        for _ in range(50):
-            x = Phi @ x
-        assert E(x) < E(x0), h
-
-
-def test_a_substep_back_returns_the_start(small) -> None:
-    """runup-6 is symmetric (a palindrome of symmetric stages): a substep h from t_n and then
-    -h from t_n+1 returns the extended state (q, p, u) to rounding during a run-up, with
-    damping, unbalance and a held force (twenty factors: 500 cond eps max |x1|, five times
-    runup-4's bound)."""
-    fe = fedata.load(small["damped"])
-    core = _core(fe, "runup-6", 1e-3, W0=50.0)
-    rng = np.random.default_rng(4)
-    x0 = rng.standard_normal(2 * fe.ndof)
-    u0 = np.array([math.cos(0.7), math.sin(0.7)])
-    F = np.array([3.0, -2.0])
-    W0, a, h = 50.0, 800.0, 1e-3
-    x1, u1 = core.substep(x0, u0, F, 0.0, h, W0, a)
-    assert np.abs(x1 - x0).max() > 1e-2 * np.abs(x0).max()
-    x2, u2 = core.substep(x1, u1, F, h, -h, W0, a)
-    assert np.abs(x2 - x0).max() <= 500 * core._fcond * EPS * np.abs(x1).max()
-    assert np.abs(u2 - u0).max() <= 1e-14
 
 
 def test_bad_input_is_refused_as_for_runup4(small) -> None:
