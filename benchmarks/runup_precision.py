@@ -29,19 +29,23 @@ over fewer samples, and a master wanting outputs every 1 ms pays the h = 1 ms ru
 is printed twice, with every h and with h <= 1 ms only (outputs every 1 ms, as the others').
 
 The stored reference is DOP853 at rtol 1e-10. On rotor_example it is good far below the front's
-1e-10 (DOP853 at rtol 1e-13 is 1.7e-13 of the peak off it); on rotor_example_with_damping our
-errors level off near 2e-10 against it. --tight measures against a tighter reference computed
-here (TIGHT): DOP853 at rtol 1e-12 on rotor_example (half a minute); on the damped model Radau
-with the exact Jacobian at rtol 1e-10 (Radau's error there is about a tenth of its rtol:
-1.0e-9 at rtol 1e-8). That one is slow: DOP853 at rtol 1e-12 did not finish in 50 CPU
-minutes there (its overdamped modes hold it to steps of 1e-7 s), Radau at rtol 1e-10 with
-atol 1e-22 not in 36, and Radau's rtol 1e-9 not in 10 minutes where 1e-8 takes 25 s.
+1e-10 (DOP853 at rtol 1e-13 is 1.7e-13 of the peak off it); --tight measures there against
+DOP853 at rtol 1e-12 (TIGHT, half a minute). On rotor_example_with_damping it is good to about
+3e-10: it (explicit) and our implicit runup-6 at h = 0.1 .. 0.25 ms and runup-4 at 0.05 ms
+agree to 0.6e-10 .. 2.7e-10 of the peak; errors down to 1e-9 are measured there, 1e-10 is not.
+Nothing tighter finished on it: DOP853 at rtol 1e-12 not in 50 CPU minutes (its overdamped
+modes hold it to steps of 1e-7 s), scipy's Radau at rtol 1e-10 not in 36 and at rtol 1e-9 not
+in 10 (rtol 1e-8 takes 25 s to 47 s, 1.0e-9), VODE's BDF not at rtol 1e-8 in 10; a sixth-order
+Magnus method with exact exponentials fails there (its commutators grow with the stiff modes),
+and a fixed-step Radau IIA (order 7) damps the lightly damped modes of 29 and 68 krad/s that
+the start excites, 6e-10 of the peak off those at h = 0.1 ms. --tight keeps the stored
+reference on that model and says so.
 
 --tight keeps what it computed in --tight-cache (default out/runup_tight/, one .npz per model,
 solver and rtol: the whole q every 1 ms, its wall time and evaluations) and reads it from
 there on the next run. --modal says where an error comes from: the largest errors of runup-4 and
 runup-6 in the undamped modes (V^T M (q - q_ref), V the mass-normalized modes of (K, M)), at
-each h with h omega of each mode, against the tight reference.
+each h with h omega of each mode, against the tight reference (rotor_example only).
 
     python benchmarks/runup_precision.py [--repeats 3] [--damped | --models M ...] [--quick]
         [--ross] [--tight [--tight-cache DIR]] [--modal] [--json F] [--out DIR]
@@ -183,22 +187,23 @@ def run_scipy(c: dict, method: str, rtol: float) -> tuple[float, float, int]:
 
 
 MODELS = ("rotor_example", "rotor_example_with_damping")  # the stored run-ups
+# how far the reference can be trusted (module doc): the front's decades below are not measured
+REF_GOOD_TO = {"rotor_example": 0.0, "rotor_example_with_damping": 3e-10}
 DECADES = [10.0 ** -k for k in range(2, 11)]  # the front's error levels 1e-2 .. 1e-10
 
 
-# --tight: the reference's solver and rtol per model. DOP853 at rtol 1e-12 on rotor_example;
-# on the damped model its overdamped modes hold DOP853 to tiny steps, and at rtol 1e-12 it does
-# not finish in useful time (docs/benchmarks.md), so there Radau (implicit, the exact Jacobian)
-# at rtol 1e-10, whose distance to the stored DOP853 and to our runs docs/benchmarks.md gives
+# --tight: the reference's solver and rtol per model: DOP853 at rtol 1e-12 on rotor_example.
+# None on the damped model: nothing tighter than the stored reference finished there, and the
+# stored one is good to about 3e-10 (the module doc, docs/benchmarks.md)
 # (solver, rtol, the displacements' atol: None for runup_reference's default, rtol 1e-6 m)
 TIGHT = {"rotor_example": ("DOP853", 1e-12, 1e-22),
-         "rotor_example_with_damping": ("Radau", 1e-10, None)}
+         "rotor_example_with_damping": None}
 
 
 def tight_reference(c: dict, cache: Path) -> tuple[np.ndarray, float, str]:
     """The TIGHT solver on the case, every 1 ms: (q, its wall time, where it came from),
     read from ``cache`` if computed before, else computed (minutes) and kept there."""
-    method, rtol, atol_q = TIGHT[c["name"]]
+    method, rtol, atol_q = TIGHT[c["name"]] or (None, None, None)
     f = cache / f"{c['name']}_{method}_rtol{rtol:g}.npz"
     t = np.arange(len(c["want"])) * c["dt_out"]
     if f.is_file():
@@ -213,9 +218,14 @@ def tight_reference(c: dict, cache: Path) -> tuple[np.ndarray, float, str]:
     return out["q"], float(out["wall"]), f"computed, kept in {f}"
 
 
-def tighten(c: dict, cache: Path) -> float:
+def tighten(c: dict, cache: Path) -> float | None:
     """Measure against the TIGHT reference instead of the stored one (its stored
-    figures re-measured too); say how far apart the two are and return that."""
+    figures re-measured too); say how far apart the two are and return that (None: the model
+    has none, and the stored one stays)."""
+    if TIGHT[c["name"]] is None:
+        print("reference: the stored one (DOP853 at rtol 1e-10): no tighter one on this model "
+              "(the module doc)")
+        return None
     q, wall, where = tight_reference(c, cache)
     p = c["r"]["probe_node"]
     y = q[:, 4 * p: 4 * p + 2]
@@ -252,6 +262,10 @@ def front(rows: list[dict], name: str, hmax: float = np.inf) -> None:
           f"h{which})")
     print(f"{'error <=':>9s} {'ours':>34s} {'DOP853':>9s} {'Radau':>9s} {'ROSS':>9s}  ours faster")
     for err in DECADES:
+        if err < REF_GOOD_TO[name]:
+            print(f"{err:9.0e} (not measured: the reference is good to about "
+                  f"{REF_GOOD_TO[name]:.0e})")
+            continue
         best = {}
         for fam, pick in fams.items():
             ok = [r for r in rows if pick(r["method"]) and r["error"] <= err]
@@ -276,9 +290,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--ross", action="store_true", help="ROSS live at several dt (needs ROSS)")
     ap.add_argument("--tight", action="store_true",
-                    help="against a tighter reference (DOP853 at rtol 1e-12, on the damped "
-                    "model Radau at 1e-10: minutes, kept in --tight-cache), not the "
-                    "stored one")
+                    help="on rotor_example against DOP853 at rtol 1e-12 (half a minute, kept in "
+                    "--tight-cache), not the stored reference (the damped model has no "
+                    "tighter one)")
     ap.add_argument("--tight-cache", type=Path, default=ROOT / "out" / "runup_tight",
                     help="where --tight keeps its reference (default out/runup_tight)")
     ap.add_argument("--modal", action="store_true",
@@ -326,10 +340,11 @@ def main(argv: list[str] | None = None) -> None:
             # the stored reference is then a DOP853 point too, at its stored time
             ref = c["r"]["reference"]
             e = tighten(c, args.tight_cache)
-            rows.append(dict(model=name, method="scipy DOP853", param=ref["rtol"], error=e,
-                             time=ref["wall_time_s"], nfev=ref["nfev"]))
-            print(f"{'scipy DOP853':16s} {ref['rtol']:10.1e} {e:10.2e} {ref['wall_time_s']:10.4f}"
-                  f"  (the stored reference, its stored time)")
+            if e is not None:
+                rows.append(dict(model=name, method="scipy DOP853", param=ref["rtol"], error=e,
+                                 time=ref["wall_time_s"], nfev=ref["nfev"]))
+                print(f"{'scipy DOP853':16s} {ref['rtol']:10.1e} {e:10.2e} "
+                      f"{ref['wall_time_s']:10.4f}  (the stored reference, its stored time)")
         for method, hl in hs.items():
             for h in hl:
                 e, w = run_ours(c, method, h, args.repeats)
@@ -375,7 +390,7 @@ def main(argv: list[str] | None = None) -> None:
             print(f"at 1e-6: runup-4 {t4:.4f} s, {other} {what}")
         front(rows, name)
         front(rows, name, c["dt_out"] * (1 + 1e-12))
-        if args.modal:
+        if args.modal and "q_ref" in c:
             modal(c, {m: hl for m, hl in hs.items() if m != "runup-midpoint"})
         results += rows
     if args.json:
@@ -420,6 +435,9 @@ def write_out(results: list[dict], names: list[str], out: Path) -> None:
             ax.loglog(*zip(*pts), "o-" if ours else "s--", label=method,
                       lw=2 if ours else 1, ms=5 if ours else 4, color=COLORS.get(method))
         ax.axhspan(1e-10, 1e-2, color="0.93", zorder=0)
+        if REF_GOOD_TO.get(name):
+            ax.axhline(REF_GOOD_TO[name], color="0.4", ls=":", lw=1,
+                       label=f"reference good to {REF_GOOD_TO[name]:.0e}")
         ax.set(xlabel="wall time [s] (the minimum of repeated runs)",
                ylabel="max |probe - reference| / peak", title=name)
         ax.grid(True, which="both", alpha=0.3)
