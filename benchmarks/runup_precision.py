@@ -28,24 +28,26 @@ our outputs are every h, not every 1 ms (one substep a communication step): the 
 over fewer samples, and a master wanting outputs every 1 ms pays the h = 1 ms run; the front
 is printed twice, with every h and with h <= 1 ms only (outputs every 1 ms, as the others').
 
-The stored reference is DOP853 at rtol 1e-10. On rotor_example it is good far below the front's
-1e-10 (DOP853 at rtol 1e-13 is 1.7e-13 of the peak off it); --tight measures there against
-DOP853 at rtol 1e-12 (TIGHT, half a minute). On rotor_example_with_damping it is good to about
-3e-10: it (explicit) and our implicit runup-6 at h = 0.1 .. 0.25 ms and runup-4 at 0.05 ms
-agree to 0.6e-10 .. 2.7e-10 of the peak; errors down to 1e-9 are measured there, 1e-10 is not.
-Nothing tighter finished on it: DOP853 at rtol 1e-12 not in 50 CPU minutes (its overdamped
-modes hold it to steps of 1e-7 s), scipy's Radau at rtol 1e-10 not in 36 and at rtol 1e-9 not
-in 10 (rtol 1e-8 takes 25 s to 47 s, 1.0e-9), VODE's BDF not at rtol 1e-8 in 10; a sixth-order
-Magnus method with exact exponentials fails there (its commutators grow with the stiff modes),
-and a fixed-step Radau IIA (order 7) damps the lightly damped modes of 29 and 68 krad/s that
-the start excites, 6e-10 of the peak off those at h = 0.1 ms. --tight keeps the stored
-reference on that model and says so.
+The stored reference is DOP853 at rtol 1e-10 (runup_reference.reference, through M^-1). On
+rotor_example it is good far below the front's 1e-10 (DOP853 at rtol 1e-13 is 1.7e-13 of the
+peak off it); --tight measures there against DOP853 at rtol 1e-12 (TIGHT, half a minute). On
+rotor_example_with_damping it is good to 1.5e-10 only: cond(M) = 9.3e6, and M^-1's rounding
+(|M^-1 M - I| = 6.5e-11) perturbs the equation by about that; the decades below are then not
+measured (STORED_GOOD_TO). --tight measures there against the 4-stage Radau IIA collocation
+(order 7) at a fixed h = 25 us in the mass-matrix form, without M^-1
+(runup_reference.collocation_reference; half an hour, so keep its cache): at 50 us it is
+2.1e-11 of the peak off that, and the same method through M^-1 at 50 us is 2.7e-11 off the
+stored DOP853, so the two solvers agree on the same equation. Nothing else finished there:
+DOP853 at rtol 1e-12 not in 50 CPU minutes (the overdamped modes hold it to steps of 1e-7 s),
+scipy's Radau at rtol 1e-10 not in 36 and at rtol 1e-9 not in 10 (rtol 1e-8: 1.0e-9 in 25 s
+to 47 s), VODE's BDF not at rtol 1e-8 in 10; a sixth-order Magnus method with exact
+exponentials fails (its commutators grow with the stiff modes: 1e-1 off at h = 0.2 ms).
 
 --tight keeps what it computed in --tight-cache (default out/runup_tight/, one .npz per model,
 solver and rtol: the whole q every 1 ms, its wall time and evaluations) and reads it from
 there on the next run. --modal says where an error comes from: the largest errors of runup-4 and
 runup-6 in the undamped modes (V^T M (q - q_ref), V the mass-normalized modes of (K, M)), at
-each h with h omega of each mode, against the tight reference (rotor_example only).
+each h with h omega of each mode, against the tight reference.
 
     python benchmarks/runup_precision.py [--repeats 3] [--damped | --models M ...] [--quick]
         [--ross] [--tight [--tight-cache DIR]] [--modal] [--json F] [--out DIR]
@@ -77,7 +79,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "fmu_src"))
 sys.path.insert(0, str(ROOT / "models" / "fe"))
 
-from runup_reference import Ramp, reference  # noqa: E402
+from runup_reference import Ramp, collocation_reference, reference  # noqa: E402
 
 from georotor.rotor import fedata  # noqa: E402
 from georotor.rotor.fe import FERotorModel  # noqa: E402
@@ -99,7 +101,7 @@ def case(name: str) -> dict:
     return dict(name=name, r=r, ramp=ramp, want=want, peak=peak,
                 ross=ross, ross_err=float(np.abs(ross - want).max() / peak),
                 ross_time=float(r["ross"]["wall_time_s_min"]),
-                dt_out=r["dt"] * r["decimation"], T=pts[-1][0])
+                dt_out=r["dt"] * r["decimation"], T=pts[-1][0], good_to=STORED_GOOD_TO[name])
 
 
 def run_ours(c: dict, method: str, h: float, repeats: int) -> tuple[float, float]:
@@ -187,55 +189,62 @@ def run_scipy(c: dict, method: str, rtol: float) -> tuple[float, float, int]:
 
 
 MODELS = ("rotor_example", "rotor_example_with_damping")  # the stored run-ups
-# how far the reference can be trusted (module doc): the front's decades below are not measured
-REF_GOOD_TO = {"rotor_example": 0.0, "rotor_example_with_damping": 3e-10}
+# how far the stored reference can be trusted (module doc): the front's decades below it are
+# not measured without --tight
+STORED_GOOD_TO = {"rotor_example": 0.0, "rotor_example_with_damping": 1.5e-10}
 DECADES = [10.0 ** -k for k in range(2, 11)]  # the front's error levels 1e-2 .. 1e-10
 
 
-# --tight: the reference's solver and rtol per model: DOP853 at rtol 1e-12 on rotor_example.
-# None on the damped model: nothing tighter than the stored reference finished there, and the
-# stored one is good to about 3e-10 (the module doc, docs/benchmarks.md)
-# (solver, rtol, the displacements' atol: None for runup_reference's default, rtol 1e-6 m)
+# --tight: the reference's solver per model (solver, rtol or fixed step, the displacements'
+# atol: None for runup_reference's default, rtol 1e-6 m). DOP853 at rtol 1e-12 on
+# rotor_example; on the damped model the 4-stage Radau IIA collocation at a fixed step
+# (runup_reference.collocation_reference, order 7, in the mass-matrix form): DOP853 and scipy's
+# Radau go through M^-1, whose rounding (cond(M) = 9e6) perturbs that model's equation by
+# about 1e-10, and at tighter tolerances neither finishes in useful time (the module doc)
 TIGHT = {"rotor_example": ("DOP853", 1e-12, 1e-22),
-         "rotor_example_with_damping": None}
+         "rotor_example_with_damping": ("RadauIIA4", 2.5e-5, None)}
 
 
 def tight_reference(c: dict, cache: Path) -> tuple[np.ndarray, float, str]:
     """The TIGHT solver on the case, every 1 ms: (q, its wall time, where it came from),
     read from ``cache`` if computed before, else computed (minutes) and kept there."""
-    method, rtol, atol_q = TIGHT[c["name"]] or (None, None, None)
-    f = cache / f"{c['name']}_{method}_rtol{rtol:g}.npz"
+    method, tol, atol_q = TIGHT[c["name"]]
+    fixed = method.startswith("RadauIIA")
+    f = cache / f"{c['name']}_{method}_{'h' if fixed else 'rtol'}{tol:g}.npz"
     t = np.arange(len(c["want"])) * c["dt_out"]
     if f.is_file():
         with np.load(f) as z:
             if z["t"].shape == t.shape and np.array_equal(z["t"], t):
                 return z["q"], float(z["wall"]), f"read from {f}"
     r = c["r"]
-    out = reference(FE_DIR / f"{c['name']}.npz", c["ramp"], t, unbalance=r["unbalance_node"],
-                    me=r["unbalance_magnitude"], rtol=rtol, atol_q=atol_q, method=method)
+    path, u, me = FE_DIR / f"{c['name']}.npz", r["unbalance_node"], r["unbalance_magnitude"]
+    if fixed:
+        out = collocation_reference(path, c["ramp"], t, unbalance=u, me=me, h=tol,
+                                    stages=int(method[len("RadauIIA"):]))
+        out["nfev"] = out["nsteps"]
+    else:
+        out = reference(path, c["ramp"], t, unbalance=u, me=me, rtol=tol, atol_q=atol_q,
+                        method=method)
     cache.mkdir(parents=True, exist_ok=True)
     np.savez(f, t=t, q=out["q"], wall=out["wall"], nfev=out["nfev"])
     return out["q"], float(out["wall"]), f"computed, kept in {f}"
 
 
-def tighten(c: dict, cache: Path) -> float | None:
+def tighten(c: dict, cache: Path) -> float:
     """Measure against the TIGHT reference instead of the stored one (its stored
-    figures re-measured too); say how far apart the two are and return that (None: the model
-    has none, and the stored one stays)."""
-    if TIGHT[c["name"]] is None:
-        print("reference: the stored one (DOP853 at rtol 1e-10): no tighter one on this model "
-              "(the module doc)")
-        return None
+    figures re-measured too); say how far apart the two are and return that."""
     q, wall, where = tight_reference(c, cache)
     p = c["r"]["probe_node"]
     y = q[:, 4 * p: 4 * p + 2]
     c["peak"] = float(np.abs(y).max())
     c["q_ref"] = q
-    method, rtol, _ = TIGHT[c["name"]]
-    print(f"reference: {method} at rtol {rtol:g} ({wall:.0f} s, {where}); the "
-          f"stored one is {np.abs(c['want'] - y).max() / c['peak']:.2e} of the peak off it")
+    method, tol, _ = TIGHT[c["name"]]
+    at = f"h = {tol:g} s" if method.startswith("RadauIIA") else f"rtol {tol:g}"
     stored = float(np.abs(c["want"] - y).max() / c["peak"])
+    print(f"reference: {method} at {at} ({wall:.0f} s, {where}); the stored one is "
+          f"{stored:.2e} of the peak off it")
     c["want"] = y
+    c["good_to"] = 0.0  # (the tight references' own errors: the module doc)
     c["ross_err"] = float(np.abs(c["ross"] - y).max() / c["peak"])
     return stored
 
@@ -251,9 +260,10 @@ def run_ross(c: dict, dt: float, repeats: int) -> tuple[float, float]:
     return float(np.abs(y - c["want"][: len(y)]).max() / c["peak"]), wall
 
 
-def front(rows: list[dict], name: str, hmax: float = np.inf) -> None:
+def front(rows: list[dict], name: str, good_to: float = 0.0, hmax: float = np.inf) -> None:
     """The fastest run at or below each error of DECADES, ours (any runup row, h <= hmax)
-    against each other family, side by side."""
+    against each other family, side by side; none below ``good_to``, the reference's own
+    error."""
     rows = [r for r in rows if not r["method"].startswith("runup-") or r["param"] <= hmax]
     fams = {"ours": lambda m: m.startswith("runup-"), "DOP853": lambda m: m == "scipy DOP853",
             "Radau": lambda m: m == "scipy Radau", "ROSS": lambda m: m.startswith("ROSS")}
@@ -262,9 +272,8 @@ def front(rows: list[dict], name: str, hmax: float = np.inf) -> None:
           f"h{which})")
     print(f"{'error <=':>9s} {'ours':>34s} {'DOP853':>9s} {'Radau':>9s} {'ROSS':>9s}  ours faster")
     for err in DECADES:
-        if err < REF_GOOD_TO[name]:
-            print(f"{err:9.0e} (not measured: the reference is good to about "
-                  f"{REF_GOOD_TO[name]:.0e})")
+        if err < good_to:
+            print(f"{err:9.0e} (not measured: the reference is good to about {good_to:.1e})")
             continue
         best = {}
         for fam, pick in fams.items():
@@ -290,9 +299,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--ross", action="store_true", help="ROSS live at several dt (needs ROSS)")
     ap.add_argument("--tight", action="store_true",
-                    help="on rotor_example against DOP853 at rtol 1e-12 (half a minute, kept in "
-                    "--tight-cache), not the stored reference (the damped model has no "
-                    "tighter one)")
+                    help="against a tighter reference than the stored one (rotor_example: "
+                    "DOP853 at rtol 1e-12, half a minute; the damped model: Radau IIA at a "
+                    "fixed step, half an hour; kept in --tight-cache)")
     ap.add_argument("--tight-cache", type=Path, default=ROOT / "out" / "runup_tight",
                     help="where --tight keeps its reference (default out/runup_tight)")
     ap.add_argument("--modal", action="store_true",
@@ -340,11 +349,10 @@ def main(argv: list[str] | None = None) -> None:
             # the stored reference is then a DOP853 point too, at its stored time
             ref = c["r"]["reference"]
             e = tighten(c, args.tight_cache)
-            if e is not None:
-                rows.append(dict(model=name, method="scipy DOP853", param=ref["rtol"], error=e,
-                                 time=ref["wall_time_s"], nfev=ref["nfev"]))
-                print(f"{'scipy DOP853':16s} {ref['rtol']:10.1e} {e:10.2e} "
-                      f"{ref['wall_time_s']:10.4f}  (the stored reference, its stored time)")
+            rows.append(dict(model=name, method="scipy DOP853", param=ref["rtol"], error=e,
+                             time=ref["wall_time_s"], nfev=ref["nfev"]))
+            print(f"{'scipy DOP853':16s} {ref['rtol']:10.1e} {e:10.2e} "
+                  f"{ref['wall_time_s']:10.4f}  (the stored reference, its stored time)")
         for method, hl in hs.items():
             for h in hl:
                 e, w = run_ours(c, method, h, args.repeats)
@@ -388,9 +396,9 @@ def main(argv: list[str] | None = None) -> None:
             what = (f"{td:.4f} s: {td / t4:.1f}x faster" if np.isfinite(td) else
                     "no run at or below 1e-6")
             print(f"at 1e-6: runup-4 {t4:.4f} s, {other} {what}")
-        front(rows, name)
-        front(rows, name, c["dt_out"] * (1 + 1e-12))
-        if args.modal and "q_ref" in c:
+        front(rows, name, c["good_to"])
+        front(rows, name, c["good_to"], c["dt_out"] * (1 + 1e-12))
+        if args.modal:
             modal(c, {m: hl for m, hl in hs.items() if m != "runup-midpoint"})
         results += rows
     if args.json:
@@ -435,13 +443,10 @@ def write_out(results: list[dict], names: list[str], out: Path) -> None:
             ax.loglog(*zip(*pts), "o-" if ours else "s--", label=method,
                       lw=2 if ours else 1, ms=5 if ours else 4, color=COLORS.get(method))
         ax.axhspan(1e-10, 1e-2, color="0.93", zorder=0)
-        if REF_GOOD_TO.get(name):
-            ax.axhline(REF_GOOD_TO[name], color="0.4", ls=":", lw=1,
-                       label=f"reference good to {REF_GOOD_TO[name]:.0e}")
         ax.set(xlabel="wall time [s] (the minimum of repeated runs)",
                ylabel="max |probe - reference| / peak", title=name)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend()
+        ax.legend(loc="upper right", fontsize="small")
     fig.tight_layout()
     fig.savefig(out / "runup_precision.png", dpi=120)
     print(f"wrote {out / 'runup_precision.png'}")

@@ -12,7 +12,11 @@ spline of its tables). The unbalance is ROSS's: me (W^2 cos(phi + phase) + W' si
 phase), W^2 sin(phi + phase) - W' cos(phi + phase)) at the unbalance node.
 
 Used by the tests (tests/test_runup.py), the stored references (models/fe/export_ross.py
---runup-only, models/FERunup/make_ref.py) and benchmarks/fe_runup.py.
+--runup-only, models/FERunup/make_ref.py) and benchmarks/fe_runup.py. DOP853 and Radau go
+through M^-1: on a model with an ill-conditioned M (rotor_example_with_damping: cond 9.3e6)
+its rounding perturbs the equation by about 1e-10 of the response. collocation_reference
+(fixed-step Radau IIA in the mass-matrix form, no M^-1) is the tighter one there
+(benchmarks/runup_precision.py --tight).
 
     python models/fe/runup_reference.py MODEL.npz --ramp 0:0,0.6:300 --unbalance 12 --probe 18
 """
@@ -140,8 +144,7 @@ def reference(path: str | Path, ramp: Ramp, t: np.ndarray, unbalance: int, me: f
     aq = rtol * 1e-6 if atol_q is None else atol_q
     atol = np.concatenate([np.full(n, aq), np.full(n, aq * 1e3)])
     # the segments' ends are kinks of W(t): integrate segment by segment
-    cuts = sorted({float(c) for c in ramp.times if t[0] < c < t[-1]} | {float(t[0]),
-                                                                        float(t[-1])})
+    cuts = _cuts(ramp, t)
     x = np.zeros(2 * n)
     out = np.zeros((len(t), 2 * n))
     nfev = 0
@@ -158,6 +161,118 @@ def reference(path: str | Path, ramp: Ramp, t: np.ndarray, unbalance: int, me: f
         nfev += sol.nfev
     return {"q": out[:, :n], "v": out[:, n:], "t": t, "nfev": nfev,
             "wall": time.perf_counter() - t0, "rtol": rtol, "method": method}
+
+
+def _cuts(ramp: Ramp, t: np.ndarray) -> list[float]:
+    """t's ends and the ramp's kinks between them: W(t) is smooth between two cuts."""
+    return sorted({float(c) for c in ramp.times if t[0] < c < t[-1]} | {float(t[0]),
+                                                                      float(t[-1])})
+
+
+def radau_iia(stages: int) -> tuple[np.ndarray, np.ndarray]:
+    """(nodes c, matrix a) of the Radau IIA collocation method with ``stages`` stages (order
+    2 s - 1, L-stable; Hairer and Wanner, Solving ODEs II, sec. IV.5): c the zeros of
+    P_s(2c - 1) - P_s-1(2c - 1) (shifted Legendre polynomials; c_s = 1), a_ij the integral
+    from 0 to c_i of the j-th Lagrange polynomial on c."""
+    from numpy.polynomial import Legendre
+    from numpy.polynomial import polynomial as P
+
+    c = np.sort((Legendre.basis(stages, [0, 1]) - Legendre.basis(stages - 1, [0, 1])).roots()
+                .real)
+    a = np.empty((stages, stages))
+    for j in range(stages):
+        lj = np.array([1.0])
+        for k in range(stages):
+            if k != j:
+                lj = P.polymul(lj, np.array([-c[k], 1.0]) / (c[j] - c[k]))
+        a[:, j] = P.polyval(c, P.polyint(lj))
+    return c, a
+
+
+def collocation_reference(path: str | Path, ramp: Ramp, t: np.ndarray, unbalance: int,
+                          me: float = 1e-3, phase: float = 0.0, h: float = 5e-5,
+                          stages: int = 4, ksdt: bool = True, refine: int = 2) -> dict:
+    """q and v at the times ``t`` (from rest at t[0]) by the Radau IIA collocation method of
+    ``stages`` stages at a fixed step (at most h, equal between consecutive times of ``t`` and
+    the ramp's kinks), on the equation in its mass-matrix form E y' = J(t) y + f(t), y =
+    (w q, v), E = diag(I, M), J = [[0, w I], [-(K(W) + W' Ksdt) / w, -(C(W) + W G)]], f = (0,
+    F_unb): each step is one dense solve for the stage values, E (Y_i - y) - h sum_j a_ij
+    (J_j Y_j + f_j) = 0, and y_n+1 = Y_s. No inverse of M (cond(M) reaches 1e7 on the FE models,
+    and M^-1's rounding would perturb the equation by as much); w = sqrt(max eig(K, M)) gives
+    both blocks one scale, and the solve is refined with residuals in extended precision (the
+    stage matrix is ill conditioned by the stiff modes, and its rounding would reach the slow
+    ones). Implicit and L-stable: for the stiff damped models, where DOP853 is held to tiny
+    steps; a mode with h omega above about 1 is damped by the step, so h must resolve the
+    excited modes (benchmarks/runup_precision.py's doc)."""
+    from scipy.linalg import eigh, lu_factor, lu_solve
+
+    d = load_npz(path)
+    M, G = d["M"], d["G"]
+    n = M.shape[0]
+    dpn = int(d["dofs_per_node"])
+    Ks = d["Ksdt"] if ksdt else np.zeros((n, n))
+    KC = speed_matrices(d)
+    K0, _ = KC(ramp.state(float(t[0]))[1])
+    w = float(np.sqrt(np.abs(eigh(0.5 * (K0 + K0.T), M, eigvals_only=True)).max()))
+    c, a = radau_iia(stages)
+    N = 2 * n
+    E = np.zeros((N, N))
+    E[:n, :n] = np.eye(n)
+    E[n:, n:] = M
+    ux, uy = dpn * unbalance, dpn * unbalance + 1
+
+    def J(tt: float) -> np.ndarray:
+        _, W, acc = ramp.state(tt)
+        K, C = KC(W)
+        out = np.zeros((N, N))
+        out[:n, n:] = w * np.eye(n)
+        out[n:, :n] = -(K + acc * Ks) / w
+        out[n:, n:] = -(C + W * G)
+        return out
+
+    def f(tt: float) -> np.ndarray:
+        phi, W, acc = ramp.state(tt)
+        th = phi + phase
+        co, si = np.cos(th), np.sin(th)
+        out = np.zeros(N)
+        out[n + ux] = me * (W * W * co + acc * si)
+        out[n + uy] = me * (W * W * si - acc * co)
+        return out
+
+    grid = np.union1d(t, _cuts(ramp, t))
+    y = np.zeros(N)
+    out = np.zeros((len(t), N))
+    big = np.empty((stages * N, stages * N))
+    nsteps, k = 0, 1
+    t0 = time.perf_counter()
+    for ta, tb in zip(grid, grid[1:]):
+        m = max(1, int(np.ceil((tb - ta) / h * (1 - 1e-12))))
+        s = (tb - ta) / m
+        for j in range(m):
+            ts = ta + j * s + c * s
+            Js = [J(tt) for tt in ts]
+            fs = np.array([f(tt) for tt in ts])
+            for i in range(stages):
+                for jj in range(stages):
+                    blk = -s * a[i, jj] * Js[jj]
+                    if i == jj:
+                        blk += E
+                    big[i * N:(i + 1) * N, jj * N:(jj + 1) * N] = blk
+            rhs = ((E @ y)[None, :] + s * (a @ fs)).ravel()
+            lu = lu_factor(big, check_finite=False)
+            Y = lu_solve(lu, rhs, check_finite=False)
+            if refine:
+                bigl, rhsl = big.astype(np.longdouble), rhs.astype(np.longdouble)
+                for _ in range(refine):
+                    r = (rhsl - bigl @ Y.astype(np.longdouble)).astype(float)
+                    Y = Y + lu_solve(lu, r, check_finite=False)
+            y = Y[-N:]
+        nsteps += m
+        while k < len(t) and t[k] <= tb * (1 + 1e-15):
+            out[k] = y
+            k += 1
+    return {"q": out[:, :n] / w, "v": out[:, n:], "t": t, "nsteps": nsteps, "stages": stages,
+            "wall": time.perf_counter() - t0, "h": h, "method": f"RadauIIA{stages}"}
 
 
 def main(argv: list[str] | None = None) -> None:
