@@ -95,6 +95,13 @@ def speed_matrices(d: dict):
     return at
 
 
+def unbalance_force(theta: float, W: float, a: float, me: float) -> tuple[float, float]:
+    """ROSS's unbalance force (module doc) at angle theta = phi + phase, speed W, acceleration
+    a."""
+    c, s = np.cos(theta), np.sin(theta)
+    return me * (W * W * c + a * s), me * (W * W * s - a * c)
+
+
 def reference(path: str | Path, ramp: Ramp, t: np.ndarray, unbalance: int, me: float = 1e-3,
               phase: float = 0.0, rtol: float = 1e-10, atol_q: float | None = None,
               ksdt: bool = True, method: str = "DOP853") -> dict:
@@ -123,9 +130,8 @@ def reference(path: str | Path, ramp: Ramp, t: np.ndarray, unbalance: int, me: f
             K, C = KC(W)
             acc = -(Minv @ (K @ q + C @ v))
         acc -= W * (MG @ v) + a * (MKs @ q)
-        th = phi + phase
-        c, s = np.cos(th), np.sin(th)
-        acc += me * (W * W * c + a * s) * bx + me * (W * W * s - a * c) * by
+        fx, fy = unbalance_force(phi + phase, W, a, me)
+        acc += fx * bx + fy * by
         return np.concatenate([v, acc])
 
     Z, eye = np.zeros((n, n)), np.eye(n)
@@ -232,11 +238,8 @@ def collocation_reference(path: str | Path, ramp: Ramp, t: np.ndarray, unbalance
 
     def f(tt: float) -> np.ndarray:
         phi, W, acc = ramp.state(tt)
-        th = phi + phase
-        co, si = np.cos(th), np.sin(th)
         out = np.zeros(N)
-        out[n + ux] = me * (W * W * co + acc * si)
-        out[n + uy] = me * (W * W * si - acc * co)
+        out[n + ux], out[n + uy] = unbalance_force(phi + phase, W, acc, me)
         return out
 
     grid = np.union1d(t, _cuts(ramp, t))

@@ -108,7 +108,6 @@ def stage_offsets(fractions: tuple[float, ...]) -> tuple[tuple[float, float], ..
 
 # --- compositions of a symmetric second-order method -----------------------------------
 _TJ = 1.0 / (2.0 - 2.0 ** (1.0 / 3.0))  # 1.3512071919596578 (triple jump)
-_SZ = 1.0 / (4.0 - 4.0 ** (1.0 / 3.0))  # 0.41449077179437573 (Suzuki fractal)
 
 COMPOSITIONS: dict[str, Composition] = {
     "yoshida4": Composition(
@@ -116,7 +115,7 @@ COMPOSITIONS: dict[str, Composition] = {
         "triple jump: Creutz-Gocksch 1989; Forest-Ruth 1990; Yoshida, Phys. Lett. A 150 (1990) 262",
     ),
     "suzuki4": Composition(
-        _with_middle((_SZ, _SZ)), 4, "Suzuki fractal, Phys. Lett. A 146 (1990) 319"
+        suzuki((1.0,), 2), 4, "Suzuki fractal, Phys. Lett. A 146 (1990) 319"
     ),
     "yoshida6": Composition(
         _with_middle((0.784513610477560, 0.235573213359357, -1.17767998417887)), 6,
