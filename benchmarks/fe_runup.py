@@ -95,8 +95,8 @@ def rel_error(y: np.ndarray, r: dict, H: float | None = None) -> float:
 
 
 # Communication steps tried for "at ROSS's accuracy": multiples of the stored samples' spacing
-# (1 ms) that divide the run-ups' corners (0.3 s), largest first
-AT_ROSS_STEPS = (0.02, 0.015, 0.012, 0.01, 0.006, 0.005, 0.004, 0.003, 0.002, 0.001)
+# (1 ms) that divide the run-ups' corners (0.3 s), up to 0.1 s, largest first
+AT_ROSS_STEPS = tuple(k / 1000 for k in range(100, 0, -1) if 300 % k == 0)
 # the rows compared there (each at its own largest step)
 AT_ROSS_METHODS = ("runup-4", "runup-6")
 

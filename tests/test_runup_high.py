@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from georotor.errors import GeorotorError
 from georotor.rotor import fedata
 from georotor.rotor.fe import FERotorModel
 from georotor.rotor.runup import SpeedPieces
@@ -508,3 +509,28 @@ def test_a_state_continues_bit_identically(small, method: str) -> None:
         for core in (a, b):
             core.advance(2e-4, [1.0, -0.5], *ramp.state(k * 2e-4))
         assert np.array_equal(a.x, b.x), k
+
+
+@pytest.mark.parametrize("method", HIGH)
+def test_a_ramps_repeated_step_checks_the_rounding_work_as_a_first_step_does(small,
+                                                                             method: str) -> None:
+    """A step with the last step's H, acceleration and interval reuses its plan and checks
+    the rounding work only beyond the speed the limit allows (speed_limit): at a speed whose
+    rate bound takes the work past ROUNDING_WORK_MAX it is refused, naming phi_dot, as a
+    fresh core's first step there is, and the state is as before; the ramp then goes on."""
+    fe = fedata.load(small["undamped"])
+    H, a = 2e-4, 50.0
+    core = _core(fe, method, 1e-4, W0=40.0)
+    for k in range(3):
+        core.advance(H, None, 0.0, 40.0 + a * k * H, a)
+    x, t, W = core.x.copy(), core.t, core.W
+    fast = 1e18  # [rad/s]: hs rW |W| far beyond the limit, the work at rest within it
+    with pytest.raises(GeorotorError) as hot:
+        core.advance(H, None, 0.0, fast, a)
+    with pytest.raises(GeorotorError) as cold:
+        _core(fe, method, 1e-4, W0=40.0).advance(H, None, 0.0, fast, a)
+    for e in (hot.value, cold.value):
+        assert e.variable == "phi_dot" and f"{fast:.6g} rad/s" in str(e), str(e)
+    assert np.array_equal(core.x, x) and (core.t, core.W) == (t, W)
+    core.advance(H, None, 0.0, 40.0 + a * 3 * H, a)
+    assert np.all(np.isfinite(core.x)) and core.t == t + H

@@ -605,16 +605,21 @@ class RunupModel(RotorModel):
             self._setup(hs, a)
         pl = self.plan(hs, j)
         self._cond_max = max(self._cond_max, pl.cond)
-        r0, rW, ra = self._rates
-        # N max(1, hs max(r0 + |W| rW + |a| ra, |W|)) cond <= limit for |W| <= W_ok
-        budget = ROUNDING_WORK_MAX / (N * self._cond_max)
-        if budget < 1.0:
-            W_ok = -1.0  # refused whatever the speed: check_work says why
-        else:
-            theta = budget / hs  # the allowed rate
-            W_ok = min((theta - r0 - abs(a) * ra) / rW if rW > 0 else math.inf, theta)
+        W_ok = self.speed_limit(N, hs, a, self._cond_max)
         self._last = (H, a, j, N, hs, pl, W_ok)
         return N, hs, pl, W_ok
+
+    def speed_limit(self, N: int, hs: float, a: float, cond: float) -> float:
+        """The largest |W| at which N substeps of hs at acceleration a through plans of
+        cond(T) up to ``cond`` pass :meth:`check_work` (-1: at no speed; check_work says why):
+        a step with |W| within it needs no check."""
+        r0, rW, ra = self._rates
+        # N max(1, hs max(r0 + |W| rW + |a| ra, |W|)) cond <= limit for |W| <= W_ok
+        budget = ROUNDING_WORK_MAX / (N * cond)
+        if budget < 1.0:
+            return -1.0
+        theta = budget / hs  # the allowed rate
+        return min((theta - r0 - abs(a) * ra) / rW if rW > 0 else math.inf, theta)
 
     def _setup(self, hs: float, a: float) -> None:
         """The sparse data that depend on (hs, a): Md = 2 M / hs - sigma Ksdt (p1 = Md w - p)

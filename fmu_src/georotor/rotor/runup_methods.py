@@ -158,7 +158,6 @@ over the states errs as much as the method on the tested runs, so it is not test
 from __future__ import annotations
 
 import copy
-import itertools
 import math
 from dataclasses import dataclass
 
@@ -396,7 +395,12 @@ class HighOrderRunup(RunupModel):
         # the loop below takes R(z) = 1 + 2 Re[rho (1 - z/c)^-1] with Re rho = 0 (Pade (2,2)):
         # other approximants take the reference form (_factor_dense)
         self._fast = ap.r0 == 1.0 and len(ap.poles) == 1 and ap.residues[0].real == 0.0
-        self._last_fs: tuple = (None, None)
+        e = self._e
+        # views of e for the hot path: (q, p), g as two complex numbers, q, W q, e without W q
+        self._views = (e[: 2 * n], e[2 * n: 2 * n + 4].view(complex), e[:n], e[e.size - n:],
+                       e[: e.size - n])
+        # the last step's (H, a, interval, N, hs, plan, W_ok): a ramp's steps repeat it
+        self._hot: tuple = (math.nan,) * 7
 
     def factors(self, hs: float, a: float, j: int) -> tuple[_Factor, ...]:
         """The factors of a substep hs at acceleration a on interval j (cached)."""
@@ -545,45 +549,44 @@ class HighOrderRunup(RunupModel):
         ts = sorted((float(gi) - W0) / a for gi in g[(g > lo) & (g < hi)])
         return [t for t in ts if t0 < t < t0 + hs]
 
-    def _run(self, fss: list[tuple[_Factor, ...]], N: int, hs: float, W0: float, a: float,
-             u0: float, u1: float) -> tuple[float, float]:
-        """N substeps on one interval, every factor by its pencil (``fss``: the factors of
-        each stage, :meth:`stage_factors`): :meth:`_substep`'s arithmetic in one loop (the hot
-        path)."""
-        n = self.system.ndof
+    def _plan(self, fss: list[tuple[_Factor, ...]], hs: float) -> list[tuple]:
+        """What :meth:`_run` reads for substeps hs whose stages have the factors ``fss``
+        (:meth:`stage_factors`): (offset, length, the factors' kernels) of each stage."""
+        return [(off * hs, g * hs, [f.kernel(self._z, self._tc) for f in fs])
+                for (off, g), fs in zip(self.runup_method.stages, fss)]
+
+    def _run(self, plan: list[tuple], N: int, hs: float, W0: float, a: float, u0: float,
+             u1: float) -> tuple[float, float]:
+        """N substeps on one interval, every factor by its pencil (``plan``: :meth:`_plan`'s):
+        :meth:`_substep`'s arithmetic in one loop (the hot path)."""
         e, zf, dx = self._e, self._zf, self._dx
-        ex, eg, eq, ew, eh = e[: 2 * n], e[2 * n: 2 * n + 4], e[:n], e[e.size - n:], \
-            e[: e.size - n]
-        key = (hs, a, tuple(id(fs) for fs in fss))
-        if self._last_fs[0] != key:
-            self._last_fs = (key, [(off * hs, g * hs, [f.kernel(self._z, self._tc) for f in fs])
-                                   for (off, g), fs in zip(self.runup_method.stages, fss)])
-        stages = self._last_fs[1]
+        ex, egc, eq, ew, eh = self._views
         nodes = self.runup_method.nodes
         me = self.me
         dot, divide, add, multiply = np.dot, np.divide, np.add, np.multiply
-        for k, (toff, hg, plan) in itertools.product(range(N), stages):
-            t0 = k * hs + toff
-            Ws = [W0 + a * (t0 + c * hg) for c in nodes]
-            for Yr, Tr, ilam, zk, tck, tau, r2, ceff, wts, slope in plan:
-                W = W0 + a * (t0 + ceff * hg)
-                W2 = 0.0
-                for c, Wi in zip(wts, Ws):
-                    W2 += c * Wi * Wi
-                tw = tau * W
-                d = 1.0 + tw * tw
-                y0, y1 = (u0 - tw * u1) / d, (u1 + tw * u0) / d
-                gx, gy = me * (W2 * y0 + a * y1), me * (W2 * y1 - a * y0)
-                eg[0], eg[1], eg[2], eg[3] = gx.real, gx.imag, gy.real, gy.imag
-                if slope:
-                    multiply(eq, W, out=ew)
-                    dot(Yr, e, out=zf)
-                else:
-                    dot(Yr, eh, out=zf)
-                divide(zk, add(ilam, W, out=tck), out=zk)
-                dot(Tr, zf, out=dx)
-                ex += dx
-                u0, u1 = u0 + (r2 * y0).real, u1 + (r2 * y1).real
+        for k in range(N):
+            for toff, hg, kernels in plan:
+                t0 = k * hs + toff
+                Ws = [W0 + a * (t0 + c * hg) for c in nodes]
+                for Yr, Tr, ilam, zk, tck, tau, r2, ceff, wts, slope in kernels:
+                    W = W0 + a * (t0 + ceff * hg)
+                    W2 = 0.0
+                    for c, Wi in zip(wts, Ws):
+                        W2 += c * Wi * Wi
+                    tw = tau * W
+                    d = 1.0 + tw * tw
+                    y0, y1 = (u0 - tw * u1) / d, (u1 + tw * u0) / d
+                    egc[0] = me * (W2 * y0 + a * y1)
+                    egc[1] = me * (W2 * y1 - a * y0)
+                    if slope:
+                        multiply(eq, W, out=ew)
+                        dot(Yr, e, out=zf)
+                    else:
+                        dot(Yr, eh, out=zf)
+                    divide(zk, add(ilam, W, out=tck), out=zk)
+                    dot(Tr, zf, out=dx)
+                    add(ex, dx, out=ex)
+                    u0, u1 = u0 + (r2 * y0).real, u1 + (r2 * y1).real
         return u0, u1
 
     def substep(self, x: np.ndarray, u: np.ndarray, F: np.ndarray, t0: float, hs: float,
@@ -607,34 +610,48 @@ class HighOrderRunup(RunupModel):
         if a != 0.0 and self.Ksdt is None:
             raise self.no_ksdt(a)
         W1 = phi_dot + a * H
-        N, hs = self.substep_count(H)
-        Wmax = max(abs(phi_dot), abs(W1))
-        self.check_work(N, hs, Wmax, self.rate(Wmax, a), self._fcond)
+        ja, jb = self._check_speeds(phi_dot, W1)
+        Wmax = abs(phi_dot) if abs(phi_dot) >= abs(W1) else abs(W1)
+        hot = self._hot
+        if H == hot[0] and a == hot[1] and ja == jb == hot[2]:  # a ramp: the same as before
+            _, _, _, N, hs, plan, W_ok = hot
+        else:
+            N, hs = self.substep_count(H)
+            # before any set-up; again below once this step's pencils count in cond
+            self.check_work(N, hs, Wmax, self.rate(Wmax, a), self._fcond)
+            fss = self.stage_factors(hs, a, ja) if ja == jb and self._fast else None
+            if fss is not None and all(f.pencil is not None for fs in fss for f in fs):
+                plan = self._plan(fss, hs)
+                W_ok = self.speed_limit(N, hs, a, self._fcond)
+                self._hot = (H, a, ja, N, hs, plan, W_ok)
+            else:
+                plan, W_ok = None, math.inf
+        if Wmax > W_ok:
+            self.check_work(N, hs, Wmax, self.rate(Wmax, a), self._fcond)
         ang = phi + self.phase
         u0, u1 = math.cos(ang), math.sin(ang)
-        Fv = np.asarray(F, float)
         n = self.system.ndof
         e = self._e
         e[: 2 * n] = self.x
-        e[2 * n + 4: 2 * n + 4 + Fv.size] = Fv
-        ja, jb = self._check_speeds(phi_dot, W1)
-        fss = self.stage_factors(hs, a, ja) if ja == jb and self._fast else None
-        if fss is not None and all(f.pencil is not None for fs in fss for f in fs):
-            self._run(fss, N, hs, phi_dot, a, u0, u1)
-        elif ja == jb:  # no usable pencil (ill conditioned T) or another approximant
-            for k in range(N):
-                u0, u1 = self._substep(u0, u1, k * hs, hs, phi_dot, a, Fv, dense=True)
-        else:  # across grid speeds: each substep on its interval, cut where W meets the grid
-            step = self._substep
-            for k in range(N):
-                t0 = k * hs
-                cuts = self.crossings(t0, hs, phi_dot, a)
-                if not cuts:
-                    u0, u1 = step(u0, u1, t0, hs, phi_dot, a, Fv)
-                    continue
-                ends = [t0] + cuts + [t0 + hs]
-                for ta, tb in zip(ends, ends[1:]):
-                    u0, u1 = step(u0, u1, ta, tb - ta, phi_dot, a, Fv, dense=True)
+        e[2 * n + 4: 2 * n + 4 + self._nf] = F
+        if plan is not None:
+            self._run(plan, N, hs, phi_dot, a, u0, u1)
+        else:
+            Fv = np.asarray(F, float)
+            if ja == jb:  # no usable pencil (ill conditioned T) or another approximant
+                for k in range(N):
+                    u0, u1 = self._substep(u0, u1, k * hs, hs, phi_dot, a, Fv, dense=True)
+            else:  # across grid speeds: each substep on its interval, cut where W meets grid
+                step = self._substep
+                for k in range(N):
+                    t0 = k * hs
+                    cuts = self.crossings(t0, hs, phi_dot, a)
+                    if not cuts:
+                        u0, u1 = step(u0, u1, t0, hs, phi_dot, a, Fv)
+                        continue
+                    ends = [t0] + cuts + [t0 + hs]
+                    for ta, tb in zip(ends, ends[1:]):
+                        u0, u1 = step(u0, u1, ta, tb - ta, phi_dot, a, Fv, dense=True)
         x = e[: 2 * n].copy()
         self.commit(x, F, H, W1)
         return x
