@@ -401,6 +401,7 @@ class HighOrderRunup(RunupModel):
                        e[: e.size - n])
         # the last step's (H, a, interval, N, hs, plan, W_ok): a ramp's steps repeat it
         self._hot: tuple = (math.nan,) * 7
+        self._Wc = np.zeros((), complex)
 
     def factors(self, hs: float, a: float, j: int) -> tuple[_Factor, ...]:
         """The factors of a substep hs at acceleration a on interval j (cached)."""
@@ -564,6 +565,7 @@ class HighOrderRunup(RunupModel):
         nodes = self.runup_method.nodes
         me = self.me
         dot, divide, add, multiply = np.dot, np.divide, np.add, np.multiply
+        Wc = self._Wc  # W as a complex 0-d array: adding it to ilam skips a scalar's conversion
         for k in range(N):
             for toff, hg, kernels in plan:
                 t0 = k * hs + toff
@@ -583,7 +585,8 @@ class HighOrderRunup(RunupModel):
                         dot(Yr, e, out=zf)
                     else:
                         dot(Yr, eh, out=zf)
-                    divide(zk, add(ilam, W, out=tck), out=zk)
+                    Wc[()] = W
+                    divide(zk, add(ilam, Wc, out=tck), out=zk)
                     dot(Tr, zf, out=dx)
                     add(ex, dx, out=ex)
                     u0, u1 = u0 + (r2 * y0).real, u1 + (r2 * y1).real
