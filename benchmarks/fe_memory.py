@@ -32,16 +32,18 @@ CASES = [("midpoint", 1e-3, 1e-4), ("midpoint", 1e-4, 1e-4), ("gauss4", 1e-3, 1e
          ("exact", 1e-4, 1e-4), ("exact", 1e-2, 1e-4), (RUNUP, 1e-4, 1e-4)]
 
 
-def synthetic_model(ndof: int, path: str) -> None:
-    """A banded model with ndof dofs (4 per node) written to path (.npz)."""
+def synthetic_model(ndof: int, path: str, ksdt: bool = False) -> None:
+    """A banded model with ndof dofs (4 per node) written to path (.npz); ``ksdt``: with a
+    Ksdt (G's pattern) for run-ups that accelerate."""
     off = np.full(ndof - 1, 1.0)
     M = np.eye(ndof) * 2.0 + np.diag(0.5 * off, 1) + np.diag(0.5 * off, -1)
     K = 1e6 * (np.eye(ndof) * 2.0 - np.diag(0.9 * off, 1) - np.diag(0.9 * off, -1))
     G = np.zeros((ndof, ndof))
     i = np.arange(0, ndof - 1, 2)
     G[i, i + 1], G[i + 1, i] = 1.0, -1.0
+    extra = {"Ksdt": 0.5 * G} if ksdt else {}
     np.savez_compressed(path, M=M, K=K, C=1e-4 * K, G=G, dofs_per_node=4,
-                        node_positions=np.arange(ndof // 4, dtype=float))
+                        node_positions=np.arange(ndof // 4, dtype=float), **extra)
 
 
 def measure(path: str, method: str, H: float, h: float) -> tuple[float, str]:

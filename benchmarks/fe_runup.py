@@ -30,6 +30,12 @@ ramp) on the three models and on stacked copies of the compressor (block-banded,
 dofs), by the pencil (two dense products) and by the banded LU, the set-up of one pencil, and
 which the operation count chooses.
 
+A drive whose acceleration is new at every step (the run-up's ramp plus a 4 rad/s wobble,
+sampled at every 5 ms step: what a master's drivetrain model feeds FERotor): runup-4 and
+runup-6 at 5 ms and runup-midpoint at 0.5 ms in-process against the same on the plain ramp,
+each against DOP853 at rtol 1e-10 on its own profile (rotor_example; the 136-DOF model's cost
+only), with the pencil entries each run made.
+
     python benchmarks/fe_runup.py [--repeats 5] [--fmu-dir DIR] [--quick] [--json FILE]
 
 Run with a Python that has georotor, fmpy and ROSS for the side-by-side figures (ROSS's venv
@@ -58,6 +64,7 @@ sys.path.insert(0, str(ROOT / "fmu_src"))
 sys.path.insert(0, str(ROOT / "models" / "fe"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
+import runup_reference  # noqa: E402
 from fe_vs_ross import FMU  # noqa: E402  (FERotor.fmu through fmpy's FMU2Slave)
 from runup_reference import Ramp  # noqa: E402
 
@@ -296,6 +303,72 @@ def scaling(quick: bool, repeats: int) -> list[dict]:
     return rows
 
 
+# --- a drive whose acceleration is new at every step ------------------------------------------
+WOBBLE_H = 0.005  # [s]: runup-4's step at ROSS's accuracy on rotor_example (above)
+
+
+def wobbly(r: dict, H: float = WOBBLE_H) -> Ramp:
+    """The stored run-up's ramp plus 4 rad/s at a period of 70 ms, sampled every H and linear
+    in between: its acceleration changes at every step of H (a drive from a master's
+    drivetrain model), over the same speeds."""
+    pts = r["speed_points"]
+    t = np.arange(round(pts[-1][0] / H) + 1) * H
+    W = np.interp(t, [p[0] for p in pts], [p[1] for p in pts]) + 4.0 * np.sin(
+        2 * np.pi * t / 0.07)
+    return Ramp(tuple(t), tuple(W))
+
+
+def varying_acceleration(repeats: int) -> list[dict]:
+    """rotor_example's run-up on :func:`wobbly`'s profile against its plain ramp, the core
+    in-process (a point every step), each against DOP853 at rtol 1e-10 on its own profile:
+    runup-4 and runup-6 at WOBBLE_H (iterating on the acceleration's change from the pencils
+    they keep), runup-midpoint at a tenth of it; and the 136-DOF model's cost a step there."""
+    rows = []
+    for name, label, r in cases():
+        if label != "runup":
+            continue
+        path = fedata.bundled_path(name)
+        fe = fedata.load(name)
+        dofs = [fe.dof(r["probe_node"], 0), fe.dof(r["probe_node"], 1)]
+        t = np.arange(round(r["speed_points"][-1][0] / WOBBLE_H) + 1) * WOBBLE_H
+        for what, ramp in (("ramp", ramp_of(r)), ("wobble", wobbly(r))):
+            ref = None
+            if fe.ndof <= 40:  # (the 136-DOF model's DOP853 takes minutes: its cost only)
+                ref = runup_reference.reference(path, ramp, t, unbalance=r["unbalance_node"],
+                                                me=r["unbalance_magnitude"],
+                                                rtol=1e-10)["q"][:, dofs]
+            ins = [ramp.state(tk) for tk in t[:-1]]
+            for method, h in (("runup-4", WOBBLE_H), ("runup-6", WOBBLE_H),
+                              ("midpoint", WOBBLE_H / 10)):
+                best, y = np.inf, None
+                for _ in range(repeats):
+                    mod = FERotorModel(fe, 0.0, method, h, probe_node=r["probe_node"],
+                                       unbalance_node=r["unbalance_node"],
+                                       unbalance_me=r["unbalance_magnitude"], drive=True,
+                                       W0=0.0)
+                    out = [mod.probe()]
+                    t0 = time.perf_counter()
+                    for inp in ins:
+                        mod.advance_valid(WOBBLE_H, [0.0, 0.0], *inp)
+                        out.append(mod.probe())
+                    best = min(best, time.perf_counter() - t0)
+                    y = np.asarray(out)
+                row = {"model": name, "profile": what, "method": method, "h": h,
+                       "wall_s": best, "us_per_step": 1e6 * best / len(ins)}
+                if ref is not None:
+                    row["err"] = float(np.abs(y - ref).max() / np.abs(ref).max())
+                pencils = getattr(mod.core, "_factors", None)
+                if pencils is not None:
+                    row["pencils"] = len(pencils)
+                rows.append(row)
+                err = f"error {row['err']:.2e}, " if "err" in row else ""
+                made = (f"; {row['pencils']} pencil entries made" if "pencils" in row else "")
+                print(f"  {name:27s} {what:6s} {method:8s} h = {1e3 * h:g} ms: {err}"
+                      f"{1e3 * best:7.2f} ms ({row['us_per_step']:.0f} us a step){made}",
+                      flush=True)
+    return rows
+
+
 def ross_version() -> str | None:
     with quiet():
         try:
@@ -370,9 +443,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\ncost of a run-up step against model size (load average "
           f"{os.getloadavg()[0]:.2f}):")
     scale = scaling(args.quick, args.repeats)
+    print(f"\na drive whose acceleration is new at every step of {1e3 * WOBBLE_H:g} ms (the "
+          "run-up's ramp plus a 4 rad/s wobble sampled every step) against the plain ramp; the "
+          "core in-process, a point every step, error against DOP853 (rtol 1e-10) on each "
+          "profile, minimum of the runs:")
+    vary = varying_acceleration(args.repeats)
     if args.json:
         args.json.write_text(json.dumps({"runs": rows, "at_ross_accuracy": at_ross,
-                                         "scaling": scale}, indent=1))
+                                         "scaling": scale, "varying_acceleration": vary},
+                                        indent=1))
     return 0
 
 

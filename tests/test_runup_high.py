@@ -27,6 +27,7 @@ from georotor.rotor.fe import FERotorModel
 from georotor.rotor.runup import SpeedPieces
 from georotor.rotor.runup_methods import (
     PADE22,
+    PENCIL_AFTER,
     RUNUP_METHODS,
     HighOrderRunup,
     get_runup_method,
@@ -468,25 +469,87 @@ def test_the_built_fmu_steps_the_method(fmu_dir: Path, method: str) -> None:
     assert np.abs(y - want).max() <= 1e-12 * np.abs(want).max()
 
 
+def _varying_drive(n: int, H: float, W0: float) -> list[tuple[float, float, float]]:
+    """(phi, phi_dot, phi_ddot) at the start of each of n steps of H: an acceleration new at
+    every step (_varying), the angle and speed its exact integrals."""
+    out, phi, W = [], 0.0, W0
+    for k in range(n):
+        a = _varying(k)
+        out.append((phi, W, a))
+        phi, W = phi + (W + 0.5 * a * H) * H, W + a * H
+    return out
+
+
+@pytest.mark.parametrize("method", HIGH)
+def test_the_built_fmu_with_a_varying_acceleration_continues_from_a_serialized_state(
+        fmu_dir: Path, method: str) -> None:
+    """Through the built FERotor.fmu, an acceleration new at every step: the core's states
+    (relative 1e-12 over 60 steps), and after fmi2SerializeFMUstate at step 30, deserialized
+    and set, the same 30 steps again bit for bit (the state carries the pencils'
+    acceleration: the path of each step is the state's and the inputs')."""
+    from fmuhelp import unzip_session
+
+    H, n = 1e-4, 60
+    drive = _varying_drive(n, H, 85.0)
+    fe = fedata.load("rotor_example")
+    core = _core(fe, method, H, unb=2, probe=3, W0=85.0)
+    want = []
+    for phi, W, a in drive:
+        core.advance(H, None, phi, W, a)
+        want.append(core.x[[fe.dof(3, 0), fe.dof(3, 1)]].copy())
+    want = np.asarray(want)
+    settings = dict(model="rotor_example", drive=True, method=method, h=H, unbalance_me=1e-3,
+                    unbalance_node=2, probe_node=3, phi_dot=85.0)
+
+    def steps(inst, k0: int, k1: int) -> list[list[float]]:
+        rows = []
+        for k in range(k0, k1):
+            phi, W, a = drive[k]
+            inst.set(phi=phi, phi_dot=W, phi_ddot=a)
+            inst.slave.doStep(k * H, H)
+            rows.append(inst.get("probe_x", "probe_y"))
+        return rows
+
+    for fmu in unzip_session(fmu_dir, "FERotor"):
+        with fmu.instance() as inst:
+            inst.init(**settings)
+            head = steps(inst, 0, 30)
+            blob = inst.slave.serializeFMUstate(inst.slave.getFMUstate())
+            rest = steps(inst, 30, n)
+        with fmu.instance() as fresh:  # a new instance: no pencils, none of the run's caches
+            fresh.init(**settings)
+            state = fresh.slave.deSerializeFMUstate(blob)
+            fresh.slave.setFMUstate(state)
+            again = steps(fresh, 30, n)
+            fresh.slave.freeFMUstate(state)
+    y = np.asarray(head + rest)
+    assert np.abs(y - want).max() <= 1e-12 * np.abs(want).max()
+    assert again == rest
+
+
 @pytest.mark.parametrize("method", HIGH)
 def test_the_memory_estimate_is_above_what_the_method_takes(tmp_path: Path, method: str
                                                            ) -> None:
     """fedata's estimate for a run-up with this method (RUNUP_HIGH_WORK; runup-6 also
-    RUNUP_FACTOR_WORK for its further factors) against tracemalloc's peak over load, build
-    and a first step of a 160-dof model (benchmarks/fe_memory.py's)."""
+    RUNUP_FACTOR_WORK for its further factors) against tracemalloc's peak over load, build,
+    a first step and a second at another acceleration (its iteration makes the pencils'
+    P = Y Ksdt T) of a 160-dof model (benchmarks/fe_memory.py's)."""
     import tracemalloc
 
     sys.path.insert(0, str(ROOT / "benchmarks"))
     from fe_memory import synthetic_model
 
     path = tmp_path / "m.npz"
-    synthetic_model(160, str(path))
+    synthetic_model(160, str(path), ksdt=True)
     tracemalloc.start()
     try:
         fe = fedata.load(path, method=method, drive=True)
         model = FERotorModel(fe, 100.0, method, 1e-4, probe_node=0, unbalance_node=1,
                              drive=True, W0=100.0)
         model.advance(1e-4, None, 0.0, 100.0, 0.0)
+        model.advance(1e-4, None, 0.01, 100.0, 50.0)
+        assert all(f.pencil.P is not None for fs in model.core._factors._d.values()
+                   for f in fs[0])
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
@@ -534,3 +597,99 @@ def test_a_ramps_repeated_step_checks_the_rounding_work_as_a_first_step_does(sma
     assert np.array_equal(core.x, x) and (core.t, core.W) == (t, W)
     core.advance(H, None, 0.0, 40.0 + a * 3 * H, a)
     assert np.all(np.isfinite(core.x)) and core.t == t + H
+
+
+def _reference_step(ref, x: np.ndarray, H: float, N: int, F, phi: float, W0: float,
+                    a: float) -> np.ndarray:
+    """One communication step by the substep reference form (HighOrderRunup.substep: the
+    factors at the step's own acceleration, not the hot loop), u from phi as a step does."""
+    u = np.array([math.cos(phi + ref.phase), math.sin(phi + ref.phase)])
+    for k in range(N):
+        x, u = ref.substep(x, u, np.asarray(F, float), k * H / N, H / N, W0, a)
+    return x
+
+
+def _varying(k: int) -> float:
+    """[rad/s2]: an acceleration new at every step (a drive from a master's model)."""
+    return 50.0 + 20.0 * math.sin(0.7 * k) + 3.0 * math.cos(2.3 * k)
+
+
+@pytest.mark.parametrize("method", HIGH)
+def test_an_acceleration_new_at_every_step_keeps_one_pencil_and_the_methods_map(
+        small, method: str) -> None:
+    """A drive whose acceleration changes at every step: the plan path keeps the pencils of
+    the first acceleration and completes each solve by the iteration on the difference
+    (HighOrderRunup._correct), so the cache holds one entry (runup-6's two stage lengths in
+    it), not one a step; and each step is the method's map at the step's own acceleration, as
+    the substep reference form computes it with pencils at that acceleration, to rounding:
+    both solve the same linear systems, through pencils whose cond(T) (at most _fcond) bounds
+    how much of eps each solve's error is, over the run's steps and factors."""
+    fe = fedata.load(small["damped"])
+    H, N, nsteps = 2e-4, 2, 40
+    core = _core(fe, method, H / N, W0=40.0)
+    ref = _core(fe, method, H / N, W0=40.0)
+    x, W, phi, worst = core.x.copy(), 40.0, 0.0, 0.0
+    for k in range(nsteps):
+        a, F = _varying(k), [0.3 * math.sin(k), -0.2]
+        got = core.advance(H, F, phi, W, a)
+        x = _reference_step(ref, x, H, N, F, phi, W, a)
+        worst = max(worst, float(np.abs(got - x).max() / np.abs(x).max()))
+        phi, W = phi + (W + 0.5 * a * H) * H, W + a * H
+    lengths = len(set(RUNUP_METHODS[method].composition))  # a cache entry each
+    assert len(core._factors) == lengths
+    factors = len(RUNUP_METHODS[method].factors) * lengths
+    assert worst <= 10 * nsteps * N * factors * max(core._fcond, ref._fcond) * EPS, worst
+
+
+@pytest.mark.parametrize("method", HIGH)
+def test_a_table_of_accelerations_takes_each_segments_pencils_from_its_third_step(
+        small, method: str) -> None:
+    """Segments of constant acceleration (SpeedProfile's table): a segment's first
+    PENCIL_AFTER - 1 steps are iterated from the last segment's pencils, the next ones take
+    their own (one cache entry a segment and stage length), and the run equals the reference
+    form to rounding. An acceleration too far from the pencils' for the iteration to settle
+    (1e8 rad/s2 against -30: the correction is then near w's size) is taken with pencils at
+    its own acceleration at once."""
+    fe = fedata.load(small["damped"])
+    H, nsteps = 2e-4, 30
+    core = _core(fe, method, H, W0=40.0)
+    ref = _core(fe, method, H, W0=40.0)
+    x, W, phi, worst = core.x.copy(), 40.0, 0.0, 0.0
+    accel = [50.0] * 10 + [-30.0] * 10 + [1e8] + [-30.0] * 9
+    entries = []
+    for a in accel:
+        got = core.advance(H, None, phi, W, a)
+        x = _reference_step(ref, x, H, 1, [0.0, 0.0], phi, W, a)
+        worst = max(worst, float(np.abs(got - x).max() / np.abs(x).max()))
+        entries.append(len(core._factors))
+        phi, W = phi + (W + 0.5 * a * H) * H, W + a * H
+    # in cache entries of one per stage length: 50's at the first step; -30 iterated from
+    # them at steps 10 and 11, its own at step 12 (PENCIL_AFTER = 3); 1e8's at once at step
+    # 20; -30's again at step 21 (1e8's too far to iterate from: -30's are still kept)
+    assert PENCIL_AFTER == 3
+    L = len(set(RUNUP_METHODS[method].composition))
+    assert entries[:12] == [L] * 12 and entries[12] == 2 * L
+    assert entries[20] == 3 * L and entries[-1] == 3 * L
+    assert worst <= 10 * nsteps * 10 * max(core._fcond, ref._fcond) * EPS, worst
+
+
+@pytest.mark.parametrize("method", HIGH)
+def test_with_an_acceleration_new_at_every_step_a_state_continues_bit_identically(
+        small, method: str) -> None:
+    """get_state mid-run (it keeps the pencils' acceleration and the last step's), set_state
+    into a fresh core: with accelerations new at every step the next 20 steps are
+    bit-identical to the first core's."""
+    fe = fedata.load(small["damped"])
+    H = 2e-4
+    a_core = _core(fe, method, 1e-4, W0=40.0)
+    W, phi = 40.0, 0.0
+    for k in range(20):
+        a_core.advance(H, [1.0, -0.5], phi, W, _varying(k))
+        phi, W = phi + (W + 0.5 * _varying(k) * H) * H, W + _varying(k) * H
+    b_core = _core(fe, method, 1e-4, W0=40.0)
+    b_core.set_state(a_core.get_state())
+    for k in range(20, 40):
+        for core in (a_core, b_core):
+            core.advance(H, [1.0, -0.5], phi, W, _varying(k))
+        assert np.array_equal(a_core.x, b_core.x), k
+        phi, W = phi + (W + 0.5 * _varying(k) * H) * H, W + _varying(k) * H

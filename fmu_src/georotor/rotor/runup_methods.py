@@ -73,11 +73,17 @@ complex eigen-decomposition S0^-1 B = T Lambda T^-1 (:func:`make_complex_pencil`
 Lambda)^-1 T^-1 S0^-1 for every W. S0 and B depend on the factor's length (tau), not on its
 node weights: CF4's two factors have the same length h/2, so they share one pencil and its
 operators (only W_eff and the W^2 weights differ). The pencil depends on a (the W' Ksdt term
-is inside the solve; runup-midpoint's kicks keep it out): profiles of few accelerations
-(ramps, SpeedProfile's tables) make few pencils; a profile whose acceleration is new at every
-communication step makes one eigen-decomposition (O(n^3)) a step: there runup-midpoint, or
-communication steps of many substeps, are the cheaper choice. (The path never depends on
-the history: a state continues bit-identically in a fresh instance.)
+is inside the solve; runup-midpoint's kicks keep it out). A step whose acceleration repeats
+the last step's (a ramp, a segment of SpeedProfile's table) takes the pencils at its own a,
+built once. A step whose acceleration is new (a drive from a master's model changes it at
+every step) keeps the pencils it has, at a_pencil, and completes each solve by a fixed-point
+iteration on da = a - a_pencil (:meth:`HighOrderRunup._correct`: w = v0 + c tau d (P w),
+P = Y Ksdt T, one complex n x n product an iterate, P made once per pencil). The correction
+is of order |tau^2 da| ||S^-1 Ksdt|| against the solution, so a few iterates settle it to
+rounding; one that does not settle in ITER_MAX takes the pencils at a. Both are the method's
+map to rounding, and such a profile makes no eigen-decomposition a step. Which path a step
+takes depends on the state (a_pencil and the last step's a, both in get_state) and its inputs
+only: a state continues bit-identically in a fresh instance.
 
 Grid speeds: K(W), C(W) have a kink at each grid speed, and a substep across one would lose
 the order (the quadrature of a kinked integrand). A substep that W crosses a grid speed in
@@ -197,6 +203,26 @@ class RationalApproximant:
 PADE22 = RationalApproximant("pade22", 1.0, (complex(3.0, SQRT3),), (complex(0.0, 2 * SQRT3),))
 
 
+# The acceleration's iteration (HighOrderRunup._correct): an iterate that moves w by at most
+# ITER_TOL of it has settled to rounding (its entries change in the last bits or not at all: the
+# correction is |tau^2 da| ||S_p^-1 Ksdt|| of w, and w0 + it rounds to w0's last bits). Each
+# iterate shrinks the move by that factor, so ITER_MAX iterates settle it from a move of w's
+# size when the factor is below 1e-2 (1e-16 after 8); a slower one is a change of acceleration
+# whose next step takes its own pencil anyway (HighOrderRunup.advance_valid).
+ITER_TOL = 4 * np.finfo(float).eps
+ITER_MAX = 8
+# An acceleration that holds for this many steps in a row gets pencils of its own (a ramp, a
+# table's segment: many steps, over which the eigen-decomposition pays for the iterations it
+# saves); two equal ones in a row occur in a sampled smooth profile (symmetric samples of a
+# wobble) without a segment behind them.
+PENCIL_AFTER = 3
+_NO_ACCEL = (None, None, 0)  # (a_pencil, a_last, repeats) before any step
+
+
+class _NoConvergence(Exception):
+    """The acceleration's iteration did not settle (HighOrderRunup._correct)."""
+
+
 @dataclass(frozen=True)
 class RunupMethod:
     """A run-up method: ``nodes`` (fractions of the substep where A is sampled), ``factors``
@@ -255,6 +281,14 @@ class ComplexPencil:
 
     def __init__(self, T: np.ndarray, Y: np.ndarray, lam: np.ndarray, cond: float) -> None:
         self.T, self.Y, self.lam, self.cond = T, Y, lam, cond
+        self.P: np.ndarray | None = None  # Y Ksdt T (:meth:`coupling`)
+
+    def coupling(self, Ksdt: np.ndarray) -> np.ndarray:
+        """P = Y Ksdt T: the W' Ksdt term of the solve in the eigenbasis, made at its first use
+        (an acceleration other than the pencil's: HighOrderRunup._correct) and kept."""
+        if self.P is None:
+            self.P = self.Y @ (Ksdt @ self.T)
+        return self.P
 
     def solve(self, W: float, b: np.ndarray) -> np.ndarray:
         return self.T @ ((self.Y @ b) / (1.0 + W * self.lam))
@@ -331,7 +365,9 @@ class _Factor:
         self.ilam = 1.0 / lam[:nk]
         self.nk = nk
         self.slope = Ks is not None
-        self.nbytes = self.Yr.nbytes + self.Tr.nbytes
+        # what the cache holds for it: the operators, the pencil's T and Y, and its P once an
+        # acceleration other than the pencil's needs it (ComplexPencil.coupling: T's size)
+        self.nbytes = self.Yr.nbytes + self.Tr.nbytes + 2 * T.nbytes + Y.nbytes
 
     def reweighted(self, ceff: float, wts: tuple[float, ...]) -> _Factor:
         """This factor's operators (shared, not copied) with other node weights: a factor of
@@ -343,7 +379,7 @@ class _Factor:
     def kernel(self, z: np.ndarray, tc: np.ndarray) -> tuple:
         """What the stepper's loop reads, with views of the model's buffers z and tc."""
         return (self.Yr, self.Tr, self.ilam, z[: self.nk], tc[: self.nk], self.tau,
-                2 * self.rho, self.ceff, self.wts, self.slope)
+                2 * self.rho, self.ceff, self.wts, self.slope, self.pencil)
 
 
 def _factors_nbytes(factors: tuple[_Factor, ...]) -> int:
@@ -370,6 +406,10 @@ class HighOrderRunup(RunupModel):
             raise GeorotorError("method", f"{method!r} keeps dense ndof x ndof operators, up "
                                 f"to {DENSE_MAX_STATES // 2} dofs; this model has "
                                 f"{system.ndof}: take 'midpoint' (runup-midpoint, banded)")
+        # (a_pencil, a_last, repeats): the acceleration of the pencils the plan path steps
+        # with, the last step's and for how many steps in a row it was (state: they choose the
+        # path, :meth:`advance_valid`)
+        self._accel: tuple = _NO_ACCEL
         super().__init__(system, pieces, Ksdt, h, unbalance, force, me, phase, outside_grid,
                          W0, grid_text)
         self.runup_method = m
@@ -399,9 +439,14 @@ class HighOrderRunup(RunupModel):
         # views of e for the hot path: (q, p), g as two complex numbers, q, W q, e without W q
         self._views = (e[: 2 * n], e[2 * n: 2 * n + 4].view(complex), e[:n], e[e.size - n:],
                        e[: e.size - n])
-        # the last step's (H, a, interval, N, hs, plan, W_ok): a ramp's steps repeat it
-        self._hot: tuple = (math.nan,) * 7
+        # the last step's (H, pencils' acceleration, interval, acceleration, N, hs, plan,
+        # W_ok): a ramp's steps repeat it, as do a varying acceleration's (but for W_ok)
+        self._hot: tuple = (math.nan,) * 8
         self._Wc = np.zeros((), complex)
+        # the buffers of the acceleration's iteration (:meth:`_correct`): v0, c d, an iterate,
+        # Ksdt q
+        self._w0, self._cd = np.zeros(n, complex), np.zeros(n, complex)
+        self._Tw, self._kq = np.zeros(n, complex), np.zeros(n)
 
     def factors(self, hs: float, a: float, j: int) -> tuple[_Factor, ...]:
         """The factors of a substep hs at acceleration a on interval j (cached)."""
@@ -557,9 +602,10 @@ class HighOrderRunup(RunupModel):
                 for (off, g), fs in zip(self.runup_method.stages, fss)]
 
     def _run(self, plan: list[tuple], N: int, hs: float, W0: float, a: float, u0: float,
-             u1: float) -> tuple[float, float]:
+             u1: float, da: float = 0.0) -> tuple[float, float]:
         """N substeps on one interval, every factor by its pencil (``plan``: :meth:`_plan`'s):
-        :meth:`_substep`'s arithmetic in one loop (the hot path)."""
+        :meth:`_substep`'s arithmetic in one loop (the hot path). ``da``: the step's
+        acceleration less the pencils' (:meth:`_correct` then completes each solve)."""
         e, zf, dx = self._e, self._zf, self._dx
         ex, egc, eq, ew, eh = self._views
         nodes = self.runup_method.nodes
@@ -570,7 +616,7 @@ class HighOrderRunup(RunupModel):
             for toff, hg, kernels in plan:
                 t0 = k * hs + toff
                 Ws = [W0 + a * (t0 + c * hg) for c in nodes]
-                for Yr, Tr, ilam, zk, tck, tau, r2, ceff, wts, slope in kernels:
+                for Yr, Tr, ilam, zk, tck, tau, r2, ceff, wts, slope, pencil in kernels:
                     W = W0 + a * (t0 + ceff * hg)
                     W2 = 0.0
                     for c, Wi in zip(wts, Ws):
@@ -587,10 +633,57 @@ class HighOrderRunup(RunupModel):
                         dot(Yr, eh, out=zf)
                     Wc[()] = W
                     divide(zk, add(ilam, Wc, out=tck), out=zk)
+                    if da:
+                        self._correct(pencil, ilam, tck, tau, da)
                     dot(Tr, zf, out=dx)
                     add(ex, dx, out=ex)
                     u0, u1 = u0 + (r2 * y0).real, u1 + (r2 * y1).real
         return u0, u1
+
+    def _correct(self, pencil: ComplexPencil, ilam: np.ndarray, tck: np.ndarray,
+                 tau: complex, da: float) -> None:
+        """A factor's solve at acceleration a_p + da from its pencil's at a_p (in place on z).
+        The pencil solves S_p(W) y = b_p, S_p = S(W) - tau^2 da Ksdt (the W' Ksdt term at a_p),
+        b_p = b + tau da Ksdt q: with w = T^-1 y, d = 1/(1 + W lam) (1 on the null space;
+        ilam / tck) and w0 = z the pencil's solution, the step's solve is the fixed point
+
+            w = v0 + c tau d (P w),  v0 = w0 + c d (Y Ksdt q),  c = -tau da,  P = Y Ksdt T,
+
+        iterated from w0 until an iterate moves w by at most ITER_TOL of it. A contraction that
+        is too slow for ITER_MAX iterates, or none, raises _NoConvergence (the step is then
+        taken with pencils at its own acceleration)."""
+        z, zr, v0, cd, s, kq = self._z, self._zf, self._w0, self._cd, self._Tw, self._kq
+        nk = ilam.size
+        c = -tau * da
+        np.divide(ilam, tck, out=cd[:nk])
+        cd[:nk] *= c
+        cd[nk:] = c
+        np.dot(self._Ksdt, self._views[2], out=kq)
+        np.dot(pencil.Y, kq, out=v0)
+        v0 *= cd
+        v0 += z
+        cd *= tau
+        P = pencil.coupling(self._Ksdt)
+        tol = ITER_TOL * ITER_TOL * float(v0.view(float) @ v0.view(float))
+        moved = math.inf
+        for _ in range(ITER_MAX):
+            np.dot(P, z, out=s)
+            s *= cd
+            s += v0
+            np.subtract(z, s, out=z)  # z: the move of this iterate, then the iterate
+            step = float(zr @ zr)
+            z[:] = s
+            if step <= tol:
+                return
+            if not step < moved:  # (NaN too)
+                break
+            # a linear iteration: the moves shrink by r = |move| / |last move|, so the rest of
+            # the way to the fixed point is at most |move| r / (1 - r)
+            r = math.sqrt(step / moved) if moved < math.inf else 1.0
+            if r < 0.5 and step * (r / (1.0 - r)) ** 2 <= tol:
+                return
+            moved = step
+        raise _NoConvergence
 
     def substep(self, x: np.ndarray, u: np.ndarray, F: np.ndarray, t0: float, hs: float,
                 W0: float, a: float) -> tuple[np.ndarray, np.ndarray]:
@@ -606,40 +699,111 @@ class HighOrderRunup(RunupModel):
         e[:] = saved
         return out, np.array([u0, u1])
 
+    # --- state: RunupModel's and the pencils' acceleration ----------------------------------
+    def _snapshot(self) -> tuple:
+        return super()._snapshot() + (self._accel,)
+
+    def undo(self) -> None:
+        full = self._undo
+        self._undo = full[:-1]
+        try:
+            super().undo()
+        finally:
+            self._undo = full
+        self._accel = full[-1]
+
+    def commit(self, x: np.ndarray, F: list[float], H: float, W1: float) -> None:
+        kept = self._accel
+        super().commit(x, F, H, W1)
+        self._undo += (kept,)
+
+    def reset(self, t0: float = 0.0, x0: np.ndarray | None = None) -> None:
+        self._accel = _NO_ACCEL
+        super().reset(t0, x0)
+
+    def get_state(self) -> dict:
+        s = super().get_state()
+        s["a_pencil"], s["a_last"], s["a_repeats"] = self._accel
+        return s
+
+    def set_state(self, state: dict) -> None:
+        got = []
+        for key in ("a_pencil", "a_last"):
+            v = state.get(key)  # (absent in a state from before they were kept: none yet)
+            try:
+                v = None if v is None else float(v)
+            except (TypeError, ValueError):
+                raise GeorotorError("state", f"{key} must be None or a number") from None
+            if v is not None and not math.isfinite(v):
+                raise GeorotorError("state", f"{key} must be None or a finite acceleration")
+            got.append(v)
+        try:
+            repeats = float(state.get("a_repeats", 0))
+        except (TypeError, ValueError):
+            raise GeorotorError("state", "a_repeats must be a whole number") from None
+        if not (repeats == int(repeats) and 0 <= repeats <= PENCIL_AFTER):
+            raise GeorotorError("state", f"a_repeats must be a whole number from 0 to "
+                                f"{PENCIL_AFTER}")
+        super().set_state(state)
+        self._accel = (got[0], got[1], int(repeats))
+        self._undo = self._snapshot()
+
+    # --- one communication step -------------------------------------------------------------
     def advance_valid(self, H: float, F: list[float], phi: float = 0.0, phi_dot: float = 0.0,
                       phi_ddot: float = 0.0) -> np.ndarray:
-        """One communication step H (RunupModel's contract: drive inputs at its start, atomic)."""
+        """One communication step H (RunupModel's contract: drive inputs at its start, atomic).
+
+        The pencils the plan path steps with are those at the step's acceleration a when it has
+        held for PENCIL_AFTER steps in a row, this one included (a ramp, a table's segment),
+        or when none is kept yet, else those kept (at a_pencil): each solve is then completed
+        by the iteration on a - a_pencil (:meth:`_correct`), so that an acceleration new at
+        every step (a drive from a master's model) makes no eigen-decomposition a step. Both
+        are the same method's map to rounding; which one a step takes depends on the state and
+        the inputs only (a_pencil, a_last and a_repeats are in get_state)."""
         a = phi_ddot
         if a != 0.0 and self.Ksdt is None:
             raise self.no_ksdt(a)
         W1 = phi_dot + a * H
         ja, jb = self._check_speeds(phi_dot, W1)
         Wmax = abs(phi_dot) if abs(phi_dot) >= abs(W1) else abs(W1)
-        hot = self._hot
-        if H == hot[0] and a == hot[1] and ja == jb == hot[2]:  # a ramp: the same as before
-            _, _, _, N, hs, plan, W_ok = hot
-        else:
-            N, hs = self.substep_count(H)
-            # before any set-up; again below once this step's pencils count in cond
-            self.check_work(N, hs, Wmax, self.rate(Wmax, a), self._fcond)
-            fss = self.stage_factors(hs, a, ja) if ja == jb and self._fast else None
-            if fss is not None and all(f.pencil is not None for fs in fss for f in fs):
-                plan = self._plan(fss, hs)
-                W_ok = self.speed_limit(N, hs, a, self._fcond)
-                self._hot = (H, a, ja, N, hs, plan, W_ok)
-            else:
-                plan, W_ok = None, math.inf
-        if Wmax > W_ok:
-            self.check_work(N, hs, Wmax, self.rate(Wmax, a), self._fcond)
-        ang = phi + self.phase
-        u0, u1 = math.cos(ang), math.sin(ang)
+        ap, a_last, repeats = self._accel
+        repeats = min(repeats + 1, PENCIL_AFTER) if a == a_last else 1
+        if ap is None or repeats >= PENCIL_AFTER:
+            ap = a
         n = self.system.ndof
         e = self._e
-        e[: 2 * n] = self.x
-        e[2 * n + 4: 2 * n + 4 + self._nf] = F
-        if plan is not None:
-            self._run(plan, N, hs, phi_dot, a, u0, u1)
-        else:
+        while True:
+            hot = self._hot
+            if H == hot[0] and ap == hot[1] and ja == jb == hot[2]:  # the last step's plan
+                _, _, _, a_ok, N, hs, plan, W_ok = hot
+                if a != a_ok:  # (its speed limit depends on the acceleration)
+                    W_ok = self.speed_limit(N, hs, a, self._fcond)
+                    self._hot = (H, ap, ja, a, N, hs, plan, W_ok)
+            else:
+                N, hs = self.substep_count(H)
+                # before any set-up; again below once this step's pencils count in cond
+                self.check_work(N, hs, Wmax, self.rate(Wmax, a), self._fcond)
+                fss = self.stage_factors(hs, ap, ja) if ja == jb and self._fast else None
+                if fss is not None and all(f.pencil is not None for fs in fss for f in fs):
+                    plan = self._plan(fss, hs)
+                    W_ok = self.speed_limit(N, hs, a, self._fcond)
+                    self._hot = (H, ap, ja, a, N, hs, plan, W_ok)
+                else:
+                    plan, W_ok = None, math.inf
+            if Wmax > W_ok:
+                self.check_work(N, hs, Wmax, self.rate(Wmax, a), self._fcond)
+            ang = phi + self.phase
+            u0, u1 = math.cos(ang), math.sin(ang)
+            e[: 2 * n] = self.x
+            e[2 * n + 4: 2 * n + 4 + self._nf] = F
+            if plan is None:
+                break
+            try:
+                self._run(plan, N, hs, phi_dot, a, u0, u1, a - ap)
+                break
+            except _NoConvergence:  # the step again from its start, at its own pencils
+                ap = a
+        if plan is None:
             Fv = np.asarray(F, float)
             if ja == jb:  # no usable pencil (ill conditioned T) or another approximant
                 for k in range(N):
@@ -657,6 +821,7 @@ class HighOrderRunup(RunupModel):
                         u0, u1 = step(u0, u1, ta, tb - ta, phi_dot, a, Fv, dense=True)
         x = e[: 2 * n].copy()
         self.commit(x, F, H, W1)
+        self._accel = (ap if plan is not None else self._accel[0], a, repeats)
         return x
 
 
