@@ -466,8 +466,10 @@ RUNUP_WORK = 50.0
 # the same rotor and bounds, its first plan's two factors keep Yr (2 ndof x (2 ndof + a few),
 # plus ndof with speed-dependent coefficients) and Tr (2 ndof x 2 ndof): up to 10 each, 20
 # kept; each factor's complex pencil is made through S0, B, S0^-1 B, its eigenvectors, T and
-# T^-1 S0^-1 (complex: 2 doubles an entry, about 12 matrices: 24, transient). 80 is above
-# what tracemalloc measures over load, build and a first step (tests/test_runup_high.py).
+# T^-1 S0^-1 (complex: 2 doubles an entry, about 12 matrices: 24, transient); a step at
+# another acceleration adds each pencil's P = Y Ksdt T (2 kept, 4 transient: after the pencil's
+# own transients). 80 is above what tracemalloc measures over load, build, a first step and a
+# second at another acceleration (tests/test_runup_high.py).
 RUNUP_HIGH_WORK = 80.0
 # ... and for each factor kept beyond runup-4's two (a composed row, runup-6: its stages of two
 # lengths keep four), its Yr and Tr: 10 more (tests/test_runup_six.py checks the sum).
