@@ -109,22 +109,31 @@ AT_ROSS_METHODS = ("runup-4", "runup-6")
 
 
 # --- ours --------------------------------------------------------------------------------------
-def core_run(name: str, r: dict) -> tuple[float, np.ndarray]:
-    fe = fedata.load(name)
-    ins = inputs(r)
-    mod = FERotorModel(fe, 0.0, "midpoint", r["dt"], probe_node=r["probe_node"],
-                       unbalance_node=r["unbalance_node"], unbalance_me=r["unbalance_magnitude"],
-                       drive=True, W0=ins[0][1])
-    mod.advance(r["dt"], None, *ins[0])  # the pencil's decomposition, outside the clock
-    mod.reset()
+def core_run(name: str, r: dict, method: str = "midpoint", H: float | None = None,
+             ramp: Ramp | None = None, setup_inside: bool = False, h: float | None = None
+             ) -> tuple[float, np.ndarray, FERotorModel]:
+    """FERotorModel in-process over the run-up, communication step H (default: ROSS's dt) of
+    substeps h (default H) on ``ramp`` (default: the stored one): (stepping s, the probe at
+    every communication point, the model). The first step's set-up (the pencils) is outside
+    the clock unless ``setup_inside``."""
+    H = r["dt"] if H is None else H
+    ramp = ramp_of(r) if ramp is None else ramp
+    ins = [ramp.state(k * H) for k in range(round(r["n_steps"] * r["dt"] / H))]
+    mod = FERotorModel(fedata.load(name), 0.0, method, H if h is None else h,
+                       probe_node=r["probe_node"],
+                       unbalance_node=r["unbalance_node"],
+                       unbalance_me=r["unbalance_magnitude"], drive=True, W0=ins[0][1])
+    if not setup_inside:
+        mod.advance(H, None, *ins[0])  # the pencil's decomposition, outside the clock
+        mod.reset()
     y = np.empty((len(ins) + 1, 2))
     y[0] = mod.probe()
-    adv, probe, F, H = mod.advance_valid, mod.probe, [0.0, 0.0], r["dt"]
+    adv, probe, F = mod.advance_valid, mod.probe, [0.0, 0.0]
     t0 = time.perf_counter()
     for k, (phi, W, a) in enumerate(ins, start=1):
         adv(H, F, phi, W, a)
         y[k] = probe()
-    return time.perf_counter() - t0, y
+    return time.perf_counter() - t0, y, mod
 
 
 def fmu_run(fmu: FMU, name: str, r: dict, method: str = "midpoint", H: float | None = None
@@ -238,7 +247,7 @@ def side_by_side(fmu: FMU | None, ross_ok: bool, repeats: int) -> list[dict]:
             row["ross_s"], y = ross_run(name, r, repeats)
             row["ross_err"] = rel_error(y, r)
         runs = [core_run(name, r) for _ in range(repeats)]
-        row["core_s"], row["core_err"] = min(w for w, _ in runs), rel_error(runs[0][1], r)
+        row["core_s"], row["core_err"] = min(w for w, _, _ in runs), rel_error(runs[0][1], r)
         if fmu is not None:
             runs = [fmu_run(fmu, name, r) for _ in range(repeats)]
             row["fmu_s"], row["fmu_err"] = min(w for w, _ in runs), rel_error(runs[0][1], r)
@@ -337,24 +346,13 @@ def varying_acceleration(repeats: int) -> list[dict]:
                 ref = runup_reference.reference(path, ramp, t, unbalance=r["unbalance_node"],
                                                 me=r["unbalance_magnitude"],
                                                 rtol=1e-10)["q"][:, dofs]
-            ins = [ramp.state(tk) for tk in t[:-1]]
             for method, h in (("runup-4", WOBBLE_H), ("runup-6", WOBBLE_H),
                               ("midpoint", WOBBLE_H / 10)):
-                best, y = np.inf, None
-                for _ in range(repeats):
-                    mod = FERotorModel(fe, 0.0, method, h, probe_node=r["probe_node"],
-                                       unbalance_node=r["unbalance_node"],
-                                       unbalance_me=r["unbalance_magnitude"], drive=True,
-                                       W0=0.0)
-                    out = [mod.probe()]
-                    t0 = time.perf_counter()
-                    for inp in ins:
-                        mod.advance_valid(WOBBLE_H, [0.0, 0.0], *inp)
-                        out.append(mod.probe())
-                    best = min(best, time.perf_counter() - t0)
-                    y = np.asarray(out)
+                runs = [core_run(name, r, method, WOBBLE_H, ramp, setup_inside=True, h=h)
+                        for _ in range(repeats)]
+                best, y, mod = min(w for w, _, _ in runs), runs[-1][1], runs[-1][2]
                 row = {"model": name, "profile": what, "method": method, "h": h,
-                       "wall_s": best, "us_per_step": 1e6 * best / len(ins)}
+                       "wall_s": best, "us_per_step": 1e6 * best / (len(y) - 1)}
                 if ref is not None:
                     row["err"] = float(np.abs(y - ref).max() / np.abs(ref).max())
                 pencils = getattr(mod.core, "_factors", None)

@@ -469,15 +469,24 @@ def test_the_built_fmu_steps_the_method(fmu_dir: Path, method: str) -> None:
     assert np.abs(y - want).max() <= 1e-12 * np.abs(want).max()
 
 
-def _varying_drive(n: int, H: float, W0: float) -> list[tuple[float, float, float]]:
-    """(phi, phi_dot, phi_ddot) at the start of each of n steps of H: an acceleration new at
-    every step (_varying), the angle and speed its exact integrals."""
+def _varying(k: int) -> float:
+    """[rad/s2]: an acceleration new at every step (a drive from a master's model)."""
+    return 50.0 + 20.0 * math.sin(0.7 * k) + 3.0 * math.cos(2.3 * k)
+
+
+def _drive(accel: list[float], H: float, W0: float) -> list[tuple[float, float, float]]:
+    """(phi, phi_dot, phi_ddot) at the start of each step of H with these accelerations, the
+    angle and speed their exact integrals from (0, W0)."""
     out, phi, W = [], 0.0, W0
-    for k in range(n):
-        a = _varying(k)
+    for a in accel:
         out.append((phi, W, a))
         phi, W = phi + (W + 0.5 * a * H) * H, W + a * H
     return out
+
+
+def _varying_drive(n: int, H: float, W0: float) -> list[tuple[float, float, float]]:
+    """n steps of H of an acceleration new at every step (_varying)."""
+    return _drive([_varying(k) for k in range(n)], H, W0)
 
 
 @pytest.mark.parametrize("method", HIGH)
@@ -556,21 +565,26 @@ def test_the_memory_estimate_is_above_what_the_method_takes(tmp_path: Path, meth
     assert peak <= fedata.memory_need(path, method=method, drive=True)[0]
 
 
+@pytest.mark.parametrize("profile", ["ramp", "varying"])
 @pytest.mark.parametrize("method", HIGH)
-def test_a_state_continues_bit_identically(small, method: str) -> None:
+def test_a_state_continues_bit_identically(small, method: str, profile: str) -> None:
     """get_state after 30 steps of a run-up, set_state into a fresh core: the next 30 steps
-    are bit-identical to the first core's (u is reset from phi at each communication point,
-    so (q, p, t, W) is the whole state)."""
+    are bit-identical to the first core's, on a ramp and with an acceleration new at every
+    step (u is reset from phi at each communication point, so (q, p, t, W) and the pencils'
+    acceleration bookkeeping are the whole state)."""
     fe = fedata.load(small["damped"])
+    H = 2e-4
     ramp = RR.Ramp((0.0, 0.1), (40.0, 90.0))
+    drive = ([ramp.state(k * H) for k in range(60)] if profile == "ramp" else
+             _varying_drive(60, H, 40.0))
     a = _core(fe, method, 1e-4, W0=40.0)
-    _run(a, ramp, 2e-4, 30, (0, 1))
-    state = a.get_state()
+    for inp in drive[:30]:
+        a.advance(H, None, *inp)
     b = _core(fe, method, 1e-4, W0=40.0)
-    b.set_state(state)
+    b.set_state(a.get_state())
     for k in range(30, 60):
         for core in (a, b):
-            core.advance(2e-4, [1.0, -0.5], *ramp.state(k * 2e-4))
+            core.advance(H, [1.0, -0.5], *drive[k])
         assert np.array_equal(a.x, b.x), k
 
 
@@ -609,11 +623,6 @@ def _reference_step(ref, x: np.ndarray, H: float, N: int, F, phi: float, W0: flo
     return x
 
 
-def _varying(k: int) -> float:
-    """[rad/s2]: an acceleration new at every step (a drive from a master's model)."""
-    return 50.0 + 20.0 * math.sin(0.7 * k) + 3.0 * math.cos(2.3 * k)
-
-
 @pytest.mark.parametrize("method", HIGH)
 def test_an_acceleration_new_at_every_step_keeps_one_pencil_and_the_methods_map(
         small, method: str) -> None:
@@ -628,13 +637,12 @@ def test_an_acceleration_new_at_every_step_keeps_one_pencil_and_the_methods_map(
     H, N, nsteps = 2e-4, 2, 40
     core = _core(fe, method, H / N, W0=40.0)
     ref = _core(fe, method, H / N, W0=40.0)
-    x, W, phi, worst = core.x.copy(), 40.0, 0.0, 0.0
-    for k in range(nsteps):
-        a, F = _varying(k), [0.3 * math.sin(k), -0.2]
+    x, worst = core.x.copy(), 0.0
+    for k, (phi, W, a) in enumerate(_varying_drive(nsteps, H, 40.0)):
+        F = [0.3 * math.sin(k), -0.2]
         got = core.advance(H, F, phi, W, a)
         x = _reference_step(ref, x, H, N, F, phi, W, a)
         worst = max(worst, float(np.abs(got - x).max() / np.abs(x).max()))
-        phi, W = phi + (W + 0.5 * a * H) * H, W + a * H
     lengths = len(set(RUNUP_METHODS[method].composition))  # a cache entry each
     assert len(core._factors) == lengths
     factors = len(RUNUP_METHODS[method].factors) * lengths
@@ -654,15 +662,13 @@ def test_a_table_of_accelerations_takes_each_segments_pencils_from_its_third_ste
     H, nsteps = 2e-4, 30
     core = _core(fe, method, H, W0=40.0)
     ref = _core(fe, method, H, W0=40.0)
-    x, W, phi, worst = core.x.copy(), 40.0, 0.0, 0.0
-    accel = [50.0] * 10 + [-30.0] * 10 + [1e8] + [-30.0] * 9
+    x, worst = core.x.copy(), 0.0
     entries = []
-    for a in accel:
+    for phi, W, a in _drive([50.0] * 10 + [-30.0] * 10 + [1e8] + [-30.0] * 9, H, 40.0):
         got = core.advance(H, None, phi, W, a)
         x = _reference_step(ref, x, H, 1, [0.0, 0.0], phi, W, a)
         worst = max(worst, float(np.abs(got - x).max() / np.abs(x).max()))
         entries.append(len(core._factors))
-        phi, W = phi + (W + 0.5 * a * H) * H, W + a * H
     # in cache entries of one per stage length: 50's at the first step; -30 iterated from
     # them at steps 10 and 11, its own at step 12 (PENCIL_AFTER = 3); 1e8's at once at step
     # 20; -30's again at step 21 (1e8's too far to iterate from: -30's are still kept)
@@ -671,25 +677,3 @@ def test_a_table_of_accelerations_takes_each_segments_pencils_from_its_third_ste
     assert entries[:12] == [L] * 12 and entries[12] == 2 * L
     assert entries[20] == 3 * L and entries[-1] == 3 * L
     assert worst <= 10 * nsteps * 10 * max(core._fcond, ref._fcond) * EPS, worst
-
-
-@pytest.mark.parametrize("method", HIGH)
-def test_with_an_acceleration_new_at_every_step_a_state_continues_bit_identically(
-        small, method: str) -> None:
-    """get_state mid-run (it keeps the pencils' acceleration and the last step's), set_state
-    into a fresh core: with accelerations new at every step the next 20 steps are
-    bit-identical to the first core's."""
-    fe = fedata.load(small["damped"])
-    H = 2e-4
-    a_core = _core(fe, method, 1e-4, W0=40.0)
-    W, phi = 40.0, 0.0
-    for k in range(20):
-        a_core.advance(H, [1.0, -0.5], phi, W, _varying(k))
-        phi, W = phi + (W + 0.5 * _varying(k) * H) * H, W + _varying(k) * H
-    b_core = _core(fe, method, 1e-4, W0=40.0)
-    b_core.set_state(a_core.get_state())
-    for k in range(20, 40):
-        for core in (a_core, b_core):
-            core.advance(H, [1.0, -0.5], phi, W, _varying(k))
-        assert np.array_equal(a_core.x, b_core.x), k
-        phi, W = phi + (W + 0.5 * _varying(k) * H) * H, W + _varying(k) * H

@@ -73,17 +73,17 @@ complex eigen-decomposition S0^-1 B = T Lambda T^-1 (:func:`make_complex_pencil`
 Lambda)^-1 T^-1 S0^-1 for every W. S0 and B depend on the factor's length (tau), not on its
 node weights: CF4's two factors have the same length h/2, so they share one pencil and its
 operators (only W_eff and the W^2 weights differ). The pencil depends on a (the W' Ksdt term
-is inside the solve; runup-midpoint's kicks keep it out). A step whose acceleration repeats
-the last step's (a ramp, a segment of SpeedProfile's table) takes the pencils at its own a,
-built once. A step whose acceleration is new (a drive from a master's model changes it at
-every step) keeps the pencils it has, at a_pencil, and completes each solve by a fixed-point
-iteration on da = a - a_pencil (:meth:`HighOrderRunup._correct`: w = v0 + c tau d (P w),
-P = Y Ksdt T, one complex n x n product an iterate, P made once per pencil). The correction
+is inside the solve; runup-midpoint's kicks keep it out). A step whose acceleration has held
+for PENCIL_AFTER steps in a row (a ramp, a segment of SpeedProfile's table) takes the pencils
+at its own a, built once. A step whose acceleration is new (a drive from a master's model
+changes it at every step) keeps the pencils it has, at a_pencil, and completes each solve by a
+fixed-point iteration on da = a - a_pencil (:meth:`HighOrderRunup._correct`: w = v0 + c tau d
+(P w), P = Y Ksdt T, one complex n x n product an iterate, P made once per pencil). The correction
 is of order |tau^2 da| ||S^-1 Ksdt|| against the solution, so a few iterates settle it to
 rounding; one that does not settle in ITER_MAX takes the pencils at a. Both are the method's
 map to rounding, and such a profile makes no eigen-decomposition a step. Which path a step
-takes depends on the state (a_pencil and the last step's a, both in get_state) and its inputs
-only: a state continues bit-identically in a fresh instance.
+takes depends on the state (a_pencil, the last step's a and for how many steps it held: in
+get_state) and its inputs only: a state continues bit-identically in a fresh instance.
 
 Grid speeds: K(W), C(W) have a kink at each grid speed, and a substep across one would lose
 the order (the quadrature of a kinked integrand). A substep that W crosses a grid speed in
@@ -207,8 +207,8 @@ PADE22 = RationalApproximant("pade22", 1.0, (complex(3.0, SQRT3),), (complex(0.0
 # ITER_TOL of it has settled to rounding (its entries change in the last bits or not at all: the
 # correction is |tau^2 da| ||S_p^-1 Ksdt|| of w, and w0 + it rounds to w0's last bits). Each
 # iterate shrinks the move by that factor, so ITER_MAX iterates settle it from a move of w's
-# size when the factor is below 1e-2 (1e-16 after 8); a slower one is a change of acceleration
-# whose next step takes its own pencil anyway (HighOrderRunup.advance_valid).
+# size when the factor is below 1e-2 (1e-16 after 8); a slower one is a large change of
+# acceleration, which takes pencils of its own at once (HighOrderRunup.advance_valid).
 ITER_TOL = 4 * np.finfo(float).eps
 ITER_MAX = 8
 # An acceleration that holds for this many steps in a row gets pencils of its own (a ramp, a
@@ -445,8 +445,8 @@ class HighOrderRunup(RunupModel):
         self._Wc = np.zeros((), complex)
         # the buffers of the acceleration's iteration (:meth:`_correct`): v0, c d, an iterate,
         # Ksdt q
-        self._w0, self._cd = np.zeros(n, complex), np.zeros(n, complex)
-        self._Tw, self._kq = np.zeros(n, complex), np.zeros(n)
+        self._v0, self._cd = np.zeros(n, complex), np.zeros(n, complex)
+        self._wk, self._kq = np.zeros(n, complex), np.zeros(n)
 
     def factors(self, hs: float, a: float, j: int) -> tuple[_Factor, ...]:
         """The factors of a substep hs at acceleration a on interval j (cached)."""
@@ -652,7 +652,7 @@ class HighOrderRunup(RunupModel):
         iterated from w0 until an iterate moves w by at most ITER_TOL of it. A contraction that
         is too slow for ITER_MAX iterates, or none, raises _NoConvergence (the step is then
         taken with pencils at its own acceleration)."""
-        z, zr, v0, cd, s, kq = self._z, self._zf, self._w0, self._cd, self._Tw, self._kq
+        z, zr, v0, cd, s, kq = self._z, self._zf, self._v0, self._cd, self._wk, self._kq
         nk = ilam.size
         c = -tau * da
         np.divide(ilam, tck, out=cd[:nk])
@@ -704,13 +704,8 @@ class HighOrderRunup(RunupModel):
         return super()._snapshot() + (self._accel,)
 
     def undo(self) -> None:
-        full = self._undo
-        self._undo = full[:-1]
-        try:
-            super().undo()
-        finally:
-            self._undo = full
-        self._accel = full[-1]
+        (self.x, self._xl, self.t, self._F_prev, self._t_prev, self.bounded, self.norm,
+         self.W, self._accel) = self._undo
 
     def commit(self, x: np.ndarray, F: list[float], H: float, W1: float) -> None:
         kept = self._accel
